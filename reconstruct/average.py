@@ -1,0 +1,215 @@
+"""Averages and distances of sets, one name for every kind of set.
+
+``metric_average``, ``minkowski_average``, ``hausdorff`` and
+``directed_hausdorff`` accept plain numbers, points (numpy arrays), 1D
+:class:`~reconstruct.IntervalSet` and 2D :class:`~reconstruct.Section`.
+They validate once here and dispatch on the type of the first operand to a
+private kernel, so subdivision code can be written once for all of them.
+"""
+
+import functools
+import numbers
+
+import numpy as np
+
+from .errors import InputError
+from .intervals import (
+    IntervalSet,
+    _directed_hausdorff,
+    _hausdorff,
+    _metric_average,
+    _minkowski_average,
+)
+
+__all__ = ["metric_average", "minkowski_average", "hausdorff", "directed_hausdorff"]
+
+
+def metric_average(A, B, t):
+    """The t-weighted metric average ``A ⊕_t B``.
+
+    ``A ⊕_t B = {t a + (1-t) Π_B(a) : a ∈ A} ∪ {t Π_A(b) + (1-t) b : b ∈ B}``,
+    where ``Π_B(a)`` are the points of B nearest to a (Artstein; Dyn and
+    Farkhi). For numbers and points it is ``t A + (1-t) B``.
+
+    Parameters
+    ----------
+    A, B : float, ndarray, IntervalSet or Section
+        Two sets of the same kind (Sections on the same grid).
+    t : float
+        Weight of A, ``0 <= t <= 1``.
+
+    Returns
+    -------
+    C : same kind as A
+        ``t = 1`` returns A and ``t = 0`` returns B themselves.
+
+    Raises
+    ------
+    ValueError
+        If t is outside [0, 1], the operands are of different kinds, or an
+        operand is an empty Section.
+
+    Notes
+    -----
+    For IntervalSets the result is exact and takes time linear in the
+    number of intervals (Baier, Dyn and Farkhi, §4). For Sections it is
+    computed on the grid; see :mod:`reconstruct.section`.
+
+    Examples
+    --------
+    >>> A = IntervalSet([(0, 1), (5, 6)])
+    >>> B = IntervalSet([(1, 4)])
+    >>> metric_average(A, B, 0.5).intervals
+    array([[0.5, 3.5],
+           [4.5, 5. ]])
+    """
+    t = _check_weight(t)
+    _check_same_kind(A, B, "metric_average")
+    if t == 1.0:
+        return A
+    if t == 0.0:
+        return B
+    if A is B:
+        return A
+    return _metric_kernel(A, B, t)
+
+
+def minkowski_average(A, B, t):
+    """The Minkowski average ``t A + (1-t) B = {t a + (1-t) b : a ∈ A, b ∈ B}``.
+
+    It convexifies: repeated Minkowski averaging of non-convex sets tends to
+    the convex hulls. Kept for comparison with :func:`metric_average`.
+
+    Parameters
+    ----------
+    A, B : float, ndarray, IntervalSet or Section
+        Two sets of the same kind.
+    t : float
+        Weight of A, ``0 <= t <= 1``.
+
+    Returns
+    -------
+    C : same kind as A
+
+    Notes
+    -----
+    For IntervalSets the cost is proportional to ``len(A) * len(B)``.
+    """
+    t = _check_weight(t)
+    _check_same_kind(A, B, "minkowski_average")
+    if t == 1.0:
+        return A
+    if t == 0.0:
+        return B
+    return _minkowski_kernel(A, B, t)
+
+
+def hausdorff(A, B):
+    """The Hausdorff distance ``max(sup_a dist(a, B), sup_b dist(b, A))``.
+
+    Parameters
+    ----------
+    A, B : float, ndarray, IntervalSet or Section
+        Two sets of the same kind.
+
+    Returns
+    -------
+    float
+        Exact for IntervalSets (linear time); in physical units for
+        Sections, between the pixel-centre sets.
+    """
+    _check_same_kind(A, B, "hausdorff")
+    return _hausdorff_kernel(A, B)
+
+
+def directed_hausdorff(A, B):
+    """The directed Hausdorff distance ``sup_{a ∈ A} dist(a, B)``.
+
+    Parameters
+    ----------
+    A, B : float, ndarray, IntervalSet or Section
+        Two sets of the same kind.
+
+    Returns
+    -------
+    float
+        How far A reaches out of B; zero when A ⊆ B.
+    """
+    _check_same_kind(A, B, "directed_hausdorff")
+    return _directed_kernel(A, B)
+
+
+def _check_weight(t):
+    try:
+        t = float(t)
+    except (TypeError, ValueError):
+        raise InputError(f"weight t must be a number, got {t!r}") from None
+    if not 0.0 <= t <= 1.0:
+        raise InputError(f"weight t must lie in [0, 1], got {t!r}")
+    return t
+
+
+def _kind(x):
+    if isinstance(x, numbers.Real):
+        return "number"
+    if isinstance(x, np.ndarray):
+        return "point"
+    return type(x).__name__
+
+
+def _check_same_kind(A, B, name):
+    ka, kb = _kind(A), _kind(B)
+    if ka != kb:
+        raise InputError(f"{name}: operands must be of the same kind, got {ka} and {kb}")
+    check = getattr(A, "_check_compatible", None)
+    if check is not None:
+        check(B, name)
+
+
+@functools.singledispatch
+def _metric_kernel(A, B, t):
+    raise TypeError(f"metric_average: unsupported set type {type(A).__name__}")
+
+
+@functools.singledispatch
+def _minkowski_kernel(A, B, t):
+    raise TypeError(f"minkowski_average: unsupported set type {type(A).__name__}")
+
+
+@functools.singledispatch
+def _hausdorff_kernel(A, B):
+    raise TypeError(f"hausdorff: unsupported set type {type(A).__name__}")
+
+
+@functools.singledispatch
+def _directed_kernel(A, B):
+    raise TypeError(f"directed_hausdorff: unsupported set type {type(A).__name__}")
+
+
+# Numbers and points: every average is the linear one.
+def _linear(A, B, t):
+    return t * A + (1.0 - t) * B
+
+
+def _point_distance(A, B):
+    return float(np.linalg.norm(np.asarray(A, dtype=np.float64) - B))
+
+
+for _type in (numbers.Real, np.ndarray):
+    _metric_kernel.register(_type, _linear)
+    _minkowski_kernel.register(_type, _linear)
+    _hausdorff_kernel.register(_type, _point_distance)
+    _directed_kernel.register(_type, _point_distance)
+
+
+def _wrap(kernel):
+    def run(A, B, *args):
+        return IntervalSet._from_canonical(kernel(A._iv, B._iv, *args))
+
+    return run
+
+
+_metric_kernel.register(IntervalSet, _wrap(_metric_average))
+_minkowski_kernel.register(IntervalSet, _wrap(_minkowski_average))
+_hausdorff_kernel.register(IntervalSet, lambda A, B: _hausdorff(A._iv, B._iv))
+_directed_kernel.register(IntervalSet, lambda A, B: _directed_hausdorff(A._iv, B._iv))

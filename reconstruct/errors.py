@@ -1,0 +1,36 @@
+"""The project's exceptions.
+
+A small hierarchy, so that callers can catch one base class. Errors about
+the caller's data derive from :class:`ValueError` as well, so code written
+against plain numpy-style validation keeps working.
+"""
+
+__all__ = ["ReconstructError", "InputError", "EmptySetError", "MeshError"]
+
+
+class ReconstructError(Exception):
+    """Base class of every exception raised on purpose by ``reconstruct``."""
+
+
+class InputError(ReconstructError, ValueError):
+    """The data handed to ``reconstruct`` is invalid (bad values, bad file)."""
+
+
+class EmptySetError(InputError):
+    """An operation that needs non-empty sets was given an empty one."""
+
+
+class MeshError(ReconstructError):
+    """Valid input gave no usable mesh (e.g. manifold3d rejected it).
+
+    Parameters
+    ----------
+    message : str
+        What went wrong.
+    status : str, optional
+        The name of the manifold3d status, when the error comes from there.
+    """
+
+    def __init__(self, message, status=None):
+        super().__init__(message)
+        self.status = status
