@@ -7,12 +7,16 @@ the stack along z, and the refined stack is meshed.
 
 from .average import directed_hausdorff, hausdorff, metric_average, minkowski_average
 from .errors import EmptySetError, InputError, MeshError, ReconstructError
+from .grid import Grid
 from .intervals import IntervalSet, cancel
+from .section import Section
 
 __version__ = "0.1.0"
 
 __all__ = [
     "IntervalSet",
+    "Grid",
+    "Section",
     "cancel",
     "metric_average",
     "minkowski_average",

@@ -12,3 +12,47 @@ INTERVAL_RTOL = 1e-9
 #: in 1D set arithmetic: holes narrower than this, or overlapping by less,
 #: come from rounding and are not structure.
 ROUNDING_RTOL = 64 * 2.220446049250313e-16
+
+#: 2D metric average, in pixels: the Gaussian that smooths each set's
+#: indicator to give the normal and sub-pixel depth of its boundary pixels.
+PULL_SMOOTHING = 1.5
+
+#: 2D metric average, in pixels: the wider Gaussian that gives the normals
+#: and curvature of the boundary pixels.
+PULL_NORMAL_SMOOTHING = 3.0
+
+#: 2D metric average: a boundary pixel whose smoothed boundary curves by
+#: at least this much per pixel (curvature times pixel size) is a corner.
+PULL_CORNER_CURVATURE = 0.15
+
+#: 2D metric average, in pixels: closer than this to a corner, the distance
+#: is still taken along the normal.
+PULL_CORNER_MIN_DISTANCE = 1.5
+
+#: 2D metric average, in pixels of the result: how far past a boundary of
+#: the set pulled from (on its side facing the other set) a pulled point
+#: still counts as inside, so that the seam between the two parts closes.
+PULL_SEAM = 0.5
+
+#: 2D metric average: the foot point b of c stays the nearest point of the
+#: pulled point a while dist(a, B) >= |a - b| minus this many pixels plus
+#: this fraction of the pull (an error of the normal of a few degrees moves
+#: a sideways by that fraction of the pull).
+PULL_NEAREST = 1.0
+PULL_NEAREST_RELATIVE = 0.02
+
+#: 2D metric average: membership of the pulled point is decided at level
+#: 1/2 of the smoothed indicator, lowered by this per unit of extra relax.
+PULL_MEMBERSHIP = 0.15
+
+#: 2D metric average: pixels with at least this many of their 8 neighbours
+#: in the average are tested again with every tolerance multiplied by
+#: PULL_RELAX, in up to PULL_RETRIES rounds (a pixel let in can enclose the
+#: next one; each pixel is tried once).
+PULL_ENCLOSED = 6
+PULL_RETRIES = 10
+PULL_RELAX = 3.0
+
+#: Minkowski average of Sections: the weight is taken to the nearest
+#: multiple of 1/this (sums are then exact on a lattice of 1/this pixel).
+MINKOWSKI_DENOMINATOR = 8

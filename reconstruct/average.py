@@ -12,6 +12,7 @@ import numbers
 
 import numpy as np
 
+from . import _average2d
 from .errors import InputError
 from .intervals import (
     IntervalSet,
@@ -20,6 +21,7 @@ from .intervals import (
     _metric_average,
     _minkowski_average,
 )
+from .section import Section
 
 __all__ = ["metric_average", "minkowski_average", "hausdorff", "directed_hausdorff"]
 
@@ -53,7 +55,9 @@ def metric_average(A, B, t):
     -----
     For IntervalSets the result is exact and takes time linear in the
     number of intervals (Baier, Dyn and Farkhi, §4). For Sections it is
-    computed on the grid; see :mod:`reconstruct.section`.
+    computed on the grid without gaps, by pulling every pixel back to its
+    preimage; see ``docs/metric-average-2d.md`` for the discretisation and
+    its limits.
 
     Examples
     --------
@@ -93,7 +97,11 @@ def minkowski_average(A, B, t):
 
     Notes
     -----
-    For IntervalSets the cost is proportional to ``len(A) * len(B)``.
+    For IntervalSets the cost is proportional to ``len(A) * len(B)``. For
+    Sections every sum of two pixel centres is formed exactly (an FFT
+    convolution on a lattice of 1/8 pixel; t is taken to the nearest
+    multiple of 1/8) and the pixels that receive one are in; with an empty
+    operand the result is empty.
     """
     t = _check_weight(t)
     _check_same_kind(A, B, "minkowski_average")
@@ -115,8 +123,9 @@ def hausdorff(A, B):
     Returns
     -------
     float
-        Exact for IntervalSets (linear time); in physical units for
-        Sections, between the pixel-centre sets.
+        Exact for IntervalSets (linear time). For Sections, in physical
+        units between the pixel-centre sets, by Euclidean distance
+        transforms; 0 for two empty sections and infinity for one.
     """
     _check_same_kind(A, B, "hausdorff")
     return _hausdorff_kernel(A, B)
@@ -213,3 +222,18 @@ _metric_kernel.register(IntervalSet, _wrap(_metric_average))
 _minkowski_kernel.register(IntervalSet, _wrap(_minkowski_average))
 _hausdorff_kernel.register(IntervalSet, lambda A, B: _hausdorff(A._iv, B._iv))
 _directed_kernel.register(IntervalSet, lambda A, B: _directed_hausdorff(A._iv, B._iv))
+
+
+def _section_kernel(kernel, *grid_args):
+    def run(A, B, *args):
+        g = A.grid
+        extra = tuple(getattr(g, name) for name in grid_args)
+        return Section._wrap(kernel(A.mask, B.mask, *args, *extra), g)
+
+    return run
+
+
+_metric_kernel.register(Section, _section_kernel(_average2d.metric_average, "spacing"))
+_minkowski_kernel.register(Section, _section_kernel(_average2d.minkowski_average))
+_hausdorff_kernel.register(Section, lambda A, B: _average2d.hausdorff(A.mask, B.mask, A.grid.spacing))
+_directed_kernel.register(Section, lambda A, B: _average2d.directed_hausdorff(A.mask, B.mask, A.grid.spacing))

@@ -1,0 +1,92 @@
+"""One 2D metric average against one Euclidean feature transform, in one run.
+
+Usage: python3 benchmarks/bench_sections.py [--size 1024] [--repeats 5]
+                                            [--properties 1000]
+
+The target (issue 3): one metric average on an N x N grid costs at most 3x
+one ``scipy.ndimage.distance_transform_edt(..., return_indices=True)`` on
+the same grid (issue 8 asks 2.5x). The operands are the shell's two
+half-annuli and two annuli filling the grid. ``--properties K`` also
+measures, over K random pairs of smooth non-convex polygons with holes,
+how often the metric property misses 2 pixels and how many artifact
+pinholes appear (the same checks as tests/test_average2d.py, on more cases).
+"""
+
+import argparse
+import os
+import sys
+import time
+
+import numpy as np
+from scipy import ndimage as ndi
+
+ROOT = os.path.join(os.path.dirname(__file__), "..")
+sys.path.insert(0, ROOT)
+sys.path.insert(0, os.path.join(ROOT, "tests"))
+
+from _shapes import annulus, half_annulus  # noqa: E402
+from reconstruct import Grid, Section, metric_average  # noqa: E402
+
+
+def best_of(fn, repeats):
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return min(times)
+
+
+def speed(n, repeats):
+    h = 2.0 / n
+    grid = Grid((n, n), (h, h), (-1 + h / 2, -1 + h / 2))
+    cases = {
+        "annuli (0.3, 0.85) and (0.45, 0.95)": (annulus(0.3, 0.85), annulus(0.45, 0.95)),
+        "shell half-annuli x = 0.25 and 0.375": (
+            half_annulus(np.sqrt(1 - 0.25**2) * 0.85, np.sqrt(1.2 - 0.25**2) * 0.85),
+            half_annulus(np.sqrt(1 - 0.375**2) * 0.85, np.sqrt(1.2 - 0.375**2) * 0.85),
+        ),
+    }
+    print(f"| {n} x {n} grid | metric average s | EDT with indices s | ratio |")
+    print("|---|---|---|---|")
+    for name, (ga, gb) in cases.items():
+        A, B = Section.from_geometry(ga, grid), Section.from_geometry(gb, grid)
+        edt = best_of(lambda: ndi.distance_transform_edt(~A.mask, return_indices=True), repeats)
+        avg = best_of(lambda: metric_average(A, B, 0.5), repeats)
+        print(f"| {name} | {avg:.3f} | {edt:.3f} | {avg / edt:.2f} |")
+
+
+def properties(count):
+    from test_average2d import H, WEIGHTS, hausdorff, pinholes, random_blob_with_holes, sec
+
+    deviations, artifacts = [], 0
+    for seed in range(count):
+        rng = np.random.default_rng(seed)
+        ga, gb = random_blob_with_holes(rng), random_blob_with_holes(rng)
+        A, B = sec(ga), sec(gb)
+        d = hausdorff(A, B)
+        C = {t: metric_average(A, B, t) for t in WEIGHTS}
+        deviations += [abs(hausdorff(C[t], C[s]) - abs(t - s) * d) / H
+                       for t, s in ((0.25, 0.5), (0.25, 0.75), (0.5, 0.75))]
+        artifacts += sum(len(pinholes(C[t], ga, gb, t)) for t in WEIGHTS)
+    dev = np.array(deviations)
+    print()
+    print(f"random pairs: {count}, averages: {3 * count}, comparisons: {dev.size}")
+    print(f"metric property |haus(C_t, C_s) - |t-s| haus(A, B)|: max {dev.max():.2f} px, "
+          f"99th percentile {np.percentile(dev, 99):.2f} px, over 2 px: {(dev > 2).sum()}")
+    print(f"artifact pinholes (holes under 4 px that a 4x finer average covers): {artifacts}")
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--size", type=int, default=1024)
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--properties", type=int, default=0)
+    args = parser.parse_args(argv)
+    speed(args.size, args.repeats)
+    if args.properties:
+        properties(args.properties)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,166 @@
+"""Regular pixel grids in physical units."""
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import InputError
+
+__all__ = ["Grid"]
+
+
+@dataclass(frozen=True)
+class Grid:
+    """A regular pixel grid in array order.
+
+    Parameters
+    ----------
+    shape : (2,) tuple of int
+        ``(ny, nx)``, rows then columns.
+    spacing : (2,) tuple of float
+        ``(dy, dx)``, the pixel size in physical units along y and x.
+        Anisotropic spacing is allowed.
+    origin : (2,) tuple of float
+        ``(y0, x0)``, the physical position of the centre of pixel ``[0, 0]``.
+
+    Notes
+    -----
+    Pixel ``[i, j]`` has its centre at ``x = x0 + j * dx``,
+    ``y = y0 + i * dy``. Sets on a grid are sampled at pixel centres.
+
+    Examples
+    --------
+    >>> g = Grid.covering((0, 0, 1, 2), 0.1, margin=0)
+    >>> g.shape, g.spacing
+    ((21, 11), (0.1, 0.1))
+    """
+
+    shape: tuple
+    spacing: tuple
+    origin: tuple = (0.0, 0.0)
+
+    def __post_init__(self):
+        shape = tuple(self.shape)
+        if len(shape) != 2 or not all(isinstance(n, (int, np.integer)) and n >= 1 for n in shape):
+            raise InputError(f"Grid: shape must be two positive integers (ny, nx), got {self.shape!r}")
+        spacing = _pair(self.spacing, "spacing")
+        origin = _pair(self.origin, "origin")
+        if not all(s > 0 for s in spacing):
+            raise InputError(f"Grid: spacing must be positive, got {self.spacing!r}")
+        object.__setattr__(self, "shape", (int(shape[0]), int(shape[1])))
+        object.__setattr__(self, "spacing", spacing)
+        object.__setattr__(self, "origin", origin)
+
+    @classmethod
+    def covering(cls, bounds, pixel_size, *, margin=None):
+        """The grid that covers ``bounds`` at ``pixel_size``, with a margin.
+
+        Parameters
+        ----------
+        bounds : (4,) tuple of float
+            ``(xmin, ymin, xmax, ymax)``, as shapely's ``bounds``.
+        pixel_size : float or (2,) tuple of float
+            One size for both axes, or ``(dy, dx)``.
+        margin : float, optional
+            Physical margin added on every side; default two pixels, so that
+            every set drawn inside ``bounds`` has an empty border (marching
+            cubes needs it to close surfaces).
+
+        Returns
+        -------
+        Grid
+            Pixel centres lie on multiples of the pixel size, so grids built
+            from different bounds at the same pixel size share their centres.
+        """
+        dy, dx = _pair(pixel_size if np.ndim(pixel_size) else (pixel_size, pixel_size), "pixel_size")
+        if not (dy > 0 and dx > 0):
+            raise InputError(f"Grid.covering: pixel_size must be positive, got {pixel_size!r}")
+        xmin, ymin, xmax, ymax = _bounds(bounds)
+        if margin is None:
+            mx, my = 2 * dx, 2 * dy
+        else:
+            margin = float(margin)
+            if not (math.isfinite(margin) and margin >= 0):
+                raise InputError(f"Grid.covering: margin must be finite and >= 0, got {margin!r}")
+            mx = my = margin
+        # Snap to the lattice of pixel-size multiples; tiny slack keeps a
+        # bound that is itself a multiple from rounding onto the next pixel.
+        j0 = math.floor((xmin - mx) / dx + 1e-9)
+        j1 = math.ceil((xmax + mx) / dx - 1e-9)
+        i0 = math.floor((ymin - my) / dy + 1e-9)
+        i1 = math.ceil((ymax + my) / dy - 1e-9)
+        return cls((i1 - i0 + 1, j1 - j0 + 1), (dy, dx), (i0 * dy, j0 * dx))
+
+    @property
+    def x(self):
+        """x : (nx,) float64, the x of every pixel column centre."""
+        return self.origin[1] + self.spacing[1] * np.arange(self.shape[1])
+
+    @property
+    def y(self):
+        """y : (ny,) float64, the y of every pixel row centre."""
+        return self.origin[0] + self.spacing[0] * np.arange(self.shape[0])
+
+    @property
+    def pixel_area(self):
+        """float, the area of one pixel."""
+        return self.spacing[0] * self.spacing[1]
+
+    @property
+    def bounds(self):
+        """(4,) tuple of float, ``(xmin, ymin, xmax, ymax)`` of the pixel squares."""
+        (dy, dx), (y0, x0), (ny, nx) = self.spacing, self.origin, self.shape
+        return (x0 - dx / 2, y0 - dy / 2, x0 + (nx - 0.5) * dx, y0 + (ny - 0.5) * dy)
+
+    def to_index(self, x, y):
+        """Fractional pixel indices ``(i, j)`` of physical points.
+
+        Parameters
+        ----------
+        x, y : array_like of float
+
+        Returns
+        -------
+        i, j : ndarray of float64
+        """
+        return ((np.asarray(y, dtype=np.float64) - self.origin[0]) / self.spacing[0],
+                (np.asarray(x, dtype=np.float64) - self.origin[1]) / self.spacing[1])
+
+    def to_xy(self, i, j):
+        """Physical ``(x, y)`` of (fractional) pixel indices.
+
+        Parameters
+        ----------
+        i, j : array_like of float
+
+        Returns
+        -------
+        x, y : ndarray of float64
+        """
+        return (self.origin[1] + np.asarray(j, dtype=np.float64) * self.spacing[1],
+                self.origin[0] + np.asarray(i, dtype=np.float64) * self.spacing[0])
+
+    def nbytes(self, itemsize=1):
+        """Bytes of one array on this grid with elements of ``itemsize`` bytes."""
+        return self.shape[0] * self.shape[1] * itemsize
+
+
+def _pair(value, name):
+    try:
+        a, b = (float(v) for v in value)
+    except (TypeError, ValueError):
+        raise InputError(f"Grid: {name} must be a pair of numbers, got {value!r}") from None
+    if not (math.isfinite(a) and math.isfinite(b)):
+        raise InputError(f"Grid: {name} must be finite, got {value!r}")
+    return (a, b)
+
+
+def _bounds(bounds):
+    try:
+        xmin, ymin, xmax, ymax = (float(v) for v in bounds)
+    except (TypeError, ValueError):
+        raise InputError(f"Grid.covering: bounds must be (xmin, ymin, xmax, ymax), got {bounds!r}") from None
+    if not all(math.isfinite(v) for v in (xmin, ymin, xmax, ymax)) or xmin > xmax or ymin > ymax:
+        raise InputError(f"Grid.covering: bounds must be finite with min <= max, got {bounds!r}")
+    return xmin, ymin, xmax, ymax

@@ -1,0 +1,233 @@
+"""2D cross-sections: compact sets sampled on a pixel grid.
+
+A :class:`Section` is the set of pixel centres of a :class:`~reconstruct.Grid`
+where its mask is true. Polygons come in by pixel-centre inclusion and go
+out as the marching-squares contour at level 1/2, which separates inside
+from outside centres; so the round trip polygon -> section -> polygon ->
+section is exact, and the outgoing polygon keeps holes and islands.
+"""
+
+import numpy as np
+import shapely
+from scipy import ndimage as ndi
+from skimage import measure
+
+from .errors import InputError
+from .grid import Grid
+
+__all__ = ["Section"]
+
+# Foreground is 4-connected and background 8-connected, the pairing that
+# makes components and holes of a pixel set well defined, and the one
+# marching squares uses with ``fully_connected="low"``.
+_FOREGROUND = ndi.generate_binary_structure(2, 1)
+_BACKGROUND = ndi.generate_binary_structure(2, 2)
+
+
+class Section:
+    """A compact set in a plane, sampled at the pixel centres of a grid.
+
+    Parameters
+    ----------
+    mask : (ny, nx) bool
+        True at the pixel centres that belong to the set. Integer arrays of
+        zeros and ones are accepted.
+    grid : Grid
+        The grid; ``mask.shape`` must equal ``grid.shape``.
+
+    Notes
+    -----
+    Empty sections are legal values; the metric average refuses them.
+    Sections are immutable (the mask is a read-only copy).
+    """
+
+    __slots__ = ("_mask", "_grid")
+
+    def __init__(self, mask, grid):
+        if not isinstance(grid, Grid):
+            raise InputError(f"Section: grid must be a Grid, got {type(grid).__name__}")
+        m = np.asarray(mask)
+        if m.dtype != bool:
+            if m.dtype.kind not in "iu" or (m.size and not np.isin(m, (0, 1)).all()):
+                raise InputError(f"Section: mask must be boolean (or 0/1 integers), got dtype {m.dtype}")
+            m = m.astype(bool)
+        if m.shape != grid.shape:
+            raise InputError(f"Section: mask shape {m.shape} does not match the grid shape {grid.shape}")
+        m = m.copy()
+        m.flags.writeable = False
+        self._mask = m
+        self._grid = grid
+
+    @classmethod
+    def _wrap(cls, mask, grid):
+        """Take ownership of a freshly computed bool mask, without checks."""
+        obj = cls.__new__(cls)
+        mask.flags.writeable = False
+        obj._mask = mask
+        obj._grid = grid
+        return obj
+
+    @classmethod
+    def from_geometry(cls, geom, grid):
+        """Rasterise a shapely polygon by pixel-centre inclusion.
+
+        Parameters
+        ----------
+        geom : shapely Polygon, MultiPolygon or GeometryCollection of them
+            In physical ``(x, y)``; holes and islands inside holes are kept
+            and ring winding does not matter. Points on the boundary are in
+            (sections are closed sets).
+        grid : Grid
+
+        Returns
+        -------
+        Section
+
+        Raises
+        ------
+        ValueError
+            If ``geom`` is not polygonal or not valid (the message gives
+            shapely's reason, e.g. a self-intersection and where).
+        """
+        if not isinstance(geom, shapely.Geometry):
+            raise InputError(f"Section.from_geometry: expected a shapely geometry, got {type(geom).__name__}")
+        mask = np.zeros(grid.shape, dtype=bool)
+        if geom.is_empty:
+            return cls._wrap(mask, grid)
+        polygonal = shapely.get_type_id(shapely.get_parts(geom))
+        if not np.isin(polygonal, (3, 6)).all():
+            raise InputError(f"Section.from_geometry: expected polygons, got a {geom.geom_type}")
+        if not geom.is_valid:
+            raise InputError(f"Section.from_geometry: invalid polygon: {shapely.is_valid_reason(geom)}")
+        xmin, ymin, xmax, ymax = geom.bounds
+        i0, j0 = grid.to_index(xmin, ymin)
+        i1, j1 = grid.to_index(xmax, ymax)
+        rows = slice(max(0, int(np.floor(i0))), min(grid.shape[0], int(np.ceil(i1)) + 1))
+        cols = slice(max(0, int(np.floor(j0))), min(grid.shape[1], int(np.ceil(j1)) + 1))
+        if rows.start >= rows.stop or cols.start >= cols.stop:
+            return cls._wrap(mask, grid)
+        x, y = grid.to_xy(np.arange(rows.start, rows.stop)[:, None], np.arange(cols.start, cols.stop)[None, :])
+        shapely.prepare(geom)
+        mask[rows, cols] = shapely.intersects_xy(geom, x, y)
+        return cls._wrap(mask, grid)
+
+    @property
+    def mask(self):
+        """mask : (ny, nx) bool, read-only."""
+        return self._mask
+
+    @property
+    def grid(self):
+        """grid : Grid."""
+        return self._grid
+
+    @property
+    def is_empty(self):
+        """bool, whether no pixel belongs to the set."""
+        return not self._mask.any()
+
+    def area(self):
+        """Area in physical units: the number of pixels times the pixel area.
+
+        Returns
+        -------
+        float
+        """
+        return float(np.count_nonzero(self._mask)) * self._grid.pixel_area
+
+    @property
+    def bounds(self):
+        """(4,) tuple of float, ``(xmin, ymin, xmax, ymax)`` of the pixel squares.
+
+        All NaN for an empty section, as shapely does.
+        """
+        rows = np.flatnonzero(self._mask.any(axis=1))
+        if rows.size == 0:
+            return (np.nan,) * 4
+        cols = np.flatnonzero(self._mask.any(axis=0))
+        (dy, dx), (y0, x0) = self._grid.spacing, self._grid.origin
+        return (x0 + (cols[0] - 0.5) * dx, y0 + (rows[0] - 0.5) * dy,
+                x0 + (cols[-1] + 0.5) * dx, y0 + (rows[-1] + 0.5) * dy)
+
+    def n_components(self):
+        """Number of connected components (4-connected pixels).
+
+        Returns
+        -------
+        int
+        """
+        return int(ndi.label(self._mask, structure=_FOREGROUND)[1])
+
+    def holes(self):
+        """Components of the complement that do not touch the grid border.
+
+        Returns
+        -------
+        sizes : (h,) int64
+            Number of pixels in each hole (8-connected background).
+        """
+        labels, n = ndi.label(~self._mask, structure=_BACKGROUND)
+        if n == 0:
+            return np.zeros(0, dtype=np.int64)
+        border = np.unique(np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]]))
+        sizes = np.bincount(labels.ravel(), minlength=n + 1)
+        inner = np.setdiff1d(np.arange(1, n + 1), border)
+        return sizes[inner]
+
+    def to_geometry(self):
+        """The section as polygons: the marching-squares contour at level 1/2.
+
+        Returns
+        -------
+        shapely Polygon or MultiPolygon
+            Valid, with holes and islands kept, in physical ``(x, y)``; an
+            empty Polygon for an empty section. Its boundary passes halfway
+            between inside and outside pixel centres, so
+            ``Section.from_geometry(S.to_geometry(), S.grid) == S``.
+        """
+        if self.is_empty:
+            return shapely.Polygon()
+        padded = np.pad(self._mask, 1).astype(np.float32)
+        contours = measure.find_contours(padded, 0.5, fully_connected="low")
+        rings = []
+        for c in contours:
+            x, y = self._grid.to_xy(c[:, 0] - 1.0, c[:, 1] - 1.0)
+            rings.append(shapely.linearrings(np.column_stack([x, y])))
+        return _nest_rings(rings, tolerance=0.05 * min(self._grid.spacing))
+
+    def __eq__(self, other):
+        if not isinstance(other, Section):
+            return NotImplemented
+        return self._grid == other._grid and np.array_equal(self._mask, other._mask)
+
+    def __hash__(self):
+        return hash((self._grid, self._mask.tobytes()))
+
+    def __repr__(self):
+        n = np.count_nonzero(self._mask)
+        return f"Section({n} of {self._mask.size} pixels, area={self.area():.6g}, grid={self._grid!r})"
+
+    def _check_compatible(self, other, name):
+        if self._grid != other._grid:
+            raise InputError(f"{name}: sections are on different grids ({self._grid} and {other._grid})")
+
+
+def _nest_rings(rings, tolerance):
+    """Polygons from disjoint closed rings, by depth.
+
+    A ring inside an even number of rings is a shell; inside an odd number,
+    a hole of the smallest ring around it. Rings from marching squares
+    never cross, so one vertex tells what contains a ring.
+    """
+    # Drop the collinear midpoints of straight runs; the tolerance is far
+    # below the 0.35 pixel clearance between the contour and any centre.
+    rings = shapely.simplify(np.array(rings), tolerance)
+    polys = shapely.polygons(rings)
+    inner, outer = shapely.STRtree(polys).query(shapely.get_point(rings, 0), predicate="within")
+    depth = np.bincount(inner, minlength=len(polys))
+    holes = {k: [] for k in np.flatnonzero(depth % 2 == 0)}
+    for k, o in zip(inner, outer):
+        if depth[k] % 2 == 1 and depth[o] == depth[k] - 1:
+            holes[o].append(rings[k])
+    parts = sorted((shapely.Polygon(rings[k], h) for k, h in holes.items()), key=lambda p: -p.area)
+    return parts[0] if len(parts) == 1 else shapely.MultiPolygon(parts)

@@ -1,0 +1,211 @@
+"""The 2D metric average of Sections, against analytic shapes and properties.
+
+Tolerances are stated in pixels h of the grid. The continuous answers:
+the metric average of two concentric annuli (radii r1 < R1, r2 < R2) is
+the annulus with radii (t r1 + (1-t) r2, t R1 + (1-t) R2), and the same
+holds for the survey shell's half-annuli.
+"""
+
+import numpy as np
+import pytest
+from scipy import ndimage as ndi
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.spatial.distance import directed_hausdorff as brute_directed
+from shapely.geometry import MultiPolygon, Point, box
+
+from _shapes import annulus, annulus_perimeter, disk, half_annulus, random_blob_with_holes, random_star
+from reconstruct import Grid, Section, directed_hausdorff, hausdorff, metric_average, minkowski_average
+
+H = 0.01
+GRID = Grid.covering((-1.0, -1.0, 1.0, 1.0), H)
+WEIGHTS = (0.25, 0.5, 0.75)
+
+# (r1, R1, r2, R2): overlapping, nested, disks, B inside A's hole (the
+# average then has a hole neither operand has there), A inside B's hole,
+# a thin difference of radii, a hole against a disk.
+ANNULI = [
+    (0.3, 0.8, 0.5, 0.9),
+    (0.2, 0.5, 0.4, 0.95),
+    (0.0, 0.5, 0.0, 0.9),
+    (0.6, 0.7, 0.1, 0.3),
+    (0.1, 0.35, 0.45, 0.9),
+    (0.15, 0.6, 0.35, 0.7),
+    (0.0, 0.334, 0.0, 0.321),
+    (0.3, 0.685, 0.0, 0.081),
+    (0.05, 0.46, 0.2, 0.41),
+]
+
+
+def sec(geom, grid=GRID):
+    return Section.from_geometry(geom, grid)
+
+
+@pytest.mark.parametrize("radii", ANNULI)
+@pytest.mark.parametrize("t", WEIGHTS)
+def test_average_of_concentric_annuli(radii, t):
+    r1, R1, r2, R2 = radii
+    C = metric_average(sec(annulus(r1, R1)), sec(annulus(r2, R2)), t)
+    r, R = t * r1 + (1 - t) * r2, t * R1 + (1 - t) * R2
+    assert hausdorff(C, sec(annulus(r, R))) <= 1.5 * H
+    # no drift: neither eroded nor dilated, to a quarter pixel on average
+    assert abs(C.area() - np.pi * (R * R - r * r)) <= 0.25 * H * annulus_perimeter(r, R)
+    # gap-free: exactly the one hole of the annulus, no pinholes
+    assert len(C.holes()) == (1 if r > 0 else 0)
+
+
+@pytest.mark.parametrize("radii", ANNULI[:4])
+def test_annuli_on_an_anisotropic_grid(radii):
+    grid = Grid.covering((-1.0, -1.0, 1.0, 1.0), (0.008, 0.012))
+    r1, R1, r2, R2 = radii
+    for t in WEIGHTS:
+        C = metric_average(sec(annulus(r1, R1), grid), sec(annulus(r2, R2), grid), t)
+        r, R = t * r1 + (1 - t) * r2, t * R1 + (1 - t) * R2
+        assert hausdorff(C, sec(annulus(r, R), grid)) <= 1.5 * 0.012
+
+
+@pytest.mark.parametrize("x1, x2", [(0.0, 0.125), (0.125, 0.25), (0.5, 0.625), (0.0, 0.5), (0.75, 0.875)])
+def test_average_of_shell_half_annuli(x1, x2):
+    # F(x) = {(y, z): z <= 0, 1 - x^2 <= y^2 + z^2 <= 1.2 - x^2}
+    grid = Grid.covering((-1.15, -1.15, 1.15, 0.05), H)
+    radii = lambda x: (np.sqrt(1 - x * x), np.sqrt(1.2 - x * x))  # noqa: E731
+    (ra, Ra), (rb, Rb) = radii(x1), radii(x2)
+    A, B = sec(half_annulus(ra, Ra), grid), sec(half_annulus(rb, Rb), grid)
+    for t in WEIGHTS:
+        expected = sec(half_annulus(t * ra + (1 - t) * rb, t * Ra + (1 - t) * Rb), grid)
+        assert hausdorff(metric_average(A, B, t), expected) <= 1.5 * H
+
+
+def test_no_drift_along_a_chain_of_averages():
+    # C_{k+1} = C_k (+)_1/2 R_{k+1}, as subdivision averages its own output
+    radii = [(0.2 + 0.02 * k, 0.6 + 0.015 * k) for k in range(11)]
+    C = sec(annulus(*radii[0]))
+    r, R = radii[0]
+    for rk, Rk in radii[1:]:
+        C = metric_average(C, sec(annulus(rk, Rk)), 0.5)
+        r, R = 0.5 * r + 0.5 * rk, 0.5 * R + 0.5 * Rk
+        assert abs(C.area() - np.pi * (R * R - r * r)) <= 0.25 * H * annulus_perimeter(r, R)
+    assert hausdorff(C, sec(annulus(r, R))) <= 1.5 * H
+
+
+def random_pair(seed, shape=random_blob_with_holes):
+    rng = np.random.default_rng(seed)
+    return sec(shape(rng)), sec(shape(rng))
+
+
+def fine_grid(grid, k=4):
+    """The grid with k x k sub-pixels in every pixel of ``grid``."""
+    (dy, dx), (y0, x0) = grid.spacing, grid.origin
+    return Grid((grid.shape[0] * k, grid.shape[1] * k), (dy / k, dx / k),
+                (y0 - dy * (k - 1) / (2 * k), x0 - dx * (k - 1) / (2 * k)))
+
+
+def pinholes(C, geom_a, geom_b, t, k=4):
+    """Holes of C under 4 pixels that are not in the metric average at all.
+
+    The metric average has genuine thin holes and cracks (a hole or a bay
+    of A covered by B has a child scaled by t about its medial axis, which
+    tapers below a pixel somewhere). A small hole is a gap of the
+    discretisation when the same average computed on a k times finer grid
+    covers every one of its sub-pixels.
+    """
+    labels, n = ndi.label(~C.mask, structure=np.ones((3, 3)))
+    sizes = np.bincount(labels.ravel(), minlength=n + 1)
+    small = [q for q in range(1, n + 1) if sizes[q] < 4]
+    if not small:
+        return []
+    fine = fine_grid(C.grid, k)
+    F = metric_average(Section.from_geometry(geom_a, fine), Section.from_geometry(geom_b, fine), t).mask
+    covered = F.reshape(C.grid.shape[0], k, C.grid.shape[1], k).all(axis=(1, 3))
+    return [q for q in small if covered[labels == q].all()]
+
+
+# Derandomised so that CI sees the same cases every run; the rate over many
+# more cases is measured by benchmarks/bench_sections.py --properties.
+@pytest.mark.slow
+@settings(max_examples=100, deadline=None, derandomize=True)
+@given(st.integers(0, 2**32 - 1))
+def test_metric_property_and_no_pinholes_on_random_polygons(seed):
+    rng = np.random.default_rng(seed)
+    geom_a, geom_b = random_blob_with_holes(rng), random_blob_with_holes(rng)
+    A, B = sec(geom_a), sec(geom_b)
+    d = hausdorff(A, B)
+    C = {t: metric_average(A, B, t) for t in WEIGHTS}
+    for t, s in ((0.25, 0.5), (0.25, 0.75), (0.5, 0.75)):
+        assert abs(hausdorff(C[t], C[s]) - abs(t - s) * d) <= 2 * H
+    for t in WEIGHTS:
+        assert pinholes(C[t], geom_a, geom_b, t) == []
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.booleans())
+def test_intersection_is_kept_exactly(seed, sharp):
+    A, B = random_pair(seed, random_star if sharp else random_blob_with_holes)
+    for t in WEIGHTS:
+        C = metric_average(A, B, t)
+        assert not np.any(A.mask & B.mask & ~C.mask)
+
+
+def test_ends_and_identity():
+    A, B = sec(annulus(0.2, 0.6)), sec(disk(0.4, (0.1, 0.0)))
+    assert metric_average(A, B, 0.0) is B
+    assert metric_average(A, B, 1.0) is A
+    same = Section(A.mask, GRID)
+    assert metric_average(A, same, 0.3) == A
+
+
+def test_empty_and_mismatched_sections_are_refused():
+    A = sec(disk(0.3))
+    empty = sec(Point(5, 5).buffer(0.1))
+    assert empty.is_empty
+    with pytest.raises(ValueError, match="metric average with an empty section is not defined"):
+        metric_average(A, empty, 0.5)
+    other = Section.from_geometry(disk(0.3), Grid.covering((-1, -1, 1, 1), 0.02))
+    with pytest.raises(ValueError, match="sections are on different grids"):
+        metric_average(A, other, 0.5)
+
+
+def test_hausdorff_against_brute_force():
+    A, B = random_pair(7, random_star)
+    pa = np.column_stack(GRID.to_xy(*np.nonzero(A.mask)))
+    pb = np.column_stack(GRID.to_xy(*np.nonzero(B.mask)))
+    assert directed_hausdorff(A, B) == pytest.approx(brute_directed(pa, pb)[0])
+    assert directed_hausdorff(B, A) == pytest.approx(brute_directed(pb, pa)[0])
+    assert hausdorff(A, B) == pytest.approx(max(brute_directed(pa, pb)[0], brute_directed(pb, pa)[0]))
+    empty = Section(np.zeros(GRID.shape, bool), GRID)
+    assert hausdorff(empty, empty) == 0.0 and hausdorff(A, empty) == float("inf")
+
+
+def test_minkowski_average_of_convex_sections():
+    A = sec(box(-0.6, -0.2, 0.2, 0.4))
+    B = sec(disk(0.3, (0.2, -0.1)))
+    for t in WEIGHTS:
+        # t A + (1-t) B: the box scaled by t, rounded by the disk scaled by 1-t
+        s = 1 - t
+        expected = box(-0.6 * t + 0.2 * s, -0.2 * t - 0.1 * s, 0.2 * t + 0.2 * s, 0.4 * t - 0.1 * s)
+        expected = sec(expected.buffer(0.3 * s, quad_segs=64))
+        assert hausdorff(minkowski_average(A, B, t), expected) <= 1.5 * H
+        # the metric average is a subset (here a proper one: in 2D it is not
+        # the Minkowski average even for convex sets)
+        C = metric_average(A, B, t)
+        assert directed_hausdorff(C, expected) <= 1.5 * H
+        assert C.area() < expected.area()
+
+
+def test_minkowski_averaging_convexifies_and_metric_averaging_does_not():
+    # Two disks side by side: repeated Minkowski averaging of F with itself
+    # fills in the notch between them (tends to co F); the metric average
+    # of F with itself is F.
+    F = sec(MultiPolygon([disk(0.3, (-0.45, 0.0)), disk(0.3, (0.45, 0.0))]))
+    hull = Section.from_geometry(F.to_geometry().convex_hull, GRID)
+    def uncovered(S):  # area of co(F) \ S
+        return np.count_nonzero(hull.mask & ~S.mask) * GRID.pixel_area
+
+    gaps = [uncovered(F)]
+    M = F
+    for _ in range(3):
+        M = minkowski_average(M, M, 0.5)
+        gaps.append(uncovered(M))
+    assert all(b < a for a, b in zip(gaps, gaps[1:]))
+    assert gaps[-1] < 0.05 * gaps[0]
+    assert metric_average(F, Section(F.mask, GRID), 0.5) == F

@@ -1,0 +1,106 @@
+"""Sections: rasterising polygons, polygonising masks, and their round trip."""
+
+import numpy as np
+import pytest
+import shapely
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from shapely.geometry import MultiPolygon, Polygon, box
+
+from _shapes import annulus, disk, random_blob_with_holes, random_star
+from reconstruct import Grid, Section
+
+H = 0.01
+GRID = Grid.covering((-1.2, -1.2, 1.2, 1.2), H)
+
+
+def target_with_island():
+    """A disk with a hole, and an island inside the hole (a MultiPolygon)."""
+    return MultiPolygon([annulus(0.5, 0.9), disk(0.25)])
+
+
+def test_pixel_centre_inclusion_matches_shapely():
+    geom = target_with_island()
+    S = Section.from_geometry(geom, GRID)
+    x, y = np.meshgrid(GRID.x, GRID.y)
+    np.testing.assert_array_equal(S.mask, shapely.intersects_xy(geom, x, y))
+    assert S.mask.dtype == bool and not S.mask.flags.writeable
+
+
+def test_winding_does_not_matter():
+    geom = annulus(0.3, 0.8)
+    reversed_ = Polygon(geom.exterior.coords[::-1], [r.coords[::-1] for r in geom.interiors])
+    assert Section.from_geometry(geom, GRID) == Section.from_geometry(reversed_, GRID)
+
+
+def test_boundary_points_are_inside():
+    g = Grid((5, 5), (1.0, 1.0), (0.0, 0.0))
+    S = Section.from_geometry(box(1, 1, 3, 3), g)
+    assert S.mask.sum() == 9  # the closed square holds its boundary centres
+
+
+def test_to_geometry_keeps_holes_and_islands():
+    S = Section.from_geometry(target_with_island(), GRID)
+    geom = S.to_geometry()
+    assert geom.is_valid
+    assert geom.geom_type == "MultiPolygon" and len(geom.geoms) == 2
+    assert sorted(len(p.interiors) for p in geom.geoms) == [0, 1]
+    assert S.n_components() == 2
+    assert len(S.holes()) == 1
+
+
+def test_area_bounds_and_empty():
+    S = Section.from_geometry(box(-0.5, -0.25, 0.5, 0.25), GRID)
+    assert S.area() == pytest.approx(101 * 51 * H * H)
+    np.testing.assert_allclose(S.bounds, (-0.505, -0.255, 0.505, 0.255))
+    E = Section.from_geometry(Polygon(), GRID)
+    assert E.is_empty and E.area() == 0.0
+    assert all(np.isnan(E.bounds))
+    assert E.to_geometry().is_empty
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.booleans())
+def test_round_trips(seed, sharp):
+    rng = np.random.default_rng(seed)
+    geom = random_star(rng) if sharp else random_blob_with_holes(rng)
+    S = Section.from_geometry(geom, GRID)
+    back = S.to_geometry()
+    assert back.is_valid
+    # section -> polygon -> section is exact
+    assert Section.from_geometry(back, GRID) == S
+    # polygon -> section -> polygon: under a pixel of area per unit of perimeter
+    assert geom.symmetric_difference(back).area / geom.length < H
+    # holes and islands survive: same number of rings of each kind
+    def rings(g):
+        parts = getattr(g, "geoms", [g])
+        return len(parts), sum(len(p.interiors) for p in parts)
+    # (the sharp stars taper to points, and a tip narrower than a pixel
+    # rasterises to loose pixels: their count is not the polygon's)
+    if not sharp:
+        assert rings(back) == rings(geom)
+
+
+@pytest.mark.parametrize(
+    "mask, message",
+    [
+        (np.zeros((3, 3), bool), "does not match the grid shape"),
+        (np.full(GRID.shape, 0.5), "mask must be boolean"),
+        (np.full(GRID.shape, 2), "mask must be boolean"),
+    ],
+)
+def test_bad_masks(mask, message):
+    with pytest.raises(ValueError, match=message):
+        Section(mask, GRID)
+
+
+def test_bad_geometries():
+    bowtie = Polygon([(0, 0), (1, 1), (1, 0), (0, 1)])
+    with pytest.raises(ValueError, match="invalid polygon: Self-intersection"):
+        Section.from_geometry(bowtie, GRID)
+    with pytest.raises(ValueError, match="expected polygons, got a LineString"):
+        Section.from_geometry(shapely.LineString([(0, 0), (1, 1)]), GRID)
+    with pytest.raises(ValueError, match="expected a shapely geometry"):
+        Section.from_geometry([(0, 0), (1, 0), (0, 1)], GRID)
+    with pytest.raises(ValueError, match="grid must be a Grid"):
+        Section(np.zeros((2, 2), bool), (2, 2))
