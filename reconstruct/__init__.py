@@ -10,6 +10,7 @@ from .errors import EmptySetError, InputError, MeshError, ReconstructError
 from .grid import Grid
 from .intervals import IntervalSet, cancel
 from .section import Section
+from .stack import SliceStack
 
 __version__ = "0.1.0"
 
@@ -17,6 +18,7 @@ __all__ = [
     "IntervalSet",
     "Grid",
     "Section",
+    "SliceStack",
     "cancel",
     "metric_average",
     "minkowski_average",

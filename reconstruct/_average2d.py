@@ -25,8 +25,10 @@ boundary, comes from smoothing:
   Euclidean distance to f and the direction from f are right instead.
   Pulling from the pixel centres themselves would shrink each average by
   (1-t) times the depth, and repeated averages would compound it.
-* **Membership** of the pulled point a is level 1/2 of the smoothed
-  indicator (bilinear), the same boundary the depths refer to. Where the
+* **Membership** of the pulled point a is level 1/2 of the indicator
+  smoothed by a narrower Gaussian (``PULL_MEMBER_SMOOTHING``; bilinear):
+  subdivision averages its own output, and a wider one would round every
+  corner off a little more at every level. Where the
   two parts meet (the seam), a sits on the side of A that faces B and both
   tests sit on a boundary; looking ``PULL_SEAM / t`` pixels further from B
   (where A continues) closes the seam, and on the far side of A the same
@@ -86,8 +88,10 @@ class _Boundary:
         level = mask.astype(np.float32)
         smooth = _gaussian(level, tol.PULL_SMOOTHING, spacing)
         wide = _gaussian(level, tol.PULL_NORMAL_SMOOTHING, spacing)
-        # Zero border: bilinear lookups outside the box read empty space.
-        self.smooth = np.pad(smooth, 1)
+        # Membership is read at a finer scale, which keeps corners (a
+        # repeated average would round them off at the scale of its
+        # smoothing). Zero border: lookups outside the box read empty space.
+        self.member = np.pad(_gaussian(level, tol.PULL_MEMBER_SMOOTHING, spacing), 1)
 
         # Only centres with a 4-neighbour outside can be nearest to a point
         # outside the set.
@@ -126,7 +130,7 @@ class _Boundary:
         j0 = np.clip(np.floor(pj).astype(np.intp) + 1, 0, nx)
         fi = np.clip(pi + 1 - i0, 0, 1).astype(np.float32)
         fj = np.clip(pj + 1 - j0, 0, 1).astype(np.float32)
-        s = self.smooth
+        s = self.member
         top = s[i0, j0] * (1 - fj) + s[i0, j0 + 1] * fj
         bottom = s[i0 + 1, j0] * (1 - fj) + s[i0 + 1, j0 + 1] * fj
         return top * (1 - fi) + bottom * fi >= level

@@ -21,6 +21,11 @@ PULL_SMOOTHING = 1.5
 #: and curvature of the boundary pixels.
 PULL_NORMAL_SMOOTHING = 3.0
 
+#: 2D metric average, in pixels: the Gaussian whose level 1/2 decides
+#: membership of a pulled point; narrower than PULL_SMOOTHING, because a
+#: repeated average would round corners off at the scale of this one.
+PULL_MEMBER_SMOOTHING = 0.75
+
 #: 2D metric average: a boundary pixel whose smoothed boundary curves by
 #: at least this much per pixel (curvature times pixel size) is a corner.
 PULL_CORNER_CURVATURE = 0.15

@@ -1,0 +1,238 @@
+"""Stacks of parallel sections: a set-valued function of z."""
+
+import math
+import numbers
+
+import numpy as np
+
+from .average import metric_average
+from .errors import InputError
+from .section import Section
+from .subdivision import refine_run, scheme_degree
+
+__all__ = ["SliceStack"]
+
+
+def _is_empty(s):
+    return s is None or bool(getattr(s, "is_empty", False))
+
+
+class SliceStack:
+    """Sections at increasing z: the samples F(z_i) of a set-valued function.
+
+    Parameters
+    ----------
+    z : (n,) array_like of float
+        Strictly increasing positions in physical units; the spacing may be
+        uneven.
+    sections : sequence of length n
+        One set per z, all of one kind: :class:`~reconstruct.Section` (all on
+        one grid), :class:`~reconstruct.IntervalSet`, numbers or points.
+        Empty sections (an empty Section, or None) mark where the object is
+        absent: they split the stack into runs.
+
+    Raises
+    ------
+    ValueError
+        On NaN, infinite, unsorted or repeated z, a length mismatch, mixed
+        kinds or mixed grids; the message gives the offending index.
+    """
+
+    __slots__ = ("_z", "_sections", "_grid")
+
+    def __init__(self, z, sections):
+        try:
+            z = np.array(z, dtype=np.float64).reshape(-1)
+        except (TypeError, ValueError):
+            raise InputError("SliceStack: z must be a sequence of numbers") from None
+        sections = list(sections)
+        if len(sections) != z.size:
+            raise InputError(f"SliceStack: {z.size} z values but {len(sections)} sections")
+        if z.size == 0:
+            raise InputError("SliceStack: no sections")
+        bad = np.flatnonzero(~np.isfinite(z))
+        if bad.size:
+            i = int(bad[0])
+            raise InputError(f"SliceStack: z[{i}] is {float(z[i])!r}; z must be finite")
+        steps = np.flatnonzero(np.diff(z) <= 0)
+        if steps.size:
+            i = int(steps[0]) + 1
+            word = "repeats" if z[i] == z[i - 1] else "is below"
+            raise InputError(
+                f"SliceStack: z[{i}] = {float(z[i])!r} {word} z[{i - 1}] = {float(z[i - 1])!r}; z must be strictly increasing"
+            )
+        kinds = {_kind(s) for s in sections if s is not None}
+        if len(kinds) > 1:
+            first = next(s for s in sections if s is not None)
+            i = next(k for k, s in enumerate(sections) if s is not None and _kind(s) != _kind(first))
+            raise InputError(f"SliceStack: sections[{i}] is a {_kind(sections[i])}, sections[0] a {_kind(first)}")
+        grid = None
+        for i, s in enumerate(sections):
+            if isinstance(s, Section):
+                if grid is None:
+                    grid = s.grid
+                elif s.grid != grid:
+                    raise InputError(f"SliceStack: sections[{i}] (z = {float(z[i])!r}) is on a different grid")
+        z.flags.writeable = False
+        self._z = z
+        self._sections = tuple(sections)
+        self._grid = grid
+
+    @property
+    def z(self):
+        """z : (n,) float64, the positions (read-only)."""
+        return self._z
+
+    @property
+    def sections(self):
+        """tuple of length n, the sets (None or empty Sections where absent)."""
+        return self._sections
+
+    @property
+    def grid(self):
+        """Grid or None, the grid of the Sections."""
+        return self._grid
+
+    def __len__(self):
+        return len(self._sections)
+
+    def __iter__(self):
+        return zip(self._z.tolist(), self._sections)
+
+    def __repr__(self):
+        return (f"SliceStack({len(self)} sections, z in [{self._z[0]:.6g}, {self._z[-1]:.6g}], "
+                f"{len(self.runs())} run(s))")
+
+    def runs(self):
+        """Index ranges of the runs of consecutive non-empty sections.
+
+        Returns
+        -------
+        list of (start, stop) tuples
+            ``sections[start:stop]`` are non-empty.
+        """
+        out, start = [], None
+        for i, s in enumerate(self._sections):
+            if _is_empty(s):
+                if start is not None:
+                    out.append((start, i))
+                start = None
+            elif start is None:
+                start = i
+        if start is not None:
+            out.append((start, len(self._sections)))
+        return out
+
+    def refine(self, scheme="chaikin", levels=3, *, degree=None, average=metric_average, ends="interpolate"):
+        """Refine the stack by a spline subdivision scheme of metric averages.
+
+        Parameters
+        ----------
+        scheme : str, optional
+            ``"linear"``, ``"chaikin"`` (default) or ``"bspline<m>"``.
+        levels : int, optional
+            Number of refinement steps (default 3).
+        degree : int, optional
+            The spline degree m instead of a scheme name.
+        average : callable, optional
+            ``average(A, B, t)``: :func:`~reconstruct.metric_average`
+            (default) or e.g. :func:`~reconstruct.minkowski_average`.
+        ends : {"interpolate", "shrink"}, optional
+            ``"interpolate"`` (default) keeps the first and last section of
+            every run, and the run spans exactly their z; ``"shrink"`` is
+            the paper's plain scheme, whose range shrinks at each level.
+
+        Returns
+        -------
+        SliceStack
+            Every refined set with the z carried through the same averages;
+            the empty input sections are kept, between the refined runs.
+
+        Notes
+        -----
+        A metric average with an empty set is not defined, so every run of
+        non-empty sections is refined on its own (see :meth:`runs`).
+        """
+        m = scheme_degree(scheme, degree)
+        if isinstance(levels, bool) or not isinstance(levels, numbers.Integral) or levels < 0:
+            raise InputError(f"levels must be a non-negative integer, got {levels!r}")
+        z_out, s_out = [], []
+        previous = 0
+        for start, stop in self.runs():
+            z_out += self._z[previous:start].tolist()
+            s_out += list(self._sections[previous:start])
+            zr, sr = refine_run(self._z[start:stop], self._sections[start:stop], m, int(levels),
+                                average=average, ends=ends)
+            z_out += zr
+            s_out += sr
+            previous = stop
+        z_out += self._z[previous:].tolist()
+        s_out += list(self._sections[previous:])
+        return SliceStack(z_out, s_out)
+
+    def at(self, z):
+        """The section at any z in range, by the metric piecewise-linear
+        interpolant between the two neighbouring sets.
+
+        ``F(z) = F_i ⊕_λ F_{i+1}`` with ``λ = (z_{i+1} - z) / (z_{i+1} - z_i)``
+        (the survey's F^k(t), §6). Between a set and an empty section the
+        object is absent: the result is empty (None, or an empty Section).
+
+        Parameters
+        ----------
+        z : float
+
+        Returns
+        -------
+        set
+            Of the stack's kind.
+
+        Raises
+        ------
+        ValueError
+            If z is outside [z_first, z_last] or not a number.
+        """
+        try:
+            z = float(z)
+        except (TypeError, ValueError):
+            raise InputError(f"SliceStack.at: z must be a number, got {z!r}") from None
+        lo, hi = self._z[0], self._z[-1]
+        if not (lo <= z <= hi) or math.isnan(z):
+            raise InputError(f"SliceStack.at: z = {z!r} is outside the stack's range [{float(lo)!r}, {float(hi)!r}]")
+        i = int(np.searchsorted(self._z, z, side="right")) - 1
+        if self._z[i] == z:
+            return self._sections[i]
+        a, b = self._sections[i], self._sections[i + 1]
+        if _is_empty(a) or _is_empty(b):
+            return self._empty()
+        lam = (self._z[i + 1] - z) / (self._z[i + 1] - self._z[i])
+        return metric_average(a, b, lam)
+
+    def _empty(self):
+        if self._grid is not None:
+            return Section(np.zeros(self._grid.shape, bool), self._grid)
+        return None
+
+    def distances(self):
+        """Hausdorff distance between every pair of consecutive sets in a run.
+
+        Returns
+        -------
+        (n - 1,) float64
+            NaN where one of the two is empty.
+        """
+        from .average import hausdorff
+
+        out = np.full(max(len(self) - 1, 0), np.nan)
+        for i, (a, b) in enumerate(zip(self._sections, self._sections[1:])):
+            if not (_is_empty(a) or _is_empty(b)):
+                out[i] = hausdorff(a, b)
+        return out
+
+
+def _kind(s):
+    if isinstance(s, numbers.Real):
+        return "number"
+    if isinstance(s, np.ndarray):
+        return "point"
+    return type(s).__name__

@@ -1,0 +1,125 @@
+"""Spline subdivision schemes written as repeated binary averages.
+
+Dyn and Farkhi's survey (§6, eqs. 14–18): one step of the degree-m spline
+scheme is one linear refinement
+
+    F_{2i} = F_i,   F_{2i+1} = F_i ⊕_{1/2} F_{i+1}                  (17)
+
+followed by m − 1 rounds of averaging consecutive pairs
+
+    F_{i+1/2} = F_i ⊕_{1/2} F_{i+1}.                                (18)
+
+With numbers this is the classic scheme (m = 1 linear, m = 2 Chaikin, and
+so on, converging to the uniform B-spline of degree m); with the metric
+average it refines sets without convexifying them. The position of every
+set (its z) is carried through the same averages, so uneven spacing is
+followed exactly.
+
+Ends. The plain scheme loses m − 1 sets at each end per step (its range
+shrinks toward the interior). The default, endpoint-interpolating variant
+pads the first and last set with m − 1 copies once: copies average to
+themselves, so they reproduce at every level, and the degree-m B-spline
+with an m-fold end control point passes through it. The result spans
+exactly [z_first, z_last] and keeps the end sets.
+
+Every level is computed from the previous one only; within a level, each
+averaging round replaces the previous round. At most two rounds are alive.
+"""
+
+import re
+
+from .average import metric_average
+from .errors import InputError
+
+__all__ = ["scheme_degree", "refine_run"]
+
+_NAMES = {"linear": 1, "chaikin": 2}
+
+
+def scheme_degree(scheme="chaikin", degree=None):
+    """The spline degree m of a scheme name (or of an explicit degree).
+
+    Parameters
+    ----------
+    scheme : str
+        ``"linear"`` (m = 1), ``"chaikin"`` (m = 2) or ``"bspline<m>"``.
+    degree : int, optional
+        An explicit degree, which must agree with ``scheme`` if both are
+        given by the caller.
+
+    Returns
+    -------
+    int
+    """
+    if degree is not None:
+        if isinstance(degree, bool) or not isinstance(degree, int) or degree < 1:
+            raise InputError(f"degree must be a positive integer, got {degree!r}")
+        return degree
+    if scheme in _NAMES:
+        return _NAMES[scheme]
+    match = re.fullmatch(r"bspline([1-9][0-9]*)", str(scheme))
+    if match:
+        return int(match.group(1))
+    raise InputError(
+        f"unknown scheme {scheme!r}: use 'linear', 'chaikin', 'bspline<m>' (e.g. 'bspline3') or degree=m"
+    )
+
+
+def _half(a, b, average):
+    # A set averages to itself; skipping the call keeps end copies exact
+    # even for averages that would grow a set (Minkowski, non-convex).
+    if a is b:
+        return a
+    return average(a, b, 0.5)
+
+
+def _step(items, m, average):
+    """One refinement step on a list of (z, set)."""
+    refined = []
+    for (z0, f0), (z1, f1) in zip(items, items[1:]):
+        refined.append((z0, f0))
+        refined.append((0.5 * (z0 + z1), _half(f0, f1, average)))
+    refined.append(items[-1])
+    for _ in range(m - 1):
+        refined = [(0.5 * (za + zb), _half(fa, fb, average)) for (za, fa), (zb, fb) in zip(refined, refined[1:])]
+    return refined
+
+
+def refine_run(z, sets, m, levels, *, average=metric_average, ends="interpolate"):
+    """Refine one run of non-empty sets.
+
+    Parameters
+    ----------
+    z : sequence of float
+        Strictly increasing positions.
+    sets : sequence
+        One set per z (numbers, points, IntervalSets or Sections).
+    m : int
+        Spline degree.
+    levels : int
+        Number of refinement steps.
+    average : callable, optional
+        ``average(A, B, t)``; the metric average by default.
+    ends : {"interpolate", "shrink"}
+        Keep the end sets (default) or run the plain scheme.
+
+    Returns
+    -------
+    z : list of float
+    sets : list
+    """
+    items = list(zip((float(v) for v in z), sets))
+    if ends == "interpolate":
+        items = [items[0]] * (m - 1) + items + [items[-1]] * (m - 1)
+    elif ends != "shrink":
+        raise InputError(f"ends must be 'interpolate' or 'shrink', got {ends!r}")
+    for _ in range(levels):
+        if len(items) < 2:
+            break
+        items = _step(items, m, average)
+    # The padded copies of the end sets are one set each.
+    out = [items[0]] if items else []
+    for zf in items[1:]:
+        if not (zf[1] is out[-1][1] and zf[0] == out[-1][0]):
+            out.append(zf)
+    return [zf[0] for zf in out], [zf[1] for zf in out]
