@@ -11,6 +11,7 @@ from .grid import Grid
 from .intervals import IntervalSet, cancel
 from .section import Section
 from .stack import SliceStack
+from .pipeline import Reconstruction, reconstruct
 
 __version__ = "0.1.0"
 
@@ -19,6 +20,8 @@ __all__ = [
     "Grid",
     "Section",
     "SliceStack",
+    "reconstruct",
+    "Reconstruction",
     "cancel",
     "metric_average",
     "minkowski_average",

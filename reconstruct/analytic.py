@@ -1,8 +1,9 @@
-"""Analytic set-valued functions of z: exact sections, for validation.
+"""Analytic set-valued functions of z: exact sections and surfaces.
 
-Every shape here knows its exact section at any z (a shapely geometry in
-the section plane) and its z range, so reconstructions can be compared
-with the truth at every z they produce.
+Every shape knows its exact section at any z (a shapely geometry in the
+section plane), its z range and its signed distance in 3D (negative
+inside; for the shell a function with the exact zero set), so a
+reconstruction can be compared with the truth everywhere.
 """
 
 import math
@@ -16,24 +17,69 @@ from .grid import Grid
 from .section import Section
 from .stack import SliceStack
 
-__all__ = ["Shell"]
+__all__ = ["Shell", "Ball", "FlatTorus", "SHAPES"]
 
 _QUAD = 256  # circle segments per quarter: far below a pixel of any grid here
 
 
-def _disk(r, centre=(0.0, 0.0)):
-    return Point(*centre).buffer(r, quad_segs=_QUAD) if r > 0 else shapely.Polygon()
+def _disk(r):
+    return Point(0.0, 0.0).buffer(r, quad_segs=_QUAD) if r > 0 else shapely.Polygon()
 
 
-class Shell:
+def _annulus(r, R):
+    return _disk(R).difference(_disk(r)) if r > 0 else _disk(R)
+
+
+class _Shape:
+    name = ""
+    z_range = (0.0, 1.0)
+    bounds = (-1.0, -1.0, 1.0, 1.0)  # (xmin, ymin, xmax, ymax) of every section
+
+    def section(self, z):
+        """The exact section at z as a shapely geometry (empty outside the range)."""
+        raise NotImplementedError
+
+    def sdf(self, points):
+        """Signed distance at ``points`` ((N, 3): x, y, z), negative inside."""
+        raise NotImplementedError
+
+    def grid(self, pixel_size):
+        """A grid covering every section at ``pixel_size``."""
+        return Grid.covering(self.bounds, pixel_size)
+
+    def box3d(self, margin=0.05):
+        """(2, 3) bounds of the solid, with a margin."""
+        (xmin, ymin, xmax, ymax), (z0, z1) = self.bounds, self.z_range
+        return np.array([[xmin - margin, ymin - margin, z0 - margin], [xmax + margin, ymax + margin, z1 + margin]])
+
+    def stack_at(self, z, pixel_size=None, *, grid=None):
+        """Exact sections at the given z, rasterised."""
+        grid = grid or self.grid(pixel_size)
+        return SliceStack(z, [Section.from_geometry(self.section(float(v)), grid) for v in z])
+
+    def stack(self, spacing, pixel_size=None, *, grid=None):
+        """Exact sections every ``spacing`` over the whole z range."""
+        lo, hi = self.z_range
+        n = int(round((hi - lo) / spacing))
+        if n < 1 or not math.isclose(lo + n * spacing, hi, rel_tol=0, abs_tol=1e-9 * (hi - lo)):
+            raise InputError(f"{self.name}: spacing {spacing!r} does not divide the range [{lo}, {hi}]")
+        return self.stack_at(lo + spacing * np.arange(n + 1), pixel_size, grid=grid)
+
+    def _check(self, z):
+        lo, hi = self.z_range
+        if not lo <= z <= hi:
+            raise InputError(f"{self.name}: z = {z!r} is outside [{lo}, {hi}]")
+
+
+class Shell(_Shape):
     """The survey's shell between two quarter spheres (Dyn and Farkhi, §6).
 
-    ``F(x) = {(y, z) : z <= 0, r(x) <= y^2 + z^2 <= 0.2 + r(x)}`` with
-    ``r(x) = 1 - x^2`` for ``x`` in [0, 1]. The paper's x is the stack's z
-    and its (y, z) plane is the section plane (x, y) here: every section is
-    the lower half of an annulus with radii sqrt(1 - x^2) and
-    sqrt(1.2 - x^2). The inner radius has a square-root singularity at
-    x = 1, where the hole closes.
+    ``F(x) = {(y, z) : z <= 0, r(x) <= y^2 + z^2 <= 0.2 + r(x)}``,
+    ``r(x) = 1 - x^2``, x in [0, 1]. The paper's x is the stack's z and its
+    (y, z) plane the section plane (x, y) here: every section is the lower
+    half of an annulus of radii sqrt(1 - x^2) and sqrt(1.2 - x^2). In 3D it
+    is {1 <= |p|^2 <= 1.2, y <= 0, 0 <= z <= 1}. The inner radius has a
+    square-root singularity at x = 1, where the hole closes.
     """
 
     name = "shell"
@@ -47,24 +93,66 @@ class Shell:
         return math.sqrt(max(1.0 - z * z, 0.0)), math.sqrt(1.2 - z * z)
 
     def section(self, z):
-        """The exact section at z as a shapely geometry."""
-        lo, hi = self.z_range
-        if not lo <= z <= hi:
-            raise InputError(f"{self.name}: z = {z!r} is outside [{lo}, {hi}]")
+        self._check(z)
         r, R = self.radii(z)
-        half = box(-2.0, -2.0, 2.0, 0.0)
-        return _disk(R).difference(_disk(r)).intersection(half)
+        return _annulus(r, R).intersection(box(-2.0, -2.0, 2.0, 0.0))
 
-    def grid(self, pixel_size):
-        """A grid covering every section at ``pixel_size``."""
-        return Grid.covering(self.bounds, pixel_size)
+    def sdf(self, points):
+        p = np.asarray(points, dtype=np.float64)
+        rho = np.linalg.norm(p, axis=1)
+        shell = np.maximum(rho - math.sqrt(1.2), 1.0 - rho)
+        return np.maximum.reduce([shell, p[:, 1], -p[:, 2], p[:, 2] - 1.0])
 
-    def stack(self, spacing, pixel_size, grid=None):
-        """Exact sections sampled every ``spacing`` in z, rasterised."""
-        lo, hi = self.z_range
-        n = int(round((hi - lo) / spacing))
-        if n < 1 or not math.isclose(lo + n * spacing, hi, rel_tol=0, abs_tol=1e-9 * (hi - lo)):
-            raise InputError(f"{self.name}: spacing {spacing!r} does not divide the range [{lo}, {hi}]")
-        grid = grid or self.grid(pixel_size)
-        z = lo + spacing * np.arange(n + 1)
-        return SliceStack(z, [Section.from_geometry(self.section(v), grid) for v in z])
+    @staticmethod
+    def volume_between(z0, z1):
+        """Exact volume of the part with z in [z0, z1]: R^2 - r^2 = 0.2 always."""
+        return 0.1 * math.pi * (z1 - z0)
+
+
+class Ball(_Shape):
+    """The unit ball: sections are disks of radius sqrt(1 - z^2)."""
+
+    name = "ball"
+    z_range = (-1.0, 1.0)
+    bounds = (-1.0, -1.0, 1.0, 1.0)
+
+    def section(self, z):
+        self._check(z)
+        return _disk(math.sqrt(max(1.0 - z * z, 0.0)))
+
+    def sdf(self, points):
+        return np.linalg.norm(np.asarray(points, dtype=np.float64), axis=1) - 1.0
+
+    @staticmethod
+    def volume_between(z0, z1):
+        """Exact volume of the ball between two heights."""
+        f = lambda z: z - z**3 / 3.0  # noqa: E731
+        return math.pi * (f(z1) - f(z0))
+
+
+class FlatTorus(_Shape):
+    """A solid torus lying flat: major radius 0.6, minor radius 0.25.
+
+    Sections are annuli of radii 0.6 -+ sqrt(0.25^2 - z^2) that thin to a
+    circle at the top and bottom; genus 1.
+    """
+
+    name = "torus"
+    major, minor = 0.6, 0.25
+    z_range = (-0.25, 0.25)
+    bounds = (-0.85, -0.85, 0.85, 0.85)
+
+    def section(self, z):
+        self._check(z)
+        w = math.sqrt(max(self.minor**2 - z * z, 0.0))
+        if w == 0.0:
+            return shapely.Polygon()
+        return _annulus(self.major - w, self.major + w)
+
+    def sdf(self, points):
+        p = np.asarray(points, dtype=np.float64)
+        q = np.hypot(p[:, 0], p[:, 1]) - self.major
+        return np.hypot(q, p[:, 2]) - self.minor
+
+
+SHAPES = {cls.name: cls for cls in (Shell, Ball, FlatTorus)}

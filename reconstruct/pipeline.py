@@ -1,0 +1,125 @@
+"""The whole job: refine a stack, mesh it, and report on what came out."""
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .average import metric_average
+from .errors import InputError
+from .mesh import decimate_mesh, mesh_figures, mesh_stack, smooth_mesh
+from .stack import SliceStack
+
+__all__ = ["Reconstruction", "reconstruct"]
+
+
+@dataclass
+class Reconstruction:
+    """The result of :func:`reconstruct`.
+
+    Attributes
+    ----------
+    mesh : trimesh.Trimesh
+        Watertight, manifold, outward-oriented, in physical units.
+    stack : SliceStack
+        The refined stack that was meshed.
+    report : dict
+        Settings, mesh figures and the time of each stage (seconds).
+    """
+
+    mesh: object
+    stack: SliceStack
+    report: dict = field(default_factory=dict)
+
+
+def reconstruct(stack, *, scheme="chaikin", levels=3, degree=None, z_step=None, average=metric_average,
+                ends="interpolate", smooth=None, smooth_iterations=10, decimate=None):
+    """Reconstruct a watertight mesh from a stack of sections.
+
+    Parameters
+    ----------
+    stack : SliceStack
+        Sections (Sections on one grid) at increasing z.
+    scheme : str, optional
+        ``"linear"``, ``"chaikin"`` (default) or ``"bspline<m>"``.
+    levels : int, optional
+        Refinement levels (default 3).
+    degree : int, optional
+        Spline degree instead of a scheme name.
+    z_step : float, optional
+        Mesh the refined object sampled every ``z_step`` (by the metric
+        interpolant ``stack.at``) instead of the refined sets themselves.
+    average : callable, optional
+        The average used by the scheme (the metric average by default).
+    ends : {"interpolate", "shrink"}, optional
+        See :meth:`SliceStack.refine`.
+    smooth : {None, "taubin", "sinc"}, optional
+        Smooth the mesh (off by default); the volume change is reported.
+    smooth_iterations : int, optional
+    decimate : int, optional
+        Reduce the mesh to about this many faces (off by default).
+
+    Returns
+    -------
+    Reconstruction
+    """
+    if not isinstance(stack, SliceStack):
+        raise InputError(f"reconstruct: expected a SliceStack, got {type(stack).__name__}")
+    timings = {}
+    t0 = time.perf_counter()
+    refined = stack.refine(scheme, levels, degree=degree, average=average, ends=ends)
+    if z_step is not None:
+        refined = resample(refined, z_step)
+    timings["refine"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    mesh = mesh_stack(refined)
+    timings["mesh"] = time.perf_counter() - t0
+    post = {}
+    if smooth:
+        t0 = time.perf_counter()
+        before = mesh.volume
+        mesh = smooth_mesh(mesh, method=smooth, iterations=smooth_iterations)
+        timings["smooth"] = time.perf_counter() - t0
+        post["smooth"] = {"method": smooth, "iterations": smooth_iterations,
+                          "volume_change": float(mesh.volume / before - 1.0)}
+    if decimate:
+        t0 = time.perf_counter()
+        faces_before, before = len(mesh.faces), mesh.volume
+        mesh = decimate_mesh(mesh, int(decimate))
+        timings["decimate"] = time.perf_counter() - t0
+        post["decimate"] = {"target_faces": int(decimate), "faces_before": faces_before,
+                            "faces": int(len(mesh.faces)), "volume_change": float(mesh.volume / before - 1.0)}
+    report = {
+        "settings": {"scheme": scheme if degree is None else f"degree {degree}", "levels": levels,
+                     "z_step": z_step, "ends": ends, "average": getattr(average, "__name__", str(average))},
+        "input": {"sections": len(stack), "runs": len(stack.runs()),
+                  "z_range": [float(stack.z[0]), float(stack.z[-1])]},
+        "refined_sections": len(refined),
+        "mesh": mesh_figures(mesh),
+        "postprocess": post,
+        "timings": timings,
+    }
+    return Reconstruction(mesh=mesh, stack=refined, report=report)
+
+
+def resample(stack, z_step):
+    """The stack sampled every ``z_step`` within each run, by ``stack.at``.
+
+    Every run keeps its first and last z, so the caps stay where they were.
+    """
+    z_step = float(z_step)
+    if not (np.isfinite(z_step) and z_step > 0):
+        raise InputError(f"z_step must be a positive number, got {z_step!r}")
+    z_out, s_out = [], []
+    runs = stack.runs()
+    for r, (start, stop) in enumerate(runs):
+        if r:  # keep the runs apart: an empty section between them
+            z_out.append(0.5 * (z_out[-1] + stack.z[start]))
+            s_out.append(stack._empty())
+        lo, hi = stack.z[start], stack.z[stop - 1]
+        n = max(int(np.ceil((hi - lo) / z_step - 1e-9)), 1) if hi > lo else 0
+        for zq in np.linspace(lo, hi, n + 1):
+            z_out.append(float(zq))
+            s_out.append(stack.at(zq))
+    return SliceStack(z_out, s_out)

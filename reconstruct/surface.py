@@ -1,0 +1,107 @@
+"""Distances between a mesh and an exact surface given by a signed distance."""
+
+import numpy as np
+import pyvista as pv
+import trimesh
+
+from .errors import InputError
+
+__all__ = ["project_to_surface", "surface_distance"]
+
+
+def _gradient(sdf, p, eps):
+    g = np.empty_like(p)
+    for axis in range(3):
+        step = np.zeros(3)
+        step[axis] = eps
+        g[:, axis] = (sdf(p + step) - sdf(p - step)) / (2 * eps)
+    return g
+
+
+def project_to_surface(sdf, points, *, eps=1e-6, iterations=30, tol=1e-9):
+    """Move points onto the zero set of ``sdf`` (Newton steps along its gradient).
+
+    Parameters
+    ----------
+    sdf : callable
+        ``sdf((N, 3) float) -> (N,) float``, negative inside.
+    points : (N, 3) float
+
+    Returns
+    -------
+    (N, 3) float64
+        Points with ``|sdf| <= tol`` (those that do not converge are NaN).
+    """
+    p = np.array(points, dtype=np.float64)
+    for _ in range(iterations):
+        f = sdf(p)
+        if np.all(np.abs(f) <= tol):
+            break
+        g = _gradient(sdf, p, eps)
+        gg = np.maximum(np.einsum("ij,ij->i", g, g), 1e-24)
+        p = p - (f / gg)[:, None] * g
+    p[np.abs(sdf(p)) > 1e3 * tol] = np.nan
+    return p
+
+
+def surface_distance(mesh, sdf, bounds, *, samples=200_000, keep=None, seed=0):
+    """Two-sided distance between a mesh and the exact surface sdf = 0.
+
+    Both sides are sampled densely: points on the mesh (area-uniform) are
+    projected onto the exact surface; points on the exact surface (random
+    points near it, projected onto it) are measured against the mesh with
+    VTK's exact point-to-triangle distance.
+
+    Parameters
+    ----------
+    mesh : trimesh.Trimesh
+    sdf : callable
+        The exact surface's signed distance (or any function with the same
+        zero set and a gradient there), ``(N, 3) -> (N,)``.
+    bounds : (2, 3) array_like
+        A box around the surface, for sampling it.
+    samples : int, optional
+        Points per side.
+    keep : callable, optional
+        ``keep((N, 3)) -> (N,) bool``: measure only points kept (e.g. a z range).
+    seed : int, optional
+
+    Returns
+    -------
+    dict
+        ``hausdorff`` (the larger directed distance), ``mean`` (of both
+        sides), ``mesh_to_surface`` and ``surface_to_mesh`` (max, mean each),
+        and the number of points measured on each side.
+    """
+    rng = np.random.default_rng(seed)
+    bounds = np.asarray(bounds, dtype=np.float64)
+    on_mesh, _ = trimesh.sample.sample_surface(mesh, samples, seed=int(rng.integers(2**31)))
+    if keep is not None:
+        on_mesh = on_mesh[keep(on_mesh)]
+    foot = project_to_surface(sdf, on_mesh)
+    d_mesh = np.linalg.norm(on_mesh - foot, axis=1)
+    d_mesh = d_mesh[np.isfinite(d_mesh)]
+
+    # Points near the exact surface: rejection-sample a thin shell around it.
+    band = 0.02 * float(np.max(bounds[1] - bounds[0]))
+    near = []
+    tries = 0
+    while sum(len(n) for n in near) < samples and tries < 200:
+        p = rng.uniform(bounds[0], bounds[1], size=(samples, 3))
+        near.append(p[np.abs(sdf(p)) < band])
+        tries += 1
+    on_surface = project_to_surface(sdf, np.concatenate(near)[:samples])
+    on_surface = on_surface[np.all(np.isfinite(on_surface), axis=1)]
+    if keep is not None:
+        on_surface = on_surface[keep(on_surface)]
+    if len(on_surface) == 0 or len(d_mesh) == 0:
+        raise InputError("surface_distance: no points to measure (check bounds and keep)")
+    cloud = pv.PolyData(on_surface)
+    d_surface = np.abs(cloud.compute_implicit_distance(pv.wrap(mesh))["implicit_distance"])
+    return {
+        "hausdorff": float(max(d_mesh.max(), d_surface.max())),
+        "mean": float(np.concatenate([d_mesh, d_surface]).mean()),
+        "mesh_to_surface": {"max": float(d_mesh.max()), "mean": float(d_mesh.mean()), "points": int(len(d_mesh))},
+        "surface_to_mesh": {"max": float(d_surface.max()), "mean": float(d_surface.mean()),
+                            "points": int(len(d_surface))},
+    }

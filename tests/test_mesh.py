@@ -1,0 +1,135 @@
+"""Meshes: watertight on every kind of stack, accurate on the shell."""
+
+import numpy as np
+import pytest
+
+from _shapes import random_blob_with_holes
+from reconstruct import Grid, Section, SliceStack, hausdorff, reconstruct
+from reconstruct import _manifold
+from reconstruct.analytic import Ball, FlatTorus, Shell
+from reconstruct.errors import MeshError
+from reconstruct.mesh import decimate_mesh, mesh_section, mesh_stack, smooth_mesh
+from reconstruct.surface import surface_distance
+
+
+def assert_closed(mesh):
+    assert mesh.is_watertight and mesh.is_winding_consistent and mesh.is_volume
+    assert mesh.volume > 0
+    _manifold.to_manifold(mesh.vertices, mesh.faces)  # manifold3d's own check
+    assert mesh.nondegenerate_faces().all() and mesh.unique_faces().all()
+
+
+SPHERE_Z = np.linspace(-0.95, 0.95, 21)  # z = -0.95, -0.855, ..., 0.95
+
+
+@pytest.fixture(scope="module")
+def sphere():
+    return reconstruct(Ball().stack_at(SPHERE_Z, 0.02))
+
+
+def test_sphere_is_closed_genus_0_with_caps_at_the_ends(sphere):
+    mesh = sphere.mesh
+    assert_closed(mesh)
+    assert [c["genus"] for c in sphere.report["mesh"]["per_component"]] == [0]
+    assert mesh.bounds[0, 2] == -0.95 and mesh.bounds[1, 2] == 0.95
+    # the caps are flat: every vertex at the extreme heights lies in the cap plane
+    top = mesh.vertices[np.isclose(mesh.vertices[:, 2], 0.95, atol=1e-12)]
+    assert len(top) > 50
+
+
+def test_sphere_volume_with_chaikin(sphere):
+    exact = Ball.volume_between(-0.95, 0.95)
+    assert abs(sphere.mesh.volume / exact - 1) <= 0.02
+
+
+def test_flat_torus_is_genus_1():
+    z = np.linspace(-0.24, 0.24, 13)
+    r = reconstruct(FlatTorus().stack_at(z, 0.02))
+    assert_closed(r.mesh)
+    assert [c["genus"] for c in r.report["mesh"]["per_component"]] == [1]
+
+
+def test_objects_separated_along_z_are_separate_components():
+    grid = Grid.covering((-1, -1, 1, 1), 0.02)
+    ball = Ball()
+    sections = [Section.from_geometry(ball.section(v), grid) for v in (-0.6, -0.3, 0.0)]
+    empty = Section(np.zeros(grid.shape, bool), grid)
+    stack = SliceStack([0, 1, 2, 3, 4, 5, 6], sections + [empty] + sections)
+    r = reconstruct(stack, levels=2)
+    assert_closed(r.mesh)
+    assert r.report["mesh"]["components"] == 2
+    bounds = sorted(tuple(np.round(p.bounds[:, 2], 9)) for p in r.mesh.split())
+    assert bounds == [(0.0, 2.0), (4.0, 6.0)]
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_random_polygon_stacks_are_closed(seed):
+    grid = Grid.covering((-1, -1, 1, 1), 0.02)
+    rng = np.random.default_rng(seed)
+    z = np.cumsum(rng.uniform(0.05, 0.2, 5))
+    stack = SliceStack(z, [Section.from_geometry(random_blob_with_holes(rng, feature=0.04), grid) for _ in z])
+    for scheme in ("linear", "chaikin"):
+        assert_closed(reconstruct(stack, scheme=scheme, levels=2).mesh)
+
+
+def test_uneven_z_is_meshed_at_the_true_heights():
+    grid = Grid.covering((-1, -1, 1, 1), 0.02)
+    z = np.array([0.0, 0.05, 0.4, 0.45, 1.3])
+    stack = Ball().stack_at(z - 0.65, grid=grid)
+    mesh = mesh_stack(stack)
+    for zq in stack.z:
+        assert hausdorff(Section.from_geometry(mesh_section(mesh, zq), grid),
+                         stack.sections[list(stack.z).index(zq)]) <= 1.5 * 0.02
+
+
+def test_cross_sections_at_the_input_z():
+    grid = Grid.covering((-1, -1, 1, 1), 0.01)
+    stack = Ball().stack_at(SPHERE_Z[::2], grid=grid)
+    linear = reconstruct(stack, scheme="linear")
+    for zq, S in stack:
+        # linear interpolates: every input section is on the mesh
+        assert hausdorff(Section.from_geometry(mesh_section(linear.mesh, zq), grid), S) <= 1.5 * 0.01
+    chaikin = reconstruct(stack, scheme="chaikin")
+    for k in (0, -1):  # Chaikin approximates, but the ends are kept
+        zq, S = stack.z[k], stack.sections[k]
+        assert hausdorff(Section.from_geometry(mesh_section(chaikin.mesh, zq), grid), S) <= 1.5 * 0.01
+
+
+def test_smoothing_and_decimation_keep_the_mesh_closed(sphere):
+    for method in ("taubin", "sinc"):
+        smoothed = smooth_mesh(sphere.mesh, method=method)
+        assert_closed(smoothed)
+        assert abs(smoothed.volume / sphere.mesh.volume - 1) < 0.01
+    small = decimate_mesh(sphere.mesh, 5000)
+    assert_closed(small)
+    assert len(small.faces) <= 5000
+    assert abs(small.volume / sphere.mesh.volume - 1) < 0.01
+    with pytest.raises(ValueError, match="unknown method 'blur'"):
+        smooth_mesh(sphere.mesh, method="blur")
+
+
+def test_manifold_status_becomes_a_named_error():
+    # two triangles sharing an edge: an open sheet, which manifold3d refuses
+    with pytest.raises(MeshError, match="manifold3d rejected the mesh: NotManifold") as err:
+        _manifold.to_manifold(np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0.0]]), np.array([[0, 1, 2], [1, 3, 2]]))
+    assert err.value.status == "NotManifold"
+
+
+@pytest.mark.slow
+def test_shell_mesh_accuracy():
+    shell, h = Shell(), 0.125
+    stack = shell.stack(h, 0.005)
+    r = reconstruct(stack, scheme="chaikin", levels=3)
+    assert_closed(r.mesh)
+    lo, hi = h, 1 - 1.5 * h
+    inside = lambda p: (p[:, 2] >= lo) & (p[:, 2] <= hi)  # noqa: E731
+    d = surface_distance(r.mesh, shell.sdf, shell.box3d(), samples=60_000, keep=inside)
+    assert d["hausdorff"] <= 0.015
+    errors = [hausdorff(Section.from_geometry(mesh_section(r.mesh, zq), stack.grid),
+                        Section.from_geometry(shell.section(zq), stack.grid)) for zq in np.linspace(lo, hi, 25)]
+    assert max(errors) <= 0.015
+    import trimesh
+
+    part = trimesh.intersections.slice_mesh_plane(r.mesh, [0, 0, 1], [0, 0, lo], cap=True)
+    part = trimesh.intersections.slice_mesh_plane(part, [0, 0, -1], [0, 0, hi], cap=True)
+    assert abs(part.volume / Shell.volume_between(lo, hi) - 1) <= 0.02

@@ -1,0 +1,40 @@
+"""The whole job and its report."""
+
+import numpy as np
+import pytest
+
+from reconstruct import SliceStack, reconstruct
+from reconstruct.analytic import Ball
+
+
+@pytest.fixture(scope="module")
+def stack():
+    return Ball().stack_at(np.linspace(-0.9, 0.9, 7), 0.04)
+
+
+def test_report_figures(stack):
+    r = reconstruct(stack, levels=2, smooth="taubin", decimate=3000)
+    rep = r.report
+    assert rep["settings"]["scheme"] == "chaikin" and rep["settings"]["levels"] == 2
+    assert rep["input"] == {"sections": 7, "runs": 1, "z_range": [-0.9, 0.9]}
+    m = rep["mesh"]
+    assert m["watertight"] and m["components"] == 1 and m["per_component"][0]["genus"] == 0
+    assert m["faces"] == len(r.mesh.faces) <= 3000
+    assert abs(rep["postprocess"]["smooth"]["volume_change"]) < 0.01
+    assert rep["postprocess"]["decimate"]["faces"] <= 3000
+    assert set(rep["timings"]) == {"refine", "mesh", "smooth", "decimate"}
+
+
+def test_z_step_resamples_the_refined_object(stack):
+    r = reconstruct(stack, levels=2, z_step=0.1)
+    np.testing.assert_allclose(np.diff(r.stack.z), 0.1)
+    assert r.mesh.bounds[0, 2] == pytest.approx(-0.9) and r.mesh.bounds[1, 2] == pytest.approx(0.9)
+
+
+def test_bad_arguments(stack):
+    with pytest.raises(ValueError, match="expected a SliceStack"):
+        reconstruct([1, 2])
+    with pytest.raises(ValueError, match="z_step must be a positive number"):
+        reconstruct(stack, z_step=0)
+    with pytest.raises(ValueError, match="levels must be a non-negative integer"):
+        reconstruct(stack, levels=-1)
