@@ -28,12 +28,19 @@ def write_bytes(path, data, *, overwrite=False):
     try:
         with os.fdopen(fd, "wb") as f:
             f.write(data)
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes it private; a written file is not
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
     return path
+
+
+def _umask():
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def mesh_bytes(mesh, suffix):
@@ -65,6 +72,6 @@ def write_mesh(mesh, path, *, overwrite=False):
 
 
 def read_mesh(path):
-    """Read a mesh file back as one trimesh.Trimesh (scenes are concatenated)."""
-    loaded = trimesh.load(path, force="mesh", process=False)
-    return loaded
+    """Read a mesh file back as one trimesh.Trimesh (scenes are concatenated;
+    vertices equal in position are merged, as STL stores bare triangles)."""
+    return trimesh.load(path, force="mesh")

@@ -1,7 +1,53 @@
 import os
+import pathlib
 
+import numpy as np
 from hypothesis import settings
 
 # `HYPOTHESIS_PROFILE=thorough pytest` runs every property on many more cases.
 settings.register_profile("thorough", max_examples=3000, deadline=None)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "default"))
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+SAMPLES = ROOT / "sample_data"
+
+
+def make_rtstruct(path, rois):
+    """Write a minimal DICOM RTSTRUCT: ``rois`` maps a name to [(z, [rings])]."""
+    from pydicom.dataset import Dataset, FileMetaDataset
+    from pydicom.sequence import Sequence
+    from pydicom.uid import ExplicitVRLittleEndian, generate_uid
+
+    meta = FileMetaDataset()
+    meta.MediaStorageSOPClassUID = "1.2.840.10008.5.1.4.1.1.481.3"
+    meta.MediaStorageSOPInstanceUID = generate_uid()
+    meta.TransferSyntaxUID = ExplicitVRLittleEndian
+    ds = Dataset()
+    ds.file_meta = meta
+    ds.SOPClassUID = meta.MediaStorageSOPClassUID
+    ds.SOPInstanceUID = meta.MediaStorageSOPInstanceUID
+    ds.Modality = "RTSTRUCT"
+    ds.PatientName = "Test^Phantom"
+    structures, contours = [], []
+    for number, (name, slices) in enumerate(rois.items(), start=1):
+        roi = Dataset()
+        roi.ROINumber = number
+        roi.ROIName = name
+        structures.append(roi)
+        rc = Dataset()
+        rc.ReferencedROINumber = number
+        items = []
+        for z, rings in slices:
+            for ring in rings:
+                xy = np.asarray(ring.coords)[:-1]
+                c = Dataset()
+                c.ContourGeometricType = "CLOSED_PLANAR"
+                c.NumberOfContourPoints = len(xy)
+                c.ContourData = [float(v) for p in xy for v in (p[0], p[1], z)]
+                items.append(c)
+        rc.ContourSequence = Sequence(items)
+        contours.append(rc)
+    ds.StructureSetROISequence = Sequence(structures)
+    ds.ROIContourSequence = Sequence(contours)
+    ds.save_as(str(path), enforce_file_format=True)
+    return path

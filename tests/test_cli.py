@@ -1,16 +1,28 @@
-"""The command line: entry points, help, and the README's Quick start."""
+"""The command line: entry points, samples, bad input, the README's Quick start."""
 
+import copy
+import hashlib
+import json
 import pathlib
 import re
 import subprocess
 import sys
 
+import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
+from conftest import ROOT, SAMPLES, make_rtstruct
 from reconstruct import __version__
 from reconstruct.cli import main
+from reconstruct.export import read_mesh
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+def run(argv, capsys):
+    code = main([str(a) for a in argv])
+    out = capsys.readouterr()
+    return code, out.out, out.err
 
 
 def quick_start_lines():
@@ -25,6 +37,11 @@ def test_quick_start_has_exactly_two_lines():
     assert "pip install" in install_and_test and "pytest" in install_and_test
 
 
+def test_ci_runs_the_readme_test_line():
+    ci = (ROOT / ".ci" / "run").read_text()
+    assert "README.md" in ci and "sed -n 2p" in ci
+
+
 def test_version(capsys):
     with pytest.raises(SystemExit) as exit_:
         main(["--version"])
@@ -33,7 +50,259 @@ def test_version(capsys):
 
 
 def test_checkout_entry_point_runs_the_same_main():
-    out = subprocess.run([sys.executable, str(ROOT / "cli.py"), "--help"],
-                         capture_output=True, text=True, cwd=ROOT)
+    out = subprocess.run([sys.executable, str(ROOT / "cli.py"), "--help"], capture_output=True, text=True, cwd=ROOT)
     assert out.returncode == 0
     assert "usage: reconstruct" in out.stdout
+
+
+@pytest.mark.parametrize("command", ["mesh", "info", "demo"])
+def test_every_subcommand_has_help_with_examples(command, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main([command, "--help"])
+    assert exit_.value.code == 0
+    assert "examples:" in capsys.readouterr().out
+
+
+def test_usage_errors_exit_2(capsys, tmp_path):
+    with pytest.raises(SystemExit) as exit_:
+        main(["mesh", str(SAMPLES / "shell.json")])  # no -o
+    assert exit_.value.code == 2
+    with pytest.raises(SystemExit) as exit_:
+        main(["mesh", str(SAMPLES / "shell.json"), "-o", str(tmp_path / "x.xyz")])
+    assert exit_.value.code == 2
+    assert not (tmp_path / "x.xyz").exists()
+
+
+@pytest.mark.parametrize("sample, extra", [
+    ("shell.json", ["--pixel-size", "0.02"]),
+    ("masks", []),
+    ("ball.geojson", ["--pixel-size", "0.02"]),
+])
+def test_command_on_every_sample(sample, extra, tmp_path, capsys):
+    out = tmp_path / "mesh.stl"
+    code, stdout, err = run(["mesh", SAMPLES / sample, "-o", out, "--quiet", "--levels", "2",
+                             "--report", tmp_path / "r.json", "--sections-out", tmp_path / "s.json", *extra], capsys)
+    assert code == 0, err
+    assert "watertight: True" in stdout
+    assert read_mesh(out).is_watertight
+    report = json.loads((tmp_path / "r.json").read_text())
+    assert all(s["mesh"]["watertight"] for s in report["structures"].values())
+    refined = json.loads((tmp_path / "s.json").read_text())
+    assert len(refined["slices"]) > 3
+
+
+def test_info(capsys):
+    code, out, _ = run(["info", SAMPLES / "masks"], capsys)
+    assert code == 0
+    assert "13 sections" in out and "1 hole(s)" in out
+    code, out, _ = run(["info", SAMPLES / "shell.json", "--json"], capsys)
+    assert json.loads(out)["structures"][0]["sections"] == 9
+
+
+def test_label_images_become_named_nodes_or_files(tmp_path, capsys):
+    vol = np.zeros((4, 30, 30), np.uint8)
+    vol[:, 5:12, 5:12] = 3
+    vol[:, 15:25, 15:25] = 7
+    np.save(tmp_path / "labels.npy", vol)
+    code, _, err = run(["mesh", tmp_path / "labels.npy", "--z-spacing", "1", "--pixel-spacing", "1",
+                        "-o", tmp_path / "organs.glb", "--quiet", "--levels", "1"], capsys)
+    assert code == 0, err
+    import trimesh
+
+    scene = trimesh.load(tmp_path / "organs.glb")
+    assert sorted(scene.geometry) == ["label-3", "label-7"]
+    code, _, _ = run(["mesh", tmp_path / "labels.npy", "--z-spacing", "1", "--pixel-spacing", "1",
+                      "-o", tmp_path / "organ.stl", "--quiet", "--levels", "1"], capsys)
+    assert code == 0
+    assert (tmp_path / "organ-label-3.stl").exists() and (tmp_path / "organ-label-7.stl").exists()
+
+
+@pytest.mark.slow
+def test_demo_leaves_the_promised_files(tmp_path, capsys):
+    code, out, err = run(["demo", "-o", tmp_path / "demo", "--quiet"], capsys)
+    assert code == 0, err
+    for name in ("shell.stl", "shell.glb", "report.json"):
+        assert (tmp_path / "demo" / name).exists()
+    assert read_mesh(tmp_path / "demo" / "shell.stl").is_watertight
+
+
+# --- bad input: a one-line error naming the file, exit 1, nothing written -------------
+
+GOOD = {"units": "mm", "slices": [
+    {"z": 0.0, "polygons": [{"exterior": [[0, 0], [1, 0], [1, 1], [0, 1]], "holes": []}]},
+    {"z": 1.0, "polygons": [{"exterior": [[0, 0], [2, 0], [2, 2], [0, 2]]}]},
+    {"z": 2.0, "polygons": [{"exterior": [[0, 0], [1, 0], [1, 1], [0, 1]]}]},
+]}
+
+
+def mutated(change):
+    doc = copy.deepcopy(GOOD)
+    change(doc)
+    return doc
+
+
+def _set(path, value):
+    def change(doc):
+        target = doc
+        for key in path[:-1]:
+            target = target[key]
+        target[path[-1]] = value
+    return change
+
+
+BAD_JSON = {
+    "polygon with 2 points": (_set(["slices", 1, "polygons", 0, "exterior"], [[0, 0], [1, 1]]),
+                              r"slice 1 \(z = 1.0\), polygon 0, exterior: a ring needs at least 3 distinct points"),
+    "NaN coordinate": (_set(["slices", 0, "polygons", 0, "exterior", 2], [float("nan"), 1.0]),
+                       r"slice 0 \(z = 0.0\), polygon 0, exterior: point 2 is \[nan, 1.0\]; coordinates must be finite"),
+    "infinite coordinate": (_set(["slices", 2, "polygons", 0, "exterior", 1], [1e400, 0.0]),
+                            r"slice 2 \(z = 2.0\), polygon 0, exterior: point 1 is \[inf, 0.0\]"),
+    "self-intersecting ring": (_set(["slices", 1, "polygons", 0, "exterior"], [[0, 0], [2, 2], [2, 0], [0, 2]]),
+                               r"slice 1 \(z = 1.0\), polygon 0: invalid polygon \(Self-intersection\[1 1\]\); "
+                               r"fix it or pass --repair"),
+    "z missing": (lambda d: d["slices"][1].pop("z"), r"slice 1 has no z"),
+    "z not a number": (_set(["slices", 1, "z"], "one"), r'slice 1: z must be a number, got "one"'),
+    "z duplicated": (_set(["slices", 2, "z"], 1.0), r"slice 2 \(z = 1.0\) repeats the z of slice 1"),
+    "z unsorted": (_set(["slices", 2, "z"], 0.5), r"slice 2 \(z = 0.5\) is below slice 1 \(z = 1.0\); slices must be sorted"),
+    "every section empty": (lambda d: [s.update(polygons=[]) for s in d["slices"]], r"every section is empty"),
+}
+
+
+def check_refused(argv, message, out_path, capsys):
+    code, stdout, err = run(argv, capsys)
+    assert code == 1
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert re.search(message, err), err
+    assert not out_path.exists()
+    return err
+
+
+@pytest.mark.parametrize("case", sorted(BAD_JSON))
+def test_bad_slice_json(case, tmp_path, capsys):
+    change, message = BAD_JSON[case]
+    src = tmp_path / "bad.json"
+    src.write_text(json.dumps(mutated(change)))
+    before = hashlib.sha256(src.read_bytes()).hexdigest()
+    err = check_refused(["mesh", src, "-o", tmp_path / "out.stl"], message, tmp_path / "out.stl", capsys)
+    assert str(src) in err
+    assert hashlib.sha256(src.read_bytes()).hexdigest() == before  # the input is never modified
+
+
+def test_self_intersection_can_be_repaired(tmp_path, capsys):
+    src = tmp_path / "bowtie.json"
+    src.write_text(json.dumps(mutated(BAD_JSON["self-intersecting ring"][0])))
+    code, _, err = run(["mesh", src, "-o", tmp_path / "out.stl", "--repair", "--pixel-size", "0.02"], capsys)
+    assert code == 0
+    assert "repaired an invalid polygon (Self-intersection" in err
+
+
+def test_missing_unreadable_and_malformed_files(tmp_path, capsys):
+    out = tmp_path / "out.stl"
+    check_refused(["mesh", tmp_path / "none.json", "-o", out], r"none.json: no such file or folder", out, capsys)
+    binary = tmp_path / "binary.json"
+    binary.write_bytes(b"\xff\xfe\x00garbage")
+    check_refused(["mesh", binary, "-o", out], r"binary.json: cannot read the file", out, capsys)
+    broken = tmp_path / "broken.json"
+    broken.write_text('{"slices": [ {"z": 0, ')
+    check_refused(["mesh", broken, "-o", out], r"broken.json: malformed JSON: .* at line 1, column", out, capsys)
+
+
+def test_bad_mask_folders(tmp_path, capsys):
+    import imageio.v3 as iio
+
+    out = tmp_path / "out.stl"
+    folder = tmp_path / "masks"
+    folder.mkdir()
+    iio.imwrite(folder / "a1.png", np.zeros((10, 10), np.uint8))
+    iio.imwrite(folder / "a2.png", np.full((12, 10), 255, np.uint8))
+    check_refused(["mesh", folder, "-o", out, "--z-spacing", "1", "--pixel-spacing", "1"],
+                  r"a2.png: image shape \(12, 10\) differs from a1.png's \(10, 10\)", out, capsys)
+    check_refused(["mesh", folder, "-o", out], r"masks: no slices.json manifest; give --z-spacing and --pixel-spacing",
+                  out, capsys)
+    photo = tmp_path / "photo"
+    photo.mkdir()
+    rgb = np.random.default_rng(0).integers(0, 255, (10, 10, 3), dtype=np.uint8)
+    iio.imwrite(photo / "p1.png", rgb)
+    check_refused(["mesh", photo, "-o", out, "--z-spacing", "1", "--pixel-spacing", "1"],
+                  r"p1.png: a colour image is not a mask", out, capsys)
+    grey = tmp_path / "grey.npy"
+    np.save(grey, np.random.default_rng(1).random((3, 8, 8)))
+    check_refused(["mesh", grey, "-o", out, "--z-spacing", "1", "--pixel-spacing", "1"],
+                  r"grey.npy: a floating-point image with values other than 0 and one level is not a mask", out, capsys)
+
+
+def test_rtstruct_without_the_roi(tmp_path, capsys):
+    from shapely.geometry import box
+
+    path = make_rtstruct(tmp_path / "rs.dcm", {"PTV": [(0.0, [box(0, 0, 10, 10).exterior])]})
+    out = tmp_path / "out.stl"
+    check_refused(["mesh", path, "--roi", "Heart", "-o", out], r"rs.dcm: no ROI named 'Heart' \(ROIs: PTV\)", out, capsys)
+    code, out_, _ = run(["info", path], capsys)
+    assert code == 0 and "PTV" in out_
+
+
+def test_grid_over_the_memory_limit(tmp_path, capsys):
+    out = tmp_path / "out.stl"
+    err = check_refused(["mesh", SAMPLES / "shell.json", "-o", out, "--pixel-size", "0.0005", "--max-memory", "1GiB"],
+                        r"shell.json: the grid .* needs about .* over the memory limit of 1.0 GiB; "
+                        r"pixel size \S+ would fit", out, capsys)
+    fit = float(re.search(r"pixel size (\S+) would fit", err).group(1))
+    assert 0.0005 < fit < 0.01
+
+
+def test_existing_output_is_kept_without_force(tmp_path, capsys):
+    out = tmp_path / "out.stl"
+    out.write_bytes(b"precious")
+    code, _, err = run(["mesh", SAMPLES / "shell.json", "-o", out, "--pixel-size", "0.05"], capsys)
+    assert code == 1 and "the file exists (use --force to overwrite it)" in err
+    assert out.read_bytes() == b"precious"
+    code, _, _ = run(["mesh", SAMPLES / "shell.json", "-o", out, "--pixel-size", "0.05", "--force", "--quiet"], capsys)
+    assert code == 0 and read_mesh(out).is_watertight
+
+
+# --- random mutations: success or a clean exit 1, never a traceback ----------------------
+
+def _paths(doc, prefix=()):
+    if isinstance(doc, dict):
+        for k, v in doc.items():
+            yield prefix + (k,)
+            yield from _paths(v, prefix + (k,))
+    elif isinstance(doc, list):
+        for i, v in enumerate(doc):
+            yield prefix + (i,)
+            yield from _paths(v, prefix + (i,))
+
+
+JUNK = st.one_of(st.none(), st.booleans(), st.integers(-10, 10), st.floats(allow_nan=True, allow_infinity=True),
+                 st.text(max_size=5), st.lists(st.integers(0, 3), max_size=3), st.just({}), st.just([[0, 0]]))
+
+
+@settings(max_examples=int(__import__("os").environ.get("MUTATIONS", 60)), deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(data=st.data())
+def test_random_mutations_fail_cleanly(data, tmp_path_factory, capsys):
+    doc = copy.deepcopy(GOOD)
+    paths = list(_paths(doc))
+    # Every draw is made up front, so that replays draw the same things.
+    edits = data.draw(st.lists(st.tuples(st.sampled_from(paths), st.booleans(), JUNK), min_size=1, max_size=3))
+    for path, delete, junk in edits:
+        target = doc
+        try:
+            for key in path[:-1]:
+                target = target[key]
+            if delete:
+                del target[path[-1]]
+            else:
+                target[path[-1]] = junk
+        except (KeyError, IndexError, TypeError):
+            pass
+    folder = tmp_path_factory.mktemp("mut")
+    src = folder / "m.json"
+    src.write_text(json.dumps(doc))
+    out = folder / "out.stl"
+    code, _, err = run(["mesh", src, "-o", out, "--pixel-size", "0.1", "--levels", "1", "--quiet"], capsys)
+    assert code in (0, 1)
+    assert "Traceback" not in err and "internal error" not in err
+    if code == 1:
+        assert len(err.strip().splitlines()) == 1 and not out.exists()
+    else:
+        assert read_mesh(out).is_watertight

@@ -15,9 +15,7 @@ def mesh():
 @pytest.mark.parametrize("suffix", [".stl", ".glb", ".ply", ".obj"])
 def test_round_trip(mesh, tmp_path, suffix):
     path = write_mesh(mesh, tmp_path / f"m{suffix}")
-    back = read_mesh(path)
-    if suffix == ".stl":  # STL stores triangles: vertices come back after merging
-        back.merge_vertices()
+    back = read_mesh(path)  # STL stores bare triangles: vertices come back merged
     assert len(back.vertices) == len(mesh.vertices)
     assert back.volume == pytest.approx(mesh.volume, rel=1e-6)
     if suffix == ".stl":

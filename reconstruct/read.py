@@ -1,0 +1,469 @@
+"""Readers: slice files in, SliceStacks out.
+
+One reader per format, chosen by suffix (or, for folders, by content):
+
+* slice JSON (``.json``), the project's own format (:mod:`reconstruct.slicejson`);
+* GeoJSON (``.geojson``): Polygon/MultiPolygon features with a numeric ``z``
+  property; features with the same z form one section;
+* mask images: a folder of PNG or TIFF files (natural sort order, nonzero is
+  inside) with a ``slices.json`` manifest beside them or spacing options; a
+  multi-page TIFF; a ``.npy`` / ``.npz`` ``(Z, Y, X)`` array. Integer images
+  with more than one nonzero value are label images: every label is a stack
+  of its own (``label=N`` picks one);
+* DICOM RTSTRUCT (``.dcm``): one structure (``roi=NAME``); contours grouped
+  by z, nested contours combined by the even-odd rule; patient millimetres.
+
+Every error names the file and the problem (and, for a section, its index
+and z). Inputs are only read.
+"""
+
+import json
+import math
+import pathlib
+import re
+from dataclasses import dataclass, field
+
+import numpy as np
+import shapely
+
+from .errors import InputError
+from .grid import Grid
+from .section import Section
+from .slicejson import check_z, parse_slice_json, polygon_geometry
+from .stack import SliceStack
+
+__all__ = ["Input", "read_input", "default_pixel_size"]
+
+IMAGE_SUFFIXES = (".png", ".tif", ".tiff")
+
+
+@dataclass
+class Input:
+    """What a reader found.
+
+    Attributes
+    ----------
+    stacks : dict of str -> SliceStack
+        One stack per structure (one, unless the input holds several labels).
+    units : str
+    source : str
+        The path as given.
+    kind : str
+        The reader used.
+    metadata : dict
+        The file's metadata (slice JSON), e.g. the analytic truth.
+    pixel_size : float or None
+        The pixel size polygons were rasterised at (None for masks).
+    pixel_size_default : bool
+        Whether that pixel size was derived from the data.
+    notes : list of str
+        Things the reader did that the user should know (repairs, choices).
+    names : list of str
+        Every structure in the file (ROIs or labels), picked or not.
+    """
+
+    stacks: dict
+    units: str
+    source: str
+    kind: str
+    metadata: dict = field(default_factory=dict)
+    pixel_size: float = None
+    pixel_size_default: bool = False
+    notes: list = field(default_factory=list)
+    names: list = field(default_factory=list)
+
+
+def read_input(path, *, pixel_size=None, grid=None, z_spacing=None, pixel_spacing=None, label=None, roi=None,
+               repair=False, check_grid=None):
+    """Read slices from a file or folder.
+
+    Parameters
+    ----------
+    path : str or path-like
+    pixel_size : float, optional
+        Pixel size for polygon inputs; by default about 1/400 of the larger
+        extent of the sections, rounded to 1, 2 or 5 times a power of ten.
+    grid : Grid, optional
+        Rasterise polygon inputs on exactly this grid instead.
+    z_spacing, pixel_spacing : float, optional
+        Section spacing and pixel size for masks without a manifest.
+    label : int, optional
+        Pick one label of a label image.
+    roi : str, optional
+        Pick one structure of an RTSTRUCT.
+    repair : bool, optional
+        Repair self-intersecting rings with shapely's ``make_valid`` (and
+        say so in ``notes``) instead of refusing them.
+    check_grid : callable, optional
+        ``check_grid(grid, n_sections)``, called before polygons are
+        rasterised (and for masks, after reading), to refuse grids too
+        large for memory.
+
+    Returns
+    -------
+    Input
+    """
+    p = pathlib.Path(path)
+    if not p.exists():
+        raise InputError(f"{path}: no such file or folder")
+    if p.is_dir():
+        return _read_mask_folder(p, path, z_spacing, pixel_spacing, label)
+    suffix = p.suffix.lower()
+    polygon_opts = dict(pixel_size=pixel_size, grid=grid, check_grid=check_grid)
+    if suffix == ".json":
+        return _polygons_input(path, "slice JSON", *_slice_json(p, path, repair), **polygon_opts)
+    if suffix == ".geojson":
+        return _polygons_input(path, "GeoJSON", *_geojson(p, path, repair), **polygon_opts)
+    if suffix in (".tif", ".tiff"):
+        return _read_multipage_tiff(p, path, z_spacing, pixel_spacing, label)
+    if suffix in (".npy", ".npz"):
+        return _read_array(p, path, z_spacing, pixel_spacing, label)
+    if suffix in (".dcm", ".dicom"):
+        return _polygons_input(path, "RTSTRUCT", *_rtstruct(p, path, roi), **polygon_opts)
+    raise InputError(f"{path}: unknown input format {suffix!r} (expected .json, .geojson, a mask folder, "
+                     ".tif, .npy, .npz or a DICOM RTSTRUCT .dcm)")
+
+
+def _read_text(p, source):
+    try:
+        return p.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"{source}: cannot read the file ({_reason(exc)})") from None
+
+
+def _reason(exc):
+    return getattr(exc, "strerror", None) or str(exc)
+
+
+# --- polygon inputs --------------------------------------------------------------
+
+
+def _slice_json(p, source, repair):
+    notes = []
+    units, metadata, items = parse_slice_json(_read_text(p, source), source, repair=repair, notes=notes)
+    return items, units, metadata, notes, []
+
+
+def _geojson(p, source, repair):
+    notes = []
+    try:
+        doc = json.loads(_read_text(p, source))
+    except json.JSONDecodeError as exc:
+        raise InputError(f"{source}: malformed JSON: {exc.msg} at line {exc.lineno}, column {exc.colno}") from None
+    if not isinstance(doc, dict) or doc.get("type") != "FeatureCollection" or not isinstance(doc.get("features"), list):
+        raise InputError(f"{source}: expected a GeoJSON FeatureCollection")
+    by_z = {}
+    for i, feat in enumerate(doc["features"]):
+        where = f"{source}: feature {i}"
+        if not isinstance(feat, dict):
+            raise InputError(f"{where}: not a GeoJSON feature")
+        z = (feat.get("properties") or {}).get("z")
+        if isinstance(z, bool) or not isinstance(z, (int, float)) or not math.isfinite(z):
+            raise InputError(f"{where}: needs a numeric, finite 'z' property, got {json.dumps(z)}")
+        geom = feat.get("geometry") or {}
+        kind, coords = geom.get("type"), geom.get("coordinates")
+        if kind == "Polygon":
+            polys = [coords]
+        elif kind == "MultiPolygon":
+            polys = coords
+        else:
+            raise InputError(f"{where} (z = {float(z)!r}): geometry must be a Polygon or MultiPolygon, got {kind!r}")
+        if not isinstance(polys, list):
+            raise InputError(f"{where} (z = {float(z)!r}): malformed coordinates")
+        for k, rings in enumerate(polys):
+            if not isinstance(rings, list) or not rings:
+                raise InputError(f"{where} (z = {float(z)!r}), polygon {k}: malformed coordinates")
+            g = polygon_geometry(rings[0], rings[1:], f"{where} (z = {float(z)!r}), polygon {k}",
+                                 repair=repair, notes=notes)
+            by_z.setdefault(float(z), []).append(g)
+    if not by_z:
+        raise InputError(f"{source}: no features")
+    items = [(z, shapely.union_all(by_z[z])) for z in sorted(by_z)]
+    return items, doc.get("units", ""), {}, notes, []
+
+
+def _rtstruct(p, source, roi):
+    import pydicom
+
+    try:
+        ds = pydicom.dcmread(str(p))
+    except Exception as exc:  # pydicom raises many kinds
+        raise InputError(f"{source}: not a readable DICOM file ({exc})") from None
+    if getattr(ds, "Modality", None) != "RTSTRUCT":
+        raise InputError(f"{source}: DICOM modality is {getattr(ds, 'Modality', 'missing')!r}, not RTSTRUCT")
+    names = {int(r.ROINumber): str(r.ROIName) for r in getattr(ds, "StructureSetROISequence", [])}
+    if not names:
+        raise InputError(f"{source}: the RTSTRUCT has no structures")
+    listing = ", ".join(sorted(names.values()))
+    if roi is None:
+        if len(names) > 1:
+            raise InputError(f"{source}: several structures; pick one with --roi (ROIs: {listing})")
+        roi = next(iter(names.values()))
+    number = next((n for n, name in names.items() if name == roi), None)
+    if number is None:
+        raise InputError(f"{source}: no ROI named {roi!r} (ROIs: {listing})")
+    by_z = {}
+    for rc in getattr(ds, "ROIContourSequence", []):
+        if int(rc.ReferencedROINumber) != number:
+            continue
+        for k, c in enumerate(getattr(rc, "ContourSequence", [])):
+            data = np.asarray(c.ContourData, dtype=np.float64).reshape(-1, 3)
+            where = f"{source}: ROI {roi!r}, contour {k}"
+            if not np.isfinite(data).all():
+                raise InputError(f"{where}: coordinates must be finite")
+            if np.ptp(data[:, 2]) > 1e-3:
+                raise InputError(f"{where}: the contour is not planar in z")
+            z = round(float(data[0, 2]), 4)
+            ring = polygon_geometry(data[:, :2], [], f"{where} (z = {z!r})")
+            by_z.setdefault(z, []).append(ring)
+    if not by_z:
+        raise InputError(f"{source}: ROI {roi!r} has no contours")
+    items = []
+    for z in sorted(by_z):
+        geom = shapely.Polygon()
+        for ring in by_z[z]:  # even-odd: a contour inside another is a hole
+            geom = geom.symmetric_difference(ring)
+        items.append((z, geom))
+    return items, "mm", {"roi": roi}, [], sorted(names.values())
+
+
+def default_pixel_size(bounds, cells=400):
+    """About 1/``cells`` of the larger extent, rounded down to 1, 2 or 5 x 10^k."""
+    xmin, ymin, xmax, ymax = bounds
+    extent = max(xmax - xmin, ymax - ymin)
+    if not extent > 0:
+        return 1.0
+    raw = extent / cells
+    power = 10.0 ** math.floor(math.log10(raw))
+    for step in (5, 2, 1):
+        if step * power <= raw:
+            return step * power
+    return power
+
+
+def _polygons_input(source, kind, items, units, metadata, notes, names, *, pixel_size, grid, check_grid):
+    geoms = [g for _, g in items if not g.is_empty]
+    if not geoms:
+        raise InputError(f"{source}: every section is empty; there is nothing to reconstruct")
+    bounds = shapely.union_all(geoms).bounds
+    chosen_default = False
+    if grid is None:
+        if pixel_size is None:
+            pixel_size, chosen_default = default_pixel_size(bounds), True
+        pixel_size = float(pixel_size)
+        if not (math.isfinite(pixel_size) and pixel_size > 0):
+            raise InputError(f"{source}: pixel size must be a positive number, got {pixel_size!r}")
+        grid = Grid.covering(bounds, pixel_size)
+    else:
+        pixel_size = max(grid.spacing)
+    if check_grid is not None:
+        check_grid(grid, len(items))
+    stack = SliceStack([z for z, _ in items], [Section.from_geometry(g, grid) for _, g in items])
+    name = metadata.get("roi") or pathlib.Path(source).stem
+    return Input({name: stack}, units, str(source), kind, metadata, pixel_size, chosen_default, notes, names)
+
+
+# --- masks ------------------------------------------------------------------------
+
+
+def _natural_key(name):
+    return [int(t) if t.isdigit() else t.lower() for t in re.split(r"(\d+)", name)]
+
+
+def _image(path, source):
+    import imageio.v3 as iio
+
+    try:
+        img = np.asarray(iio.imread(path))
+    except Exception as exc:
+        raise InputError(f"{source}: cannot read the image ({exc})") from None
+    if img.ndim == 3 and img.shape[-1] in (3, 4):
+        rgb = img[..., :3]
+        if not (np.array_equal(rgb[..., 0], rgb[..., 1]) and np.array_equal(rgb[..., 1], rgb[..., 2])):
+            raise InputError(f"{source}: a colour image is not a mask (the channels differ)")
+        img = rgb[..., 0]
+    if img.ndim != 2:
+        raise InputError(f"{source}: expected a 2D image, got shape {img.shape}")
+    return img
+
+
+def _masks_from_array(volume, source, label):
+    """(Z, Y, X) array -> {name: bool volume}, the labels found."""
+    vol = np.asarray(volume)
+    if vol.dtype == bool:
+        return {"mask": vol}, []
+    if vol.dtype.kind == "f":
+        values = np.unique(vol)
+        if not (values.size <= 2 and np.all(np.isin(values, [0.0, values.max()]))) or not np.isfinite(values).all():
+            raise InputError(f"{source}: a floating-point image with values other than 0 and one level is not a mask")
+        return {"mask": vol != 0}, []
+    if vol.dtype.kind not in "iu":
+        raise InputError(f"{source}: image values of type {vol.dtype} are not a mask")
+    labels = [int(v) for v in np.unique(vol) if v != 0]
+    if label is not None:
+        if label not in labels:
+            raise InputError(f"{source}: no label {label} (labels: {', '.join(map(str, labels)) or 'none'})")
+        return {f"label-{label}": vol == label}, labels
+    if len(labels) <= 1:
+        return {"mask": vol != 0}, labels
+    return {f"label-{v}": vol == v for v in labels}, labels
+
+
+def _mask_input(volume, source, kind, z, spacing, origin, units, label, notes):
+    masks, labels = _masks_from_array(volume, source, label)
+    grid = Grid(volume.shape[1:], spacing, origin)
+    stacks = {}
+    for name, vol in masks.items():
+        stack = SliceStack(z, [Section(vol[i], grid) for i in range(vol.shape[0])])
+        if not stack.runs():
+            raise InputError(f"{source}: every section is empty; there is nothing to reconstruct")
+        stacks[name] = stack
+    names = [f"label-{v}" for v in labels] if len(labels) > 1 else []
+    return Input(stacks, units, str(source), kind, {}, None, False, notes, names)
+
+
+def _spacing_options(source, z_spacing, pixel_spacing, count):
+    if z_spacing is None or pixel_spacing is None:
+        raise InputError(f"{source}: no slices.json manifest; give --z-spacing and --pixel-spacing")
+    if not (z_spacing > 0 and pixel_spacing > 0):
+        raise InputError(f"{source}: --z-spacing and --pixel-spacing must be positive")
+    return np.arange(count) * float(z_spacing), (float(pixel_spacing),) * 2, (0.0, 0.0), ""
+
+
+def _manifest(folder, source, files):
+    path = folder / "slices.json"
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except json.JSONDecodeError as exc:
+        raise InputError(f"{path}: malformed JSON: {exc.msg} at line {exc.lineno}, column {exc.colno}") from None
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read the manifest ({_reason(exc)})") from None
+    if not isinstance(doc, dict):
+        raise InputError(f"{path}: expected an object")
+    spacing = doc.get("pixel_spacing")
+    if isinstance(spacing, (int, float)) and not isinstance(spacing, bool):
+        spacing = (spacing, spacing)
+    try:
+        spacing = tuple(float(v) for v in spacing)
+        assert len(spacing) == 2 and all(v > 0 and math.isfinite(v) for v in spacing)
+    except (TypeError, ValueError, AssertionError):
+        raise InputError(f"{path}: 'pixel_spacing' must be a positive number or [dy, dx]") from None
+    origin = doc.get("origin", [0.0, 0.0])
+    try:
+        origin = tuple(float(v) for v in origin)
+        assert len(origin) == 2 and all(math.isfinite(v) for v in origin)
+    except (TypeError, ValueError, AssertionError):
+        raise InputError(f"{path}: 'origin' must be [y0, x0]") from None
+    entries = doc.get("files")
+    if entries is None and "z" in doc:
+        entries = [{"file": f.name, "z": z} for f, z in zip(files, doc["z"])] if len(doc["z"]) == len(files) else None
+        if entries is None:
+            raise InputError(f"{path}: 'z' has {len(doc['z'])} values for {len(files)} images")
+    if not isinstance(entries, list):
+        raise InputError(f"{path}: needs 'files' ([{{'file': name, 'z': z}}, ...]) or 'z'")
+    by_name = {f.name: f for f in files}
+    order, zs = [], []
+    for i, e in enumerate(entries):
+        if not isinstance(e, dict) or e.get("file") not in by_name:
+            raise InputError(f"{path}: entry {i} names no image of the folder")
+        z = e.get("z")
+        if isinstance(z, bool) or not isinstance(z, (int, float)) or not math.isfinite(z):
+            raise InputError(f"{path}: entry {i} ({e.get('file')}): z must be a finite number")
+        order.append(by_name[e["file"]])
+        zs.append(float(z))
+    check_z(zs, str(path))
+    return order, np.array(zs), spacing, origin, str(doc.get("units", ""))
+
+
+def _read_mask_folder(folder, source, z_spacing, pixel_spacing, label):
+    files = sorted((f for f in folder.iterdir() if f.suffix.lower() in IMAGE_SUFFIXES), key=lambda f: _natural_key(f.name))
+    if not files:
+        raise InputError(f"{source}: the folder holds no PNG or TIFF images")
+    if (folder / "slices.json").exists():
+        files, z, spacing, origin, units = _manifest(folder, source, files)
+    else:
+        z, spacing, origin, units = _spacing_options(source, z_spacing, pixel_spacing, len(files))
+    images = []
+    for f in files:
+        img = _image(f, str(f))
+        if images and img.shape != images[0].shape:
+            raise InputError(f"{f}: image shape {img.shape} differs from {files[0].name}'s {images[0].shape}")
+        images.append(img)
+    return _mask_input(np.stack(images), source, "mask folder", z, spacing, origin, units, label, [])
+
+
+def _read_multipage_tiff(p, source, z_spacing, pixel_spacing, label):
+    import tifffile
+
+    try:
+        vol = tifffile.imread(str(p))
+    except Exception as exc:
+        raise InputError(f"{source}: cannot read the TIFF ({exc})") from None
+    if vol.ndim == 2:
+        vol = vol[None]
+    if vol.ndim != 3:
+        raise InputError(f"{source}: expected pages of 2D masks, got an array of shape {vol.shape}")
+    z, spacing, origin, units = _spacing_options(source, z_spacing, pixel_spacing, vol.shape[0])
+    return _mask_input(vol, source, "multi-page TIFF", z, spacing, origin, units, label, [])
+
+
+def _read_array(p, source, z_spacing, pixel_spacing, label):
+    try:
+        loaded = np.load(str(p), allow_pickle=False)
+    except Exception as exc:
+        raise InputError(f"{source}: cannot read the array ({exc})") from None
+    meta = {}
+    if isinstance(loaded, np.lib.npyio.NpzFile):
+        keys = list(loaded.keys())
+        data_key = next((k for k in ("mask", "labels", "volume") if k in keys), None)
+        if data_key is None:
+            data_key = next((k for k in keys if loaded[k].ndim == 3), None)
+        if data_key is None:
+            raise InputError(f"{source}: no (Z, Y, X) array in the archive (keys: {', '.join(keys)})")
+        vol = loaded[data_key]
+        meta = {k: loaded[k] for k in keys if k != data_key}
+    else:
+        vol = loaded
+    if vol.ndim != 3:
+        raise InputError(f"{source}: expected a (Z, Y, X) array, got shape {vol.shape}")
+    if "z" in meta:
+        z = np.asarray(meta["z"], dtype=np.float64)
+        if z.shape != (vol.shape[0],):
+            raise InputError(f"{source}: 'z' has {z.size} values for {vol.shape[0]} sections")
+        check_z(z.tolist(), source)
+        spacing = tuple(np.broadcast_to(np.asarray(meta.get("spacing", pixel_spacing), dtype=np.float64), (2,)))
+        origin = tuple(np.asarray(meta.get("origin", (0.0, 0.0)), dtype=np.float64))
+        units = str(meta.get("units", ""))
+    elif "spacing" in meta and np.asarray(meta["spacing"]).size == 3:
+        dz, dy, dx = (float(v) for v in np.asarray(meta["spacing"]))
+        z, spacing, origin, units = np.arange(vol.shape[0]) * dz, (dy, dx), (0.0, 0.0), ""
+    else:
+        z, spacing, origin, units = _spacing_options(source, z_spacing, pixel_spacing, vol.shape[0])
+    return _mask_input(vol, source, "array", z, spacing, origin, units, label, [])
+
+
+def summary(inp):
+    """What was read, for ``reconstruct info``: one dict per structure."""
+    out = []
+    for name, stack in inp.stacks.items():
+        z = stack.z
+        steps = np.diff(z)
+        sections = []
+        for (zk, s) in stack:
+            empty = s is None or s.is_empty
+            sections.append({"z": zk, "components": 0 if empty else s.n_components(),
+                             "holes": 0 if empty else int(len(s.holes())), "area": 0.0 if empty else s.area()})
+        nonempty = [s for s in stack.sections if not (s is None or s.is_empty)]
+        b = np.array([s.bounds for s in nonempty])
+        out.append({
+            "name": name,
+            "sections": len(stack),
+            "empty_sections": len(stack) - len(nonempty),
+            "runs": len(stack.runs()),
+            "z_range": [float(z[0]), float(z[-1])],
+            "z_spacing": {"min": float(steps.min()), "max": float(steps.max())} if steps.size else None,
+            "bounds": [float(b[:, 0].min()), float(b[:, 1].min()), float(b[:, 2].max()), float(b[:, 3].max())],
+            "grid": {"shape": list(stack.grid.shape), "spacing": list(stack.grid.spacing)},
+            "per_section": sections,
+        })
+    return out

@@ -1,0 +1,141 @@
+"""The project's slice JSON format: sections as polygons at z.
+
+::
+
+    {"units": "mm",
+     "slices": [{"z": 0.0,
+                 "polygons": [{"exterior": [[x, y], ...],
+                               "holes": [[[x, y], ...], ...]}, ...]},
+                ...],
+     "metadata": {...}}
+
+An empty ``polygons`` list is an empty section. The JSON Schema is
+``docs/slice-json.schema.json``.
+"""
+
+import json
+import math
+
+import numpy as np
+import shapely
+
+from .errors import InputError
+
+__all__ = ["parse_slice_json", "stack_to_slice_json"]
+
+
+def _ring(points, where):
+    try:
+        arr = np.array(points, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError(f"{where}: coordinates must be [x, y] number pairs") from None
+    if arr.ndim != 2 or arr.shape[1] < 2 or arr.shape[0] == 0:
+        raise InputError(f"{where}: coordinates must be a list of [x, y] pairs")
+    arr = arr[:, :2]
+    if not np.isfinite(arr).all():
+        k = int(np.flatnonzero(~np.isfinite(arr).all(axis=1))[0])
+        raise InputError(f"{where}: point {k} is {arr[k].tolist()}; coordinates must be finite")
+    distinct = len({tuple(p) for p in arr.tolist()})
+    if distinct < 3:
+        raise InputError(f"{where}: a ring needs at least 3 distinct points, got {distinct}")
+    return arr
+
+
+def polygon_geometry(exterior, holes, where, *, repair=False, notes=None):
+    """A valid shapely polygon from rings, or a clear error (or a repair)."""
+    shell = _ring(exterior, f"{where}, exterior")
+    inner = [_ring(h, f"{where}, hole {k}") for k, h in enumerate(holes)]
+    poly = shapely.Polygon(shell, inner)
+    if not poly.is_valid:
+        reason = shapely.is_valid_reason(poly)
+        if not repair:
+            raise InputError(f"{where}: invalid polygon ({reason}); fix it or pass --repair")
+        poly = shapely.make_valid(poly)
+        poly = shapely.union_all([g for g in shapely.get_parts(poly) if g.geom_type in ("Polygon", "MultiPolygon")])
+        if notes is not None:
+            notes.append(f"{where}: repaired an invalid polygon ({reason}) with shapely.make_valid")
+    return poly
+
+
+def check_z(zs, where):
+    """Strictly increasing finite z, or an error naming the section."""
+    for i in range(1, len(zs)):
+        if zs[i] == zs[i - 1]:
+            raise InputError(f"{where}: slice {i} (z = {zs[i]!r}) repeats the z of slice {i - 1}")
+        if zs[i] < zs[i - 1]:
+            raise InputError(f"{where}: slice {i} (z = {zs[i]!r}) is below slice {i - 1} (z = {zs[i - 1]!r}); "
+                             "slices must be sorted by z")
+
+
+def _number(value, where):
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise InputError(f"{where}: z must be a number, got {json.dumps(value)[:40]}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise InputError(f"{where}: z must be finite, got {value!r}")
+    return value
+
+
+def parse_slice_json(text, source, *, repair=False, notes=None):
+    """Parse slice JSON text into ``(units, metadata, [(z, geometry), ...])``."""
+    try:
+        doc = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise InputError(f"{source}: malformed JSON: {exc.msg} at line {exc.lineno}, column {exc.colno}") from None
+    if not isinstance(doc, dict) or not isinstance(doc.get("slices"), list):
+        raise InputError(f"{source}: expected an object with a 'slices' list")
+    units = doc.get("units", "")
+    if not isinstance(units, str):
+        raise InputError(f"{source}: 'units' must be a string")
+    metadata = doc.get("metadata", {})
+    if not isinstance(metadata, dict):
+        raise InputError(f"{source}: 'metadata' must be an object")
+    out = []
+    for i, sl in enumerate(doc["slices"]):
+        if not isinstance(sl, dict):
+            raise InputError(f"{source}: slice {i} must be an object with 'z' and 'polygons'")
+        if "z" not in sl:
+            raise InputError(f"{source}: slice {i} has no z")
+        z = _number(sl["z"], f"{source}: slice {i}")
+        polys = sl.get("polygons", [])
+        if not isinstance(polys, list):
+            raise InputError(f"{source}: slice {i} (z = {z!r}): 'polygons' must be a list")
+        geoms = []
+        for k, p in enumerate(polys):
+            where = f"{source}: slice {i} (z = {z!r}), polygon {k}"
+            if not isinstance(p, dict) or "exterior" not in p:
+                raise InputError(f"{where}: expected an object with an 'exterior' ring")
+            holes = p.get("holes", [])
+            if not isinstance(holes, list):
+                raise InputError(f"{where}: 'holes' must be a list of rings")
+            geoms.append(polygon_geometry(p["exterior"], holes, where, repair=repair, notes=notes))
+        out.append((z, shapely.union_all(geoms) if geoms else shapely.Polygon()))
+    if not out:
+        raise InputError(f"{source}: no slices")
+    check_z([z for z, _ in out], source)
+    return units, metadata, out
+
+
+def _rings_of(geom):
+    polys = []
+    for poly in getattr(geom, "geoms", [geom]):
+        if poly.is_empty:
+            continue
+        polys.append({"exterior": np.round(np.asarray(poly.exterior.coords), 12).tolist(),
+                      "holes": [np.round(np.asarray(r.coords), 12).tolist() for r in poly.interiors]})
+    return polys
+
+
+def stack_to_slice_json(stack, *, units="", metadata=None):
+    """A stack of Sections as a slice JSON document (a dict)."""
+    slices = []
+    for z, s in stack:
+        geom = s.to_geometry() if s is not None else shapely.Polygon()
+        slices.append({"z": float(z), "polygons": _rings_of(geom)})
+    return {"units": units, "slices": slices, "metadata": dict(metadata or {})}
+
+
+def geometries_to_slice_json(items, *, units="", metadata=None):
+    """``[(z, geometry), ...]`` as a slice JSON document (a dict)."""
+    return {"units": units, "slices": [{"z": float(z), "polygons": _rings_of(g)} for z, g in items],
+            "metadata": dict(metadata or {})}
