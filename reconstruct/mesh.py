@@ -193,7 +193,13 @@ def mesh_section(mesh, z):
     to_plane = np.eye(4)
     to_plane[2, 3] = -z
     planar, _ = path.to_2D(to_2D=to_plane)
-    polygons = list(planar.polygons_full)
-    if not polygons:
+    # Closed curves nested by depth (even: outline, odd: hole), as Sections
+    # polygonise; trimesh's own nesting would need rtree.
+    rings = [shapely.linearrings(c) for c in planar.discrete if len(c) >= 4]
+    if not rings:
         return shapely.Polygon()
-    return shapely.make_valid(shapely.union_all(polygons))
+    from .section import _nest_rings
+
+    valid = shapely.make_valid(_nest_rings(rings, tolerance=0.0))
+    parts = [g for g in shapely.get_parts(valid) if g.geom_type in ("Polygon", "MultiPolygon")]
+    return shapely.union_all(parts) if parts else shapely.Polygon()

@@ -90,6 +90,9 @@ def reconstruct(stack, *, scheme="chaikin", levels=3, degree=None, z_step=None, 
         timings["decimate"] = time.perf_counter() - t0
         post["decimate"] = {"target_faces": int(decimate), "faces_before": faces_before,
                             "faces": int(len(mesh.faces)), "volume_change": float(mesh.volume / before - 1.0)}
+    t0 = time.perf_counter()
+    fidelity = input_fidelity(stack, mesh)
+    timings["fidelity"] = time.perf_counter() - t0
     report = {
         "settings": {"scheme": scheme if degree is None else f"degree {degree}", "levels": levels,
                      "z_step": z_step, "ends": ends, "average": getattr(average, "__name__", str(average))},
@@ -98,6 +101,7 @@ def reconstruct(stack, *, scheme="chaikin", levels=3, degree=None, z_step=None, 
         "refined_sections": len(refined),
         "mesh": mesh_figures(mesh),
         "postprocess": post,
+        "input_fidelity": fidelity,
         "timings": timings,
     }
     return Reconstruction(mesh=mesh, stack=refined, report=report)
@@ -123,3 +127,29 @@ def resample(stack, z_step):
             z_out.append(float(zq))
             s_out.append(stack.at(zq))
     return SliceStack(z_out, s_out)
+
+
+def input_fidelity(stack, mesh):
+    """Hausdorff distance between every input section and the mesh's
+    cross-section at its z (an interpolating scheme gives about a pixel;
+    an approximating one, e.g. Chaikin, keeps only the end sections).
+
+    Returns
+    -------
+    dict
+        ``per_section``: ``[{"z", "hausdorff"}]`` (empty input sections are
+        skipped), ``max`` and ``mean``.
+    """
+    from .average import hausdorff
+    from .mesh import mesh_section
+    from .section import Section
+
+    rows = []
+    for z, s in stack:
+        if s is None or s.is_empty:
+            continue
+        cut = Section.from_geometry(mesh_section(mesh, z), s.grid)
+        rows.append({"z": float(z), "hausdorff": float(hausdorff(cut, s))})
+    values = [r["hausdorff"] for r in rows]
+    return {"per_section": rows, "max": max(values) if values else None,
+            "mean": float(np.mean(values)) if values else None}

@@ -22,7 +22,12 @@ def test_report_figures(stack):
     assert m["faces"] == len(r.mesh.faces) <= 3000
     assert abs(rep["postprocess"]["smooth"]["volume_change"]) < 0.01
     assert rep["postprocess"]["decimate"]["faces"] <= 3000
-    assert set(rep["timings"]) == {"refine", "mesh", "smooth", "decimate"}
+    assert set(rep["timings"]) == {"refine", "mesh", "smooth", "decimate", "fidelity"}
+    fid = rep["input_fidelity"]
+    assert len(fid["per_section"]) == 7
+    # Chaikin keeps the end sections exactly (about a pixel), not the others
+    assert fid["per_section"][0]["hausdorff"] <= 1.5 * 0.04 and fid["per_section"][-1]["hausdorff"] <= 1.5 * 0.04
+    assert fid["max"] >= fid["mean"] > 0
 
 
 def test_z_step_resamples_the_refined_object(stack):
