@@ -23,8 +23,11 @@ def test_report_figures(stack):
     assert abs(rep["postprocess"]["smooth"]["volume_change"]) < 0.01
     assert rep["postprocess"]["decimate"]["faces"] <= 3000
     assert set(rep["timings"]) == {"refine", "mesh", "smooth", "decimate", "fidelity"}
-    fid = rep["input_fidelity"]
-    assert len(fid["per_section"]) == 7
+    assert len(rep["input_fidelity"]["per_section"]) == 7
+
+
+def test_fidelity_at_the_input(stack):
+    fid = reconstruct(stack, levels=2).report["input_fidelity"]
     # Chaikin keeps the end sections exactly (about a pixel), not the others
     assert fid["per_section"][0]["hausdorff"] <= 1.5 * 0.04 and fid["per_section"][-1]["hausdorff"] <= 1.5 * 0.04
     assert fid["max"] >= fid["mean"] > 0
