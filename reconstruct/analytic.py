@@ -17,7 +17,7 @@ from .grid import Grid
 from .section import Section
 from .stack import SliceStack
 
-__all__ = ["Shell", "Ball", "FlatTorus", "SHAPES"]
+__all__ = ["Shell", "Ball", "FlatTorus", "TwoBalls", "SHAPES", "shape"]
 
 _QUAD = 256  # circle segments per quarter: far below a pixel of any grid here
 
@@ -63,7 +63,15 @@ class _Shape:
         n = int(round((hi - lo) / spacing))
         if n < 1 or not math.isclose(lo + n * spacing, hi, rel_tol=0, abs_tol=1e-9 * (hi - lo)):
             raise InputError(f"{self.name}: spacing {spacing!r} does not divide the range [{lo}, {hi}]")
-        return self.stack_at(lo + spacing * np.arange(n + 1), pixel_size, grid=grid)
+        return self.stack_at(np.linspace(lo, hi, n + 1), pixel_size, grid=grid)
+
+    def interior(self, spacing):
+        """The z range where errors are judged (the whole range by default)."""
+        return self.z_range
+
+    def reference_z(self, spacing):
+        """Heights at which a published figure compares sections (none here)."""
+        return []
 
     def _check(self, z):
         lo, hi = self.z_range
@@ -108,6 +116,16 @@ class Shell(_Shape):
         """Exact volume of the part with z in [z0, z1]: R^2 - r^2 = 0.2 always."""
         return 0.1 * math.pi * (z1 - z0)
 
+    def interior(self, spacing):
+        """[0.125, 0.8125]: [h, 1 - 1.5h] for the survey's h = 0.125, up to
+        its last section and clear of the singularity at x = 1 (fixed, so
+        that errors at different spacings are over the same part)."""
+        return (0.125, 0.8125)
+
+    def reference_z(self, spacing):
+        """The survey's four sections, x = h/2 + 0.25 i (its figure: 0.0122)."""
+        return [spacing / 2 + 0.25 * i for i in range(4)]
+
 
 class Ball(_Shape):
     """The unit ball: sections are disks of radius sqrt(1 - z^2)."""
@@ -128,6 +146,10 @@ class Ball(_Shape):
         """Exact volume of the ball between two heights."""
         f = lambda z: z - z**3 / 3.0  # noqa: E731
         return math.pi * (f(z1) - f(z0))
+
+    def interior(self, spacing):
+        """|z| <= 0.8: the poles, where the radius has infinite slope, aside."""
+        return (-0.8, 0.8)
 
 
 class FlatTorus(_Shape):
@@ -155,4 +177,42 @@ class FlatTorus(_Shape):
         return np.hypot(q, p[:, 2]) - self.minor
 
 
-SHAPES = {cls.name: cls for cls in (Shell, Ball, FlatTorus)}
+class TwoBalls(_Shape):
+    """Two overlapping balls of radius 0.6 centred at x = -0.5 and x = 0.5.
+
+    A change of topology along z: sections are two disks for |z| > 0.33
+    (sqrt(0.36 - 0.25)) and one merged, waisted section in between.
+    """
+
+    name = "twoballs"
+    radius, offset = 0.6, 0.5
+    z_range = (-0.6, 0.6)
+    bounds = (-1.1, -0.6, 1.1, 0.6)
+
+    def section(self, z):
+        self._check(z)
+        r = math.sqrt(max(self.radius**2 - z * z, 0.0))
+        if r == 0.0:
+            return shapely.Polygon()
+        return shapely.union_all([Point(-self.offset, 0.0).buffer(r, quad_segs=_QUAD),
+                                  Point(self.offset, 0.0).buffer(r, quad_segs=_QUAD)])
+
+    def sdf(self, points):
+        p = np.asarray(points, dtype=np.float64)
+        a = np.linalg.norm(p - [-self.offset, 0.0, 0.0], axis=1)
+        b = np.linalg.norm(p - [self.offset, 0.0, 0.0], axis=1)
+        return np.minimum(a, b) - self.radius
+
+    def interior(self, spacing):
+        return (-0.5, 0.5)
+
+
+SHAPES = {cls.name: cls for cls in (Shell, Ball, FlatTorus, TwoBalls)}
+
+
+def shape(name):
+    """The analytic shape called ``name`` (see :data:`SHAPES`)."""
+    try:
+        return SHAPES[name]()
+    except KeyError:
+        raise InputError(f"unknown shape {name!r}; known: {', '.join(sorted(SHAPES))}") from None

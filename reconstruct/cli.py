@@ -131,6 +131,39 @@ def _read(args, progress):
     return inp
 
 
+def _truth_of(args, inp):
+    from .analytic import shape
+
+    name = getattr(args, "truth", None) or (inp.metadata.get("truth") or {}).get("shape")
+    return shape(name) if name else None
+
+
+def _evaluated_report(args, inp, results, progress, comparison=None, stacks=None):
+    from .report import evaluate_reconstruction, pictures, report_bytes
+
+    truth = _truth_of(args, inp)
+    spacing = (inp.metadata.get("truth") or {}).get("spacing")
+    doc = {"version": __version__,
+           "input": {"path": str(args.input), "kind": inp.kind, "units": inp.units,
+                     "pixel_size": inp.pixel_size, "notes": inp.notes},
+           "settings": {"scheme": args.scheme, "levels": args.levels, "z_step": args.z_step,
+                        "smooth": args.smooth, "decimate": args.decimate,
+                        "truth": truth.name if truth else None},
+           "structures": {}}
+    images = {}
+    for name, r in results.items():
+        stack = (stacks or inp.stacks)[name.split(" / ")[0]]
+        scheme = r.report["settings"]["scheme"]
+        with progress.stage(f"evaluating {name} (leave-one-out" + (", against the truth)" if truth else ")")):
+            ev = evaluate_reconstruction(stack, r, scheme=scheme, levels=args.levels, truth=truth, spacing=spacing)
+        doc["structures"][name] = ev
+        with progress.stage(f"drawing the report's pictures for {name}"):
+            images[name] = pictures(name, stack, ev, r.mesh, truth)
+    if comparison is not None:
+        doc["comparison"] = comparison(doc)
+    return report_bytes(doc, images)
+
+
 def _outputs_for(name, path, many):
     path = pathlib.Path(path)
     if not many:
@@ -164,7 +197,9 @@ def _cmd_mesh(args):
             raise _Usage(f"--{opt.replace('_', '-')}: expected a .json file, got {value}")
     started = time.perf_counter()
     # Refuse existing outputs before any work (and again before writing).
-    _check_outputs([p for p in (out, args.report, args.sections_out) if p], [args.input], args.force)
+    _check_outputs([p for p in (out, args.report, args.sections_out,
+                                args.report and pathlib.Path(args.report).with_suffix(".html")) if p],
+                   [args.input], args.force)
     inp = _read(args, progress)
     many = len(inp.stacks) > 1
     one_glb = many and out.suffix.lower() == ".glb"
@@ -190,11 +225,11 @@ def _cmd_mesh(args):
             for target in [out, *getattr(args, "also", [])]:
                 target = pathlib.Path(target)
                 planned[_outputs_for(name, target, many)] = mesh_bytes(r.mesh, target.suffix)
-    report = {"version": __version__, "input": {"path": str(args.input), "kind": inp.kind, "units": inp.units,
-                                                 "pixel_size": inp.pixel_size, "notes": inp.notes},
-              "structures": {name: r.report for name, r in results.items()}}
     if args.report:
-        planned[pathlib.Path(args.report)] = (json.dumps(report, indent=2) + "\n").encode()
+        report_path = pathlib.Path(args.report)
+        json_bytes, html_bytes = _evaluated_report(args, inp, results, progress)
+        planned[report_path] = json_bytes
+        planned[report_path.with_suffix(".html")] = html_bytes
     if args.sections_out:
         for name, r in results.items():
             doc = stack_to_slice_json(r.stack, units=inp.units, metadata={"refined_from": str(args.input),
@@ -277,16 +312,122 @@ def _cmd_demo(args):
     progress.note(f"the survey's shell between two quarter spheres, 9 sections, Chaikin, 3 levels -> {out}/")
     base = argparse.Namespace(
         input=inp, scheme="chaikin", levels=3, pixel_size=0.005, z_step=None, smooth=None, decimate=None,
-        report=str(out / "report.json"), sections_out=None, label=None, roi=None, z_spacing=None,
+        report=str(out / "report.json"), sections_out=None, truth=None, label=None, roi=None, z_spacing=None,
         pixel_spacing=None, repair=False, force=True, quiet=args.quiet, max_memory=_parse_memory(DEFAULT_MAX_MEMORY),
         output=str(out / "shell.stl"), also=[str(out / "shell.glb")])  # GLB for viewers (web, Blender)
     return _cmd_mesh(base)
+
+
+def _cmd_sample(args):
+    from .analytic import shape
+    from .export import write_bytes
+    from .slicejson import geometries_to_slice_json
+
+    sh = shape(args.name)
+    lo, hi = sh.z_range
+    n = int(round((hi - lo) / args.spacing))
+    if n < 1 or abs(lo + n * args.spacing - hi) > 1e-9 * (hi - lo):
+        raise ReconstructError(f"{args.name}: spacing {args.spacing:g} does not divide its z range [{lo:g}, {hi:g}]")
+    import numpy as np
+
+    z = np.linspace(lo, hi, n + 1)
+    tolerance = args.pixel_size / 20  # polygons far finer than the pixels they will be read at
+    items = [(float(v), sh.section(float(v)).simplify(tolerance)) for v in z]
+    doc = geometries_to_slice_json(items, metadata={
+        "truth": {"shape": sh.name, "spacing": args.spacing},
+        "pixel_size": args.pixel_size, "description": (sh.__doc__ or "").strip().splitlines()[0]})
+    _check_outputs([args.output], [], args.force)
+    write_bytes(args.output, (json.dumps(doc) + "\n").encode(), overwrite=args.force)
+    print(f"{args.output}: {len(items)} sections of {sh.name}, z from {lo:g} to {hi:g} every {args.spacing:g}")
+    return 0
+
+
+def _cmd_convergence(args):
+    from .analytic import shape
+    from .evaluate import convergence
+    from .export import write_bytes
+    from .report import convergence_plot
+
+    progress = _Progress(args.quiet)
+    sh = shape(args.name)
+    spacings = [float(v) for v in args.spacings.split(",")]
+    out = pathlib.Path(args.output)
+    _check_outputs([out], [], args.force)
+    with progress.stage(f"convergence of {args.scheme} on {sh.name} at spacings {args.spacings}"):
+        study = convergence(sh, spacings, scheme=args.scheme, levels=args.levels, pixel_size=args.pixel_size)
+    lo, hi = sh.interior(spacings[-1])
+    print(f"{sh.name}, {args.scheme}, {args.levels} levels, pixel {args.pixel_size:g}: "
+          f"Hausdorff distance to the truth over refined z in [{lo:g}, {hi:g}]")
+    print(f"{'spacing':>10} {'max':>10} {'mean':>10} {'order':>7}")
+    for r in study["rows"]:
+        order = "" if r["order"] is None else f"{r['order']:.2f}"
+        print(f"{r['spacing']:>10g} {r['max']:>10.4g} {r['mean']:>10.4g} {order:>7}")
+    fit = "undefined" if study["fit_order"] is None else f"{study['fit_order']:.2f}"
+    print(f"fitted order (log max error against log spacing): {fit}")
+    uri = convergence_plot(study)
+    import base64
+
+    write_bytes(out, base64.b64decode(uri.split(",", 1)[1]), overwrite=args.force)
+    print(f"wrote {out}")
+    return 0
+
+
+def _cmd_compare(args):
+    from .export import write_bytes
+    from .pipeline import reconstruct
+
+    progress = _Progress(args.quiet)
+    schemes = [s.strip() for s in args.schemes.split(",") if s.strip()]
+    report = pathlib.Path(args.report)
+    _check_outputs([report, report.with_suffix(".html")], [args.input], args.force)
+    args.scheme, args.z_step, args.smooth, args.decimate = schemes[0], None, None, None
+    inp = _read(args, progress)
+    results, stacks = {}, {}
+    for name, stack in inp.stacks.items():
+        for scheme in schemes:
+            key = f"{name} / {scheme}" if len(inp.stacks) > 1 else scheme
+            with progress.stage(f"reconstructing {name} with {scheme}"):
+                try:
+                    results[key] = reconstruct(stack, scheme=scheme, levels=args.levels)
+                except MeshError as exc:
+                    raise ReconstructError(f"{args.input}: no usable mesh from {name} with {scheme}: {exc}") from None
+            stacks[key] = stack
+
+    def table(doc):
+        rows = []
+        for key, ev in doc["structures"].items():
+            t = ev.get("truth") or {}
+            rec = ev["reconstruction"]
+            rows.append({"scheme": key, "seconds": sum(rec["timings"].values()),
+                         "loo_max": ev["leave_one_out"]["max"], "loo_mean": ev["leave_one_out"]["mean"],
+                         "loo_empty": sum(r["empty"] for r in ev["leave_one_out"]["per_section"]),
+                         "truth_max_interior": t.get("sections", {}).get("max_interior"),
+                         "truth_reference_max": t.get("sections", {}).get("reference_max"),
+                         "mesh_hausdorff_interior": t.get("mesh", {}).get("interior", {}).get("hausdorff")})
+        return rows
+
+    json_bytes, html_bytes = _evaluated_report(args, inp, results, progress, comparison=table, stacks=stacks)
+    doc = json.loads(json_bytes)
+    write_bytes(report, json_bytes, overwrite=args.force)
+    write_bytes(report.with_suffix(".html"), html_bytes, overwrite=args.force)
+    print(f"{'scheme':<16} {'seconds':>8} {'LOO max':>9} {'LOO mean':>9} {'truth max':>10} {'reference':>10} "
+          f"{'mesh haus':>10}")
+    for r in doc["comparison"]:
+        cells = [r["loo_max"], r["loo_mean"], r["truth_max_interior"], r["truth_reference_max"],
+                 r["mesh_hausdorff_interior"]]
+        # null in the JSON is an infinite distance (an empty reconstruction)
+        print(f"{r['scheme']:<16} {r['seconds']:>8.2f} " + " ".join(
+            f"{'inf' if v is None else format(v, '.4g'):>{w}}" for v, w in zip(cells, (9, 9, 10, 10, 10))))
+    print(f"wrote {report} and {report.with_suffix('.html')}")
+    return 0
 
 
 EPILOG = """examples:
   reconstruct demo                                  the main job on the bundled sample
   reconstruct mesh sample_data/shell.json -o shell.stl --report out/report.json
   reconstruct info sample_data/masks
+  reconstruct sample twoballs -o twoballs.json && reconstruct compare twoballs.json
+  reconstruct convergence ball --spacings 0.5,0.25,0.125
 """
 
 
@@ -323,7 +464,8 @@ def build_parser():
     mesh.add_argument("--z-step", type=_positive(float), help="mesh the refined object every DZ instead")
     mesh.add_argument("--smooth", choices=("taubin", "sinc"), help="smooth the mesh (volume kept within 1%%)")
     mesh.add_argument("--decimate", type=_positive(int), metavar="FACES", help="reduce to about this many faces")
-    mesh.add_argument("--report", help="write a JSON report here")
+    mesh.add_argument("--report", help="write the error report here (JSON; report.html beside it)")
+    mesh.add_argument("--truth", help="compare with this analytic shape (default: the file's metadata)")
     mesh.add_argument("--sections-out", help="write the refined sections as slice JSON here")
     mesh.add_argument("--force", action="store_true", help="overwrite existing output files")
     mesh.add_argument("--quiet", action="store_true", help="no progress on stderr")
@@ -339,6 +481,55 @@ def build_parser():
     _input_options(info)
     info.add_argument("--json", action="store_true", help="print JSON")
     info.set_defaults(run=_cmd_info)
+
+    sample = sub.add_parser(
+        "sample", help="write an analytic shape's sections as slice JSON",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="Write the exact sections of an analytic shape, with the shape recorded in the file's metadata "
+                    "so that reports compare against the truth. Shapes: shell, ball, torus, twoballs.",
+        epilog="examples:\n  reconstruct sample shell -o shell.json --spacing 0.125\n"
+               "  reconstruct sample twoballs -o twoballs.json --spacing 0.1")
+    sample.add_argument("name", help="shell, ball, torus or twoballs")
+    sample.add_argument("-o", "--output", required=True, help="slice JSON file")
+    sample.add_argument("--spacing", type=_positive(float), default=0.125, help="slice spacing (default 0.125)")
+    sample.add_argument("--pixel-size", type=_positive(float), default=0.005,
+                        help="the pixel size the sections are meant for (polygons are kept 20 times finer)")
+    sample.add_argument("--force", action="store_true", help="overwrite an existing file")
+    sample.set_defaults(run=_cmd_sample)
+
+    conv = sub.add_parser(
+        "convergence", help="errors against the truth as the slice spacing halves",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="Reconstruct an analytic shape at each slice spacing, print the errors (Hausdorff distance "
+                    "between refined and true sections over the shape's interior) with the observed order, and "
+                    "write a log-log plot.",
+        epilog="examples:\n  reconstruct convergence ball --spacings 0.5,0.25,0.125 --scheme chaikin\n"
+               "  reconstruct convergence shell --spacings 0.25,0.125,0.0625 -o shell-convergence.png")
+    conv.add_argument("name", help="shell, ball, torus or twoballs")
+    conv.add_argument("--spacings", default="0.5,0.25,0.125", help="comma-separated slice spacings")
+    conv.add_argument("--scheme", default="chaikin")
+    conv.add_argument("--levels", type=_levels, default=3)
+    conv.add_argument("--pixel-size", type=_positive(float), default=0.005)
+    conv.add_argument("-o", "--output", default="convergence.png", help="the plot (default convergence.png)")
+    conv.add_argument("--force", action="store_true", help="overwrite an existing plot")
+    conv.add_argument("--quiet", action="store_true")
+    conv.set_defaults(run=_cmd_convergence)
+
+    compare = sub.add_parser(
+        "compare", help="several schemes on one input, in one report",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="Reconstruct one input with several schemes and write one report with the errors "
+                    "(leave-one-out, and against the truth where known) and times of each, side by side.",
+        epilog="examples:\n  reconstruct compare shell.json --schemes chaikin,linear,sdf --report out/compare.json")
+    _input_options(compare)
+    compare.add_argument("--schemes", default="chaikin,linear,sdf")
+    compare.add_argument("--levels", type=_levels, default=3)
+    compare.add_argument("--truth", help="compare with this analytic shape (default: the file's metadata)")
+    compare.add_argument("--report", default="compare/report.json", help="JSON; the HTML page goes beside it")
+    compare.add_argument("--force", action="store_true")
+    compare.add_argument("--quiet", action="store_true")
+    compare.add_argument("--max-memory", type=_parse_memory, default=_parse_memory(DEFAULT_MAX_MEMORY))
+    compare.set_defaults(run=_cmd_compare)
 
     demo = sub.add_parser(
         "demo", help="run the main job on the bundled sample", formatter_class=argparse.RawDescriptionHelpFormatter,

@@ -41,7 +41,9 @@ def reconstruct(stack, *, scheme="chaikin", levels=3, degree=None, z_step=None, 
     stack : SliceStack
         Sections (Sections on one grid) at increasing z.
     scheme : str, optional
-        ``"linear"``, ``"chaikin"`` (default) or ``"bspline<m>"``.
+        ``"linear"``, ``"chaikin"`` (default), ``"bspline<m>"``, or
+        ``"sdf"``: signed-distance interpolation, the usual method, for
+        comparison (:mod:`reconstruct.shape_based`).
     levels : int, optional
         Refinement levels (default 3).
     degree : int, optional
@@ -67,7 +69,7 @@ def reconstruct(stack, *, scheme="chaikin", levels=3, degree=None, z_step=None, 
         raise InputError(f"reconstruct: expected a SliceStack, got {type(stack).__name__}")
     timings = {}
     t0 = time.perf_counter()
-    refined = stack.refine(scheme, levels, degree=degree, average=average, ends=ends)
+    refined = refine(stack, scheme, levels, degree=degree, average=average, ends=ends)
     if z_step is not None:
         refined = resample(refined, z_step)
     timings["refine"] = time.perf_counter() - t0
@@ -105,6 +107,15 @@ def reconstruct(stack, *, scheme="chaikin", levels=3, degree=None, z_step=None, 
         "timings": timings,
     }
     return Reconstruction(mesh=mesh, stack=refined, report=report)
+
+
+def refine(stack, scheme="chaikin", levels=3, *, degree=None, average=metric_average, ends="interpolate"):
+    """Refine a stack by any scheme the pipeline knows, ``"sdf"`` included."""
+    if scheme == "sdf" and degree is None:
+        from .shape_based import refine_sdf
+
+        return refine_sdf(stack, levels)
+    return stack.refine(scheme, levels, degree=degree, average=average, ends=ends)
 
 
 def resample(stack, z_step):

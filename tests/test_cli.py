@@ -86,7 +86,8 @@ def test_command_on_every_sample(sample, extra, tmp_path, capsys):
     assert "watertight: True" in stdout
     assert read_mesh(out).is_watertight
     report = json.loads((tmp_path / "r.json").read_text())
-    assert all(s["mesh"]["watertight"] for s in report["structures"].values())
+    assert all(s["reconstruction"]["mesh"]["watertight"] for s in report["structures"].values())
+    assert all(s["leave_one_out"]["per_section"] for s in report["structures"].values())
     refined = json.loads((tmp_path / "s.json").read_text())
     assert len(refined["slices"]) > 3
 
