@@ -10,12 +10,13 @@ interval should stay flat (issue target: at most 1.5x growth from 10^4 to
 import argparse
 import os
 import sys
-import time
 
 import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
+from _timing import best_of  # noqa: E402
 from reconstruct import IntervalSet, cancel, hausdorff, metric_average  # noqa: E402
 
 
@@ -25,14 +26,6 @@ def random_set(n, rng):
     ends = np.cumsum(gaps).reshape(n, 2)
     return IntervalSet(ends)
 
-
-def best_of(fn, repeats):
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return min(times)
 
 
 def main(argv=None):

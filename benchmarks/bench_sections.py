@@ -15,7 +15,6 @@ pinholes appear (the same checks as tests/test_average2d.py, on more cases).
 import argparse
 import os
 import sys
-import time
 
 import numpy as np
 from scipy import ndimage as ndi
@@ -23,18 +22,12 @@ from scipy import ndimage as ndi
 ROOT = os.path.join(os.path.dirname(__file__), "..")
 sys.path.insert(0, ROOT)
 sys.path.insert(0, os.path.join(ROOT, "tests"))
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 from _shapes import annulus, half_annulus  # noqa: E402
+from _timing import best_of  # noqa: E402
 from reconstruct import Grid, Section, metric_average  # noqa: E402
 
-
-def best_of(fn, repeats):
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return min(times)
 
 
 def speed(n, repeats):

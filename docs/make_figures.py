@@ -10,7 +10,6 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
 from shapely.geometry import MultiPolygon, Point, box  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))

@@ -5,7 +5,7 @@ import numbers
 
 import numpy as np
 
-from .average import metric_average
+from .average import _kind, metric_average
 from .errors import InputError
 from .section import Section
 from .subdivision import refine_run, scheme_degree
@@ -229,10 +229,3 @@ class SliceStack:
                 out[i] = hausdorff(a, b)
         return out
 
-
-def _kind(s):
-    if isinstance(s, numbers.Real):
-        return "number"
-    if isinstance(s, np.ndarray):
-        return "point"
-    return type(s).__name__

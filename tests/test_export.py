@@ -1,6 +1,5 @@
 """Export by suffix, atomic writes, round trips."""
 
-import numpy as np
 import pytest
 import trimesh
 
@@ -28,12 +27,6 @@ def test_writes_are_atomic_and_do_not_overwrite(mesh, tmp_path):
     with pytest.raises(ValueError, match="the file exists"):
         write_mesh(mesh, path)
     assert path.read_bytes() == b"keep me"
-
-    class Boom(bytes):
-        pass
-
-    def failing(_):
-        raise RuntimeError("disk full")
 
     target = tmp_path / "x.bin"
     with pytest.raises(TypeError):

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from reconstruct import SliceStack, reconstruct
+from reconstruct import reconstruct
 from reconstruct.analytic import Ball
 
 
