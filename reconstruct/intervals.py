@@ -243,16 +243,28 @@ def _close_gaps(iv, tol):
     return np.column_stack([iv[first, 0], iv[last, 1]])
 
 
-def _locate(edges, queries):
+def _locate(edges, queries, block=1 << 14):
     """``np.searchsorted(edges, queries, side="right")`` for sorted queries.
 
     A stable sort of two sorted runs is a single linear merge (timsort),
     where searchsorted pays a binary search, and cache misses, per query.
+    Long inputs are merged block by block, each block of queries with the
+    window of edges it falls in, so that the arrays stay in the cache.
     """
-    merged = np.concatenate([edges, queries])
-    order = np.argsort(merged, kind="stable")
-    slots = np.flatnonzero(order >= edges.shape[0])
-    return slots - np.arange(queries.shape[0])
+    n = queries.shape[0]
+    if n <= block:
+        merged = np.concatenate([edges, queries])
+        order = np.argsort(merged, kind="stable")
+        slots = np.flatnonzero(order >= edges.shape[0])
+        return slots - np.arange(n)
+    out = np.empty(n, dtype=np.intp)
+    starts = np.arange(0, n, block)
+    ends = np.minimum(starts + block, n)
+    w0 = np.searchsorted(edges, queries[starts], side="left")
+    w1 = np.searchsorted(edges, queries[ends - 1], side="right")
+    for a, b, lo, hi in zip(starts, ends, w0, w1):
+        out[a:b] = lo + _locate(edges[lo:hi], queries[a:b])
+    return out
 
 
 def _distance(iv, x, *, sorted_x=False):
@@ -295,17 +307,22 @@ def _extended_holes(iv, x_min, x_max):
     return lo, hi
 
 
-def _centre_minus(lo, hi, x):
-    """``2 * ((lo + hi) / 2 - x)`` to rounding, with its sign exact.
+def _two_sum(a, b):
+    """``a + b = s + e`` exactly (Knuth's TwoSum)."""
+    s = a + b
+    v = s - a
+    return s, (a - (s - v)) + (b - v)
 
-    Ties between a hole's centre and a point decide the type of a hole, so
-    they must be decided exactly: TwoSum gives ``lo + hi = s + e`` exactly,
-    and where ``s`` is close to ``2x`` the difference ``s - 2x`` is exact
-    (Sterbenz), so rounding cannot flip the sign.
+
+def _centre_minus(total, x):
+    """``2 * (centre - x)`` to rounding, with its sign exact.
+
+    ``total = (s, e)`` is the TwoSum of a hole's ends. Ties between a hole's
+    centre and a point decide the type of a hole, so they must be decided
+    exactly: where ``s`` is close to ``2x`` the difference ``s - 2x`` is exact
+    (Sterbenz), so adding ``e`` cannot flip the sign.
     """
-    s = lo + hi
-    v = s - lo
-    e = (lo - (s - v)) + (hi - v)
+    s, e = total
     return (s - 2.0 * x) + e
 
 
@@ -326,24 +343,46 @@ def _classify(lo, hi, other, noise=0.0):
         (between extended intervals j and j + 1); unused for kind 1.
     """
     last = other.shape[0] - 1
-    j = _locate(other[:, 0], 0.5 * (lo + hi)) - 1
-    # searchsorted saw rounded centres: step j until
+    total = _two_sum(lo, hi)
+    j = _locate(other[:, 0], 0.5 * total[0]) - 1
+    # _locate saw rounded centres: step j until
     # other[j, 0] <= centre < other[j + 1, 0] holds exactly.
     while True:
-        down = _centre_minus(lo, hi, other[j, 0]) < 0
-        up = (j < last) & (_centre_minus(lo, hi, other[np.minimum(j + 1, last), 0]) >= 0)
+        down = _centre_minus(total, other[j, 0]) < 0
+        up = (j < last) & (_centre_minus(total, other[np.minimum(j + 1, last), 0]) >= 0)
         if not (down.any() or up.any()):
             break
         j = j - down + up
-    in_other = _centre_minus(lo, hi, other[j, 1]) <= 2.0 * noise
+    in_other = _centre_minus(total, other[j, 1]) <= 2.0 * noise
     j = np.minimum(j, last - 1)
     if noise:
-        in_other |= _centre_minus(lo, hi, other[j + 1, 0]) >= -2.0 * noise
-    other_lo, other_hi = other[j, 1], other[j + 1, 0]
+        in_other |= _centre_minus(total, other[j + 1, 0]) >= -2.0 * noise
+    other_total = _two_sum(other[j, 1], other[j + 1, 0])
     kind = np.zeros(lo.shape, dtype=np.int8)
-    kind[_centre_minus(other_lo, other_hi, hi) >= 0] = 2
-    kind[_centre_minus(other_lo, other_hi, lo) <= 0] = 3
+    kind[_centre_minus(other_total, hi) >= 0] = 2
+    kind[_centre_minus(other_total, lo) <= 0] = 3
     kind[in_other] = 1
+    return kind, j
+
+
+def _classify_blocks(lo, hi, other, noise=0.0, block=1 << 14):
+    """:func:`_classify` block by block, each against the window of the
+    other set its centres fall in: the same linear work, but every pass
+    runs over arrays that stay in the cache."""
+    n = lo.shape[0]
+    if n <= block:
+        return _classify(lo, hi, other, noise)
+    kind = np.empty(n, dtype=np.int8)
+    j = np.empty(n, dtype=np.intp)
+    edges = other[:, 0]
+    starts = np.arange(0, n, block)
+    ends = np.minimum(starts + block, n)
+    first = np.searchsorted(edges, 0.5 * (lo[starts] + hi[starts]), side="right") - 3
+    last = np.searchsorted(edges, 0.5 * (lo[ends - 1] + hi[ends - 1]), side="right") + 3
+    for a, b, w0, w1 in zip(starts, ends, np.maximum(first, 0), np.minimum(last, other.shape[0])):
+        k, jj = _classify(lo[a:b], hi[a:b], other[w0:w1], noise)
+        kind[a:b] = k
+        j[a:b] = jj + w0
     return kind, j
 
 
@@ -379,8 +418,8 @@ def _metric_average(a, b, t):
     a_lo, a_hi = _extended_holes(a, x_min, x_max)
     b_lo, b_hi = _extended_holes(b, x_min, x_max)
 
-    kind_a, j_a = _classify(a_lo, a_hi, b_ext)
-    kind_b, j_b = _classify(b_lo, b_hi, a_ext)
+    kind_a, j_a = _classify_blocks(a_lo, a_hi, b_ext)
+    kind_b, j_b = _classify_blocks(b_lo, b_hi, a_ext)
 
     paired = kind_a == 0
     p_a = _hole_anchor(kind_a, j_a, a_lo, a_hi, b_ext)
@@ -429,7 +468,7 @@ def _cancel(c, b, t):
     noise = ROUNDING_RTOL * (abs(x_min) + abs(x_max)) / t
     # A hole of A paired with a point p of B has a child centred exactly on
     # p, often an end of B's intervals: rounding must not move it off.
-    kind, j = _classify(c_lo, c_hi, b_ext, noise * t)
+    kind, j = _classify_blocks(c_lo, c_hi, b_ext, noise * t)
     p = _hole_anchor(kind, j, c_lo, c_hi, b_ext)
     paired = kind == 0
     p_lo = np.where(paired, b_ext[j, 1], p)

@@ -325,3 +325,37 @@ def test_minkowski_average_fills_holes():
     M = minkowski_average(A, A, 0.5)
     np.testing.assert_array_equal(M.intervals, [[0, 1], [1.5, 2.5], [3, 4]])
     assert metric_average(A, A, 0.5) == A
+
+
+def test_blockwise_classification_equals_the_whole():
+    # Large sets are classified block by block (each block against its
+    # window of the other set); small blocks here exercise every seam.
+    from reconstruct.intervals import _classify, _classify_blocks, _extended_holes, _extension
+
+    rng = np.random.default_rng(5)
+    def random(n):
+        ends = np.cumsum(rng.exponential(1.0, 2 * n) * (rng.random(2 * n) < 0.9)).reshape(n, 2)
+        return IntervalSet(np.round(ends * 4) / 4)  # dyadic: ties happen
+    A, B = random(3000), random(2000)
+    x_min, x_max = _extension(np.concatenate([A.intervals.ravel(), B.intervals.ravel()]))
+    b_ext = np.concatenate([[[x_min, x_min]], B.intervals, [[x_max, x_max]]])
+    lo, hi = _extended_holes(A.intervals, x_min, x_max)
+    whole = _classify(lo, hi, b_ext)
+    for block in (1, 7, 64):
+        parts = _classify_blocks(lo, hi, b_ext, block=block)
+        np.testing.assert_array_equal(parts[0], whole[0])
+        np.testing.assert_array_equal(parts[1], whole[1])
+    # and the whole average of sets this large still cancels exactly
+    C = metric_average(A, B, 0.375)
+    assert cancel(C, B, 0.375).equals(A, tol=1e-9 * scale(A, B) / 0.375)
+
+
+def test_blockwise_locate_equals_searchsorted():
+    from reconstruct.intervals import _locate
+
+    rng = np.random.default_rng(9)
+    edges = np.sort(np.round(rng.uniform(0, 100, 5000) * 4) / 4)
+    queries = np.sort(np.round(rng.uniform(-5, 105, 7000) * 4) / 4)
+    for block in (1, 13, 1 << 14):
+        np.testing.assert_array_equal(_locate(edges, queries, block=block),
+                                      np.searchsorted(edges, queries, side="right"))
