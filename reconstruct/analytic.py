@@ -57,13 +57,17 @@ class _Shape:
         grid = grid or self.grid(pixel_size)
         return SliceStack(z, [Section.from_geometry(self.section(float(v)), grid) for v in z])
 
-    def stack(self, spacing, pixel_size=None, *, grid=None):
-        """Exact sections every ``spacing`` over the whole z range."""
+    def z_samples(self, spacing):
+        """The z every ``spacing`` over the whole range, both ends included."""
         lo, hi = self.z_range
         n = int(round((hi - lo) / spacing))
         if n < 1 or not math.isclose(lo + n * spacing, hi, rel_tol=0, abs_tol=1e-9 * (hi - lo)):
             raise InputError(f"{self.name}: spacing {spacing!r} does not divide the range [{lo}, {hi}]")
-        return self.stack_at(np.linspace(lo, hi, n + 1), pixel_size, grid=grid)
+        return np.linspace(lo, hi, n + 1)
+
+    def stack(self, spacing, pixel_size=None, *, grid=None):
+        """Exact sections every ``spacing`` over the whole z range."""
+        return self.stack_at(self.z_samples(spacing), pixel_size, grid=grid)
 
     def interior(self, spacing):
         """The z range where errors are judged (the whole range by default)."""

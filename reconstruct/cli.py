@@ -256,7 +256,6 @@ def _cmd_mesh(args):
 def _cmd_info(args):
     from .read import read_input, summary
 
-    args.levels, args.z_step = 0, None
     inp = read_input(args.input, pixel_size=args.pixel_size, z_spacing=args.z_spacing,
                      pixel_spacing=args.pixel_spacing, label=args.label, roi=args.roi, repair=args.repair)
     info = {"input": str(args.input), "kind": inp.kind, "units": inp.units, "pixel_size": inp.pixel_size,
@@ -325,12 +324,7 @@ def _cmd_sample(args):
 
     sh = shape(args.name)
     lo, hi = sh.z_range
-    n = int(round((hi - lo) / args.spacing))
-    if n < 1 or abs(lo + n * args.spacing - hi) > 1e-9 * (hi - lo):
-        raise ReconstructError(f"{args.name}: spacing {args.spacing:g} does not divide its z range [{lo:g}, {hi:g}]")
-    import numpy as np
-
-    z = np.linspace(lo, hi, n + 1)
+    z = sh.z_samples(args.spacing)
     tolerance = args.pixel_size / 20  # polygons far finer than the pixels they will be read at
     items = [(float(v), sh.section(float(v)).simplify(tolerance)) for v in z]
     doc = geometries_to_slice_json(items, metadata={

@@ -45,12 +45,12 @@ def leave_one_out(stack, *, scheme="chaikin", levels=3, max_sections=8):
     """
     started = time.perf_counter()
     w = _support(scheme)
-    candidates = [i for a, b in stack.runs() for i in range(a + 1, b - 1)]
+    runs = stack.runs()
+    candidates = [i for a, b in runs for i in range(a + 1, b - 1)]
     chosen = candidates
     if len(candidates) > max_sections:
         chosen = sorted({candidates[int(round(k))] for k in np.linspace(0, len(candidates) - 1, max_sections)})
     rows = []
-    runs = stack.runs()
     for i in chosen:
         a, b = next((a, b) for a, b in runs if a <= i < b)
         lo, hi = max(a, i - w), min(b, i + w + 1)

@@ -141,10 +141,6 @@ class Grid:
         return (self.origin[1] + np.asarray(j, dtype=np.float64) * self.spacing[1],
                 self.origin[0] + np.asarray(i, dtype=np.float64) * self.spacing[0])
 
-    def nbytes(self, itemsize=1):
-        """Bytes of one array on this grid with elements of ``itemsize`` bytes."""
-        return self.shape[0] * self.shape[1] * itemsize
-
 
 def _pair(value, name):
     try:

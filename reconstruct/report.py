@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-__all__ = ["evaluate_reconstruction", "write_report", "html_report", "convergence_plot"]
+__all__ = ["evaluate_reconstruction", "report_bytes", "html_report", "convergence_plot"]
 
 
 def _png(fig):
@@ -314,19 +314,6 @@ def pictures(name, input_stack, ev, mesh, truth):
     if ev.get("leave_one_out") and ev["leave_one_out"]["per_section"]:
         images["loo"] = loo_plot(name, ev)
     return images
-
-
-def write_report(path, doc, images, *, overwrite=False):
-    """The JSON at ``path`` and ``report.html`` (same stem) beside it; returns both paths."""
-    import pathlib
-
-    from .export import write_bytes
-
-    path = pathlib.Path(path)
-    html_path = path.with_suffix(".html")
-    write_bytes(path, (json.dumps(_finite(doc), indent=2, default=_jsonable) + "\n").encode(), overwrite=overwrite)
-    write_bytes(html_path, html_report(doc, images).encode(), overwrite=overwrite)
-    return path, html_path
 
 
 def _finite(v):

@@ -5,7 +5,7 @@ import numbers
 
 import numpy as np
 
-from .average import _kind, metric_average
+from .average import _kind, hausdorff, metric_average
 from .errors import InputError
 from .section import Section
 from .subdivision import refine_run, scheme_degree
@@ -221,8 +221,6 @@ class SliceStack:
         (n - 1,) float64
             NaN where one of the two is empty.
         """
-        from .average import hausdorff
-
         out = np.full(max(len(self) - 1, 0), np.nan)
         for i, (a, b) in enumerate(zip(self._sections, self._sections[1:])):
             if not (_is_empty(a) or _is_empty(b)):
