@@ -1,5 +1,11 @@
-"""Timing helper shared by the benchmark scripts."""
+"""Timing and memory helpers shared by the benchmark scripts."""
 
+import json
+import os
+import platform
+import subprocess
+import sys
+import threading
 import time
 
 
@@ -11,3 +17,93 @@ def best_of(fn, repeats):
         fn()
         times.append(time.perf_counter() - start)
     return min(times)
+
+
+#: The line a measured child prints when its timed part is over; memory
+#: after it (checking the result) does not count.
+TIMED_PART_DONE = "--timed part done--"
+
+
+def measured(args, *, poll=0.02):
+    """Run ``python3 args...`` in a fresh process and measure it.
+
+    The child prints JSON on its last line and ``TIMED_PART_DONE`` when the
+    part to measure is over. Peak memory is the largest sum of the
+    proportional set sizes (PSS: pages shared by forked workers counted
+    once; the resident size where PSS is not available) of the child and
+    its own children (worker processes), sampled every ``poll`` seconds,
+    minus the child's size when it started timing (its imports and input).
+    Returns the child's JSON with ``peak_mb`` added.
+    """
+    import psutil
+
+    child = subprocess.Popen([sys.executable, *args], stdout=subprocess.PIPE, text=True)
+    proc = psutil.Process(child.pid)
+    state = {"peak": 0, "base": None, "timing": True}
+
+    def tree_rss():
+        total = 0
+        for p in [proc, *proc.children(recursive=True)]:
+            try:
+                info = p.memory_full_info()
+                total += getattr(info, "pss", info.rss)
+            except psutil.Error:
+                pass
+        return total
+
+    def sample():
+        while child.poll() is None and state["timing"]:
+            try:
+                state["peak"] = max(state["peak"], tree_rss())
+            except psutil.Error:
+                break
+            time.sleep(poll)
+
+    lines = []
+    sampler = None
+    for line in child.stdout:
+        line = line.rstrip("\n")
+        if line == "--timing starts--":
+            state["base"] = tree_rss()
+            sampler = threading.Thread(target=sample, daemon=True)
+            sampler.start()
+        elif line == TIMED_PART_DONE:
+            state["timing"] = False
+        else:
+            lines.append(line)
+    child.wait()
+    if sampler is not None:
+        sampler.join()
+    if child.returncode:
+        raise RuntimeError(f"{' '.join(args)} failed with exit code {child.returncode}")
+    out = json.loads(lines[-1])
+    out["peak_mb"] = (state["peak"] - (state["base"] or 0)) / 2**20
+    return out
+
+
+def timing_starts():
+    """In a measured child: the timed part begins now (prints the marker)."""
+    print("--timing starts--", flush=True)
+    time.sleep(0.05)  # let the parent take the base size
+
+
+def timing_done():
+    print(TIMED_PART_DONE, flush=True)
+
+
+def machine():
+    """One line about this machine, for the tables."""
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as f:
+            cpu = next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    try:
+        import psutil
+
+        ram = f"{psutil.virtual_memory().total / 2**30:.0f} GiB"
+    except ImportError:
+        ram = "? GiB"
+    return f"{cpu}, {cores} cores, {ram}, Python {platform.python_version()}, {platform.system()}"

@@ -47,6 +47,7 @@ averaged faithfully; thin wedges of the Voronoi regions at sharp concave
 corners can be lost or widened by a few pixels.
 """
 
+import edt
 import numpy as np
 from scipy import ndimage as ndi
 from scipy import signal, special
@@ -58,18 +59,42 @@ _CROSS = ndi.generate_binary_structure(2, 1)
 _RING = np.array([[1, 1, 1], [1, 0, 1], [1, 1, 1]], dtype=np.uint8)
 
 
-def _crop(*masks):
-    """The smallest box (plus a pixel) holding every set: the metric average
-    lies in co(A ∪ B), and a feature transform on a box that holds every
-    feature pixel is exact inside the box. None if all sets are empty."""
-    both = np.logical_or.reduce(masks)
-    rows = np.flatnonzero(both.any(axis=1))
+def _bbox(mask):
+    """(row0, row1, col0, col1) of the true pixels (ends exclusive), or None."""
+    rows = np.flatnonzero(mask.any(axis=1))
     if rows.size == 0:
         return None
-    cols = np.flatnonzero(both.any(axis=0))
-    ny, nx = both.shape
-    return (slice(max(rows[0] - 1, 0), min(rows[-1] + 2, ny)),
-            slice(max(cols[0] - 1, 0), min(cols[-1] + 2, nx)))
+    cols = np.flatnonzero(mask.any(axis=0))
+    return rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
+
+
+def _box(shape, *bboxes):
+    """The smallest box (plus a pixel) holding the given bounding boxes: the
+    metric average lies in co(A ∪ B), and a feature transform on a box that
+    holds every feature pixel is exact inside the box. None if all are."""
+    bboxes = [b for b in bboxes if b is not None]
+    if not bboxes:
+        return None
+    r0, r1, c0, c1 = (min(b[0] for b in bboxes), max(b[1] for b in bboxes),
+                      min(b[2] for b in bboxes), max(b[3] for b in bboxes))
+    ny, nx = shape
+    return slice(max(r0 - 1, 0), min(r1 + 1, ny)), slice(max(c0 - 1, 0), min(c1 + 1, nx))
+
+
+def _crop(*masks):
+    return _box(masks[0].shape, *(_bbox(m) for m in masks))
+
+
+def _gaussian_weights(pixels, spacing):
+    """Per axis, the 1D weights of scipy's ``gaussian_filter(truncate=3)``
+    for a Gaussian of ``pixels`` (in units of the larger spacing)."""
+    out = []
+    for s in spacing:
+        sigma = pixels * max(spacing) / s
+        radius = int(3.0 * sigma + 0.5)
+        w = np.exp(-0.5 * (np.arange(-radius, radius + 1) / sigma) ** 2)
+        out.append(w / w.sum())
+    return out
 
 
 def _gaussian(field, pixels, spacing):
@@ -78,39 +103,77 @@ def _gaussian(field, pixels, spacing):
     return ndi.gaussian_filter(field, sigma, mode="constant", truncate=3.0)
 
 
+def _boundary_kernels(spacing):
+    """Linear functionals of a window about a boundary pixel: the indicator
+    smoothed at PULL_SMOOTHING at the pixel, and the central differences
+    (first and second) of the one smoothed at PULL_NORMAL_SMOOTHING.
+
+    The same numbers as filtering the whole box and differencing, but read
+    at the boundary pixels only (a few thousand instead of a million).
+    Returns ``(kernels (6, wy, wx), (ry, rx))``, the window half-sizes.
+    """
+    wide_y, wide_x = _gaussian_weights(tol.PULL_NORMAL_SMOOTHING, spacing)
+    fine_y, fine_x = _gaussian_weights(tol.PULL_SMOOTHING, spacing)
+    ry = max(wide_y.size // 2 + 1, fine_y.size // 2)
+    rx = max(wide_x.size // 2 + 1, fine_x.size // 2)
+
+    def placed(wy, wx, di=0, dj=0):
+        k = np.zeros((2 * ry + 1, 2 * rx + 1))
+        hy, hx = wy.size // 2, wx.size // 2
+        k[ry + di - hy:ry + di + hy + 1, rx + dj - hx:rx + dj + hx + 1] = np.outer(wy, wx)
+        return k
+
+    wide = {(di, dj): placed(wide_y, wide_x, di, dj) for di in (-1, 0, 1) for dj in (-1, 0, 1)}
+    dy, dx = spacing
+    kernels = np.stack([
+        placed(fine_y, fine_x),
+        (wide[1, 0] - wide[-1, 0]) / (2 * dy),
+        (wide[0, 1] - wide[0, -1]) / (2 * dx),
+        (wide[1, 0] - 2 * wide[0, 0] + wide[-1, 0]) / dy**2,
+        (wide[0, 1] - 2 * wide[0, 0] + wide[0, -1]) / dx**2,
+        (wide[1, 1] - wide[1, -1] - wide[-1, 1] + wide[-1, -1]) / (4 * dy * dx),
+    ])
+    return kernels, (ry, rx)
+
+
 class _Boundary:
-    """The boundary model of one set (see the module notes)."""
+    """The boundary model of one set (see the module notes), on a box.
+
+    ``view(box)`` restricts it to a sub-box that still holds the set, so one
+    model serves both averages a set takes part in during subdivision.
+    """
 
     def __init__(self, mask, spacing):
         self.spacing = spacing
         self.shape = mask.shape
-        self.distance, self.index = ndi.distance_transform_edt(~mask, sampling=spacing, return_indices=True)
-        level = mask.astype(np.float32)
-        smooth = _gaussian(level, tol.PULL_SMOOTHING, spacing)
-        wide = _gaussian(level, tol.PULL_NORMAL_SMOOTHING, spacing)
+        # The feature transform only: distances are needed in float32 and
+        # are cheaper from the indices than scipy's float64 ones.
+        self.index = ndi.distance_transform_edt(~mask, sampling=spacing, return_distances=False,
+                                               return_indices=True)
+        self.offset = (0, 0)
+        self.distance = _index_distance(self.index, spacing)
         # Membership is read at a finer scale, which keeps corners (a
         # repeated average would round them off at the scale of its
         # smoothing). Zero border: lookups outside the box read empty space.
-        self.member = np.pad(_gaussian(level, tol.PULL_MEMBER_SMOOTHING, spacing), 1)
+        self.member = np.pad(_gaussian(mask.astype(np.float32), tol.PULL_MEMBER_SMOOTHING, spacing), 1)
 
         # Only centres with a 4-neighbour outside can be nearest to a point
         # outside the set.
         ei, ej = np.nonzero(mask & ~ndi.binary_erosion(mask, _CROSS, border_value=0))
-        ny_, nx_ = mask.shape
-        up, down = np.maximum(ei - 1, 0), np.minimum(ei + 1, ny_ - 1)
-        left, right = np.maximum(ej - 1, 0), np.minimum(ej + 1, nx_ - 1)
-        dy, dx = spacing
-        gy = (wide[down, ej] - wide[up, ej]) / (2 * dy)
-        gx = (wide[ei, right] - wide[ei, left]) / (2 * dx)
-        gyy = (wide[down, ej] - 2 * wide[ei, ej] + wide[up, ej]) / dy**2
-        gxx = (wide[ei, right] - 2 * wide[ei, ej] + wide[ei, left]) / dx**2
-        gxy = (wide[down, right] - wide[down, left] - wide[up, right] + wide[up, left]) / (4 * dy * dx)
+        kernels, (ry, rx) = _boundary_kernels(spacing)
+        padded = np.pad(mask.astype(np.float32), ((ry, ry), (rx, rx)))
+        windows = np.lib.stride_tricks.sliding_window_view(padded, kernels.shape[1:])[ei, ej]
+        # einsum, not a BLAS product: BLAS threads would spin against the
+        # worker processes that run averages side by side.
+        smooth, gy, gx, gyy, gxx, gxy = np.einsum("kj,ij->ki", kernels.reshape(len(kernels), -1),
+                                                  windows.reshape(len(ei), -1).astype(np.float64))
         slope = np.maximum(np.hypot(gy, gx), 1e-12)
         ny, nx = -gy / slope, -gx / slope
         # Curvature of the level line, positive where the set is convex.
         curvature = -(gxx * gy**2 - 2 * gx * gy * gxy + gyy * gx**2) / slope**3
+        dy, dx = spacing
         step = np.maximum(np.abs(ny) * dy, np.abs(nx) * dx)
-        u = np.clip(smooth[ei, ej].astype(np.float64), 1e-6, 1 - 1e-6)
+        u = np.clip(smooth, 1e-6, 1 - 1e-6)
         sigma = tol.PULL_SMOOTHING * max(spacing)
         depth = np.clip(sigma * special.ndtri(u), 0.0, step)
 
@@ -122,6 +185,24 @@ class _Boundary:
         self.normal_x[ei, ej] = nx
         self.depth[ei, ej] = depth
         self.corner[ei, ej] = curvature * max(spacing) >= tol.PULL_CORNER_CURVATURE
+
+    def view(self, box):
+        """The model restricted to ``box`` (slices in this model's frame),
+        which must hold the set; exact there, as the transforms are."""
+        out = object.__new__(_Boundary)
+        oy, ox = box[0].start, box[1].start
+        out.spacing = self.spacing
+        out.shape = (box[0].stop - oy, box[1].stop - ox)
+        # Indices stay in the model's frame; foot() shifts what it reads.
+        out.index = (self.index[0][box], self.index[1][box])
+        out.offset = (self.offset[0] + oy, self.offset[1] + ox)
+        out.distance = self.distance[box]
+        # With the zero border of a model made on the box itself, so that
+        # a result does not depend on which neighbour shared its model.
+        out.member = np.pad(self.member[oy + 1:box[0].stop + 1, ox + 1:box[1].stop + 1], 1)
+        for name in ("normal_y", "normal_x", "depth", "corner"):
+            setattr(out, name, getattr(self, name)[box])
+        return out
 
     def inside(self, pi, pj, level=0.5):
         """Whether points (fractional indices) are inside the smoothed set."""
@@ -145,8 +226,8 @@ class _Boundary:
         dy, dx = self.spacing
         ri = np.clip(np.rint(pi).astype(np.intp), 0, self.shape[0] - 1)
         rj = np.clip(np.rint(pj).astype(np.intp), 0, self.shape[1] - 1)
-        bi = self.index[0][ri, rj]
-        bj = self.index[1][ri, rj]
+        bi = self.index[0][ri, rj] - self.offset[0]
+        bj = self.index[1][ri, rj] - self.offset[1]
         ny = self.normal_y[bi, bj]
         nx = self.normal_x[bi, bj]
         depth = self.depth[bi, bj]
@@ -168,6 +249,14 @@ class _Boundary:
         """Physical distance between points given in fractional indices."""
         dy, dx = self.spacing
         return np.hypot((pi - fi) * dy, (pj - fj) * dx)
+
+
+def _index_distance(index, spacing):
+    """float32 distance from every pixel to the pixel its index names."""
+    dy, dx = spacing
+    rows, cols = np.indices(index.shape[1:], dtype=np.int32)
+    return np.hypot((index[0] - rows).astype(np.float32) * np.float32(dy),
+                    (index[1] - cols).astype(np.float32) * np.float32(dx))
 
 
 def _pulled_part(source, target, t, candidates, *, relax=1.0):
@@ -200,14 +289,58 @@ def _pulled_part(source, target, t, candidates, *, relax=1.0):
 
 def metric_average(mask_a, mask_b, t, spacing):
     """The metric average of two non-empty pixel sets; returns a bool mask."""
-    if not mask_a.any() or not mask_b.any():
-        raise EmptySetError("metric_average: a metric average with an empty section is not defined")
+    _check_nonempty(mask_a, mask_b)
     if np.array_equal(mask_a, mask_b):
         return mask_a.copy()
     box = _crop(mask_a, mask_b)
     a, b = mask_a[box], mask_b[box]
-    model_a = _Boundary(a, spacing)
-    model_b = _Boundary(b, spacing)
+    out = np.zeros_like(mask_a)
+    out[box] = _average(a, b, _Boundary(a, spacing), _Boundary(b, spacing), t, spacing)
+    return out
+
+
+def metric_average_pairs(masks, t, spacing):
+    """The metric averages ``masks[i] ⊕_t masks[i + 1]`` of consecutive
+    pixel sets, as subdivision forms them: every set takes part in two
+    averages, and its boundary model (on a box that holds both) is built
+    once. Returns a list of ``len(masks) - 1`` bool masks.
+    """
+    _check_nonempty(*masks)
+    shape = masks[0].shape
+    boxes = [_bbox(m) for m in masks]
+    out, cached = [], None
+    for i in range(len(masks) - 1):
+        a, b = masks[i], masks[i + 1]
+        if a is b or np.array_equal(a, b):
+            out.append(a.copy())
+            continue
+        model_box = [_box(shape, *boxes[max(j - 1, 0):j + 2]) for j in (i, i + 1)]
+        if cached is not None and cached[0] == i:
+            model_a = cached[1]
+        else:
+            model_a = _Boundary(a[model_box[0]], spacing)
+        model_b = _Boundary(b[model_box[1]], spacing)
+        cached = (i + 1, model_b)
+        box = _box(shape, boxes[i], boxes[i + 1])
+        result = np.zeros_like(a)
+        result[box] = _average(a[box], b[box], model_a.view(_within(box, model_box[0])),
+                               model_b.view(_within(box, model_box[1])), t, spacing)
+        out.append(result)
+    return out
+
+
+def _within(box, outer):
+    """``box`` in the frame of the box ``outer`` that holds it."""
+    return tuple(slice(b.start - o.start, b.stop - o.start) for b, o in zip(box, outer))
+
+
+def _check_nonempty(*masks):
+    if not all(m.any() for m in masks):
+        raise EmptySetError("metric_average: a metric average with an empty section is not defined")
+
+
+def _average(a, b, model_a, model_b, t, spacing):
+    """The kernel on one box: masks and models of both sets there."""
 
     def pulled(cand, relax=1.0):
         in_a, in_b = a[cand], b[cand]
@@ -231,17 +364,37 @@ def metric_average(mask_a, mask_b, t, spacing):
     out[cand] = pulled(cand)
 
     tried = np.zeros_like(out)
+    cand = np.nonzero(~out & (ndi.convolve(out.view(np.uint8), _RING, mode="constant") >= tol.PULL_ENCLOSED))
     for _ in range(tol.PULL_RETRIES):
-        enclosed = ~out & ~tried & (ndi.convolve(out.view(np.uint8), _RING, mode="constant") >= tol.PULL_ENCLOSED)
-        if not enclosed.any():
+        if cand[0].size == 0:
             break
-        cand = np.nonzero(enclosed)
         tried[cand] = True
-        out[cand] = pulled(cand, relax=tol.PULL_RELAX)
+        hit = pulled(cand, relax=tol.PULL_RELAX)
+        out[cand] = hit
+        # Only the neighbours of pixels just let in have more neighbours in
+        # the average than before; every other pixel was decided already.
+        cand = _newly_enclosed(out, tried, cand[0][hit], cand[1][hit])
+    return out
 
-    result = np.zeros_like(mask_a)
-    result[box] = out
-    return result
+
+_NEIGHBOURS = np.array([(di, dj) for di in (-1, 0, 1) for dj in (-1, 0, 1) if di or dj])
+
+
+def _newly_enclosed(out, tried, rows, cols):
+    """The untried pixels outside ``out``, next to the given ones, with at
+    least PULL_ENCLOSED of their 8 neighbours in ``out``."""
+    ny, nx = out.shape
+    i = (rows[:, None] + _NEIGHBOURS[:, 0]).ravel()
+    j = (cols[:, None] + _NEIGHBOURS[:, 1]).ravel()
+    ok = (i >= 0) & (i < ny) & (j >= 0) & (j < nx)
+    flat = np.unique(i[ok] * nx + j[ok])
+    i, j = flat // nx, flat % nx
+    keep = ~out[i, j] & ~tried[i, j]
+    i, j = i[keep], j[keep]
+    padded = np.pad(out, 1)
+    count = sum(padded[i + 1 + di, j + 1 + dj].astype(np.uint8) for di, dj in _NEIGHBOURS)
+    enclosed = count >= tol.PULL_ENCLOSED
+    return i[enclosed], j[enclosed]
 
 
 def minkowski_average(mask_a, mask_b, t):
@@ -320,7 +473,10 @@ def directed_hausdorff(mask_a, mask_b, spacing):
     if not mask_b.any():
         return float("inf")
     box = _crop(mask_a, mask_b)
-    dist = ndi.distance_transform_edt(~mask_b[box], sampling=spacing)
+    # The distance transform of the edt package: float32, as scipy's to
+    # rounding, several times faster (reports take many of these).
+    dist = edt.edt(np.ascontiguousarray(~mask_b[box]), anisotropy=tuple(float(s) for s in spacing),
+                   black_border=False, parallel=1)
     return float(dist[mask_a[box]].max())
 
 

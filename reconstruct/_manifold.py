@@ -7,19 +7,27 @@ import trimesh
 from .errors import MeshError
 
 
-def to_manifold(vertices, faces):
+def to_manifold(vertices, faces, *, merge=False):
     """A manifold3d Manifold of a triangle mesh, or MeshError naming the status.
 
     Parameters
     ----------
     vertices : (V, 3) float
     faces : (F, 3) int
+    merge : bool
+        First merge coincident vertices along open edges (``Mesh64.merge``).
     """
     # Double precision, so that caps stay exactly at the z they were given.
+    # No copies of large meshes where the arrays already fit: manifold3d
+    # takes writable, C-ordered arrays, and indices are non-negative, so
+    # int64 and uint64 share their bits.
+    faces = np.require(faces, requirements="CW")
     mesh = manifold3d.Mesh64(
-        vert_properties=np.array(vertices, dtype=np.float64, order="C"),
-        tri_verts=np.array(faces, dtype=np.uint64, order="C"),
+        vert_properties=np.require(vertices, dtype=np.float64, requirements="CW"),
+        tri_verts=faces.view(np.uint64) if faces.dtype == np.int64 else faces.astype(np.uint64),
     )
+    if merge:
+        mesh.merge()
     manifold = manifold3d.Manifold(mesh)
     status = manifold.status()
     if status != manifold3d.Error.NoError:
@@ -42,7 +50,6 @@ def to_trimesh(manifold):
     return trimesh.Trimesh(vertices=vertices, faces=faces, process=False)
 
 
-def genus(manifold):
-    """Genus of a closed Manifold (all its components together)."""
-    return int(manifold.genus())
-
+def volume(manifold):
+    """Signed volume of a Manifold: negative when it is inside out."""
+    return float(manifold.volume())

@@ -148,6 +148,45 @@ def directed_hausdorff(A, B):
     return _directed_kernel(A, B)
 
 
+def _average_pairs(sets, t, average=metric_average, workers=None):
+    """``[average(sets[i], sets[i + 1], t)]`` for every consecutive pair.
+
+    A pair of one set with itself (the padded ends of subdivision) gives
+    that set back. Metric averages of Sections share each set's boundary
+    model between its two pairs and run as tasks on ``workers`` (a
+    :class:`~reconstruct._workers.Workers`), cut the same way wherever they
+    run.
+    """
+    pairs = [i for i in range(len(sets) - 1) if sets[i] is not sets[i + 1]]
+    out = list(sets[:-1])  # a set paired with itself is its own average
+    if pairs and average is metric_average and isinstance(sets[0], Section):
+        t = _check_weight(t)
+        first = sets[0]
+        for s in sets[1:]:
+            _check_same_kind(first, s, "metric_average")
+        # Runs of consecutive pairs, each one task (sharing models inside).
+        spans, start = [], pairs[0]
+        for a, b in zip(pairs, pairs[1:] + [None]):
+            if b != a + 1:
+                spans.append((start, a + 2))
+                start = b
+        tasks = []
+        for lo, hi in spans:
+            work = (hi - lo) * first.grid.shape[0] * first.grid.shape[1]
+            split = workers.split(hi - lo - 1, work) if workers is not None else [(0, hi - lo - 1)]
+            tasks += [(lo + a, lo + b + 1) for a, b in split]
+        run = workers.map if workers is not None else lambda fn, ts, *args: [fn(x, *args) for x in ts]
+        results = run(_average2d.metric_average_pairs, [[s.mask for s in sets[a:b]] for a, b in tasks],
+                      t, first.grid.spacing)
+        for (a, _), masks in zip(tasks, results):
+            for k, mask in enumerate(masks):
+                out[a + k] = Section._wrap(mask, first.grid)
+        return out
+    for i in pairs:
+        out[i] = average(sets[i], sets[i + 1], t)
+    return out
+
+
 def _check_weight(t):
     try:
         t = float(t)

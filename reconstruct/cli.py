@@ -5,6 +5,7 @@ the problem, no traceback, nothing written), 2 usage errors.
 """
 
 import argparse
+import contextlib
 import json
 import math
 import os
@@ -210,7 +211,7 @@ def _cmd_mesh(args):
                             f"{args.levels} levels)"):
             try:
                 results[name] = reconstruct(stack, scheme=args.scheme, levels=args.levels, z_step=args.z_step,
-                                            smooth=args.smooth, decimate=args.decimate)
+                                            smooth=args.smooth, decimate=args.decimate, jobs=args.workers)
             except MeshError as exc:
                 raise ReconstructError(f"{args.input}: no usable mesh from {name}: {exc}") from None
     if one_glb:
@@ -313,7 +314,7 @@ def _cmd_demo(args):
         input=inp, scheme="chaikin", levels=3, pixel_size=0.005, z_step=None, smooth=None, decimate=None,
         report=str(out / "report.json"), sections_out=None, truth=None, label=None, roi=None, z_spacing=None,
         pixel_spacing=None, repair=False, force=True, quiet=args.quiet, max_memory=_parse_memory(DEFAULT_MAX_MEMORY),
-        output=str(out / "shell.stl"), also=[str(out / "shell.glb")])  # GLB for viewers (web, Blender)
+        output=str(out / "shell.stl"), also=[str(out / "shell.glb")], workers=None)  # GLB for viewers (web, Blender)
     return _cmd_mesh(base)
 
 
@@ -382,7 +383,7 @@ def _cmd_compare(args):
             key = f"{name} / {scheme}" if len(inp.stacks) > 1 else scheme
             with progress.stage(f"reconstructing {name} with {scheme}"):
                 try:
-                    results[key] = reconstruct(stack, scheme=scheme, levels=args.levels)
+                    results[key] = reconstruct(stack, scheme=scheme, levels=args.levels, jobs=args.workers)
                 except MeshError as exc:
                     raise ReconstructError(f"{args.input}: no usable mesh from {name} with {scheme}: {exc}") from None
             stacks[key] = stack
@@ -425,6 +426,36 @@ EPILOG = """examples:
 """
 
 
+def _worker_options(p):
+    p.add_argument("--jobs", type=_positive(int), help="local worker processes (default: one per core)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="run the averages and the mesh slabs on this Dask cluster (tcp://host:8786) instead")
+
+
+@contextlib.contextmanager
+def _workers(args):
+    """``args.workers``: the job count, or the executor of a Dask cluster."""
+    if not getattr(args, "scheduler", None):
+        args.workers = getattr(args, "jobs", None)
+        yield
+        return
+    if args.jobs:
+        raise _Usage("--jobs and --scheduler: give one of them")
+    try:
+        from dask.distributed import Client
+    except ImportError:
+        raise ReconstructError("--scheduler needs dask.distributed: pip install 'reconstruct[dask]'") from None
+    try:
+        client = Client(args.scheduler, timeout=10)
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise ReconstructError(f"--scheduler {args.scheduler}: cannot connect ({exc})") from None
+    try:
+        args.workers = client.get_executor()
+        yield
+    finally:
+        client.close()
+
+
 def _input_options(p):
     p.add_argument("input", help="slice JSON, GeoJSON, a mask folder, a multi-page TIFF, .npy/.npz, or a DICOM RTSTRUCT")
     p.add_argument("--pixel-size", type=_positive(float), help="pixel size for polygon inputs (default: from the data)")
@@ -452,6 +483,7 @@ def build_parser():
                "  reconstruct mesh plan.dcm --roi PTV -o ptv.stl --pixel-size 0.5 --smooth taubin\n"
                "  reconstruct mesh labels.npz --pixel-spacing 0.1 --z-spacing 0.5 -o organs.glb")
     _input_options(mesh)
+    _worker_options(mesh)
     mesh.add_argument("-o", "--output", required=True, help="mesh file: .stl, .glb, .ply or .obj")
     mesh.add_argument("--scheme", default="chaikin", help="linear, chaikin (default) or bspline<m>, e.g. bspline3")
     mesh.add_argument("--levels", type=_levels, default=3, help="refinement levels (default 3)")
@@ -516,6 +548,7 @@ def build_parser():
                     "(leave-one-out, and against the truth where known) and times of each, side by side.",
         epilog="examples:\n  reconstruct compare shell.json --schemes chaikin,linear,sdf --report out/compare.json")
     _input_options(compare)
+    _worker_options(compare)
     compare.add_argument("--schemes", default="chaikin,linear,sdf")
     compare.add_argument("--levels", type=_levels, default=3)
     compare.add_argument("--truth", help="compare with this analytic shape (default: the file's metadata)")
@@ -548,7 +581,8 @@ def main(argv=None):
         parser.print_help()
         return 2
     try:
-        return args.run(args)
+        with _workers(args):
+            return args.run(args)
     except _Usage as exc:
         parser.error(str(exc))
     except (ReconstructError, OSError) as exc:

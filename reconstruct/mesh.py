@@ -7,6 +7,8 @@ manifold3d, which either certifies a closed 2-manifold or names what is
 wrong, and comes back as a trimesh.
 """
 
+import contextlib
+
 import numpy as np
 import pyvista as pv
 import trimesh
@@ -14,18 +16,20 @@ from skimage import measure
 
 from . import _manifold
 from .errors import InputError, MeshError
-from .volume import stack_volume
+from .volume import _far, layer_plan, padded_origin, slab_volume
 
 __all__ = ["mesh_stack", "mesh_figures", "mesh_section", "smooth_mesh", "decimate_mesh"]
 
 
-def mesh_stack(stack):
+def mesh_stack(stack, *, jobs=None):
     """The watertight mesh of a stack of Sections.
 
     Parameters
     ----------
     stack : SliceStack
         Of Sections, at any (uneven) z.
+    jobs : int or concurrent.futures.Executor, optional
+        Where the slabs are meshed (see :meth:`SliceStack.refine`).
 
     Returns
     -------
@@ -40,50 +44,144 @@ def mesh_stack(stack):
         If every section is empty.
     MeshError
         If manifold3d rejects the surface (the status is in the message).
+
+    Notes
+    -----
+    The volume is never held whole: it is meshed in slabs of layers that
+    share their boundary layer, and the slab meshes are welded there. A
+    vertex on a shared layer comes from the same two values in both slabs,
+    so it is the same point, and every cube belongs to one slab: the weld
+    is exactly the mesh of the whole volume.
     """
-    volume, z, origin = stack_volume(stack)
-    return _mesh_volume(volume, z, origin, stack.grid.spacing)
+    plan = layer_plan(stack)
+    grid = stack.grid
+    layers = _SLAB_VOXELS // ((grid.shape[0] + 2) * (grid.shape[1] + 2))
+    slabs = _slabs(len(plan), max(layers, 1))
+    tasks = [([None if i is None else stack.sections[i].mask for i, _ in plan[a:b]], [z for _, z in plan[a:b]])
+             for a, b in slabs]
+    with _workers_of(jobs) as workers:
+        work = len(plan) * grid.shape[0] * grid.shape[1]
+        # One task per group of slabs, so that few masks cross to workers.
+        groups = workers.split(len(tasks), work)
+        parts = workers.map(_mesh_slabs, [tasks[a:b] for a, b in groups], grid.spacing, padded_origin(grid),
+                            _far(grid), holds_gil=True)
+        # Meshing is the last step that needs worker processes: let their
+        # memory go before the largest step that follows.
+        workers.release_processes()
+    del tasks
+    return _certified(*_weld([p for group in parts for p in group], parts))
 
 
-def _mesh_volume(volume, z, origin, spacing):
+#: Voxels per meshed slab (32 MB of float32 distances): small enough to
+#: share out among workers, large enough that the layer two slabs share
+#: (computed by both) is a small part of each.
+_SLAB_VOXELS = 1 << 23
+
+
+def _slabs(n, layers):
+    """Ranges of layers ``[a, b)``, consecutive ones sharing one layer."""
+    if n <= layers + 1:
+        return [(0, n)]
+    starts = list(range(0, n - 1, layers))
+    return [(a, min(a + layers + 1, n)) for a in starts]
+
+
+def _workers_of(jobs):
+    from ._workers import Workers
+
+    if isinstance(jobs, Workers):
+        return contextlib.nullcontext(jobs)
+    return Workers(jobs)
+
+
+def _weld(pieces, owner):
+    """One triangle soup from the slab meshes, each vertex of a shared
+    layer taken once. Returns ``(vertices, faces, merge)``; ``merge`` is
+    True if the two sides of a shared layer did not match exactly (then
+    manifold3d merges by position instead). ``owner``, the list that holds
+    the pieces, is emptied as they are used, so that they are freed."""
+    if not any(p is not None for p in pieces):
+        raise MeshError("the surface has no faces", status="Empty")
+    remap, offset, welded = [], 0, True
+    for k, piece in enumerate(pieces):
+        if piece is None:
+            continue
+        xyz, _, first, _ = piece
+        index = np.arange(offset, offset + len(xyz))
+        before = pieces[k - 1] if k else None
+        if before is not None and len(first):
+            last = before[3]
+            a = np.lexsort(before[0][last, :2].T)
+            b = np.lexsort(xyz[first, :2].T)
+            if len(a) == len(b) and np.array_equal(before[0][last[a], :2], xyz[first[b], :2]):
+                index[first[b]] = remap[-1][last[a]]
+            else:
+                welded = False
+        remap.append(index)
+        offset += len(xyz)
+    live = [p for p in pieces if p is not None]
+    owner.clear()
+    pieces.clear()
+    vertices = np.concatenate([p[0] for p in live])
+    faces = np.concatenate([index[p[1]] for p, index in zip(live, remap)])
+    return vertices, faces, not welded
+
+
+def _mesh_slabs(tasks, spacing, origin, far):
+    return [_mesh_slab(masks, z, spacing, origin, far) for masks, z in tasks]
+
+
+def _mesh_slab(masks, z, spacing, origin, far):
+    """``(vertices, faces, first, last)`` of one slab, with the indices of
+    the vertices on its first and last layer, or None if no surface passes
+    it."""
+    if all(m is None for m in masks):
+        return None
+    volume = slab_volume(masks, spacing, far)
+    if not (volume.min() < 0.0 < volume.max()):
+        return None
     verts, faces, _, _ = measure.marching_cubes(
         volume, level=0.0, spacing=(1.0, spacing[0], spacing[1]),
         gradient_direction="ascent", allow_degenerate=False)
+    z = np.asarray(z, dtype=np.float64)
     layer = verts[:, 0]
-    k = np.clip(np.floor(layer).astype(np.intp), 0, len(z) - 2)
+    k = np.clip(np.floor(layer).astype(np.intp), 0, len(z) - 1)
     frac = layer - k
-    zs = z[k] + frac * (z[k + 1] - z[k])
+    # frac == 0 gives z[k] itself: a vertex on a shared layer lands on the
+    # same point from both of its slabs.
+    zs = z[k] + frac * (z[np.minimum(k + 1, len(z) - 1)] - z[k])
     xyz = np.column_stack([origin[1] + verts[:, 2], origin[0] + verts[:, 1], zs])
-    return _certified(xyz, faces)
+    return xyz, faces, np.flatnonzero(layer == 0), np.flatnonzero(layer == len(z) - 1)
 
 
-def _certified(vertices, faces):
-    """Pass a triangle soup through manifold3d; no degenerate or duplicate
-    faces come out, and the result is closed and outward-oriented.
+def _certified(vertices, faces, merge=True):
+    """Pass a triangle soup through manifold3d, which certifies a closed,
+    oriented 2-manifold (or names what is wrong) and collapses degenerate
+    triangles; the result is turned outward.
 
-    manifold3d goes first: a pair of coincident, opposite triangles (which
-    decimation can leave) is a fin it resolves, while deleting one of the
-    pair beforehand would open the surface.
+    ``merge``: let manifold3d first merge coincident vertices along open
+    edges (smoothing, decimation; a slab weld that did not match). manifold3d
+    goes first: a pair of coincident, opposite triangles (which decimation
+    can leave) is a fin it resolves, while deleting one of the pair
+    beforehand would open the surface.
     """
-    mesh = trimesh.Trimesh(vertices=vertices, faces=faces, process=True)
-    if len(mesh.faces) == 0:
+    if len(faces) == 0:
         raise MeshError("the surface has no faces", status="Empty")
-    out = _manifold.to_trimesh(_manifold.to_manifold(mesh.vertices, mesh.faces))
-    keep = out.nondegenerate_faces() & out.unique_faces()
-    if not keep.all():
-        out.update_faces(keep)
-        out.remove_unreferenced_vertices()
-        out = _manifold.to_trimesh(_manifold.to_manifold(out.vertices, out.faces))
-    return _closed(out)
+    manifold = _manifold.to_manifold(vertices, faces, merge=merge)
+    del vertices, faces  # the largest step follows; the caller holds no copy
+    out = _manifold.to_trimesh(manifold)
+    if _manifold.volume(manifold) < 0:
+        out.invert()
+    return out
 
 
-def _closed(mesh):
-    """Orient outward and check what manifold3d certified."""
-    if mesh.volume < 0:
-        mesh.invert()
-    if not (mesh.is_watertight and mesh.is_winding_consistent and mesh.is_volume):
-        raise MeshError("the mesh is not a closed, consistently wound volume after manifold3d", status="NotManifold")
-    return mesh
+def _signed_volumes(mesh):
+    """The signed volume of the tetrahedron from the origin to every face
+    (their sum is the enclosed volume of a closed mesh)."""
+    v = mesh.vertices
+    f = mesh.faces
+    (x0, y0, z0), (x1, y1, z1), (x2, y2, z2) = (v[f[:, k]].T for k in range(3))
+    return (x0 * (y1 * z2 - z1 * y2) - y0 * (x1 * z2 - z1 * x2) + z0 * (x1 * y2 - y1 * x2)) / 6.0
 
 
 def mesh_figures(mesh):
@@ -94,21 +192,40 @@ def mesh_figures(mesh):
     dict
         ``vertices``, ``faces``, ``watertight``, ``winding_consistent``,
         ``volume``, ``area``, ``bounds`` ((2, 3) list), ``components`` and
-        ``per_component``: for each, ``faces``, ``volume``, ``euler`` and
-        ``genus`` (for a closed orientable surface, genus = (2 - χ) / 2).
+        ``per_component`` (largest first): for each, ``faces``, ``volume``,
+        ``euler`` and ``genus`` (for a closed orientable surface,
+        genus = (2 - χ) / 2).
     """
-    parts = mesh.split(only_watertight=False)
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    faces = mesh.faces
+    n_vertices = len(mesh.vertices)
+    # Components joined through vertices; manifold3d keeps the two sides of
+    # a pinch as distinct vertices, so these are the surface's components.
+    edges = mesh.edges_unique
+    graph = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n_vertices, n_vertices))
+    count, label = connected_components(graph, directed=False)
+    used = np.zeros(n_vertices, bool)
+    used[faces.reshape(-1)] = True
+    face_label = label[faces[:, 0]]
+    volume = np.bincount(face_label, _signed_volumes(mesh), count)
+    n_faces = np.bincount(face_label, minlength=count)
+    n_edges = np.bincount(label[edges[:, 0]], minlength=count)
+    n_verts = np.bincount(label[used], minlength=count)
     per = []
-    for p in sorted(parts, key=lambda p: -abs(p.volume)):
-        euler = int(p.euler_number)
-        per.append({"faces": int(len(p.faces)), "volume": float(p.volume), "euler": euler,
+    for k in np.argsort(-np.abs(volume), kind="stable"):
+        if n_faces[k] == 0:
+            continue  # an unreferenced vertex
+        euler = int(n_verts[k] - n_edges[k] + n_faces[k])
+        per.append({"faces": int(n_faces[k]), "volume": float(volume[k]), "euler": euler,
                     "genus": (2 - euler) // 2})
     return {
-        "vertices": int(len(mesh.vertices)),
-        "faces": int(len(mesh.faces)),
+        "vertices": int(n_vertices),
+        "faces": int(len(faces)),
         "watertight": bool(mesh.is_watertight),
         "winding_consistent": bool(mesh.is_winding_consistent),
-        "volume": float(mesh.volume),
+        "volume": float(volume.sum()),
         "area": float(mesh.area),
         "bounds": mesh.bounds.tolist(),
         "components": len(per),

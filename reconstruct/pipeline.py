@@ -5,6 +5,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ._workers import Workers
 from .average import metric_average
 from .errors import InputError
 from .mesh import decimate_mesh, mesh_figures, mesh_stack, smooth_mesh
@@ -33,7 +34,7 @@ class Reconstruction:
 
 
 def reconstruct(stack, *, scheme="chaikin", levels=3, degree=None, z_step=None, average=metric_average,
-                ends="interpolate", smooth=None, smooth_iterations=10, decimate=None):
+                ends="interpolate", smooth=None, smooth_iterations=10, decimate=None, jobs=None):
     """Reconstruct a watertight mesh from a stack of sections.
 
     Parameters
@@ -60,6 +61,11 @@ def reconstruct(stack, *, scheme="chaikin", levels=3, degree=None, z_step=None, 
     smooth_iterations : int, optional
     decimate : int, optional
         Reduce the mesh to about this many faces (off by default).
+    jobs : int or concurrent.futures.Executor, optional
+        Where the averages of each round and the slabs of the mesh run:
+        this many local processes (default: one per core; small stacks
+        stay in this process), or an executor such as a Dask cluster's
+        ``Client.get_executor()``. The result does not depend on it.
 
     Returns
     -------
@@ -68,15 +74,16 @@ def reconstruct(stack, *, scheme="chaikin", levels=3, degree=None, z_step=None, 
     if not isinstance(stack, SliceStack):
         raise InputError(f"reconstruct: expected a SliceStack, got {type(stack).__name__}")
     timings = {}
-    t0 = time.perf_counter()
-    refined = refine(stack, scheme, levels, degree=degree, average=average, ends=ends)
-    if z_step is not None:
-        refined = resample(refined, z_step)
-    timings["refine"] = time.perf_counter() - t0
+    with Workers(jobs) as workers:
+        t0 = time.perf_counter()
+        refined = refine(stack, scheme, levels, degree=degree, average=average, ends=ends, jobs=workers)
+        if z_step is not None:
+            refined = resample(refined, z_step)
+        timings["refine"] = time.perf_counter() - t0
 
-    t0 = time.perf_counter()
-    mesh = mesh_stack(refined)
-    timings["mesh"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        mesh = mesh_stack(refined, jobs=workers)
+        timings["mesh"] = time.perf_counter() - t0
     post = {}
     if smooth:
         t0 = time.perf_counter()
@@ -97,7 +104,8 @@ def reconstruct(stack, *, scheme="chaikin", levels=3, degree=None, z_step=None, 
     timings["fidelity"] = time.perf_counter() - t0
     report = {
         "settings": {"scheme": scheme if degree is None else f"degree {degree}", "levels": levels,
-                     "z_step": z_step, "ends": ends, "average": getattr(average, "__name__", str(average))},
+                     "z_step": z_step, "ends": ends, "average": getattr(average, "__name__", str(average)),
+                     "workers": workers.count},
         "input": {"sections": len(stack), "runs": len(stack.runs()),
                   "z_range": [float(stack.z[0]), float(stack.z[-1])]},
         "refined_sections": len(refined),
@@ -109,13 +117,14 @@ def reconstruct(stack, *, scheme="chaikin", levels=3, degree=None, z_step=None, 
     return Reconstruction(mesh=mesh, stack=refined, report=report)
 
 
-def refine(stack, scheme="chaikin", levels=3, *, degree=None, average=metric_average, ends="interpolate"):
+def refine(stack, scheme="chaikin", levels=3, *, degree=None, average=metric_average, ends="interpolate",
+           jobs=None):
     """Refine a stack by any scheme the pipeline knows, ``"sdf"`` included."""
     if scheme == "sdf" and degree is None:
         from .shape_based import refine_sdf
 
         return refine_sdf(stack, levels)
-    return stack.refine(scheme, levels, degree=degree, average=average, ends=ends)
+    return stack.refine(scheme, levels, degree=degree, average=average, ends=ends, jobs=jobs)
 
 
 def resample(stack, z_step):

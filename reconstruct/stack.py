@@ -8,6 +8,7 @@ import numpy as np
 from .average import _kind, hausdorff, metric_average
 from .errors import InputError
 from .section import Section
+from ._workers import Workers
 from .subdivision import refine_run, scheme_degree
 
 __all__ = ["SliceStack"]
@@ -123,7 +124,8 @@ class SliceStack:
             out.append((start, len(self._sections)))
         return out
 
-    def refine(self, scheme="chaikin", levels=3, *, degree=None, average=metric_average, ends="interpolate"):
+    def refine(self, scheme="chaikin", levels=3, *, degree=None, average=metric_average, ends="interpolate",
+               jobs=None):
         """Refine the stack by a spline subdivision scheme of metric averages.
 
         Parameters
@@ -141,6 +143,11 @@ class SliceStack:
             ``"interpolate"`` (default) keeps the first and last section of
             every run, and the run spans exactly their z; ``"shrink"`` is
             the paper's plain scheme, whose range shrinks at each level.
+        jobs : int or concurrent.futures.Executor, optional
+            Where the independent averages of each round run: this many
+            local processes (default: one per core; small stacks stay in
+            this process), or an executor such as a Dask cluster's
+            ``Client.get_executor()``. The result does not depend on it.
 
         Returns
         -------
@@ -156,13 +163,19 @@ class SliceStack:
         m = scheme_degree(scheme, degree)
         if isinstance(levels, bool) or not isinstance(levels, numbers.Integral) or levels < 0:
             raise InputError(f"levels must be a non-negative integer, got {levels!r}")
+        if isinstance(jobs, Workers):
+            return self._refine(m, int(levels), average, ends, jobs)
+        with Workers(jobs) as workers:
+            return self._refine(m, int(levels), average, ends, workers)
+
+    def _refine(self, m, levels, average, ends, workers):
         z_out, s_out = [], []
         previous = 0
         for start, stop in self.runs():
             z_out += self._z[previous:start].tolist()
             s_out += list(self._sections[previous:start])
-            zr, sr = refine_run(self._z[start:stop], self._sections[start:stop], m, int(levels),
-                                average=average, ends=ends)
+            zr, sr = refine_run(self._z[start:stop], self._sections[start:stop], m, levels,
+                                average=average, ends=ends, workers=workers)
             z_out += zr
             s_out += sr
             previous = stop

@@ -28,7 +28,7 @@ averaging round replaces the previous round. At most two rounds are alive.
 
 import re
 
-from .average import metric_average
+from .average import _average_pairs, metric_average
 from .errors import InputError
 
 __all__ = ["scheme_degree", "refine_run"]
@@ -65,27 +65,24 @@ def scheme_degree(scheme="chaikin", degree=None):
     )
 
 
-def _half(a, b, average):
-    # A set averages to itself; skipping the call keeps end copies exact
-    # even for averages that would grow a set (Minkowski, non-convex).
-    if a is b:
-        return a
-    return average(a, b, 0.5)
-
-
-def _step(items, m, average):
+def _step(items, m, average, workers):
     """One refinement step on a list of (z, set)."""
-    refined = []
-    for (z0, f0), (z1, f1) in zip(items, items[1:]):
-        refined.append((z0, f0))
-        refined.append((0.5 * (z0 + z1), _half(f0, f1, average)))
-    refined.append(items[-1])
+    z = [zf[0] for zf in items]
+    sets = [zf[1] for zf in items]
+    halves = _average_pairs(sets, 0.5, average, workers)
+    z = [v for pair in zip(z, _midpoints(z)) for v in pair] + [z[-1]]
+    sets = [f for pair in zip(sets, halves) for f in pair] + [sets[-1]]
     for _ in range(m - 1):
-        refined = [(0.5 * (za + zb), _half(fa, fb, average)) for (za, fa), (zb, fb) in zip(refined, refined[1:])]
-    return refined
+        sets = _average_pairs(sets, 0.5, average, workers)
+        z = _midpoints(z)
+    return list(zip(z, sets))
 
 
-def refine_run(z, sets, m, levels, *, average=metric_average, ends="interpolate"):
+def _midpoints(z):
+    return [0.5 * (za + zb) for za, zb in zip(z, z[1:])]
+
+
+def refine_run(z, sets, m, levels, *, average=metric_average, ends="interpolate", workers=None):
     """Refine one run of non-empty sets.
 
     Parameters
@@ -102,6 +99,8 @@ def refine_run(z, sets, m, levels, *, average=metric_average, ends="interpolate"
         ``average(A, B, t)``; the metric average by default.
     ends : {"interpolate", "shrink"}
         Keep the end sets (default) or run the plain scheme.
+    workers : Workers, optional
+        Where the averages of a round run (they are independent).
 
     Returns
     -------
@@ -116,7 +115,7 @@ def refine_run(z, sets, m, levels, *, average=metric_average, ends="interpolate"
     for _ in range(levels):
         if len(items) < 2:
             break
-        items = _step(items, m, average)
+        items = _step(items, m, average, workers)
     # The padded copies of the end sets are one set each.
     out = [items[0]] if items else []
     for zf in items[1:]:

@@ -8,13 +8,13 @@ placed at the same z as its first and last section, so the surface closes
 with flat caps exactly there.
 """
 
+import edt
 import numpy as np
-from scipy import ndimage as ndi
 
-from .errors import EmptySetError, InputError
+from .errors import EmptySetError, InputError, MeshError
 from .section import Section
 
-__all__ = ["signed_distance", "stack_volume"]
+__all__ = ["signed_distance", "stack_volume", "layer_plan"]
 
 
 def signed_distance(section):
@@ -33,18 +33,111 @@ def signed_distance(section):
         outside centres. An empty section is the largest distance the grid
         can hold everywhere.
     """
-    mask = section.mask
-    spacing = section.grid.spacing
-    if not mask.any():
-        return np.full(mask.shape, _far(section.grid), np.float32)
-    outside = ndi.distance_transform_edt(~mask, sampling=spacing)
-    inside = ndi.distance_transform_edt(mask, sampling=spacing)
-    return (outside - inside).astype(np.float32)
+    return _signed_distance(section.mask, section.grid.spacing, _far(section.grid))
+
+
+def _signed_distance(mask, spacing, far, box=None):
+    """Signed distance of a mask; exact inside ``box`` (which must hold the
+    set and, where the grid allows, a ring outside it) and ``far`` beyond."""
+    out = np.full(mask.shape, far, np.float32)
+    if box is None:
+        box = (slice(None), slice(None))
+    m = mask[box]
+    if m.any():
+        # Inside the box, the nearest centre outside is never beyond it: the
+        # ring is outside and at least as close.
+        # No centre outside in the box (the set fills the grid there): the
+        # padding ring outside the grid closes the surface instead.
+        out[box] = _distance(~m, spacing) - np.minimum(_distance(m, spacing), far)
+    return out
+
+
+def _distance(mask, spacing):
+    """float32 distance from every pixel to the nearest false one (inf if
+    there is none), by the ``edt`` package: the same numbers as scipy's
+    ``distance_transform_edt`` to float32 rounding, several times faster."""
+    return edt.edt(np.require(mask, requirements="CW"),  # it takes no read-only buffer
+                   anisotropy=tuple(float(s) for s in spacing),
+                   black_border=False, parallel=1)
 
 
 def _far(grid):
     (dy, dx), (ny, nx) = grid.spacing, grid.shape
     return float(np.hypot(dy * ny, dx * nx))
+
+
+def layer_plan(stack):
+    """The layers of the stack's volume, in order.
+
+    Every run of non-empty sections gets an outside layer before and after
+    it, at the z of its first and last section, so the surface closes with
+    flat caps exactly there. A run of one section has no thickness and no
+    volume: it has no layers.
+
+    Returns
+    -------
+    list of (int or None, float)
+        ``(section index, z)``; None for an outside (padding) layer.
+
+    Raises
+    ------
+    ValueError
+        If the stack holds no Sections, or every section is empty.
+    MeshError
+        If every run is a single section.
+    """
+    if stack.grid is None:
+        raise InputError("stack_volume: the stack holds no Sections")
+    runs = stack.runs()
+    if not runs:
+        raise EmptySetError("stack_volume: every section is empty; there is nothing to mesh")
+    plan = []
+    for start, stop in runs:
+        if stop - start < 2:
+            continue
+        for i in range(start, stop):
+            _as_section(stack.sections[i], i)
+        plan.append((None, float(stack.z[start])))
+        plan += [(i, float(stack.z[i])) for i in range(start, stop)]
+        plan.append((None, float(stack.z[stop - 1])))
+    if not plan:
+        raise MeshError("every run of sections is a single section, which has no thickness; there is nothing "
+                        "to mesh", status="Empty")
+    return plan
+
+
+def slab_volume(masks, spacing, far):
+    """The padded signed-distance layers of a list of masks (None: outside).
+
+    Returns
+    -------
+    (K, ny + 2, nx + 2) float32
+        With one outside pixel on every side, so every surface closes even
+        where a section touches the grid border.
+    """
+    shape = next(m.shape for m in masks if m is not None) if any(m is not None for m in masks) else None
+    if shape is None:
+        raise EmptySetError("slab_volume: no sections")
+    # One box for the slab: the union of its sets plus a ring. Outside it
+    # every layer is outside, so no surface passes there, and inside it the
+    # distances are exact: a slab meshes exactly as the whole volume would.
+    present = [m for m in masks if m is not None]
+    box = _box(np.logical_or.reduce(present) if len(present) > 1 else present[0])
+    volume = np.full((len(masks), shape[0] + 2, shape[1] + 2), far, np.float32)
+    for k, m in enumerate(masks):
+        if m is not None and box is not None:
+            volume[k, 1:-1, 1:-1] = _signed_distance(m, spacing, far, box)
+    return volume
+
+
+def _box(mask):
+    rows = np.flatnonzero(mask.any(axis=1))
+    if rows.size == 0:
+        return None
+    cols = np.flatnonzero(mask.any(axis=0))
+    ny, nx = mask.shape
+    return (slice(max(rows[0] - 1, 0), min(rows[-1] + 2, ny)),
+            slice(max(cols[0] - 1, 0), min(cols[-1] + 2, nx)))
 
 
 def stack_volume(stack):
@@ -59,8 +152,8 @@ def stack_volume(stack):
     -------
     volume : (Z, ny + 2, nx + 2) float32
         The sections' signed distances, padded by one outside pixel on every
-        side (so every surface closes even where a section touches the grid
-        border) and with an outside layer before and after every run.
+        side and with an outside layer before and after every run (see
+        :func:`layer_plan`).
     z : (Z,) float64
         The z of every layer: the padding layers repeat the z of the run's
         end sections, so the caps are flat and exactly there.
@@ -72,32 +165,16 @@ def stack_volume(stack):
     ValueError
         If the stack holds no Sections, or every section is empty.
     """
-    grid = stack.grid
-    if grid is None:
-        raise InputError("stack_volume: the stack holds no Sections")
-    runs = stack.runs()
-    if not runs:
-        raise EmptySetError("stack_volume: every section is empty; there is nothing to mesh")
-    far = _far(grid)
-    pad_layer = np.full((grid.shape[0] + 2, grid.shape[1] + 2), far, np.float32)
-    n_layers = sum(stop - start + 2 for start, stop in runs)
-    volume = np.empty((n_layers,) + pad_layer.shape, np.float32)
-    z = np.empty(n_layers)
-    k = 0
-    for start, stop in runs:
-        volume[k] = pad_layer
-        z[k] = stack.z[start]
-        k += 1
-        for i in range(start, stop):
-            volume[k] = pad_layer
-            volume[k, 1:-1, 1:-1] = signed_distance(_as_section(stack.sections[i], i))
-            z[k] = stack.z[i]
-            k += 1
-        volume[k] = pad_layer
-        z[k] = stack.z[stop - 1]
-        k += 1
+    plan = layer_plan(stack)
+    masks = [None if i is None else stack.sections[i].mask for i, _ in plan]
+    volume = slab_volume(masks, stack.grid.spacing, _far(stack.grid))
+    return volume, np.array([z for _, z in plan]), padded_origin(stack.grid)
+
+
+def padded_origin(grid):
+    """``(y, x)`` of pixel [0, 0] of the padded layers."""
     (dy, dx), (y0, x0) = grid.spacing, grid.origin
-    return volume, z, (y0 - dy, x0 - dx)
+    return (y0 - dy, x0 - dx)
 
 
 def _as_section(s, i):

@@ -306,3 +306,26 @@ def test_random_mutations_fail_cleanly(data, tmp_path_factory, capsys):
         assert len(err.strip().splitlines()) == 1 and not out.exists()
     else:
         assert read_mesh(out).is_watertight
+
+
+def test_worker_options(capsys, tmp_path):
+    out = tmp_path / "s.stl"
+    for bad in (["--jobs", "0"], ["--jobs", "2", "--scheduler", "tcp://127.0.0.1:1"]):
+        with pytest.raises(SystemExit) as exit_:
+            main(["mesh", str(SAMPLES / "shell.json"), "-o", str(out), "--quiet", *bad])
+        assert exit_.value.code == 2
+    assert not out.exists()
+    code, stdout, _ = run(["mesh", SAMPLES / "shell.json", "-o", out, "--quiet", "--levels", "1", "--jobs", "2",
+                           "--pixel-size", "0.02"], capsys)
+    assert code == 0 and out.exists()
+
+
+@pytest.mark.slow
+def test_unreachable_scheduler_is_one_line(capsys, tmp_path):
+    pytest.importorskip("distributed")
+    out = tmp_path / "s.stl"
+    code, _, err = run(["mesh", SAMPLES / "shell.json", "-o", out, "--quiet", "--scheduler", "tcp://127.0.0.1:9"],
+                       capsys)
+    assert code == 1 and not out.exists()
+    assert len(err.strip().splitlines()) == 1
+    assert re.match(r"reconstruct: error: --scheduler tcp://127\.0\.0\.1:9: cannot connect", err)

@@ -28,11 +28,21 @@ def test_runs_are_padded_at_the_same_z():
          Section.from_geometry(disk(0.2), GRID)]
     stack = SliceStack([0.0, 0.1, 0.35, 0.5, 0.9], s)
     volume, z, origin = stack_volume(stack)
-    np.testing.assert_allclose(z, [0.1, 0.1, 0.35, 0.35, 0.9, 0.9, 0.9])
-    assert volume.shape == (7, GRID.shape[0] + 2, GRID.shape[1] + 2)
-    assert np.all(volume[[0, 3, 4, 6]] > 0)  # padding layers are outside everywhere
+    # the single section at z = 0.9 has no thickness and gets no layers
+    np.testing.assert_allclose(z, [0.1, 0.1, 0.35, 0.35])
+    assert volume.shape == (4, GRID.shape[0] + 2, GRID.shape[1] + 2)
+    assert np.all(volume[[0, 3]] > 0)  # padding layers are outside everywhere
     assert np.all(volume[:, 0] > 0) and np.all(volume[:, :, -1] > 0)  # and so is the border
     assert origin == pytest.approx((GRID.origin[0] - 0.05, GRID.origin[1] - 0.05))
+
+
+def test_single_sections_have_no_volume():
+    from reconstruct.errors import MeshError
+
+    empty = Section(np.zeros(GRID.shape, bool), GRID)
+    disk_ = Section.from_geometry(disk(0.3), GRID)
+    with pytest.raises(MeshError, match="every run of sections is a single section"):
+        stack_volume(SliceStack([0.0, 1.0, 2.0], [disk_, empty, disk_]))
 
 
 def test_nothing_to_mesh():

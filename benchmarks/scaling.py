@@ -1,0 +1,103 @@
+"""Time and peak memory against pixels per section and against sections.
+
+Usage: python3 benchmarks/scaling.py [--sides 256,362,512,724,1024,1448,2048]
+                                     [--counts 25,50,100,200] [--jobs N]
+
+The solid torus, reconstructed end to end (Chaikin, refine, mesh, STL
+written) in a fresh process per case. First the pixels per section double
+from row to row (9 sections, 3 levels), then the number of sections doubles
+(512 x 512 grid, 2 levels). Every row gives the time ratio to the row above
+(target: at most 2.2 per doubling) and the peak memory (all processes of
+the job together, sampled) against the size of the float32 volume of the
+refined stack, which is never held (target: at most 2x that plus 300 MB).
+"""
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.join(HERE, "..")
+sys.path.insert(0, ROOT)
+sys.path.insert(0, HERE)
+
+from _timing import machine, measured, timing_done, timing_starts  # noqa: E402
+
+
+def run_one(side, sections, levels, jobs):
+    import numpy as np
+
+    from reconstruct import Grid, analytic
+    from reconstruct.export import mesh_bytes, write_bytes
+    from reconstruct.mesh import mesh_stack
+
+    torus = analytic.shape("torus")
+    grid = Grid.covering(torus.bounds, 1.7 / (side - 8))
+    lo, hi = torus.z_range
+    stack = torus.stack_at(np.linspace(lo, hi, sections + 2)[1:-1], grid=grid)  # the empty ends left out
+    with tempfile.TemporaryDirectory() as tmp:
+        timing_starts()
+        t0 = time.perf_counter()
+        refined = stack.refine("chaikin", levels, jobs=jobs)
+        t1 = time.perf_counter()
+        mesh = mesh_stack(refined, jobs=jobs)
+        write_bytes(os.path.join(tmp, "mesh.stl"), mesh_bytes(mesh, ".stl"))
+        t2 = time.perf_counter()
+        timing_done()
+    volume_mb = len(refined) * (grid.shape[0] + 2) * (grid.shape[1] + 2) * 4 / 2**20
+    print(json.dumps({"grid": list(grid.shape), "sections": sections, "levels": levels, "layers": len(refined),
+                      "refine_s": t1 - t0, "mesh_s": t2 - t1, "seconds": t2 - t0, "faces": int(len(mesh.faces)),
+                      "volume_mb": volume_mb}))
+
+
+def table(title, rows, key):
+    print(f"\n{title}\n")
+    print("| grid | sections -> layers | seconds (refine + mesh) | time ratio | "
+          "peak MB | float32 volume MB | peak / (2 volume + 300 MB) | faces |")
+    print("|---|---|---|---|---|---|---|---|")
+    previous = None
+    for r in rows:
+        ratio = f"{r['seconds'] / previous['seconds']:.2f} (x{r[key] / previous[key]:.2f} {key})" if previous else ""
+        bound = 2 * r["volume_mb"] + 300
+        print(f"| {r['grid'][0]} x {r['grid'][1]} | {r['sections']} -> {r['layers']} | "
+              f"{r['seconds']:.2f} ({r['refine_s']:.2f} + {r['mesh_s']:.2f}) | {ratio} | {r['peak_mb']:.0f} | "
+              f"{r['volume_mb']:.0f} | {r['peak_mb'] / bound:.2f} | {r['faces']:,} |")
+        previous = r
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--sides", default="256,362,512,724,1024,1448,2048")
+    parser.add_argument("--counts", default="25,50,100,200")
+    parser.add_argument("--jobs", type=int, default=None)
+    parser.add_argument("--json", help="also write the rows here")
+    parser.add_argument("--run", nargs=3, type=int, metavar=("SIDE", "SECTIONS", "LEVELS"), help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    if args.run:
+        run_one(*args.run, args.jobs)
+        return
+    extra = ["--jobs", str(args.jobs)] if args.jobs else []
+    by_pixels, by_sections = [], []
+    for side in (int(s) for s in args.sides.split(",") if s):
+        print(f"grid {side}^2 ...", file=sys.stderr, flush=True)
+        r = measured([__file__, "--run", str(side), "9", "3", *extra])
+        r["pixels"] = r["grid"][0] * r["grid"][1]
+        by_pixels.append(r)
+    for count in (int(s) for s in args.counts.split(",") if s):
+        print(f"{count} sections ...", file=sys.stderr, flush=True)
+        by_sections.append(measured([__file__, "--run", "512", str(count), "2", *extra]))
+    print(f"Machine: {machine()}; jobs: {args.jobs or 'one per core'}")
+    if by_pixels:
+        table("Pixels per section (9 sections, Chaikin, 3 levels):", by_pixels, "pixels")
+    if by_sections:
+        table("Sections (512 x 512, Chaikin, 2 levels):", by_sections, "sections")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump({"machine": machine(), "pixels": by_pixels, "sections": by_sections}, f, indent=1)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,122 @@
+"""Where the independent pieces of a job run: in this process, in local
+threads or processes, or on any ``concurrent.futures.Executor`` (a Dask
+cluster's ``Client.get_executor()`` among them).
+
+Locally, kernels that release the GIL (the averages: distance transforms,
+filters and numpy) run in threads, which share the sections without
+copying them; kernels that hold it (scikit-image's marching cubes) run in
+worker processes.
+
+Every task is a pure function of plain arrays, so a task gives the same
+result wherever it runs, and the way the work is cut into tasks never
+depends on where it runs: a local run and a cluster run agree exactly.
+"""
+
+import concurrent.futures
+import multiprocessing
+import os
+
+from .errors import InputError
+
+__all__ = ["Workers"]
+
+#: Work (pixels times items) under which tasks run in this process: a pool
+#: costs about a second to start, more than small jobs take in all.
+_LOCAL_WORK = 1 << 24
+
+#: Tasks per worker, so that uneven tasks still keep every worker busy.
+_TASKS_PER_WORKER = 1
+
+
+class Workers:
+    """Runs batches of independent tasks.
+
+    Parameters
+    ----------
+    jobs : int, concurrent.futures.Executor or None
+        The number of local worker processes (None: one per core; 1: all
+        work in this process), or an executor to submit tasks to, such as
+        ``dask.distributed.Client(address).get_executor()``, which is used
+        as it is and not shut down.
+    """
+
+    def __init__(self, jobs=None):
+        self._given = None
+        self._threads = None
+        self._processes = None
+        if isinstance(jobs, concurrent.futures.Executor) or hasattr(jobs, "submit"):
+            self._given = jobs
+            self.count = _executor_size(jobs)
+            return
+        if jobs is None:
+            jobs = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+        if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
+            raise InputError(f"jobs must be a positive integer or an executor, got {jobs!r}")
+        self.count = jobs
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def close(self):
+        for name in ("_threads", "_processes"):
+            pool = getattr(self, name)
+            if pool is not None:
+                pool.shutdown()
+                setattr(self, name, None)
+
+    def release_processes(self):
+        """Shut the local worker processes down (they return their memory);
+        later tasks that hold the GIL start new ones."""
+        if self._processes is not None:
+            self._processes.shutdown()
+            self._processes = None
+
+    def split(self, n, work):
+        """Cut ``n`` consecutive items into ranges ``(start, stop)``, one per
+        task: one range when the work is small or there is one worker."""
+        if n == 0:
+            return []
+        if self.count == 1 or work < _LOCAL_WORK:
+            return [(0, n)]
+        tasks = min(n, self.count * _TASKS_PER_WORKER)
+        bounds = [round(k * n / tasks) for k in range(tasks + 1)]
+        return [(a, b) for a, b in zip(bounds, bounds[1:]) if b > a]
+
+    def map(self, fn, tasks, *args, holds_gil=False):
+        """``[fn(task, *args) for task in tasks]``, in parallel when there is
+        more than one task; ``holds_gil``: run them in processes locally."""
+        tasks = list(tasks)
+        if len(tasks) <= 1:
+            return [fn(task, *args) for task in tasks]
+        executor = self._pool(holds_gil)
+        futures = [executor.submit(fn, task, *args) for task in tasks]
+        return [f.result() for f in futures]
+
+    def _pool(self, processes):
+        if self._given is not None:
+            return self._given
+        if not processes:
+            if self._threads is None:
+                self._threads = concurrent.futures.ThreadPoolExecutor(self.count)
+            return self._threads
+        if self._processes is None:
+            # fork where there is one: workers need not import the caller's
+            # main module again (a script without a main guard would run
+            # twice), and they start at once.
+            methods = multiprocessing.get_all_start_methods()
+            context = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
+            self._processes = concurrent.futures.ProcessPoolExecutor(self.count, mp_context=context)
+        return self._processes
+
+
+def _executor_size(executor):
+    size = getattr(executor, "_max_workers", None)
+    if size:
+        return int(size)
+    client = getattr(executor, "_client", None)  # dask.distributed's ClientExecutor
+    if client is not None:
+        return max(sum(client.nthreads().values()), 1)
+    return 2
