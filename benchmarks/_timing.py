@@ -24,7 +24,7 @@ def best_of(fn, repeats):
 TIMED_PART_DONE = "--timed part done--"
 
 
-def measured(args, *, poll=0.02):
+def measured(args, *, poll=0.1):
     """Run ``python3 args...`` in a fresh process and measure it.
 
     The child prints JSON on its last line and ``TIMED_PART_DONE`` when the
@@ -33,6 +33,8 @@ def measured(args, *, poll=0.02):
     once; the resident size where PSS is not available) of the child and
     its own children (worker processes), sampled every ``poll`` seconds,
     minus the child's size when it started timing (its imports and input).
+    Reading smaps is not free: at 0.02 s it took ~40% of a core, enough to
+    slow the measured run on a 2-core machine, so the default is 0.1 s.
     Returns the child's JSON with ``peak_mb`` added.
     """
     import psutil

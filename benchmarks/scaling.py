@@ -2,6 +2,7 @@
 
 Usage: python3 benchmarks/scaling.py [--sides 256,362,512,724,1024,1448,2048]
                                      [--counts 25,50,100,200] [--jobs N]
+                                     [--speedup 101]
 
 The solid torus, reconstructed end to end (Chaikin, refine, mesh, STL
 written) in a fresh process per case. First the pixels per section double
@@ -10,6 +11,9 @@ from row to row (9 sections, 3 levels), then the number of sections doubles
 (target: at most 2.2 per doubling) and the peak memory (all processes of
 the job together, sampled) against the size of the float32 volume of the
 refined stack, which is never held (target: at most 2x that plus 300 MB).
+Last, the speed-up of all cores over one on the large stack (``--speedup``
+sections of 1024 x 1024, Chaikin, 1 level; target: at least 1.6 on two
+cores).
 """
 
 import argparse
@@ -73,6 +77,7 @@ def main(argv=None):
     parser.add_argument("--sides", default="256,362,512,724,1024,1448,2048")
     parser.add_argument("--counts", default="25,50,100,200")
     parser.add_argument("--jobs", type=int, default=None)
+    parser.add_argument("--speedup", type=int, default=101, help="sections of the speed-up stack (0: skip)")
     parser.add_argument("--json", help="also write the rows here")
     parser.add_argument("--run", nargs=3, type=int, metavar=("SIDE", "SECTIONS", "LEVELS"), help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
@@ -89,14 +94,31 @@ def main(argv=None):
     for count in (int(s) for s in args.counts.split(",") if s):
         print(f"{count} sections ...", file=sys.stderr, flush=True)
         by_sections.append(measured([__file__, "--run", "512", str(count), "2", *extra]))
+    speedup = []
+    if args.speedup:
+        cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+        for jobs in (1, cores):
+            print(f"speed-up stack, {jobs} job(s) ...", file=sys.stderr, flush=True)
+            speedup.append(measured([__file__, "--run", "1024", str(args.speedup), "1", "--jobs", str(jobs)]))
+            speedup[-1]["jobs"] = jobs
     print(f"Machine: {machine()}; jobs: {args.jobs or 'one per core'}")
     if by_pixels:
         table("Pixels per section (9 sections, Chaikin, 3 levels):", by_pixels, "pixels")
     if by_sections:
         table("Sections (512 x 512, Chaikin, 2 levels):", by_sections, "sections")
+    if speedup:
+        one, many = speedup
+        print(f"\nSpeed-up on {one['sections']} sections of {one['grid'][0]} x {one['grid'][1]} "
+              f"(Chaikin, 1 level, {one['layers']} layers, {one['faces']:,} faces):\n")
+        print("| jobs | seconds (refine + mesh) | peak MB | speed-up |")
+        print("|---|---|---|---|")
+        for r in speedup:
+            print(f"| {r['jobs']} | {r['seconds']:.2f} ({r['refine_s']:.2f} + {r['mesh_s']:.2f}) | "
+                  f"{r['peak_mb']:.0f} | {one['seconds'] / r['seconds']:.2f} |")
     if args.json:
         with open(args.json, "w") as f:
-            json.dump({"machine": machine(), "pixels": by_pixels, "sections": by_sections}, f, indent=1)
+            json.dump({"machine": machine(), "pixels": by_pixels, "sections": by_sections, "speedup": speedup},
+                      f, indent=1)
 
 
 if __name__ == "__main__":
