@@ -17,7 +17,7 @@ from .grid import Grid
 from .section import Section
 from .stack import SliceStack
 
-__all__ = ["Shell", "Ball", "FlatTorus", "TwoBalls", "SHAPES", "shape"]
+__all__ = ["Shell", "Ball", "FlatTorus", "TwoBalls", "SHAPES", "shape", "Shape2D", "SHAPES_2D", "shape2d"]
 
 _QUAD = 256  # circle segments per quarter: far below a pixel of any grid here
 
@@ -220,3 +220,110 @@ def shape(name):
         return SHAPES[name]()
     except KeyError:
         raise InputError(f"unknown shape {name!r}; known: {', '.join(sorted(SHAPES))}") from None
+
+
+# -- 2D shapes given by their 1D sections (Dyn, Levin and Muzaffar) ----------
+
+
+class Shape2D:
+    """A set-valued function ``F : [a, b] -> finite unions of intervals``, exactly.
+
+    Given by its boundary functions (the paper's §2.1.1): the lower and upper
+    boundary of the graph and, per hole, its interval ``(c, d)`` and lower
+    and upper boundaries. ``pcts`` are the exact points of change of
+    topology, ``(c, g(c))`` and ``(d, g(d))`` per hole.
+    """
+
+    name = ""
+    domain = (-1.0, 1.0)
+
+    def bounds(self, x):
+        """(lower, upper) of the graph at x."""
+        raise NotImplementedError
+
+    #: per hole: (c, d, lower(x), upper(x))
+    holes = ()
+
+    def at(self, x):
+        """The exact section ``F(x)`` as an IntervalSet."""
+        from .intervals import IntervalSet
+
+        x = float(x)
+        lo, hi = self.domain
+        if not lo <= x <= hi:
+            raise InputError(f"{self.name}: x = {x!r} is outside [{lo!r}, {hi!r}]")
+        lower, upper = self.bounds(x)
+        cuts = sorted((g(x), h(x)) for c, d, g, h in self.holes if c < x < d)
+        lefts = [lower] + [h for _, h in cuts]
+        rights = [g for g, _ in cuts] + [upper]
+        return IntervalSet(list(zip(lefts, rights)))
+
+    @property
+    def pcts(self):
+        """(P, 2) float: the exact PCTs, by hole, left before right."""
+        return np.array([(e, g(e)) for c, d, g, h in self.holes for e in (c, d)], dtype=np.float64)
+
+
+def _sech(t):
+    return 1.0 / np.cosh(t)
+
+
+class ThreeHoles(Shape2D):
+    """The paper's F_A (§3.4): three Lipschitz holes with tanh and cosh boundaries.
+
+    The paper's printed formulas name the two boundaries of each hole the
+    other way round; these are the boundaries of its Figure 1.
+    """
+
+    name = "three-holes"
+    _c12 = 0.5 * (-math.acosh(1.5) - 1)
+    _d12 = 0.5 * (math.acosh(1.5) - 1)
+    _c3 = 0.5 * (1 - math.acosh(1.25))
+    _d3 = 0.5 * (1 + math.acosh(1.25))
+    holes = (
+        (_c12, _d12, lambda x: -_sech(2 * x + 1), lambda x: _sech(2 * x + 1) - 4 / 3),
+        (_c12, _d12, lambda x: 4 / 3 - _sech(2 * x + 1), lambda x: _sech(2 * x + 1)),
+        (_c3, _d3, lambda x: 4 / 5 - _sech(2 * x - 1), lambda x: _sech(2 * x - 1) - 4 / 5),
+    )
+
+    def bounds(self, x):
+        return math.tanh(x) - 1, 1 - math.tanh(x)
+
+
+class SmoothHole(Shape2D):
+    """The paper's C⁴ example (§4.4): ``[-e^x, e^x]`` with the hole between ``-cos(3x)/3`` and ``cos(2x)/2``."""
+
+    name = "c4-hole"
+    # the root of cos(2x)/2 + cos(3x)/3 in (0.6, 0.7), by bisection to rounding
+    _xa = None
+
+    def __init__(self):
+        from scipy.optimize import brentq
+
+        xa = brentq(lambda x: math.cos(2 * x) / 2 + math.cos(3 * x) / 3, 0.6, 0.7, xtol=1e-15, rtol=1e-15)
+        self.holes = ((-xa, xa, lambda x: -np.cos(3 * x) / 3, lambda x: np.cos(2 * x) / 2),)
+
+    def bounds(self, x):
+        return -math.exp(x), math.exp(x)
+
+
+class EllipticHole(Shape2D):
+    """The paper's Hölder example (§5.4): ``[-3/2, 3/2]`` with the hole ``|y| < sqrt(1 - 4x²)``."""
+
+    name = "elliptic-hole"
+    holes = ((-0.5, 0.5, lambda x: -np.sqrt(np.clip(1 - 4 * x * x, 0, None)),
+              lambda x: np.sqrt(np.clip(1 - 4 * x * x, 0, None))),)
+
+    def bounds(self, x):
+        return -1.5, 1.5
+
+
+SHAPES_2D = {cls.name: cls for cls in (ThreeHoles, SmoothHole, EllipticHole)}
+
+
+def shape2d(name):
+    """The 2D shape called ``name`` (see :data:`SHAPES_2D`)."""
+    try:
+        return SHAPES_2D[name]()
+    except KeyError:
+        raise InputError(f"unknown 2D shape {name!r}; known: {', '.join(sorted(SHAPES_2D))}") from None

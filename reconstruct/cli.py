@@ -15,7 +15,7 @@ import time
 import warnings
 
 from . import __version__
-from .errors import MeshError, ReconstructError
+from .errors import InputError, MeshError, ReconstructError
 
 SAMPLE_DATA = pathlib.Path(__file__).resolve().parents[1] / "sample_data"
 
@@ -337,6 +337,41 @@ def _cmd_sample(args):
     return 0
 
 
+def _cmd_shape2d(args):
+    from shapely.geometry import mapping
+
+    from .analytic import shape2d
+    from .export import write_bytes
+    from .shape2d import draw_shape, interpolate_file, read_sections_json, shape_polygons
+
+    out = pathlib.Path(args.output)
+    suffix = out.suffix.lower()
+    if suffix not in (".svg", ".png", ".json"):
+        raise InputError(f"{out}: unknown output type {out.suffix!r}; use .svg, .png or .json")
+    _check_outputs([args.output], [args.input], args.force)
+    doc = read_sections_json(args.input)
+    if args.method:
+        doc["method"] = args.method
+    try:
+        F = interpolate_file(doc)
+    except InputError as exc:
+        raise InputError(f"{args.input}: {exc}") from None
+    if suffix == ".json":
+        geometry = shape_polygons(F)
+        data = {"method": F.method, "domain": list(F.domain), "pcts": F.pcts.tolist(),
+                "holes": [{"start": h.start, "stop": h.stop, "left_pct": h.left_pct, "right_pct": h.right_pct}
+                          for h in F.holes],
+                "area": geometry.area, "geometry": mapping(geometry)}
+        payload = (json.dumps(data) + "\n").encode()
+    else:
+        truth = shape2d(doc["truth"]) if doc["truth"] else None
+        payload = draw_shape(F, doc["samples"], truth=truth, fmt=suffix[1:])
+    write_bytes(out, payload, overwrite=args.force)
+    print(f"{out}: {F.method} interpolant of {len(F.x)} sections, {len(F.holes)} holes, "
+          f"{len(F.pcts)} PCTs located")
+    return 0
+
+
 def _cmd_convergence(args):
     from .analytic import shape
     from .evaluate import convergence
@@ -485,7 +520,8 @@ def build_parser():
     _input_options(mesh)
     _worker_options(mesh)
     mesh.add_argument("-o", "--output", required=True, help="mesh file: .stl, .glb, .ply or .obj")
-    mesh.add_argument("--scheme", default="chaikin", help="linear, chaikin (default) or bspline<m>, e.g. bspline3")
+    mesh.add_argument("--scheme", default="chaikin",
+                      help="linear, chaikin (default), bspline<m> (e.g. bspline3), sdf, spline-rows or holder-rows")
     mesh.add_argument("--levels", type=_levels, default=3, help="refinement levels (default 3)")
     mesh.add_argument("--z-step", type=_positive(float), help="mesh the refined object every DZ instead")
     mesh.add_argument("--smooth", choices=("taubin", "sinc"), help="smooth the mesh (volume kept within 1%%)")
@@ -557,6 +593,22 @@ def build_parser():
     compare.add_argument("--quiet", action="store_true")
     compare.add_argument("--max-memory", type=_parse_memory, default=_parse_memory(DEFAULT_MAX_MEMORY))
     compare.set_defaults(run=_cmd_compare)
+
+    shape = sub.add_parser(
+        "shape2d", help="a 2D shape from its 1D sections (Dyn, Levin and Muzaffar)",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="Interpolate a 2D shape from parallel 1D sections (finite unions of intervals), locating the "
+                    "points where holes open and close, and draw it (.svg, .png) or export its polygons (.json). "
+                    "Input JSON: {\"x\": [...], \"sections\": [[[a, b], ...], ...]}, optionally \"method\", "
+                    "\"domain\" and \"truth\" (docs/interpolation.md).",
+        epilog="examples:\n  reconstruct shape2d sample_data/c4-hole.json -o c4-hole.svg\n"
+               "  reconstruct shape2d sample_data/elliptic-hole.json -o hole.json --method holder")
+    shape.add_argument("input", help="1D sections as JSON")
+    shape.add_argument("-o", "--output", required=True, help=".svg or .png (a picture) or .json (polygons)")
+    shape.add_argument("--method", choices=("spline", "metric-polynomial", "holder"),
+                       help="overrides the file's method (default spline)")
+    shape.add_argument("--force", action="store_true", help="overwrite an existing file")
+    shape.set_defaults(run=_cmd_shape2d)
 
     demo = sub.add_parser(
         "demo", help="run the main job on the bundled sample", formatter_class=argparse.RawDescriptionHelpFormatter,

@@ -8,6 +8,7 @@ import numpy as np
 from .average import hausdorff
 from .errors import InputError
 from .pipeline import refine
+from .rows import ROW_SCHEMES
 from .section import Section
 from .stack import SliceStack
 from .subdivision import scheme_degree
@@ -24,7 +25,11 @@ def dice(a, b):
 
 
 def _support(scheme):
-    return 1 if scheme == "sdf" else scheme_degree(scheme) + 1
+    if scheme == "sdf":
+        return 1
+    if scheme in ROW_SCHEMES:
+        return 3  # the cubics that locate a PCT need four sections
+    return scheme_degree(scheme) + 1
 
 
 def leave_one_out(stack, *, scheme="chaikin", levels=3, max_sections=8):

@@ -9,6 +9,7 @@ from ._workers import Workers
 from .average import metric_average
 from .errors import InputError
 from .mesh import decimate_mesh, mesh_figures, mesh_stack, smooth_mesh
+from .rows import ROW_SCHEMES
 from .stack import SliceStack
 
 __all__ = ["Reconstruction", "reconstruct"]
@@ -44,7 +45,9 @@ def reconstruct(stack, *, scheme="chaikin", levels=3, degree=None, z_step=None, 
     scheme : str, optional
         ``"linear"``, ``"chaikin"`` (default), ``"bspline<m>"``, or
         ``"sdf"``: signed-distance interpolation, the usual method, for
-        comparison (:mod:`reconstruct.shape_based`).
+        comparison (:mod:`reconstruct.shape_based`); ``"spline-rows"`` or
+        ``"holder-rows"``: every grid row interpolated along z as a 2D
+        shape from its 1D sections (:mod:`reconstruct.rows`).
     levels : int, optional
         Refinement levels (default 3).
     degree : int, optional
@@ -119,11 +122,15 @@ def reconstruct(stack, *, scheme="chaikin", levels=3, degree=None, z_step=None, 
 
 def refine(stack, scheme="chaikin", levels=3, *, degree=None, average=metric_average, ends="interpolate",
            jobs=None):
-    """Refine a stack by any scheme the pipeline knows, ``"sdf"`` included."""
+    """Refine a stack by any scheme the pipeline knows, ``"sdf"`` and the row schemes included."""
     if scheme == "sdf" and degree is None:
         from .shape_based import refine_sdf
 
         return refine_sdf(stack, levels)
+    if scheme in ROW_SCHEMES and degree is None:
+        from .rows import refine_rows
+
+        return refine_rows(stack, levels, scheme=scheme)
     return stack.refine(scheme, levels, degree=degree, average=average, ends=ends, jobs=jobs)
 
 

@@ -3,7 +3,9 @@
 * shell.json: the survey's shell, 9 sections at h = 0.125 (slice JSON), with
   the exact shape recorded in its metadata;
 * masks/: a flat torus as 13 PNG masks with a slices.json manifest;
-* ball.geojson: the unit ball as GeoJSON features, two of them at one z.
+* ball.geojson: the unit ball as GeoJSON features, two of them at one z;
+* three-holes.json, c4-hole.json, elliptic-hole.json: the 1D sections of
+  Dyn, Levin and Muzaffar's three examples, for ``reconstruct shape2d``.
 """
 
 import json
@@ -75,7 +77,22 @@ def geojson():
         json.dump({"type": "FeatureCollection", "units": "cm", "features": features}, f)
 
 
+def sections_1d():
+    from reconstruct.analytic import shape2d
+    from reconstruct.shape2d import shape_json
+
+    n = 20
+    chebyshev = np.cos((2 * np.arange(n + 1) + 1) * np.pi / (2 * (n + 1)))[::-1]
+    for name, x, method, domain in (("three-holes", chebyshev, "metric-polynomial", (-1, 1)),
+                                    ("c4-hole", np.linspace(-1, 1, 21), "spline", None),
+                                    ("elliptic-hole", np.linspace(-1, 1, 42), "holder", None)):
+        doc = shape_json(shape2d(name), x, method=method, domain=domain)
+        with open(os.path.join(HERE, f"{name}.json"), "w") as f:
+            json.dump(doc, f)
+
+
 if __name__ == "__main__":
     shell()
     masks()
     geojson()
+    sections_1d()

@@ -1,0 +1,147 @@
+"""2D shapes from their 1D sections: reading, polygons and pictures.
+
+The input is JSON: ``{"x": [x_0, ..., x_N], "sections": [[[a, b], ...], ...]}``
+with one list of closed intervals per x, and optionally ``"method"``
+(``"spline"``, ``"metric-polynomial"`` or ``"holder"``), ``"domain"``
+(``[a, b]``, e.g. for Chebyshev points) and ``"truth"`` (the name of an
+exact shape in :data:`reconstruct.analytic.SHAPES_2D`, drawn under the
+interpolant). :func:`shape_json` writes such a file from an exact shape.
+"""
+
+import io
+import json
+
+import numpy as np
+import shapely
+from shapely.geometry import Polygon
+
+from .errors import InputError
+from .interpolation import METHODS, interpolate_sections
+from .intervals import IntervalSet
+
+__all__ = ["read_sections_json", "shape_json", "shape_polygons", "draw_shape"]
+
+
+def read_sections_json(path):
+    """Read 1D sections from JSON.
+
+    Returns
+    -------
+    dict
+        ``x`` : (N + 1,) float, ``samples`` : list of IntervalSet,
+        ``method``, ``domain`` and ``truth`` (None where absent).
+
+    Raises
+    ------
+    InputError
+        Naming the file and the problem.
+    """
+    try:
+        with open(path, encoding="utf-8") as f:
+            doc = json.load(f)
+    except json.JSONDecodeError as exc:
+        raise InputError(f"{path}: not JSON ({exc})") from None
+    if not isinstance(doc, dict) or "x" not in doc or "sections" not in doc:
+        raise InputError(f"{path}: expected an object with \"x\" and \"sections\"")
+    try:
+        x = np.asarray(doc["x"], dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError(f"{path}: \"x\" must be a list of numbers") from None
+    if x.ndim != 1:
+        raise InputError(f"{path}: \"x\" must be a list of numbers")
+    if not isinstance(doc["sections"], list) or len(doc["sections"]) != len(x):
+        raise InputError(f"{path}: {len(x)} x values but \"sections\" is not a list of {len(x)} interval lists")
+    samples = []
+    for i, s in enumerate(doc["sections"]):
+        try:
+            samples.append(IntervalSet(s))
+        except InputError as exc:
+            raise InputError(f"{path}: section {i} (x = {x[i]:g}): {exc}") from None
+    method = doc.get("method", "spline")
+    if method not in METHODS:
+        raise InputError(f"{path}: unknown method {method!r}; use one of {', '.join(METHODS)}")
+    truth = doc.get("truth")
+    if truth is not None:
+        from .analytic import SHAPES_2D
+
+        if truth not in SHAPES_2D:
+            raise InputError(f"{path}: unknown truth {truth!r}; known: {', '.join(sorted(SHAPES_2D))}")
+    return {"x": x, "samples": samples, "method": method, "domain": doc.get("domain"), "truth": truth}
+
+
+def shape_json(shape, x, *, method="spline", domain=None):
+    """The JSON document of an exact shape's sections at x (for ``shape2d``)."""
+    return {"x": [float(v) for v in x], "sections": [shape.at(v).intervals.tolist() for v in x],
+            "method": method, "domain": list(domain) if domain is not None else None, "truth": shape.name}
+
+
+def _dense_x(F, count):
+    lo, hi = F.domain
+    extra = [p[0] for p in F.pcts] + [h.start for h in F.holes] + [h.stop for h in F.holes]
+    return np.unique(np.concatenate([np.linspace(lo, hi, count), np.clip(extra, lo, hi), F.x]))
+
+
+def shape_polygons(F, *, count=2000):
+    """The interpolated shape as a valid shapely (Multi)Polygon in the (x, y) plane.
+
+    The graph between ``l~`` and ``u~`` less every hole between ``g~`` and
+    ``h~``, each boundary sampled at ``count`` points (and at the PCTs).
+    """
+    xs = _dense_x(F, count)
+    lower, upper, holes = F.boundary_values(xs)
+    shape = shapely.make_valid(Polygon(np.concatenate([np.column_stack([xs, lower]),
+                                                       np.column_stack([xs, upper])[::-1]])))
+    cuts = []
+    for inside, g, h in holes:
+        if inside.sum() >= 2:
+            xi = xs[inside]
+            ring = np.concatenate([np.column_stack([xi, g[inside]]), np.column_stack([xi, h[inside]])[::-1]])
+            cuts.append(shapely.make_valid(Polygon(ring)))
+    if cuts:
+        shape = shape.difference(shapely.union_all(cuts))
+    return shapely.make_valid(shape)
+
+
+def draw_shape(F, samples, *, truth=None, fmt="png", lines=120):
+    """A picture as the paper draws one: F~ as vertical blue lines, on the true graph in yellow.
+
+    The input sections are black, the located PCTs red.
+
+    Returns
+    -------
+    bytes
+        PNG or SVG.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.collections import LineCollection
+
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    lo, hi = F.domain
+    if truth is not None:
+        xs = np.linspace(*truth.domain, 800)
+        for v, s in zip(xs, (truth.at(v) for v in xs)):
+            ax.vlines(np.full(len(s.intervals), v), s.intervals[:, 0], s.intervals[:, 1], color="#f2d33c", lw=1.2)
+    xs = np.linspace(lo, hi, lines)
+    segments = [[(v, a), (v, b)] for v, s in zip(xs, F(xs)) for a, b in s.intervals]
+    ax.add_collection(LineCollection(segments, colors="#1f5fbf", linewidths=0.8, label="interpolant"))
+    segments = [[(v, a), (v, b)] for v, s in zip(F.x, samples) for a, b in s.intervals]
+    ax.add_collection(LineCollection(segments, colors="black", linewidths=1.6, label="sections"))
+    if len(F.pcts):
+        ax.plot(F.pcts[:, 0], F.pcts[:, 1], "o", color="#d62728", ms=4, label="located PCTs")
+    ax.autoscale()
+    ax.set_xlabel("x")
+    ax.set_ylabel("y")
+    ax.set_title(f"{F.method}: {len(F.x)} sections, {len(F.holes)} holes")
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=3, fontsize=8, frameon=False)
+    buf = io.BytesIO()
+    fig.savefig(buf, format=fmt, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return buf.getvalue()
+
+
+def interpolate_file(doc):
+    """The SetInterpolant of a document read by :func:`read_sections_json`."""
+    return interpolate_sections(doc["x"], doc["samples"], doc["method"], domain=doc["domain"])
