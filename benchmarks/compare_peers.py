@@ -11,7 +11,9 @@ and ITK's MorphologicalContourInterpolator (``pip install
 the same number of layers between the inputs. ITK's time is the
 interpolation alone (no mesh), which favours it. Errors are the Hausdorff
 distances between every produced section and the exact one at its z, over
-the shape's interior range. Prints a Markdown table and writes a plot.
+the shape's interior range (infinite where a method leaves a layer empty
+that is not: the last column counts those). Prints a Markdown table and
+writes a plot.
 """
 
 import argparse
@@ -103,11 +105,13 @@ def run_one(case, method, jobs):
     truth = truth_sections(refined, shape, spacing)
     lo, hi = truth["interior"]
     inner = [r["hausdorff"] for r in truth["per_z"] if lo - 1e-12 <= r["z"] <= hi + 1e-12]
+    empty = sum(1 for z, s in refined if lo - 1e-12 <= z <= hi + 1e-12 and s.is_empty)
     g = stack.grid
     print(json.dumps({"case": case, "method": method, "seconds": seconds, "faces": faces,
                       "layers": len(refined), "grid": list(g.shape), "pixel": max(g.spacing),
                       "sections": len(stack), "levels": levels,
-                      "max_error": max(inner), "mean_error": float(np.mean(inner))}))
+                      "max_error": max(inner), "mean_error": float(np.mean(inner)),
+                      "empty_layers": empty}))
 
 
 def _have_itk():
@@ -169,8 +173,8 @@ def main(argv=None):
             rows.append(measured([__file__, "--run", case, method, *extra]))
     print(f"Machine: {machine()}\n")
     print("| input | grid | sections -> layers | method | seconds | peak MB | max error | mean error | "
-          "time / chaikin | max error / sdf |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+          "time / chaikin | max error / sdf | empty layers |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         ours = next(x for x in rows if x["case"] == r["case"] and x["method"] == "chaikin") \
             if any(x["case"] == r["case"] and x["method"] == "chaikin" for x in rows) else None
@@ -178,7 +182,7 @@ def main(argv=None):
         print(f"| {r['case']} | {r['grid'][0]} x {r['grid'][1]} | {r['sections']} -> {r['layers']} | {r['method']} | "
               f"{r['seconds']:.2f} | {r['peak_mb']:.0f} | {r['max_error']:.4f} | {r['mean_error']:.4f} | "
               f"{r['seconds'] / ours['seconds'] if ours else float('nan'):.2f} | "
-              f"{r['max_error'] / sdf['max_error'] if sdf else float('nan'):.2f} |")
+              f"{r['max_error'] / sdf['max_error'] if sdf else float('nan'):.2f} | {r['empty_layers']} |")
     if args.json:
         with open(args.json, "w") as f:
             json.dump({"machine": machine(), "rows": rows}, f, indent=1)

@@ -9,6 +9,7 @@ from .average import directed_hausdorff, hausdorff, metric_average, minkowski_av
 from .errors import EmptySetError, InputError, MeshError, ReconstructError
 from .grid import Grid
 from .intervals import IntervalSet, cancel
+from .interpolation import interpolate_sections
 from .section import Section
 from .stack import SliceStack
 from .pipeline import Reconstruction, reconstruct
@@ -23,6 +24,7 @@ __all__ = [
     "reconstruct",
     "Reconstruction",
     "cancel",
+    "interpolate_sections",
     "metric_average",
     "minkowski_average",
     "hausdorff",
