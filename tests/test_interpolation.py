@@ -170,6 +170,19 @@ def test_c4_hole_error_and_pct_error_are_fourth_order():
     assert observed_order(deltas, pct_errors) >= 3.5
 
 
+def test_several_separated_holes_are_fitted_apart():
+    """§4.5: F_A's three holes (two share their interval) by the spline method, at fourth order."""
+    shape = analytic.shape2d("three-holes")
+    deltas, errors = [], []
+    for n in (41, 61, 81, 121, 161):
+        x = np.linspace(-1, 1, n)
+        F = interpolate_sections(x, sampled(shape, x), "spline")
+        assert len(F.holes) == 3
+        deltas.append(2 / (n - 1))
+        errors.append(maximum_error(shape, F, 400))
+    assert observed_order(deltas, errors) >= 3.5, errors
+
+
 def test_cubic_pct_falls_back_to_the_outside_estimate_for_short_holes():
     """Fewer than four samples in the hole: the §3 estimate, halfway across, one sample out."""
     x = np.linspace(0, 4, 5)
