@@ -22,7 +22,6 @@ import numpy as np
 from .interpolation import interpolate_sections
 from .intervals import IntervalSet
 from .section import Section
-from .stack import SliceStack
 
 __all__ = ["ROW_SCHEMES", "refine_rows"]
 
@@ -52,24 +51,17 @@ def refine_rows(stack, levels, *, scheme="spline-rows"):
     method = ROW_SCHEMES[scheme]
     steps = 2 ** int(levels)
     grid = stack.grid
-    z_out, s_out = [], []
-    previous = 0
-    for start, stop in stack.runs():
-        z_out += stack.z[previous:start].tolist()
-        s_out += list(stack.sections[previous:start])
-        z = stack.z[start:stop]
+
+    def run(z, sections):
         fine = _refined_z(z, steps)
-        masks = np.stack([s.mask for s in stack.sections[start:stop]])
+        masks = np.stack([s.mask for s in sections])
         out = np.zeros((len(fine),) + grid.shape, dtype=bool)
         at_input = np.arange(len(z)) * steps
         for row in range(grid.shape[0]):
             _refine_row(masks[:, row, :], z, fine, at_input, out[:, row, :], grid, method)
-        z_out += fine.tolist()
-        s_out += [Section._wrap(m, grid) for m in out]
-        previous = stop
-    z_out += stack.z[previous:].tolist()
-    s_out += list(stack.sections[previous:])
-    return SliceStack(z_out, s_out)
+        return fine.tolist(), [Section._wrap(m, grid) for m in out]
+
+    return stack._map_runs(run)
 
 
 def _refined_z(z, steps):

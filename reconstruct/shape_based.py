@@ -8,7 +8,6 @@ in one place and in at the other.
 """
 
 from .section import Section
-from .stack import SliceStack
 from .volume import signed_distance
 
 __all__ = ["refine_sdf"]
@@ -30,23 +29,20 @@ def refine_sdf(stack, levels):
         Every run refined on its own; empty sections kept.
     """
     steps = 2 ** int(levels)
-    z_out, s_out = [], []
-    previous = 0
-    for start, stop in stack.runs():
-        z_out += stack.z[previous:start].tolist()
-        s_out += list(stack.sections[previous:start])
-        for i in range(start, stop):
-            z_out.append(float(stack.z[i]))
-            s_out.append(stack.sections[i])
-            if i + 1 == stop:
+
+    def run(z, sections):
+        z_out, s_out = [], []
+        for i in range(len(z)):
+            z_out.append(float(z[i]))
+            s_out.append(sections[i])
+            if i + 1 == len(z):
                 break
-            a, b = stack.sections[i], stack.sections[i + 1]
+            a, b = sections[i], sections[i + 1]
             da, db = signed_distance(a), signed_distance(b)
             for k in range(1, steps):
                 lam = k / steps  # weight of the upper section
-                z_out.append(float((1 - lam) * stack.z[i] + lam * stack.z[i + 1]))
+                z_out.append(float((1 - lam) * z[i] + lam * z[i + 1]))
                 s_out.append(Section._wrap((1 - lam) * da + lam * db <= 0, a.grid))
-        previous = stop
-    z_out += stack.z[previous:].tolist()
-    s_out += list(stack.sections[previous:])
-    return SliceStack(z_out, s_out)
+        return z_out, s_out
+
+    return stack._map_runs(run)

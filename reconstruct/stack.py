@@ -169,15 +169,20 @@ class SliceStack:
             return self._refine(m, int(levels), average, ends, workers)
 
     def _refine(self, m, levels, average, ends, workers):
+        return self._map_runs(lambda z, sets: refine_run(z, sets, m, levels, average=average, ends=ends,
+                                                         workers=workers))
+
+    def _map_runs(self, refine):
+        """The stack with every run of non-empty sections replaced by
+        ``refine(z, sections) -> (z list, sections list)``; empty sections kept."""
         z_out, s_out = [], []
         previous = 0
         for start, stop in self.runs():
             z_out += self._z[previous:start].tolist()
             s_out += list(self._sections[previous:start])
-            zr, sr = refine_run(self._z[start:stop], self._sections[start:stop], m, levels,
-                                average=average, ends=ends, workers=workers)
-            z_out += zr
-            s_out += sr
+            zr, sr = refine(self._z[start:stop], list(self._sections[start:stop]))
+            z_out += list(zr)
+            s_out += list(sr)
             previous = stop
         z_out += self._z[previous:].tolist()
         s_out += list(self._sections[previous:])
