@@ -302,7 +302,8 @@ def _comparison_html(cmp):
                      math.inf if r.get("loo_mean") is None else r["loo_mean"], r.get("truth_max_interior"),
                      r.get("truth_reference_max"), r.get("mesh_hausdorff_interior")])
     return ("<h2>Schemes side by side</h2><p class=note>sdf is signed-distance (shape-based) interpolation, the "
-            "usual method; the others are spline subdivision with metric averages.</p>"
+            "usual method; spline-rows and holder-rows interpolate every grid row along z from its 1D sections "
+            "(Dyn, Levin and Muzaffar); the others are spline subdivision with metric averages.</p>"
             + _table([[("" if v is None else v) for v in r] for r in rows],
                      ["scheme", "seconds", "leave-one-out max", "leave-one-out mean", "truth: max section error "
                       "(interior)", "truth: reference sections", "truth: mesh Hausdorff (interior)"]))
