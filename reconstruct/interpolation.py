@@ -252,10 +252,10 @@ def interpolate_sections(x, samples, method="spline", *, domain=None, empty_at=(
     Holes are followed from sample to sample by their gaps: a gap continues
     a gap of the previous sample that it overlaps, when neither overlaps
     another. A hole of ``"spline"`` or ``"holder"`` with too few samples for
-    its PCT estimate (4 for the cubic intersection, ``max(k, r)`` for the
-    Hölder expansion) falls back to the §3 estimate, halfway across the
-    hole one sample outside it, and a hole with too few for ``"holder"``
-    falls back to ``"spline"``.
+    its PCT estimate (4 for the cubic intersection) falls back to the §3
+    estimate, halfway across the hole one sample outside it, and a hole
+    with no more than ``max(k, r)`` samples falls back from ``"holder"`` to
+    ``"spline"``.
     """
     x, samples = _checked(x, samples, method, k, r)
     if domain is None:
@@ -263,6 +263,11 @@ def interpolate_sections(x, samples, method="spline", *, domain=None, empty_at=(
     domain = tuple(float(v) for v in domain)
     if len(domain) != 2 or not domain[0] <= x[0] or not x[-1] <= domain[1]:
         raise InputError(f"domain {domain!r} must contain every x, [{x[0]!r}, {x[-1]!r}]")
+    before, after = empty_at
+    if before is not None and not before < x[0] or after is not None and not after > x[-1]:
+        raise InputError(f"empty_at {empty_at!r} must lie outside the samples, [{x[0]!r}, {x[-1]!r}]")
+    if (before, after) != (None, None) and method == "metric-polynomial":
+        raise InputError("empty_at needs the spline or holder method")
     holes = _track_holes(samples)
     if method == "metric-polynomial":
         return _metric_polynomial(x, samples, holes, domain)
@@ -272,11 +277,6 @@ def interpolate_sections(x, samples, method="spline", *, domain=None, empty_at=(
 
     # The graph itself is fitted as a hole between l and u, so that where F
     # vanishes just past the samples its end is located like a PCT.
-    before, after = empty_at
-    if before is not None and not before < x[0] or after is not None and not after > x[-1]:
-        raise InputError(f"empty_at {empty_at!r} must lie outside the samples, [{x[0]!r}, {x[-1]!r}]")
-    if (before, after) != (None, None) and method == "metric-polynomial":
-        raise InputError("empty_at needs the spline or holder method")
     outer_x = np.concatenate([[before] if before is not None else [], x, [after] if after is not None else []])
     outer = fit(outer_x, _HoleSamples(int(before is not None), [s.intervals[0, 0] for s in samples],
                                       [s.intervals[-1, 1] for s in samples]))

@@ -242,3 +242,26 @@ def test_hole_open_at_an_end_reaches_the_end():
         assert hole.right_pct is not None
         assert abs(hole.right_pct[0] - 0.5) < 1e-3
         assert max(hausdorff(shape.at(v), F(v)) for v in np.linspace(0, 1, 200)) < tolerance
+
+
+def test_where_the_set_vanishes_past_the_samples_its_end_is_located():
+    """``empty_at``: a half-disk of radius 0.95 sampled up to 0.875 and empty at 1.
+
+    The Hölder method puts the end where the boundaries meet (measured
+    0.9555); the spline's cubics find no crossing there (the boundaries meet
+    at a vertical tangent) and it falls back to the empty section (§3).
+    """
+    x = np.arange(8) * 0.125
+    half_width = np.sqrt(0.95**2 - x**2)
+    samples = [[(-w, w)] for w in half_width]
+    holder = interpolate_sections(x, samples, "holder", empty_at=(None, 1.0))
+    assert abs(holder.ends[1][0] - 0.95) < 0.01 and holder.domain == (0.0, holder.ends[1][0])
+    spline = interpolate_sections(x, samples, "spline", empty_at=(None, 1.0))
+    assert spline.ends[1][0] == 1.0
+    with pytest.raises(ValueError, match="outside the domain"):
+        holder(0.97)
+    with pytest.raises(ValueError, match="empty_at .* must lie outside the samples"):
+        interpolate_sections(x, samples, "holder", empty_at=(None, 0.5))
+    with pytest.raises(ValueError, match="empty_at needs the spline or holder method"):
+        interpolate_sections(x, samples, "metric-polynomial", empty_at=(None, 1.0))
+
