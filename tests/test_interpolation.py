@@ -163,7 +163,7 @@ def test_c4_hole_error_and_pct_error_are_fourth_order():
         pct_errors.append(np.hypot(*(F.pcts - exact).T).max())
     deltas, errors, pct_errors = map(np.array, (deltas, errors, pct_errors))
     # measured: error / Δ⁴ in 0.15 ... 5.7, PCT error / Δ⁴ in 0.004 ... 5.0 (it depends on where the
-    # PCT falls between samples), orders 4.0 and 3.9
+    # PCT falls between samples), orders 3.91 and 3.71
     assert (errors / deltas**4).max() < 8
     assert (pct_errors / deltas**4).max() < 8
     assert observed_order(deltas, errors) >= 3.5
@@ -217,7 +217,7 @@ def test_elliptic_hole_pct_and_error_orders():
         error_orders.append(observed_order(deltas, errors))
         assert pct_orders[-1] >= k - 0.5 - 0.25, (k, pct_orders)
         assert error_orders[-1] >= min(4 / 2 + 0.5, 3, k / 2), (k, error_orders)
-    # measured: PCT orders 1.7, 2.9, 4.1; error orders 1.6, 3.1, 4.0
+    # measured over these N: PCT orders 1.94, 2.53, 3.77; error orders 1.44, 3.01, 3.80
     assert pct_orders[0] < pct_orders[1] < pct_orders[2]
 
 
