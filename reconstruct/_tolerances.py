@@ -61,3 +61,17 @@ PULL_RELAX = 3.0
 #: Minkowski average of Sections: the weight is taken to the nearest
 #: multiple of 1/this (sums are then exact on a lattice of 1/this pixel).
 MINKOWSKI_DENOMINATOR = 8
+
+#: Interpolation from 1D sections: relative size (times the largest
+#: coordinate magnitude, at least 1) under which two values count as one:
+#: ties of nearest points in the metric pairs, the imaginary part of a
+#: real root of the cubics' difference, two samples at one y.
+INTERP_RTOL = 1e-12
+
+#: Interpolation from 1D sections: the imaginary part under which a root of
+#: the derivative of the reflected polynomial p_{2k-1}(y) counts as real.
+INTERP_ROOT_IMAG = 1e-9
+
+#: Row schemes, in pixels: an interval end this close past a pixel centre
+#: still includes it, so that ends computed at pixel centres round back.
+ROW_PIXEL_TOL = 1e-9

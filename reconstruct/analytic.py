@@ -246,17 +246,13 @@ class Shape2D:
 
     def at(self, x):
         """The exact section ``F(x)`` as an IntervalSet."""
-        from .intervals import IntervalSet
+        from .interpolation import _section_from_boundaries
 
         x = float(x)
         lo, hi = self.domain
         if not lo <= x <= hi:
             raise InputError(f"{self.name}: x = {x!r} is outside [{lo!r}, {hi!r}]")
-        lower, upper = self.bounds(x)
-        cuts = sorted((g(x), h(x)) for c, d, g, h in self.holes if c < x < d)
-        lefts = [lower] + [h for _, h in cuts]
-        rights = [g for g, _ in cuts] + [upper]
-        return IntervalSet(list(zip(lefts, rights)))
+        return _section_from_boundaries(*self.bounds(x), [(g(x), h(x)) for c, d, g, h in self.holes if c < x < d])
 
     @property
     def pcts(self):
@@ -294,12 +290,11 @@ class SmoothHole(Shape2D):
     """The paper's C⁴ example (§4.4): ``[-e^x, e^x]`` with the hole between ``-cos(3x)/3`` and ``cos(2x)/2``."""
 
     name = "c4-hole"
-    # the root of cos(2x)/2 + cos(3x)/3 in (0.6, 0.7), by bisection to rounding
-    _xa = None
 
     def __init__(self):
         from scipy.optimize import brentq
 
+        # x_a: the root of cos(2x)/2 + cos(3x)/3 in (0.6, 0.7), to rounding
         xa = brentq(lambda x: math.cos(2 * x) / 2 + math.cos(3 * x) / 3, 0.6, 0.7, xtol=1e-15, rtol=1e-15)
         self.holes = ((-xa, xa, lambda x: -np.cos(3 * x) / 3, lambda x: np.cos(2 * x) / 2),)
 

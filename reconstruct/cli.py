@@ -338,11 +338,8 @@ def _cmd_sample(args):
 
 
 def _cmd_shape2d(args):
-    from shapely.geometry import mapping
-
-    from .analytic import shape2d
     from .export import write_bytes
-    from .shape2d import draw_shape, interpolate_file, read_sections_json, shape_polygons
+    from .shape2d import draw_shape, interpolate_file, read_sections_json, shape_document
 
     out = pathlib.Path(args.output)
     suffix = out.suffix.lower()
@@ -357,15 +354,9 @@ def _cmd_shape2d(args):
     except InputError as exc:
         raise InputError(f"{args.input}: {exc}") from None
     if suffix == ".json":
-        geometry = shape_polygons(F)
-        data = {"method": F.method, "domain": list(F.domain), "pcts": F.pcts.tolist(),
-                "holes": [{"start": h.start, "stop": h.stop, "left_pct": h.left_pct, "right_pct": h.right_pct}
-                          for h in F.holes],
-                "area": geometry.area, "geometry": mapping(geometry)}
-        payload = (json.dumps(data) + "\n").encode()
+        payload = (json.dumps(shape_document(F)) + "\n").encode()
     else:
-        truth = shape2d(doc["truth"]) if doc["truth"] else None
-        payload = draw_shape(F, doc["samples"], truth=truth, fmt=suffix[1:])
+        payload = draw_shape(F, doc["samples"], truth=doc["truth"], fmt=suffix[1:])
     write_bytes(out, payload, overwrite=args.force)
     print(f"{out}: {F.method} interpolant of {len(F.x)} sections, {len(F.holes)} holes, "
           f"{len(F.pcts)} PCTs located")

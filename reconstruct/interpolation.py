@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.interpolate import BarycentricInterpolator, CubicSpline
 
+from . import _tolerances as tol
 from .errors import InputError
 from .intervals import IntervalSet
 
@@ -97,8 +98,9 @@ class SetInterpolant:
         ``"metric-polynomial"``, empty otherwise.
     """
 
-    def __init__(self, x, method, lower, upper, holes, chains=None, domain=None, ends=(None, None)):
+    def __init__(self, x, samples, method, lower, upper, holes, chains=None, domain=None, ends=(None, None)):
         self.x = x
+        self._samples = samples
         self.ends = ends
         self._domain = (float(x[0]), float(x[-1])) if domain is None else domain
         self.method = method
@@ -151,7 +153,13 @@ class SetInterpolant:
         bad = ~(np.isfinite(flat) & (flat >= lo) & (flat <= hi))
         if bad.any():
             raise InputError(f"x = {float(flat[bad][0])!r} is outside the domain [{lo!r}, {hi!r}]")
-        sets = [IntervalSet._from_canonical(iv) for iv in self._intervals(flat)]
+        lower, upper, holes = self.boundary_values(flat)
+        # At a sample, the sample itself: a spline at its last knot is only
+        # right to rounding, which can swallow a component thinner than that.
+        k = np.minimum(np.searchsorted(self.x, flat), len(self.x) - 1)
+        sets = [self._samples[k[i]] if self.x[k[i]] == flat[i] else
+                _section_from_boundaries(lower[i], upper[i], [(g[i], h[i]) for inside, g, h in holes if inside[i]])
+                for i in range(len(flat))]
         return sets[0] if xs.ndim == 0 else sets
 
     def boundary_values(self, x):
@@ -179,29 +187,38 @@ class SetInterpolant:
             holes.append((inside, g, h))
         return self.lower(x), self.upper(x), holes
 
-    def _intervals(self, x):
-        lower, upper, holes = self.boundary_values(x)
-        out = []
-        for i in range(len(x)):
-            # [l, u] less the open holes: (2.8) when the holes are apart, and
-            # defined when interpolated holes run into each other or out of [l, u]
-            lo, hi = lower[i], upper[i]
-            cuts = []
-            spans = ((min(max(g[i], lo), hi), min(max(h[i], lo), hi)) for inside, g, h in holes if inside[i])
-            for g, h in sorted((g, h) for g, h in spans if g < h):
-                if cuts and g < cuts[-1][1]:
-                    cuts[-1][1] = max(cuts[-1][1], h)
-                else:
-                    cuts.append([g, h])
-            lefts = [lo] + [h for _, h in cuts]
-            rights = [g for g, _ in cuts] + [hi]
-            pieces = [(a, b) for a, b in zip(lefts, rights) if a <= b]
-            if not pieces:
-                # the interpolated boundaries crossed: the set is where they meet
-                mid = 0.5 * (lo + hi)
-                pieces = [(mid, mid)]
-            out.append(IntervalSet(pieces).intervals)
-        return out
+
+def _section_from_boundaries(lower, upper, cuts):
+    """The section of a graph at one x by §2.1.1: ``[lower, upper]`` less the open holes.
+
+    Parameters
+    ----------
+    lower, upper : float
+        The graph's boundaries at x.
+    cuts : sequence of (g, h)
+        The lower and upper boundaries at x of the holes defined there.
+
+    Returns
+    -------
+    IntervalSet
+        (2.8) when the holes are apart and inside ``[lower, upper]``, and
+        defined when interpolated holes run into each other or out of it;
+        where the boundaries crossed, the point where they meet.
+    """
+    merged = []
+    spans = ((min(max(g, lower), upper), min(max(h, lower), upper)) for g, h in cuts)
+    for g, h in sorted((g, h) for g, h in spans if g < h):
+        if merged and g < merged[-1][1]:
+            merged[-1][1] = max(merged[-1][1], h)
+        else:
+            merged.append([g, h])
+    lefts = [lower] + [h for _, h in merged]
+    rights = [g for g, _ in merged] + [upper]
+    pieces = [(a, b) for a, b in zip(lefts, rights) if a <= b]
+    if not pieces:
+        mid = 0.5 * (lower + upper)
+        pieces = [(mid, mid)]
+    return IntervalSet(pieces)
 
 
 def interpolate_sections(x, samples, method="spline", *, domain=None, empty_at=(None, None), k=4, r=4):
@@ -282,7 +299,7 @@ def interpolate_sections(x, samples, method="spline", *, domain=None, empty_at=(
                                       [s.intervals[-1, 1] for s in samples]))
     domain = (outer.start if before is not None else domain[0], outer.stop if after is not None else domain[1])
     fitted = [_to_domain(fit(x, hole), x, domain) for hole in holes]
-    return SetInterpolant(x, method, outer.lower, outer.upper, fitted, domain=domain,
+    return SetInterpolant(x, samples, method, outer.lower, outer.upper, fitted, domain=domain,
                           ends=(outer.left_pct, outer.right_pct))
 
 
@@ -338,6 +355,17 @@ class _HoleSamples:
     def last(self):
         return self.first + self.count - 1
 
+    def end(self, side, count):
+        """The ``count`` samples at one end: their indices and g and h there."""
+        if side == "left":
+            return np.arange(self.first, self.first + count), self.lower[:count], self.upper[:count]
+        return np.arange(self.last - count + 1, self.last + 1), self.lower[-count:], self.upper[-count:]
+
+    def outside(self, side):
+        """The sample just outside the hole on one side, and its APCT value (§3): halfway across the hole."""
+        k = 0 if side == "left" else -1
+        return (self.first - 1 if side == "left" else self.last + 1), 0.5 * (self.lower[k] + self.upper[k])
+
 
 def _track_holes(samples):
     """The holes of the graph, from the gaps of consecutive samples."""
@@ -351,7 +379,7 @@ def _track_holes(samples):
         now = {}
         for j, (g, h) in enumerate(gaps):
             before = np.flatnonzero(one_to_one[:, j])
-            if before.size and int(before[0]) in open_:
+            if before.size:
                 hole = open_[int(before[0])]
             else:
                 hole = _HoleSamples(i, [], [])
@@ -369,8 +397,8 @@ def _track_holes(samples):
 def _layers(samples):
     """T_i of (3.4): the discrete samples, the APCTs and the extended PCT points.
 
-    Returns per sample the node values and, for each, the APCT value it
-    extends (NaN for an end point of an interval).
+    Returns per sample the node values, sorted, and which of them are APCTs
+    or their extensions (the others are ends of intervals).
     """
     n = len(samples)
     mids = [s.holes().mean(axis=1) for s in samples]
@@ -391,9 +419,9 @@ def _layers(samples):
         ends = s.intervals.ravel()
         extra = np.array(sorted(pct[i] - set(ends.tolist())))
         values = np.concatenate([ends, extra])
-        kinds = np.concatenate([np.full(len(ends), np.nan), extra])
+        is_pct = np.concatenate([np.zeros(len(ends), bool), np.ones(len(extra), bool)])
         order = np.argsort(values, kind="stable")
-        layers.append((values[order], kinds[order]))
+        layers.append((values[order], is_pct[order]))
     return layers
 
 
@@ -406,12 +434,12 @@ def _nearest(values, points, tol):
 def _metric_pairs(t0, t1, f0, f1):
     """Edges (a, b) between layers: metric pairs of T_i, T_i+1 that are metric pairs of F_i, F_i+1."""
     scale = max(1.0, float(np.abs(t0).max()), float(np.abs(t1).max()))
-    tol = 1e-12 * scale
-    forward = _nearest(t1, t0, tol)            # b nearest in T1 to a
-    backward = _nearest(t0, t1, tol).T         # a nearest in T0 to b
+    slack = tol.INTERP_RTOL * scale
+    forward = _nearest(t1, t0, slack)            # b nearest in T1 to a
+    backward = _nearest(t0, t1, slack).T         # a nearest in T0 to b
     gap = np.abs(t0[:, None] - t1[None, :])
-    f_forward = gap <= f1.distance(t0)[:, None] + tol
-    f_backward = gap <= f0.distance(t1)[None, :] + tol
+    f_forward = gap <= f1.distance(t0)[:, None] + slack
+    f_backward = gap <= f0.distance(t1)[None, :] + slack
     return (forward | backward) & (f_forward | f_backward)
 
 
@@ -452,12 +480,8 @@ def _chain_through(tree, samples, hole, side):
     two boundaries close the hole there.
     """
     own = np.asarray(hole.lower if side == "lower" else hole.upper)
-    ends = []
-    if hole.first > 0:
-        ends.append((hole.first - 1, 0.5 * (hole.lower[0] + hole.upper[0])))
-    if hole.last + 1 < len(samples):
-        ends.append((hole.last + 1, 0.5 * (hole.lower[-1] + hole.upper[-1])))
-    ends = [(i, p) for i, p in ends if samples[i].contains(p)]
+    ends = [hole.outside(side) for side in ("left", "right")]
+    ends = [(i, p) for i, p in ends if 0 <= i < len(samples) and samples[i].contains(p)]
     for chain in tree:
         if np.array_equal(chain[hole.first:hole.last + 1], own) and all(chain[i] == p for i, p in ends):
             return chain
@@ -476,12 +500,10 @@ def _extended_chain(samples, layers, edges, hole, side):
     values = np.full(n, np.nan)
     own = hole.lower if side == "lower" else hole.upper
     values[hole.first:hole.last + 1] = own
-    for step in (-1, 1):
-        i = hole.first if step < 0 else hole.last
-        j = i + step
+    for step, end in ((-1, "left"), (1, "right")):
+        j, apct = hole.outside(end)
         if not 0 <= j < n:
             continue
-        apct = 0.5 * (hole.lower[0 if step < 0 else -1] + hole.upper[0 if step < 0 else -1])
         current = apct if samples[j].contains(apct) else _project(samples[j], apct)
         values[j] = current
         boundary = None
@@ -489,8 +511,8 @@ def _extended_chain(samples, layers, edges, hole, side):
             k = j + step
             if not 0 <= k < n:
                 break
-            vk, kinds = layers[k]
-            if boundary is None and np.any(kinds == current):
+            vk, is_pct = layers[k]
+            if boundary is None and np.any(is_pct & (vk == current)):
                 nxt = current            # the extended PCT point
             elif boundary is not None:
                 nxt = _follow(samples[k], boundary, current)
@@ -501,7 +523,7 @@ def _extended_chain(samples, layers, edges, hole, side):
                 pair = edges[j][a] if step > 0 else edges[k][:, a]
                 candidates = vk[pair] if pair.any() else vk
                 nxt = float(candidates[np.argmin(np.abs(candidates - current))])
-                boundary = _which_end(samples[k], nxt)
+                boundary = _end_kind(samples[k], nxt)
             values[k] = nxt
             current, j = nxt, k
     return values
@@ -515,16 +537,15 @@ def _project(s, y):
     return float(ends[np.argmin(np.abs(ends - y))])
 
 
-def _which_end(s, y):
-    """Which end (interval index, 0 left / 1 right) of the set the point y is."""
-    iv = s.intervals
-    idx = np.argwhere(iv == y)
-    return tuple(int(v) for v in idx[0]) if len(idx) else (0, 0)
+def _end_kind(s, y):
+    """Whether y is a left (0) or a right (1) end of an interval of the set."""
+    idx = np.argwhere(s.intervals == y)
+    return int(idx[0][1]) if len(idx) else 0
 
 
-def _follow(s, boundary, y):
+def _follow(s, kind, y):
     """The end of the same kind (left or right) in s nearest to y: a boundary followed."""
-    ends = s.intervals[:, boundary[1]]
+    ends = s.intervals[:, kind]
     return float(ends[np.argmin(np.abs(ends - y))])
 
 
@@ -554,7 +575,7 @@ def _metric_polynomial(x, samples, holes, domain):
             right = (float(x[m + 1]), float(g[m + 1])) if closes else None
         fitted.append(Hole(float(start), float(stop), BarycentricInterpolator(x, g), BarycentricInterpolator(x, h),
                            left, right, (n, m)))
-    return SetInterpolant(x, "metric-polynomial", BarycentricInterpolator(x, chains["lower"]),
+    return SetInterpolant(x, samples, "metric-polynomial", BarycentricInterpolator(x, chains["lower"]),
                           BarycentricInterpolator(x, chains["upper"]), fitted, chains, domain)
 
 
@@ -567,9 +588,13 @@ def _spline(x, y):
 
 def _outside_estimate(x, hole, side):
     """The §3 PCT estimate: one sample outside the hole, halfway across it."""
-    if side == "left":
-        return float(x[hole.first - 1]), 0.5 * (hole.lower[0] + hole.upper[0])
-    return float(x[hole.last + 1]), 0.5 * (hole.lower[-1] + hole.upper[-1])
+    i, apct = hole.outside(side)
+    return float(x[i]), apct
+
+
+def _next_interval(x, hole, side):
+    """The sample interval between the hole's end sample and the next one out: where the PCT is (Lemma 4.1)."""
+    return (x[hole.first - 1], x[hole.first]) if side == "left" else (x[hole.last], x[hole.last + 1])
 
 
 def _cubic_pct(x, hole, side):
@@ -581,21 +606,15 @@ def _cubic_pct(x, hole, side):
     """
     if hole.count < 4:
         return _outside_estimate(x, hole, side)
-    if side == "left":
-        idx = np.arange(hole.first, hole.first + 4)
-        g, h = hole.lower[:4], hole.upper[:4]
-        lo, hi = x[hole.first - 1], x[hole.first]
-    else:
-        idx = np.arange(hole.last - 3, hole.last + 1)
-        g, h = hole.lower[-4:], hole.upper[-4:]
-        lo, hi = x[hole.last], x[hole.last + 1]
+    idx, g, h = hole.end(side, 4)
+    lo, hi = _next_interval(x, hole, side)
     # local coordinates keep the 4 x 4 Vandermonde systems well conditioned
     centre, scale = x[idx].mean(), hi - lo
     s = (x[idx] - centre) / scale
     pg = np.polynomial.Polynomial.fit(s, g, 3, domain=[-1, 1], window=[-1, 1])
     ph = np.polynomial.Polynomial.fit(s, h, 3, domain=[-1, 1], window=[-1, 1])
     roots = (ph - pg).roots()
-    roots = roots[np.abs(roots.imag) <= 1e-12 * max(1.0, np.abs(roots).max())].real * scale + centre
+    roots = roots[np.abs(roots.imag) <= tol.INTERP_RTOL * max(1.0, np.abs(roots).max())].real * scale + centre
     roots = roots[(roots >= lo) & (roots <= hi)]
     if not len(roots):
         return _outside_estimate(x, hole, side)
@@ -632,26 +651,23 @@ def _constant(value):
 
 def _reflected_pct(x, hole, side, k):
     """The PCT as the extremum of p_{2k-1}(y) through the reflected samples (§5.2, step 3)."""
-    if side == "left":
-        xs = x[hole.first:hole.first + k]
-        g, h = hole.lower[:k], hole.upper[:k]
-    else:
-        xs = x[hole.last - k + 1:hole.last + 1]
-        g, h = hole.lower[-k:], hole.upper[-k:]
+    idx, g, h = hole.end(side, k)
+    xs = x[idx]
     ys = np.concatenate([g, h])
-    if np.diff(np.sort(ys)).min() <= 1e-12 * max(1.0, np.abs(ys).max()):
+    if np.diff(np.sort(ys)).min() <= tol.INTERP_RTOL * max(1.0, np.abs(ys).max()):
         return _outside_estimate(x, hole, side)  # a hole too thin to be a curve through distinct y
-    span = [min(g[-1] if side == "left" else g[0], h[-1] if side == "left" else h[0]),
-            max(g[-1] if side == "left" else g[0], h[-1] if side == "left" else h[0])]
+    far = -1 if side == "left" else 0  # the sample farthest from the PCT
+    span = sorted([g[far], h[far]])
     p = np.polynomial.Polynomial.fit(ys, np.concatenate([xs, xs]), 2 * k - 1)
     candidates = p.deriv().roots()
-    candidates = candidates[np.abs(candidates.imag) <= 1e-9].real
+    candidates = candidates[np.abs(candidates.imag) <= tol.INTERP_ROOT_IMAG].real
     candidates = np.concatenate([candidates[(candidates >= span[0]) & (candidates <= span[1])], span])
     values = p(candidates)
     best = int(np.argmin(values) if side == "left" else np.argmax(values))
     px, py = float(values[best]), float(candidates[best])
     # the PCT lies between the hole's end sample and the next (Lemma 4.1)
-    inside = (x[hole.first - 1] <= px < x[hole.first]) if side == "left" else (x[hole.last] < px <= x[hole.last + 1])
+    lo, hi = _next_interval(x, hole, side)
+    inside = (lo <= px < hi) if side == "left" else (lo < px <= hi)
     return (px, py) if inside else _outside_estimate(x, hole, side)
 
 

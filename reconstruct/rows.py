@@ -19,6 +19,7 @@ rim of a round object closes as the paper's holes do.
 
 import numpy as np
 
+from . import _tolerances as tol
 from .interpolation import interpolate_sections
 from .intervals import IntervalSet
 from .section import Section
@@ -78,8 +79,7 @@ def _refine_row(rows, z, fine, at_input, out, grid, method):
     if not filled.any():
         return
     dx, x0 = grid.spacing[1], grid.origin[1]
-    edges = np.flatnonzero(np.diff(np.concatenate([[0], filled.astype(np.int8), [0]])))
-    for a, b in zip(edges[0::2], edges[1::2]):  # runs of sections where the row is not empty
+    for a, b in zip(*_runs(filled)):  # runs of sections where the row is not empty
         samples = [_row_intervals(rows[i], x0, dx) for i in range(a, b)]
         # where the row is empty in the next section, it ends in between
         empty_at = (z[a - 1] if a > 0 else None, z[b] if b < len(z) else None)
@@ -92,17 +92,23 @@ def _refine_row(rows, z, fine, at_input, out, grid, method):
     out[at_input] = rows
 
 
+def _runs(flags):
+    """Starts and stops of the runs of True in a 1D bool array."""
+    change = np.flatnonzero(np.diff(np.concatenate([[0], flags.astype(np.int8), [0]])))
+    return change[0::2], change[1::2]
+
+
 def _row_intervals(row, x0, dx):
-    change = np.flatnonzero(np.diff(np.concatenate([[0], row.astype(np.int8), [0]])))
-    first, last = change[0::2], change[1::2] - 1
+    first, stop = _runs(row)
+    last = stop - 1
     return IntervalSet(np.column_stack([x0 + (first - 0.5) * dx, x0 + (last + 0.5) * dx]))
 
 
 def _rasterised(s, x0, dx, n):
     """Pixel-centre inclusion of an IntervalSet in a row of n pixels."""
     iv = (s.intervals - x0) / dx
-    first = np.clip(np.ceil(iv[:, 0] - 1e-9).astype(np.int64), 0, n)
-    last = np.clip(np.floor(iv[:, 1] + 1e-9).astype(np.int64) + 1, 0, n)
+    first = np.clip(np.ceil(iv[:, 0] - tol.ROW_PIXEL_TOL).astype(np.int64), 0, n)
+    last = np.clip(np.floor(iv[:, 1] + tol.ROW_PIXEL_TOL).astype(np.int64) + 1, 0, n)
     marks = np.zeros(n + 1, dtype=np.int64)
     np.add.at(marks, first, 1)
     np.add.at(marks, last, -1)

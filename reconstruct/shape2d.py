@@ -19,7 +19,7 @@ from .errors import InputError
 from .interpolation import METHODS, interpolate_sections
 from .intervals import IntervalSet
 
-__all__ = ["read_sections_json", "shape_json", "shape_polygons", "draw_shape"]
+__all__ = ["read_sections_json", "shape_json", "shape_polygons", "shape_document", "draw_shape"]
 
 
 def read_sections_json(path):
@@ -29,7 +29,8 @@ def read_sections_json(path):
     -------
     dict
         ``x`` : (N + 1,) float, ``samples`` : list of IntervalSet,
-        ``method``, ``domain`` and ``truth`` (None where absent).
+        ``method``, ``domain`` and ``truth`` (the exact Shape2D; None
+        where absent).
 
     Raises
     ------
@@ -66,6 +67,7 @@ def read_sections_json(path):
 
         if truth not in SHAPES_2D:
             raise InputError(f"{path}: unknown truth {truth!r}; known: {', '.join(sorted(SHAPES_2D))}")
+        truth = SHAPES_2D[truth]()
     return {"x": x, "samples": samples, "method": method, "domain": doc.get("domain"), "truth": truth}
 
 
@@ -73,6 +75,18 @@ def shape_json(shape, x, *, method="spline", domain=None):
     """The JSON document of an exact shape's sections at x (for ``shape2d``)."""
     return {"x": [float(v) for v in x], "sections": [shape.at(v).intervals.tolist() for v in x],
             "method": method, "domain": list(domain) if domain is not None else None, "truth": shape.name}
+
+
+def shape_document(F):
+    """What ``shape2d -o shape.json`` writes: the located PCTs, the holes'
+    intervals, the area and the shape as a GeoJSON (Multi)Polygon."""
+    from shapely.geometry import mapping
+
+    geometry = shape_polygons(F)
+    return {"method": F.method, "domain": list(F.domain), "pcts": F.pcts.tolist(),
+            "holes": [{"start": h.start, "stop": h.stop, "left_pct": h.left_pct, "right_pct": h.right_pct}
+                      for h in F.holes],
+            "area": geometry.area, "geometry": mapping(geometry)}
 
 
 def _dense_x(F, count):

@@ -28,6 +28,23 @@ def observed_order(delta, error):
     return np.polyfit(np.log(delta), np.log(error), 1)[0]
 
 
+def assert_boundaries_interpolate(F, x, samples, tol):
+    """F~(x_i) is the sample by construction; its boundary functions must pass through the sample's ends too.
+
+    ``tol``: per sample (a float for all).
+    """
+    sets = [IntervalSet(s) for s in samples]
+    tol = np.broadcast_to(np.asarray(tol, dtype=np.float64), (len(sets),))
+    lower, upper, holes = F.boundary_values(np.asarray(x, dtype=np.float64))
+    assert (np.abs(lower - [s.intervals[0, 0] for s in sets]) <= tol).all(), lower
+    assert (np.abs(upper - [s.intervals[-1, 1] for s in sets]) <= tol).all(), upper
+    for hole, (_, g, h) in zip(F.holes, holes):
+        first, last = hole.samples
+        for i in range(first, last + 1):  # (g, h) is one of the gaps of sample i
+            gaps = sets[i].holes()
+            assert np.abs(gaps - [g[i], h[i]]).max(axis=1).min() <= tol[i], (i, g[i], h[i], gaps)
+
+
 # -- input checks ----------------------------------------------------------------
 
 
@@ -67,6 +84,7 @@ def test_interpolates_the_samples(method, name):
     F = interpolate_sections(x, samples, method, domain=shape.domain)
     for v, s in zip(x, samples):
         assert F(v).equals(s, tol=1e-9), (v, F(v), s)
+    assert_boundaries_interpolate(F, x, samples, 1e-9)
 
 
 @st.composite
@@ -89,6 +107,7 @@ def test_any_samples_give_a_set_valued_interpolant(stack, method):
     F = interpolate_sections(x, samples, method, k=2, r=2)
     for v, s in zip(x, samples):
         assert F(v).equals(IntervalSet(s), tol=1e-7 * (1 + np.abs(np.array(s)).max()))
+    assert_boundaries_interpolate(F, x, samples, [1e-7 * (1 + np.abs(np.array(s)).max()) for s in samples])
     between = F(0.5 * (x[:-1] + x[1:]))
     assert all(isinstance(v, IntervalSet) for v in between)
 

@@ -48,7 +48,7 @@ def test_bundled_samples_draw_and_export(name, tmp_path, capsys):
 def test_samples_match_their_truth():
     for name in ("three-holes", "c4-hole", "elliptic-hole"):
         doc = read_sections_json(SAMPLES / f"{name}.json")
-        shape = analytic.shape2d(doc["truth"])
+        shape = doc["truth"]
         for v, s in zip(doc["x"], doc["samples"]):
             assert s.equals(shape.at(v), tol=1e-12)
 
@@ -88,4 +88,4 @@ def test_shape_json_round_trips(tmp_path):
     path = tmp_path / "e.json"
     path.write_text(json.dumps(shape_json(shape, np.linspace(-1, 1, 11), method="holder")))
     doc = read_sections_json(path)
-    assert doc["method"] == "holder" and doc["truth"] == "elliptic-hole" and len(doc["samples"]) == 11
+    assert doc["method"] == "holder" and doc["truth"].name == "elliptic-hole" and len(doc["samples"]) == 11
