@@ -220,12 +220,13 @@ def _cmd_mesh(args):
         scene = trimesh.Scene()
         for name, r in results.items():
             scene.add_geometry(r.mesh, node_name=name, geom_name=name)
-        planned[out] = mesh_bytes(scene, ".glb")
+        planned[out] = mesh_bytes(scene, ".glb", name=out)
     else:
         for name, r in results.items():
             for target in [out, *getattr(args, "also", [])]:
                 target = pathlib.Path(target)
-                planned[_outputs_for(name, target, many)] = mesh_bytes(r.mesh, target.suffix)
+                path = _outputs_for(name, target, many)
+                planned[path] = mesh_bytes(r.mesh, target.suffix, name=path)
     if args.report:
         report_path = pathlib.Path(args.report)
         json_bytes, html_bytes = _evaluated_report(args, inp, results, progress)

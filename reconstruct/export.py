@@ -4,6 +4,7 @@ import os
 import pathlib
 import tempfile
 
+import numpy as np
 import trimesh
 
 from .errors import InputError
@@ -43,13 +44,39 @@ def _umask():
     return mask
 
 
-def mesh_bytes(mesh, suffix):
-    """A mesh encoded for a file suffix (``.stl``, ``.glb``, ``.ply``, ``.obj``)."""
+def mesh_bytes(mesh, suffix, *, name=None):
+    """A mesh encoded for a file suffix (``.stl``, ``.glb``, ``.ply``, ``.obj``).
+
+    Raises
+    ------
+    InputError
+        For an unknown suffix, or if two vertices of the mesh would become
+        one in 32-bit floats (the precision of these formats): the file
+        would read back as a mesh that is no longer closed. ``name`` (the
+        file) starts the message.
+    """
     kind = MESH_FORMATS.get(suffix.lower())
+    where = f"{name}: " if name else ""
     if kind is None:
-        raise InputError(f"unknown mesh format {suffix!r}: use one of {', '.join(MESH_FORMATS)}")
+        raise InputError(f"{where}unknown mesh format {suffix!r}: use one of {', '.join(MESH_FORMATS)}")
+    _check_float32(mesh, where)
     data = mesh.export(file_type=kind)
     return data.encode() if isinstance(data, str) else data
+
+
+def _check_float32(mesh, where):
+    """Every format here stores vertices as 32-bit floats (OBJ as about as
+    many digits), and readers merge vertices at one position: vertices
+    that round to one point would close up the mesh wrongly."""
+    meshes = mesh.geometry.values() if isinstance(mesh, trimesh.Scene) else [mesh]
+    for m in meshes:
+        v = np.ascontiguousarray(np.asarray(m.vertices, dtype=np.float32))
+        distinct = len(np.unique(v.view(np.dtype((np.void, v.itemsize * 3))).ravel()))
+        if distinct < len(v):
+            raise InputError(
+                f"{where}{len(v) - distinct} vertices of the mesh become one in 32-bit floats (coordinates up to "
+                f"{float(np.abs(m.vertices).max()):.3g}, too far from the origin for the mesh's detail); "
+                "shift or rescale the input's coordinates")
 
 
 def write_mesh(mesh, path, *, overwrite=False):
@@ -68,7 +95,7 @@ def write_mesh(mesh, path, *, overwrite=False):
     pathlib.Path
     """
     path = pathlib.Path(path)
-    return write_bytes(path, mesh_bytes(mesh, path.suffix), overwrite=overwrite)
+    return write_bytes(path, mesh_bytes(mesh, path.suffix, name=path), overwrite=overwrite)
 
 
 def read_mesh(path):

@@ -260,6 +260,19 @@ def test_existing_output_is_kept_without_force(tmp_path, capsys):
     assert code == 0 and read_mesh(out).is_watertight
 
 
+def test_z_too_far_for_a_float32_mesh_is_one_line(tmp_path, capsys):
+    """A section 3.5e11 away (found by the mutation test): the mesh cannot be stored, said in one line."""
+    doc = copy.deepcopy(GOOD)
+    doc["slices"][0]["z"] = -350000023842.0
+    src = tmp_path / "far.json"
+    src.write_text(json.dumps(doc))
+    out = tmp_path / "out.stl"
+    code, _, err = run(["mesh", src, "-o", out, "--pixel-size", "0.1", "--levels", "1", "--quiet"], capsys)
+    assert code == 1
+    assert len(err.strip().splitlines()) == 1 and f"{out}: " in err and "32-bit floats" in err
+    assert not out.exists()
+
+
 # --- random mutations: success or a clean exit 1, never a traceback ----------------------
 
 def _paths(doc, prefix=()):
@@ -292,7 +305,7 @@ def test_random_mutations_fail_cleanly(data, tmp_path_factory, capsys):
             if delete:
                 del target[path[-1]]
             else:
-                target[path[-1]] = junk
+                target[path[-1]] = copy.deepcopy(junk)  # st.just gives one object to every draw
         except (KeyError, IndexError, TypeError):
             pass
     folder = tmp_path_factory.mktemp("mut")

@@ -40,3 +40,14 @@ def test_writes_are_atomic_and_do_not_overwrite(mesh, tmp_path):
 def test_unknown_format(mesh, tmp_path):
     with pytest.raises(ValueError, match="unknown mesh format '.xyz'"):
         write_mesh(mesh, tmp_path / "m.xyz")
+
+
+@pytest.mark.parametrize("suffix", [".stl", ".glb", ".ply", ".obj"])
+def test_a_mesh_that_float32_would_close_up_is_refused(mesh, tmp_path, suffix):
+    """Every format keeps 32-bit floats; readers merge equal vertices, so the file would not be closed."""
+    far = mesh.copy()
+    far.vertices[:, 2] += 3.5e11
+    path = tmp_path / f"far{suffix}"
+    with pytest.raises(ValueError, match=f"far\\{suffix}: .* vertices of the mesh become one in 32-bit floats"):
+        write_mesh(far, path)
+    assert not path.exists()
