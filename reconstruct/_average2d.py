@@ -41,16 +41,28 @@ boundary, comes from smoothing:
   ``PULL_RELAX``: at a seam or a corner, rounding can fail both tests by a
   fraction of a pixel, while a genuine hole fails them by much more.
 
+* **Sub-pixel depths.** The smoothed depth is up to half a pixel off where
+  the boundary runs with the grid, and the result's pixels lose the rest:
+  chained averages would drift by a pixel in seven. So a set may carry an
+  :class:`Edge`, the known depths of its boundary centres (exact from
+  polygons; for an average, found by bisection along the normals with the
+  same pull). With it, feet use the known depth and membership is the side
+  of the tangent line in front of the nearest boundary centre.
+
 Limits: features thinner than about 2 sigma (3 pixels) are smoothed away
 by the boundary model, so holes or slivers of a pixel or two are not
 averaged faithfully; thin wedges of the Voronoi regions at sharp concave
 corners can be lost or widened by a few pixels.
 """
 
+import functools
+
 import edt
 import numpy as np
 from scipy import ndimage as ndi
 from scipy import signal, special
+from scipy.spatial import cKDTree
+from typing import NamedTuple
 
 from . import _tolerances as tol
 from .errors import EmptySetError
@@ -136,16 +148,86 @@ def _boundary_kernels(spacing):
     return kernels, (ry, rx)
 
 
+def _boundary_pixels(mask):
+    """Rows and columns of the pixels of ``mask`` with a 4-neighbour outside:
+    only they can be nearest to a point outside the set."""
+    return np.nonzero(mask & ~ndi.binary_erosion(mask, _CROSS, border_value=0))
+
+
+def _boundary_normals(mask, ei, ej, spacing):
+    """At the boundary pixels ``(ei, ej)``: the indicator smoothed at
+    PULL_SMOOTHING, the outward unit normal ``(ny, nx)`` and the curvature
+    (positive where the set is convex) of the one smoothed at
+    PULL_NORMAL_SMOOTHING. Returns ``(smooth, ny, nx, curvature)``."""
+    if ei.size == 0:
+        return (np.zeros(0),) * 4
+    kernels, (ry, rx) = _boundary_kernels(spacing)
+    padded = np.pad(mask.astype(np.float32), ((ry, ry), (rx, rx)))
+    windows = np.lib.stride_tricks.sliding_window_view(padded, kernels.shape[1:])[ei, ej]
+    # einsum, not a BLAS product: BLAS threads would spin against the
+    # worker processes that run averages side by side.
+    smooth, gy, gx, gyy, gxx, gxy = np.einsum("kj,ij->ki", kernels.reshape(len(kernels), -1).astype(np.float32),
+                                              windows.reshape(len(ei), -1)).astype(np.float64)
+    slope = np.maximum(np.hypot(gy, gx), 1e-12)
+    curvature = -(gxx * gy**2 - 2 * gx * gy * gxy + gyy * gx**2) / slope**3
+    return smooth, -gy / slope, -gx / slope, curvature
+
+
+def _normal_step(ny, nx, spacing):
+    """The grid step along each normal: a boundary centre lies at most this
+    far inside the boundary."""
+    return np.maximum(np.abs(ny) * spacing[0], np.abs(nx) * spacing[1])
+
+
+class Edge(NamedTuple):
+    """The boundary pixels of a set as it carries them from one average to
+    the next: flat indices into the grid (increasing), how far each centre
+    lies inside the true boundary (physical units), and the outward normal
+    and curvature that the boundary model computes from the pixels (kept,
+    so that it is computed once per set)."""
+
+    flat: np.ndarray
+    depth: np.ndarray
+    normal_y: np.ndarray
+    normal_x: np.ndarray
+    curvature: np.ndarray
+
+    @classmethod
+    def of(cls, mask, depth_of, spacing, offset=(0, 0), shape=None):
+        """The edge of ``mask``: ``depth_of(ei, ej, ny, nx)`` gives the depths
+        of its boundary pixels; ``offset`` and ``shape`` place a box's
+        mask in the grid."""
+        ei, ej = _boundary_pixels(mask)
+        _, ny, nx, curvature = _boundary_normals(mask, ei, ej, spacing)
+        depth = depth_of(ei, ej, ny, nx)
+        flat = np.ravel_multi_index((ei + offset[0], ej + offset[1]), shape or mask.shape)
+        return cls(flat, np.asarray(depth, np.float32), ny.astype(np.float32), nx.astype(np.float32),
+                   curvature.astype(np.float32))
+
+    def in_box(self, shape, box):
+        """``(ei, ej, depth, ny, nx, curvature)`` of the pixels in ``box``, in its frame."""
+        rows, cols = np.unravel_index(self.flat, shape)
+        keep = (rows >= box[0].start) & (rows < box[0].stop) & (cols >= box[1].start) & (cols < box[1].stop)
+        return (rows[keep] - box[0].start, cols[keep] - box[1].start, self.depth[keep],
+                self.normal_y[keep], self.normal_x[keep], self.curvature[keep])
+
+
 class _Boundary:
     """The boundary model of one set (see the module notes), on a box.
+
+    ``edge`` (from :meth:`Edge.in_box`, or None) is what the set knows of
+    its boundary pixels: with it, feet and membership use the known depths
+    instead of the estimate from smoothing (sections from polygons, and
+    averages of such sections).
 
     ``view(box)`` restricts it to a sub-box that still holds the set, so one
     model serves both averages a set takes part in during subdivision.
     """
 
-    def __init__(self, mask, spacing):
+    def __init__(self, mask, spacing, edge=None):
         self.spacing = spacing
         self.shape = mask.shape
+        self.mask = mask
         # The feature transform only: distances are needed in float32 and
         # are cheaper from the indices than scipy's float64 ones.
         self.index = ndi.distance_transform_edt(~mask, sampling=spacing, return_distances=False,
@@ -157,34 +239,39 @@ class _Boundary:
         # smoothing). Zero border: lookups outside the box read empty space.
         self.member = np.pad(_gaussian(mask.astype(np.float32), tol.PULL_MEMBER_SMOOTHING, spacing), 1)
 
-        # Only centres with a 4-neighbour outside can be nearest to a point
-        # outside the set.
-        ei, ej = np.nonzero(mask & ~ndi.binary_erosion(mask, _CROSS, border_value=0))
-        kernels, (ry, rx) = _boundary_kernels(spacing)
-        padded = np.pad(mask.astype(np.float32), ((ry, ry), (rx, rx)))
-        windows = np.lib.stride_tricks.sliding_window_view(padded, kernels.shape[1:])[ei, ej]
-        # einsum, not a BLAS product: BLAS threads would spin against the
-        # worker processes that run averages side by side.
-        smooth, gy, gx, gyy, gxx, gxy = np.einsum("kj,ij->ki", kernels.reshape(len(kernels), -1),
-                                                  windows.reshape(len(ei), -1).astype(np.float64))
-        slope = np.maximum(np.hypot(gy, gx), 1e-12)
-        ny, nx = -gy / slope, -gx / slope
-        # Curvature of the level line, positive where the set is convex.
-        curvature = -(gxx * gy**2 - 2 * gx * gy * gxy + gyy * gx**2) / slope**3
-        dy, dx = spacing
-        step = np.maximum(np.abs(ny) * dy, np.abs(nx) * dx)
-        u = np.clip(smooth, 1e-6, 1 - 1e-6)
-        sigma = tol.PULL_SMOOTHING * max(spacing)
-        depth = np.clip(sigma * special.ndtri(u), 0.0, step)
+        self.exact = edge is not None
+        if self.exact:
+            ei, ej, depth, ny, nx, curvature = edge
+            depth = np.clip(depth, 0.0, _normal_step(ny, nx, spacing))
+        else:
+            ei, ej = _boundary_pixels(mask)
+            smooth, ny, nx, curvature = _boundary_normals(mask, ei, ej, spacing)
+            u = np.clip(smooth, 1e-6, 1 - 1e-6)
+            depth = np.clip(tol.PULL_SMOOTHING * max(spacing) * special.ndtri(u), 0.0,
+                            _normal_step(ny, nx, spacing))
 
         self.normal_y = np.zeros(mask.shape, np.float32)
         self.normal_x = np.zeros(mask.shape, np.float32)
         self.depth = np.zeros(mask.shape, np.float32)
+        self.boundary = np.zeros(mask.shape, bool)
         self.corner = np.zeros(mask.shape, bool)
         self.normal_y[ei, ej] = ny
         self.normal_x[ei, ej] = nx
         self.depth[ei, ej] = depth
+        self.boundary[ei, ej] = True
         self.corner[ei, ej] = curvature * max(spacing) >= tol.PULL_CORNER_CURVATURE
+        # Where the boundary bends either way, no tangent line describes it.
+        self.bend = np.zeros(mask.shape, bool)
+        self.bend[ei, ej] = np.abs(curvature) * max(spacing) >= tol.PULL_CORNER_CURVATURE
+        # The wide Gaussian tilts the normals of the edges next to a corner
+        # towards the corner's other edge, and a pull along a tilted normal
+        # goes astray by its length times the tilt: a crack along the edge.
+        # Next to a corner the direction from the foot is right instead.
+        if self.corner.any():
+            points = np.column_stack([ei * spacing[0], ej * spacing[1]])
+            corners = points[self.corner[ei, ej]]
+            near, _ = cKDTree(corners).query(points, distance_upper_bound=tol.PULL_CORNER_REACH * max(spacing))
+            self.corner[ei, ej] = np.isfinite(near)
 
     def view(self, box):
         """The model restricted to ``box`` (slices in this model's frame),
@@ -200,12 +287,35 @@ class _Boundary:
         # With the zero border of a model made on the box itself, so that
         # a result does not depend on which neighbour shared its model.
         out.member = np.pad(self.member[oy + 1:box[0].stop + 1, ox + 1:box[1].stop + 1], 1)
-        for name in ("normal_y", "normal_x", "depth", "corner"):
+        out.exact = self.exact
+        for name in ("mask", "normal_y", "normal_x", "depth", "boundary", "corner", "bend"):
             setattr(out, name, getattr(self, name)[box])
         return out
 
-    def inside(self, pi, pj, level=0.5):
-        """Whether points (fractional indices) are inside the smoothed set."""
+    def inside(self, pi, pj, relax=1.0):
+        """Whether points (fractional indices) are inside the set; ``relax``
+        above 1 lets in points up to a little outside."""
+        if not self.exact:
+            return self._smoothed_inside(pi, pj, relax)
+        # With known depths: the side of the tangent line in front of the
+        # nearest boundary centre (the pixel itself, if it is one), which
+        # keeps the sub-pixel position that the pixels alone have lost.
+        dy, dx = self.spacing
+        ri = np.clip(np.rint(pi).astype(np.intp), 0, self.shape[0] - 1)
+        rj = np.clip(np.rint(pj).astype(np.intp), 0, self.shape[1] - 1)
+        bi = self.index[0][ri, rj] - self.offset[0]
+        bj = self.index[1][ri, rj] - self.offset[1]
+        beyond = (pi - bi) * dy * self.normal_y[bi, bj] + (pj - bj) * dx * self.normal_x[bi, bj]
+        slack = tol.PULL_MEMBERSHIP_DEPTH * (relax - 1.0) * max(dy, dx)
+        out = beyond <= self.depth[bi, bj] + slack
+        out |= self.mask[ri, rj] & ~self.boundary[ri, rj]
+        # At corners the tangent line cuts a convex corner off, and cuts
+        # into the set beside a concave one.
+        k = np.flatnonzero(self.corner[bi, bj] | self.bend[bi, bj])
+        out[k] = self._smoothed_inside(pi[k], pj[k], relax)
+        return out
+
+    def _smoothed_inside(self, pi, pj, relax):
         ny, nx = self.shape
         i0 = np.clip(np.floor(pi).astype(np.intp) + 1, 0, ny)
         j0 = np.clip(np.floor(pj).astype(np.intp) + 1, 0, nx)
@@ -214,7 +324,7 @@ class _Boundary:
         s = self.member
         top = s[i0, j0] * (1 - fj) + s[i0, j0 + 1] * fj
         bottom = s[i0 + 1, j0] * (1 - fj) + s[i0 + 1, j0 + 1] * fj
-        return top * (1 - fi) + bottom * fi >= level
+        return top * (1 - fi) + bottom * fi >= 0.5 - tol.PULL_MEMBERSHIP * (relax - 1.0)
 
     def foot(self, pi, pj):
         """For points (fractional indices): the distance to the boundary, the
@@ -243,6 +353,10 @@ class _Boundary:
         ny = np.where(corner, uy / safe, ny)
         nx = np.where(corner, ux / safe, nx)
         inside = (bi == ri) & (bj == rj)
+        if self.exact:
+            # A point may lie outside the true boundary in front of its own
+            # (boundary) pixel: its gap is then the signed one.
+            inside &= ~self.boundary[bi, bj]
         return np.where(inside, np.minimum(gap, 0.0), gap), (ny, nx), (fi, fj)
 
     def distance_to(self, pi, pj, fi, fj):
@@ -272,11 +386,10 @@ def _pulled_part(source, target, t, candidates, *, relax=1.0):
     step = gap * (1.0 / t - 1.0)  # a = f + (c - f) / t: a is step beyond c
     ai = ci + step * ny / dy
     aj = cj + step * nx / dx
-    level = 0.5 - tol.PULL_MEMBERSHIP * (relax - 1.0)
-    inside = source.inside(ai, aj, level)
+    inside = source.inside(ai, aj, relax)
     k = np.flatnonzero(~inside)
     look = relax * (tol.PULL_SEAM / t + tol.PULL_NEAREST_RELATIVE * step[k] / max(dy, dx))
-    inside[k] = source.inside(ai[k] + look * ny[k], aj[k] + look * nx[k], level)
+    inside[k] = source.inside(ai[k] + look * ny[k], aj[k] + look * nx[k], relax)
     k = np.flatnonzero(inside)
     ai, aj = ai[k], aj[k]
     _, _, (gi, gj) = target.foot(ai, aj)
@@ -287,45 +400,48 @@ def _pulled_part(source, target, t, candidates, *, relax=1.0):
     return inside
 
 
-def metric_average(mask_a, mask_b, t, spacing):
-    """The metric average of two non-empty pixel sets; returns a bool mask."""
-    _check_nonempty(mask_a, mask_b)
-    if np.array_equal(mask_a, mask_b):
-        return mask_a.copy()
-    box = _crop(mask_a, mask_b)
-    a, b = mask_a[box], mask_b[box]
-    out = np.zeros_like(mask_a)
-    out[box] = _average(a, b, _Boundary(a, spacing), _Boundary(b, spacing), t, spacing)
-    return out
+def metric_average(a, b, t, spacing):
+    """The metric average of two non-empty pixel sets.
+
+    ``a`` and ``b`` are ``(mask, edge)``: a bool mask and its :class:`Edge`
+    or None. Returns the same pair for the result; it has an edge when both
+    operands have one.
+    """
+    return metric_average_pairs([a, b], t, spacing)[0]
 
 
-def metric_average_pairs(masks, t, spacing):
-    """The metric averages ``masks[i] ⊕_t masks[i + 1]`` of consecutive
+def metric_average_pairs(sets, t, spacing):
+    """The metric averages ``sets[i] ⊕_t sets[i + 1]`` of consecutive
     pixel sets, as subdivision forms them: every set takes part in two
     averages, and its boundary model (on a box that holds both) is built
-    once. Returns a list of ``len(masks) - 1`` bool masks.
+    once. ``sets`` holds ``(mask, edge)`` pairs as for
+    :func:`metric_average`; returns a list of ``len(sets) - 1`` of them.
     """
+    masks = [m for m, _ in sets]
     _check_nonempty(*masks)
     shape = masks[0].shape
     boxes = [_bbox(m) for m in masks]
+
+    def model(j):
+        mask, edge = sets[j]
+        box = _box(shape, *boxes[max(j - 1, 0):j + 2])
+        return box, _Boundary(mask[box], spacing, None if edge is None else edge.in_box(shape, box))
+
     out, cached = [], None
-    for i in range(len(masks) - 1):
-        a, b = masks[i], masks[i + 1]
+    for i in range(len(sets) - 1):
+        (a, edge_a), (b, _) = sets[i], sets[i + 1]
         if a is b or np.array_equal(a, b):
-            out.append(a.copy())
+            out.append((a.copy(), edge_a))
             continue
-        model_box = [_box(shape, *boxes[max(j - 1, 0):j + 2]) for j in (i, i + 1)]
-        if cached is not None and cached[0] == i:
-            model_a = cached[1]
-        else:
-            model_a = _Boundary(a[model_box[0]], spacing)
-        model_b = _Boundary(b[model_box[1]], spacing)
-        cached = (i + 1, model_b)
+        box_a, model_a = cached[1] if cached is not None and cached[0] == i else model(i)
+        box_b, model_b = model(i + 1)
+        cached = (i + 1, (box_b, model_b))
         box = _box(shape, boxes[i], boxes[i + 1])
         result = np.zeros_like(a)
-        result[box] = _average(a[box], b[box], model_a.view(_within(box, model_box[0])),
-                               model_b.view(_within(box, model_box[1])), t, spacing)
-        out.append(result)
+        result[box], edge = _average(a[box], b[box], model_a.view(_within(box, box_a)),
+                                     model_b.view(_within(box, box_b)), t, spacing, (box[0].start, box[1].start),
+                                     shape)
+        out.append((result, edge))
     return out
 
 
@@ -339,17 +455,24 @@ def _check_nonempty(*masks):
         raise EmptySetError("metric_average: a metric average with an empty section is not defined")
 
 
-def _average(a, b, model_a, model_b, t, spacing):
-    """The kernel on one box: masks and models of both sets there."""
+def _average(a, b, model_a, model_b, t, spacing, offset, shape):
+    """The kernel on one box: masks and models of both sets there.
 
-    def pulled(cand, relax=1.0):
-        in_a, in_b = a[cand], b[cand]
+    Returns the mask and, when both models know their depths, the result's
+    :class:`Edge` (else None); ``offset`` and ``shape`` place the box in
+    the grid.
+    """
+
+    def pulled(cand, in_a, in_b, relax=1.0):
         hit = in_a & in_b
         k = np.flatnonzero(~in_b)
         hit[k] = _pulled_part(model_a, model_b, t, (cand[0][k], cand[1][k]), relax=relax)
         k = np.flatnonzero(~in_a & ~hit)
         hit[k] = _pulled_part(model_b, model_a, 1.0 - t, (cand[0][k], cand[1][k]), relax=relax)
         return hit
+
+    def pulled_pixels(cand, relax=1.0):
+        return pulled(cand, a[cand], b[cand], relax)
 
     # c = t a + (1-t) b lies within t |a - b| of B and (1-t) |a - b| of A,
     # and |a - b| is at most the directed Hausdorff distance: pixels beyond
@@ -361,7 +484,7 @@ def _average(a, b, model_a, model_b, t, spacing):
             | ((model_a.distance <= (1 - t) * reach_ba + margin) & (model_b.distance <= t * reach_ba + margin)))
     out = a & b
     cand = np.nonzero(near & ~out)
-    out[cand] = pulled(cand)
+    out[cand] = pulled_pixels(cand)
 
     tried = np.zeros_like(out)
     cand = np.nonzero(~out & (ndi.convolve(out.view(np.uint8), _RING, mode="constant") >= tol.PULL_ENCLOSED))
@@ -369,12 +492,36 @@ def _average(a, b, model_a, model_b, t, spacing):
         if cand[0].size == 0:
             break
         tried[cand] = True
-        hit = pulled(cand, relax=tol.PULL_RELAX)
+        hit = pulled_pixels(cand, relax=tol.PULL_RELAX)
         out[cand] = hit
         # Only the neighbours of pixels just let in have more neighbours in
         # the average than before; every other pixel was decided already.
         cand = _newly_enclosed(out, tried, cand[0][hit], cand[1][hit])
-    return out
+    if not (model_a.exact and model_b.exact):
+        return out, None
+
+    def member(pi, pj):
+        return pulled((pi, pj), model_a.inside(pi, pj), model_b.inside(pi, pj))
+
+    return out, Edge.of(out, functools.partial(_depths, member=member, spacing=spacing, relaxed=tried & out),
+                        spacing, offset, shape)
+
+
+def _depths(ei, ej, ny, nx, *, member, spacing, relaxed):
+    """How far each boundary pixel ``(ei, ej)`` lies inside the boundary of
+    the set that ``member`` (a test of fractional points) describes: by
+    bisection along its normal ``(ny, nx)``, the one the next average's model
+    will use. Pixels in ``relaxed`` (let in by the second look) are taken
+    as on the boundary."""
+    step = _normal_step(ny, nx, spacing)
+    uy, ux = ny / spacing[0], nx / spacing[1]
+    lo, hi = np.zeros_like(step), step.copy()
+    for _ in range(tol.DEPTH_BISECTIONS):
+        mid = 0.5 * (lo + hi)
+        m = member(ei + mid * uy, ej + mid * ux)
+        lo = np.where(m, mid, lo)
+        hi = np.where(m, hi, mid)
+    return np.where(relaxed[ei, ej], 0.0, 0.5 * (lo + hi))
 
 
 _NEIGHBOURS = np.array([(di, dj) for di in (-1, 0, 1) for dj in (-1, 0, 1) if di or dj])

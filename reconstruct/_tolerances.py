@@ -30,6 +30,10 @@ PULL_MEMBER_SMOOTHING = 0.75
 #: at least this much per pixel (curvature times pixel size) is a corner.
 PULL_CORNER_CURVATURE = 0.15
 
+#: 2D metric average, in pixels: boundary pixels this close to a corner
+#: are treated as the corner (their wide-Gaussian normals lean towards it).
+PULL_CORNER_REACH = 6.0
+
 #: 2D metric average, in pixels: closer than this to a corner, the distance
 #: is still taken along the normal.
 PULL_CORNER_MIN_DISTANCE = 1.5
@@ -49,6 +53,15 @@ PULL_NEAREST_RELATIVE = 0.02
 #: 2D metric average: membership of the pulled point is decided at level
 #: 1/2 of the smoothed indicator, lowered by this per unit of extra relax.
 PULL_MEMBERSHIP = 0.15
+
+#: 2D metric average, in pixels: with known boundary depths, how far past
+#: the tangent line a pulled point still counts as inside, per unit of
+#: extra relax (the smoothed test's PULL_MEMBERSHIP, in distance).
+PULL_MEMBERSHIP_DEPTH = 0.3
+
+#: 2D metric average: the depths of the result's boundary pixels are found
+#: by this many bisections along their normals (to 1/2**this of a step).
+DEPTH_BISECTIONS = 4
 
 #: 2D metric average: pixels with at least this many of their 8 neighbours
 #: in the average are tested again with every tolerance multiplied by

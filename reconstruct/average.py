@@ -176,11 +176,11 @@ def _average_pairs(sets, t, average=metric_average, workers=None):
             split = workers.split(hi - lo - 1, work) if workers is not None else [(0, hi - lo - 1)]
             tasks += [(lo + a, lo + b + 1) for a, b in split]
         run = workers.map if workers is not None else lambda fn, ts, *args: [fn(x, *args) for x in ts]
-        results = run(_average2d.metric_average_pairs, [[s.mask for s in sets[a:b]] for a, b in tasks],
+        results = run(_average2d.metric_average_pairs, [[(s.mask, s._edge) for s in sets[a:b]] for a, b in tasks],
                       t, first.grid.spacing)
-        for (a, _), masks in zip(tasks, results):
-            for k, mask in enumerate(masks):
-                out[a + k] = Section._wrap(mask, first.grid)
+        for (a, _), averages in zip(tasks, results):
+            for k, (mask, edge) in enumerate(averages):
+                out[a + k] = Section._wrap(mask, first.grid, edge)
         return out
     for i in pairs:
         out[i] = average(sets[i], sets[i + 1], t)
@@ -272,7 +272,13 @@ def _section_kernel(kernel, *grid_args):
     return run
 
 
-_metric_kernel.register(Section, _section_kernel(_average2d.metric_average, "spacing"))
+@_metric_kernel.register(Section)
+def _section_metric_average(A, B, t):
+    mask, edge = _average2d.metric_average((A.mask, A._edge), (B.mask, B._edge), t, A.grid.spacing)
+    return Section._wrap(mask, A.grid, edge)
+
+
+
 _minkowski_kernel.register(Section, _section_kernel(_average2d.minkowski_average))
 _hausdorff_kernel.register(Section, lambda A, B: _average2d.hausdorff(A.mask, B.mask, A.grid.spacing))
 _directed_kernel.register(Section, lambda A, B: _average2d.directed_hausdorff(A.mask, B.mask, A.grid.spacing))

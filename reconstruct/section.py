@@ -12,6 +12,7 @@ import shapely
 from scipy import ndimage as ndi
 from skimage import measure
 
+from ._average2d import Edge
 from .errors import InputError
 from .grid import Grid
 
@@ -41,7 +42,10 @@ class Section:
     Sections are immutable (the mask is a read-only copy).
     """
 
-    __slots__ = ("_mask", "_grid")
+    # _edge: how far the boundary pixels' centres lie inside the true
+    # boundary, when known (an _average2d.Edge), or None: what the pixels
+    # lose of a polygon, kept so that repeated averages do not drift.
+    __slots__ = ("_mask", "_grid", "_edge")
 
     def __init__(self, mask, grid):
         if not isinstance(grid, Grid):
@@ -57,14 +61,17 @@ class Section:
         m.flags.writeable = False
         self._mask = m
         self._grid = grid
+        self._edge = None
 
     @classmethod
-    def _wrap(cls, mask, grid):
-        """Take ownership of a freshly computed bool mask, without checks."""
+    def _wrap(cls, mask, grid, edge=None):
+        """Take ownership of a freshly computed bool mask (and its Edge, if
+        known), without checks."""
         obj = cls.__new__(cls)
         mask.flags.writeable = False
         obj._mask = mask
         obj._grid = grid
+        obj._edge = edge
         return obj
 
     @classmethod
@@ -109,7 +116,13 @@ class Section:
         x, y = grid.to_xy(np.arange(rows.start, rows.stop)[:, None], np.arange(cols.start, cols.stop)[None, :])
         shapely.prepare(geom)
         mask[rows, cols] = shapely.intersects_xy(geom, x, y)
-        return cls._wrap(mask, grid)
+        # The exact depths of the boundary centres, which averages carry on.
+        boundary = geom.boundary
+
+        def depth(ei, ej, ny, nx):
+            return shapely.distance(boundary, shapely.points(*grid.to_xy(ei, ej)))
+
+        return cls._wrap(mask, grid, Edge.of(mask, depth, grid.spacing))
 
     @property
     def mask(self):

@@ -76,16 +76,45 @@ def test_average_of_shell_half_annuli(x1, x2):
         assert hausdorff(metric_average(A, B, t), expected) <= 1.5 * H
 
 
-def test_no_drift_along_a_chain_of_averages():
-    # C_{k+1} = C_k (+)_1/2 R_{k+1}, as subdivision averages its own output
+@pytest.mark.parametrize("known_depths", [True, False])
+def test_no_drift_along_a_chain_of_averages(known_depths):
+    # C_{k+1} = C_k (+)_1/2 R_{k+1}, as subdivision averages its own output.
+    # Sections from polygons carry what their pixels lose (how far each
+    # boundary centre lies inside the true boundary) from average to
+    # average; sections from bare masks cannot.
+    def ring(r, R):
+        S = sec(annulus(r, R))
+        return S if known_depths else Section(S.mask, GRID)
+
     radii = [(0.2 + 0.02 * k, 0.6 + 0.015 * k) for k in range(11)]
-    C = sec(annulus(*radii[0]))
+    C = ring(*radii[0])
     r, R = radii[0]
     for rk, Rk in radii[1:]:
-        C = metric_average(C, sec(annulus(rk, Rk)), 0.5)
+        C = metric_average(C, ring(rk, Rk), 0.5)
         r, R = 0.5 * r + 0.5 * rk, 0.5 * R + 0.5 * Rk
         assert abs(C.area() - np.pi * (R * R - r * r)) <= 0.25 * H * annulus_perimeter(r, R)
     assert hausdorff(C, sec(annulus(r, R))) <= 1.5 * H
+    # Pixel-exact with depths: every pixel decided as the exact annulus
+    # decides it but for centres within a twentieth of a pixel of its
+    # boundary (measured 0.011 px; 0.18 px from bare masks).
+    x, y = np.meshgrid(GRID.x, GRID.y)
+    rho = np.hypot(x, y)
+    wrong = C.mask != ((rho >= r) & (rho <= R))
+    off = np.minimum(abs(rho - r), abs(rho - R))[wrong]
+    assert off.max() <= (0.05 if known_depths else 0.25) * H
+
+
+def test_sections_from_polygons_know_how_deep_their_boundary_pixels_lie():
+    edge = sec(disk(0.4567))._edge
+    rows, cols = np.unravel_index(edge.flat, GRID.shape)
+    x, y = GRID.to_xy(rows, cols)
+    # disk() has 256 segments per quarter circle: within 2e-5 of the circle
+    np.testing.assert_allclose(edge.depth, 0.4567 - np.hypot(x, y), atol=2e-5)
+    # sections made from bare masks do not, and still average (both ways)
+    bare = Section(sec(disk(0.3)).mask, GRID)
+    assert bare._edge is None
+    C = metric_average(bare, sec(disk(0.5)), 0.5)
+    assert hausdorff(C, sec(disk(0.4))) <= 1.5 * H
 
 
 def random_pair(seed, shape=random_blob_with_holes):

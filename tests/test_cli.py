@@ -261,9 +261,9 @@ def test_existing_output_is_kept_without_force(tmp_path, capsys):
 
 
 def test_z_too_far_for_a_float32_mesh_is_one_line(tmp_path, capsys):
-    """A section 3.5e11 away (found by the mutation test): the mesh cannot be stored, said in one line."""
+    """A section far away (the mutation test found 3.5e11): the mesh cannot be stored, said in one line."""
     doc = copy.deepcopy(GOOD)
-    doc["slices"][0]["z"] = -350000023842.0
+    doc["slices"][0]["z"] = -3.5e13  # vertices of the far cap merge (at 3.5e11 a few did, by chance)
     src = tmp_path / "far.json"
     src.write_text(json.dumps(doc))
     out = tmp_path / "out.stl"

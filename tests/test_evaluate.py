@@ -46,9 +46,11 @@ def test_truth_sections_of_the_shell_at_coarse_pixels():
 
 @pytest.mark.slow
 def test_convergence_of_chaikin_on_the_ball():
-    # |z| <= 0.8; pixel 0.005, so that at h = 0.125 the error (about 0.011)
-    # is still two pixels and the pixels do not set it
-    study = convergence(Ball(), [0.5, 0.25, 0.125], scheme="chaikin", levels=3, pixel_size=0.005)
+    # |z| <= 0.8. Measured 0.0177, 0.0106, 0.0035 (orders 0.74, 1.58; fit
+    # 1.16). Pixel 0.0025: at 0.005 the finest error of (0.5, 0.25, 0.125),
+    # 0.0112, is the lattice's sqrt(5) pixels around Chaikin's own 0.0092,
+    # and the pixels set the order (0.84).
+    study = convergence(Ball(), [0.25, 0.125, 0.0625], scheme="chaikin", levels=3, pixel_size=0.0025)
     errors = [r["max"] for r in study["rows"]]
     assert errors[0] > errors[1] > errors[2]
     assert study["fit_order"] >= 0.9

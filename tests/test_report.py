@@ -93,5 +93,6 @@ def test_shell_compare_puts_the_metric_schemes_ahead_of_sdf(tmp_path, capsys):
     chaikin = doc["structures"]["chaikin"]["truth"]
     assert chaikin["sections"]["interior"] == [0.125, 0.8125]
     assert chaikin["mesh"]["interior"]["hausdorff"] <= 0.015
+    assert chaikin["sections"]["reference_max"] <= 0.0122  # the survey's figure
     for scheme in ("chaikin", "linear"):
         assert rows[scheme]["truth_max_interior"] < 0.5 * rows["sdf"]["truth_max_interior"]

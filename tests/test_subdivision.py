@@ -89,12 +89,11 @@ def test_shell_subdivision_converges(shell):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason=(
-    "measured 0.0150 at x = 0.8125 (0.0071, 0.0071, 0.0100 at the other three): the scheme itself "
-    "is 0.0102 off there (Chaikin on the inner radius sqrt(1 - x^2), computed exactly with numbers) "
-    "and the pixel floor at 0.005 is 0.0112, so the discrete averages would have to be pixel-exact "
-    "through seven successive averages; they are about one pixel off, at the corners of the half-annuli"))
 def test_shell_reproduces_the_survey_figure(shell):
+    # Measured 0.0050, 0.0050, 0.0071, 0.0112. At x = 0.8125 Chaikin itself
+    # (numbers, exactly) is 0.0102 short on the inner radius and the pixel
+    # floor is 0.0112: the discrete averages must stay pixel-exact through
+    # seven successive averages, which the sub-pixel depths they carry do.
     stack, refined = shell
     errors = [hausdorff(refined.at(H / 2 + 0.25 * i), true_section(H / 2 + 0.25 * i, stack.grid)) for i in range(4)]
     assert max(errors) <= 0.0122
@@ -107,8 +106,8 @@ def test_shell_error_is_small_inside_and_large_at_the_singularity(shell):
     interior = max(e for z, e in errors.items() if H <= z <= 1 - 1.5 * H)
     # The survey's four sections, evaluated with the metric interpolant.
     four = [hausdorff(refined.at(H / 2 + 0.25 * i), true_section(H / 2 + 0.25 * i, stack.grid)) for i in range(4)]
-    assert max(four[:3]) <= 0.0122
-    assert interior <= 0.0151
+    assert max(four) <= 0.0122
+    assert interior <= 0.0122
     # Near x = 1 the inner radius sqrt(1 - x^2) has infinite slope: the hole
     # closes faster than any spline of the samples can follow.
     assert max(errors.values()) > 0.1
