@@ -56,13 +56,13 @@ corners can be lost or widened by a few pixels.
 """
 
 import functools
+from typing import NamedTuple
 
 import edt
 import numpy as np
 from scipy import ndimage as ndi
 from scipy import signal, special
 from scipy.spatial import cKDTree
-from typing import NamedTuple
 
 from . import _tolerances as tol
 from .errors import EmptySetError

@@ -263,11 +263,9 @@ _hausdorff_kernel.register(IntervalSet, lambda A, B: _hausdorff(A._iv, B._iv))
 _directed_kernel.register(IntervalSet, lambda A, B: _directed_hausdorff(A._iv, B._iv))
 
 
-def _section_kernel(kernel, *grid_args):
+def _section_kernel(kernel):
     def run(A, B, *args):
-        g = A.grid
-        extra = tuple(getattr(g, name) for name in grid_args)
-        return Section._wrap(kernel(A.mask, B.mask, *args, *extra), g)
+        return Section._wrap(kernel(A.mask, B.mask, *args), A.grid)
 
     return run
 
@@ -276,7 +274,6 @@ def _section_kernel(kernel, *grid_args):
 def _section_metric_average(A, B, t):
     mask, edge = _average2d.metric_average((A.mask, A._edge), (B.mask, B._edge), t, A.grid.spacing)
     return Section._wrap(mask, A.grid, edge)
-
 
 
 _minkowski_kernel.register(Section, _section_kernel(_average2d.minkowski_average))
