@@ -391,11 +391,14 @@ def _pulled_part(source, target, t, candidates, *, relax=1.0):
     look = relax * (tol.PULL_SEAM / t + tol.PULL_NEAREST_RELATIVE * step[k] / max(dy, dx))
     inside[k] = source.inside(ai[k] + look * ny[k], aj[k] + look * nx[k], relax)
     k = np.flatnonzero(inside)
+    via_f = target.distance_to(ai[k], aj[k], fi[k], fj[k])
+    slack = relax * (tol.PULL_NEAREST * max(dy, dx) + tol.PULL_NEAREST_RELATIVE * step[k])
+    # A distance is never negative: a point within the slack of f passes.
+    far = via_f > slack
+    k, via_f, slack = k[far], via_f[far], slack[far]
     ai, aj = ai[k], aj[k]
     _, _, (gi, gj) = target.foot(ai, aj)
     own = target.distance_to(ai, aj, gi, gj)
-    via_f = target.distance_to(ai, aj, fi[k], fj[k])
-    slack = relax * (tol.PULL_NEAREST * max(dy, dx) + tol.PULL_NEAREST_RELATIVE * step[k])
     inside[k] = own >= via_f - slack
     return inside
 
