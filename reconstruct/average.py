@@ -176,7 +176,7 @@ def _average_pairs(sets, t, average=metric_average, workers=None):
             split = workers.split(hi - lo - 1, work) if workers is not None else [(0, hi - lo - 1)]
             tasks += [(lo + a, lo + b + 1) for a, b in split]
         run = workers.map if workers is not None else lambda fn, ts, *args: [fn(x, *args) for x in ts]
-        results = run(_average2d.metric_average_pairs, [[(s.mask, s._edge) for s in sets[a:b]] for a, b in tasks],
+        results = run(_average2d.metric_average_pairs, [[(s.mask, s._known_edge()) for s in sets[a:b]] for a, b in tasks],
                       t, first.grid.spacing)
         for (a, _), averages in zip(tasks, results):
             for k, (mask, edge) in enumerate(averages):
@@ -272,7 +272,8 @@ def _section_kernel(kernel):
 
 @_metric_kernel.register(Section)
 def _section_metric_average(A, B, t):
-    mask, edge = _average2d.metric_average((A.mask, A._edge), (B.mask, B._edge), t, A.grid.spacing)
+    mask, edge = _average2d.metric_average((A.mask, A._known_edge()), (B.mask, B._known_edge()), t,
+                                            A.grid.spacing)
     return Section._wrap(mask, A.grid, edge)
 
 

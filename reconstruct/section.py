@@ -45,7 +45,9 @@ class Section:
     # _edge: how far the boundary pixels' centres lie inside the true
     # boundary, when known (an _average2d.Edge), or None: what the pixels
     # lose of a polygon, kept so that repeated averages do not drift.
-    __slots__ = ("_mask", "_grid", "_edge")
+    # _polygon: the polygon a section was made from, until an average first
+    # asks for its edge (most such sections are only ever compared).
+    __slots__ = ("_mask", "_grid", "_edge", "_polygon")
 
     def __init__(self, mask, grid):
         if not isinstance(grid, Grid):
@@ -62,6 +64,7 @@ class Section:
         self._mask = m
         self._grid = grid
         self._edge = None
+        self._polygon = None
 
     @classmethod
     def _wrap(cls, mask, grid, edge=None):
@@ -72,6 +75,7 @@ class Section:
         obj._mask = mask
         obj._grid = grid
         obj._edge = edge
+        obj._polygon = None
         return obj
 
     @classmethod
@@ -116,13 +120,22 @@ class Section:
         x, y = grid.to_xy(np.arange(rows.start, rows.stop)[:, None], np.arange(cols.start, cols.stop)[None, :])
         shapely.prepare(geom)
         mask[rows, cols] = shapely.intersects_xy(geom, x, y)
-        # The exact depths of the boundary centres, which averages carry on.
-        boundary = geom.boundary
+        out = cls._wrap(mask, grid)
+        out._polygon = geom
+        return out
 
-        def depth(ei, ej, ny, nx):
-            return shapely.distance(boundary, shapely.points(*grid.to_xy(ei, ej)))
+    def _known_edge(self):
+        """The section's Edge, or None; for a section made from a polygon,
+        the exact depths of its boundary centres, measured on first use."""
+        if self._edge is None and self._polygon is not None:
+            boundary, grid = self._polygon.boundary, self._grid
 
-        return cls._wrap(mask, grid, Edge.of(mask, depth, grid.spacing))
+            def depth(ei, ej, ny, nx):
+                return shapely.distance(boundary, shapely.points(*grid.to_xy(ei, ej)))
+
+            self._edge = Edge.of(self._mask, depth, grid.spacing)
+            self._polygon = None
+        return self._edge
 
     @property
     def mask(self):

@@ -105,14 +105,14 @@ def test_no_drift_along_a_chain_of_averages(known_depths):
 
 
 def test_sections_from_polygons_know_how_deep_their_boundary_pixels_lie():
-    edge = sec(disk(0.4567))._edge
+    edge = sec(disk(0.4567))._known_edge()
     rows, cols = np.unravel_index(edge.flat, GRID.shape)
     x, y = GRID.to_xy(rows, cols)
     # disk() has 256 segments per quarter circle: within 2e-5 of the circle
     np.testing.assert_allclose(edge.depth, 0.4567 - np.hypot(x, y), atol=2e-5)
     # sections made from bare masks do not, and still average (both ways)
     bare = Section(sec(disk(0.3)).mask, GRID)
-    assert bare._edge is None
+    assert bare._known_edge() is None
     C = metric_average(bare, sec(disk(0.5)), 0.5)
     assert hausdorff(C, sec(disk(0.4))) <= 1.5 * H
 
