@@ -615,7 +615,10 @@ def _cubic_pct(x, hole, side):
     ph = np.polynomial.Polynomial.fit(s, h, 3, domain=[-1, 1], window=[-1, 1])
     roots = (ph - pg).roots()
     roots = roots[np.abs(roots.imag) <= tol.INTERP_RTOL * max(1.0, np.abs(roots).max())].real * scale + centre
-    roots = roots[(roots >= lo) & (roots <= hi)]
+    # The hole is open at its end sample, so the PCT is short of it (a root
+    # there is a hole narrower than rounding, and a knot twice over).
+    inside = (roots >= lo) & (roots < hi) if side == "left" else (roots > lo) & (roots <= hi)
+    roots = roots[inside]
     if not len(roots):
         return _outside_estimate(x, hole, side)
     c = float(roots.max() if side == "left" else roots.min())

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from reconstruct import IntervalSet, analytic, hausdorff
@@ -101,6 +101,10 @@ def random_stacks(draw):
 
 @settings(max_examples=60, deadline=None)
 @given(random_stacks(), st.sampled_from(["metric-polynomial", "spline", "holder"]))
+# found by hypothesis: a hole 5e-126 wide, whose cubics met at its own sample
+@example(stack=(np.arange(10.0), [[(0.0, 1.0)], [(-1.0, -5.225086994414931e-126), (0.0, 1.0)],
+                                  [(-1.0, -0.5), (0.0, 1.0)], [(-2.0, -1.0), (1.0, 2.0)],
+                                  [(0.0, 0.25), (1.0, 2.0)]] + [[(0.0, 1.0)]] * 5), method="spline")
 def test_any_samples_give_a_set_valued_interpolant(stack, method):
     """Samples of any topology, well or badly resolved: defined values that interpolate."""
     x, samples = stack
