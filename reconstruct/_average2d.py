@@ -67,8 +67,6 @@ from scipy.spatial import cKDTree
 from . import _tolerances as tol
 from .errors import EmptySetError
 
-_CROSS = ndi.generate_binary_structure(2, 1)
-_RING = np.array([[1, 1, 1], [1, 0, 1], [1, 1, 1]], dtype=np.uint8)
 
 
 def _bbox(mask):
@@ -151,7 +149,10 @@ def _boundary_kernels(spacing):
 def _boundary_pixels(mask):
     """Rows and columns of the pixels of ``mask`` with a 4-neighbour outside:
     only they can be nearest to a point outside the set."""
-    return np.nonzero(mask & ~ndi.binary_erosion(mask, _CROSS, border_value=0))
+    p = np.pad(mask, 1)
+    # The erosion by the cross, from shifted views: several times faster
+    # than a general binary erosion.
+    return np.nonzero(mask & ~(p[:-2, 1:-1] & p[2:, 1:-1] & p[1:-1, :-2] & p[1:-1, 2:]))
 
 
 def _boundary_normals(mask, ei, ej, spacing):
@@ -220,6 +221,11 @@ class _Boundary:
     instead of the estimate from smoothing (sections from polygons, and
     averages of such sections).
 
+    Every pixel names its nearest boundary pixel by its place in the list
+    of boundary pixels (the pixels inside the set name the extra last
+    place, whose normal is zero): what a lookup then reads about the
+    boundary comes from short arrays instead of whole-box ones.
+
     ``view(box)`` restricts it to a sub-box that still holds the set, so one
     model serves both averages a set takes part in during subdivision.
     """
@@ -227,17 +233,13 @@ class _Boundary:
     def __init__(self, mask, spacing, edge=None):
         self.spacing = spacing
         self.shape = mask.shape
-        self.mask = mask
         # The feature transform only: distances are needed in float32 and
         # are cheaper from the indices than scipy's float64 ones.
-        self.index = ndi.distance_transform_edt(~mask, sampling=spacing, return_distances=False,
-                                               return_indices=True)
-        self.offset = (0, 0)
-        self.distance = _index_distance(self.index, spacing)
-        # Membership is read at a finer scale, which keeps corners (a
-        # repeated average would round them off at the scale of its
-        # smoothing). Zero border: lookups outside the box read empty space.
-        self.member = np.pad(_gaussian(mask.astype(np.float32), tol.PULL_MEMBER_SMOOTHING, spacing), 1)
+        index = ndi.distance_transform_edt(~mask, sampling=spacing, return_distances=False, return_indices=True)
+        self.distance = _index_distance(index, spacing)
+        self._mask = mask
+        self._member = None
+        self._parent = None
 
         self.exact = edge is not None
         if self.exact:
@@ -250,47 +252,76 @@ class _Boundary:
             depth = np.clip(tol.PULL_SMOOTHING * max(spacing) * special.ndtri(u), 0.0,
                             _normal_step(ny, nx, spacing))
 
-        self.normal_y = np.zeros(mask.shape, np.float32)
-        self.normal_x = np.zeros(mask.shape, np.float32)
-        self.depth = np.zeros(mask.shape, np.float32)
-        self.boundary = np.zeros(mask.shape, bool)
-        self.corner = np.zeros(mask.shape, bool)
-        self.normal_y[ei, ej] = ny
-        self.normal_x[ei, ej] = nx
-        self.depth[ei, ej] = depth
-        self.boundary[ei, ej] = True
-        self.corner[ei, ej] = curvature * max(spacing) >= tol.PULL_CORNER_CURVATURE
+        count = ei.size
+        places = np.full(mask.size, count, np.int32)
+        places[np.ravel_multi_index((ei, ej), mask.shape)] = np.arange(count, dtype=np.int32)
+        self.nearest = places[index[0] * mask.shape[1] + index[1]]  # (ny, nx) int32
+        self.width = mask.shape[1]
+        self.origin = (0, 0)
+        self.row = np.append(ei, 0).astype(np.intp)
+        self.col = np.append(ej, 0).astype(np.intp)
+        self.normal_y = np.append(ny, 0).astype(np.float32)
+        self.normal_x = np.append(nx, 0).astype(np.float32)
+        self.depth = np.append(depth, 0).astype(np.float32)
+        corner = curvature * max(spacing) >= tol.PULL_CORNER_CURVATURE
         # Where the boundary bends either way, no tangent line describes it.
-        self.bend = np.zeros(mask.shape, bool)
-        self.bend[ei, ej] = np.abs(curvature) * max(spacing) >= tol.PULL_CORNER_CURVATURE
+        self.bend = np.append(np.abs(curvature) * max(spacing) >= tol.PULL_CORNER_CURVATURE, False)
         # The wide Gaussian tilts the normals of the edges next to a corner
         # towards the corner's other edge, and a pull along a tilted normal
         # goes astray by its length times the tilt: a crack along the edge.
         # Next to a corner the direction from the foot is right instead.
-        if self.corner.any():
+        if corner.any():
             points = np.column_stack([ei * spacing[0], ej * spacing[1]])
-            corners = points[self.corner[ei, ej]]
-            near, _ = cKDTree(corners).query(points, distance_upper_bound=tol.PULL_CORNER_REACH * max(spacing))
-            self.corner[ei, ej] = np.isfinite(near)
+            near, _ = cKDTree(points[corner]).query(points, distance_upper_bound=tol.PULL_CORNER_REACH * max(spacing))
+            corner = np.isfinite(near)
+        self.corner = np.append(corner, False)
+        self.tangent_fails = self.corner | self.bend
 
     def view(self, box):
         """The model restricted to ``box`` (slices in this model's frame),
         which must hold the set; exact there, as the transforms are."""
         out = object.__new__(_Boundary)
+        out.__dict__.update(self.__dict__)
         oy, ox = box[0].start, box[1].start
-        out.spacing = self.spacing
         out.shape = (box[0].stop - oy, box[1].stop - ox)
-        # Indices stay in the model's frame; foot() shifts what it reads.
-        out.index = (self.index[0][box], self.index[1][box])
-        out.offset = (self.offset[0] + oy, self.offset[1] + ox)
+        # Lookups shift into this model's frame (see _places).
+        out.origin = (self.origin[0] + oy, self.origin[1] + ox)
+        out.row = self.row - oy
+        out.col = self.col - ox
         out.distance = self.distance[box]
-        # With the zero border of a model made on the box itself, so that
-        # a result does not depend on which neighbour shared its model.
-        out.member = np.pad(self.member[oy + 1:box[0].stop + 1, ox + 1:box[1].stop + 1], 1)
-        out.exact = self.exact
-        for name in ("mask", "normal_y", "normal_x", "depth", "boundary", "corner", "bend"):
-            setattr(out, name, getattr(self, name)[box])
+        out._mask = self._mask[box]
+        out._member = None
+        out._parent = (self, box)
         return out
+
+    @property
+    def member(self):
+        """The indicator smoothed at PULL_MEMBER_SMOOTHING, with a zero border
+        of one pixel (lookups outside the box read empty space); made when
+        first read: with known depths only corners read it."""
+        if self._member is None:
+            if self._parent is None:
+                # A finer scale than the boundary model's keeps corners (a
+                # repeated average would round them off at its scale).
+                self._member = np.pad(_gaussian(self._mask.astype(np.float32), tol.PULL_MEMBER_SMOOTHING,
+                                                self.spacing), 1)
+            else:
+                # With the zero border of a model made on the box itself, so
+                # that a result does not depend on which neighbour shared it.
+                parent, box = self._parent
+                self._member = np.pad(parent.member[box[0].start + 1:box[0].stop + 1,
+                                                    box[1].start + 1:box[1].stop + 1], 1)
+        return self._member
+
+    def _places(self, pi, pj):
+        """The pixels of points (fractional indices; clipped to the box) and
+        the places of their nearest boundary pixels: ``(ri, rj, place)``."""
+        if pi.dtype.kind in "iu":  # pixels already
+            ri, rj = pi, pj
+        else:
+            ri = np.clip(np.rint(pi).astype(np.intp), 0, self.shape[0] - 1)
+            rj = np.clip(np.rint(pj).astype(np.intp), 0, self.shape[1] - 1)
+        return ri, rj, self.nearest.take((ri + self.origin[0]) * self.width + (rj + self.origin[1]))
 
     def inside(self, pi, pj, relax=1.0):
         """Whether points (fractional indices) are inside the set; ``relax``
@@ -300,19 +331,17 @@ class _Boundary:
         # With known depths: the side of the tangent line in front of the
         # nearest boundary centre (the pixel itself, if it is one), which
         # keeps the sub-pixel position that the pixels alone have lost.
+        # Inside the set the normal is zero, and the test passes.
         dy, dx = self.spacing
-        ri = np.clip(np.rint(pi).astype(np.intp), 0, self.shape[0] - 1)
-        rj = np.clip(np.rint(pj).astype(np.intp), 0, self.shape[1] - 1)
-        bi = self.index[0][ri, rj] - self.offset[0]
-        bj = self.index[1][ri, rj] - self.offset[1]
-        beyond = (pi - bi) * dy * self.normal_y[bi, bj] + (pj - bj) * dx * self.normal_x[bi, bj]
+        _, _, k = self._places(pi, pj)
+        beyond = (pi - self.row[k]) * dy * self.normal_y[k] + (pj - self.col[k]) * dx * self.normal_x[k]
         slack = tol.PULL_MEMBERSHIP_DEPTH * (relax - 1.0) * max(dy, dx)
-        out = beyond <= self.depth[bi, bj] + slack
-        out |= self.mask[ri, rj] & ~self.boundary[ri, rj]
+        out = beyond <= self.depth[k] + slack
         # At corners the tangent line cuts a convex corner off, and cuts
         # into the set beside a concave one.
-        k = np.flatnonzero(self.corner[bi, bj] | self.bend[bi, bj])
-        out[k] = self._smoothed_inside(pi[k], pj[k], relax)
+        at = np.flatnonzero(self.tangent_fails[k])
+        if at.size:
+            out[at] = self._smoothed_inside(pi[at], pj[at], relax)
         return out
 
     def _smoothed_inside(self, pi, pj, relax):
@@ -334,29 +363,27 @@ class _Boundary:
         Points whose pixel is inside the set get a gap of at most zero.
         """
         dy, dx = self.spacing
-        ri = np.clip(np.rint(pi).astype(np.intp), 0, self.shape[0] - 1)
-        rj = np.clip(np.rint(pj).astype(np.intp), 0, self.shape[1] - 1)
-        bi = self.index[0][ri, rj] - self.offset[0]
-        bj = self.index[1][ri, rj] - self.offset[1]
-        ny = self.normal_y[bi, bj]
-        nx = self.normal_x[bi, bj]
-        depth = self.depth[bi, bj]
+        ri, rj, k = self._places(pi, pj)
+        interior = k == len(self.row) - 1
+        bi = np.where(interior, ri, self.row[k])
+        bj = np.where(interior, rj, self.col[k])
+        ny = self.normal_y[k]
+        nx = self.normal_x[k]
+        depth = self.depth[k]
         fi = bi + depth * ny / dy
         fj = bj + depth * nx / dx
         uy = (pi - fi) * dy
         ux = (pj - fj) * dx
         along = uy * ny + ux * nx
         length = np.hypot(uy, ux)
-        corner = self.corner[bi, bj] & (length >= tol.PULL_CORNER_MIN_DISTANCE * max(dy, dx))
+        corner = self.corner[k] & (length >= tol.PULL_CORNER_MIN_DISTANCE * max(dy, dx))
         safe = np.where(corner, length, 1.0)
         gap = np.where(corner, length, along)
         ny = np.where(corner, uy / safe, ny)
         nx = np.where(corner, ux / safe, nx)
-        inside = (bi == ri) & (bj == rj)
-        if self.exact:
-            # A point may lie outside the true boundary in front of its own
-            # (boundary) pixel: its gap is then the signed one.
-            inside &= ~self.boundary[bi, bj]
+        # A point may lie outside the true boundary in front of its own
+        # (boundary) pixel: with known depths its gap is the signed one.
+        inside = interior if self.exact else interior | ((bi == ri) & (bj == rj))
         return np.where(inside, np.minimum(gap, 0.0), gap), (ny, nx), (fi, fj)
 
     def distance_to(self, pi, pj, fi, fj):
@@ -367,10 +394,15 @@ class _Boundary:
 
 def _index_distance(index, spacing):
     """float32 distance from every pixel to the pixel its index names."""
-    dy, dx = spacing
-    rows, cols = np.indices(index.shape[1:], dtype=np.int32)
-    return np.hypot((index[0] - rows).astype(np.float32) * np.float32(dy),
-                    (index[1] - cols).astype(np.float32) * np.float32(dx))
+    ny, nx = index.shape[1:]
+    di = index[0] - np.arange(ny, dtype=index.dtype)[:, None]
+    dj = index[1] - np.arange(nx, dtype=index.dtype)[None, :]
+    di *= di
+    dj *= dj
+    out = di.astype(np.float32)
+    out *= np.float32(spacing[0] ** 2)
+    out += dj.astype(np.float32) * np.float32(spacing[1] ** 2)
+    return np.sqrt(out, out=out)
 
 
 def _pulled_part(source, target, t, candidates, *, relax=1.0):
@@ -381,6 +413,8 @@ def _pulled_part(source, target, t, candidates, *, relax=1.0):
     """
     dy, dx = target.spacing
     ci, cj = candidates
+    if ci.size == 0:
+        return np.zeros(0, bool)
     gap, (ny, nx), (fi, fj) = target.foot(ci, cj)
     gap = np.maximum(gap, 0.0)
     step = gap * (1.0 / t - 1.0)  # a = f + (c - f) / t: a is step beyond c
@@ -490,7 +524,7 @@ def _average(a, b, model_a, model_b, t, spacing, offset, shape):
     out[cand] = pulled_pixels(cand)
 
     tried = np.zeros_like(out)
-    cand = np.nonzero(~out & (ndi.convolve(out.view(np.uint8), _RING, mode="constant") >= tol.PULL_ENCLOSED))
+    cand = np.nonzero(~out & (_neighbour_count(out) >= tol.PULL_ENCLOSED))
     for _ in range(tol.PULL_RETRIES):
         if cand[0].size == 0:
             break
@@ -518,13 +552,38 @@ def _depths(ei, ej, ny, nx, *, member, spacing, relaxed):
     as on the boundary."""
     step = _normal_step(ny, nx, spacing)
     uy, ux = ny / spacing[0], nx / spacing[1]
-    lo, hi = np.zeros_like(step), step.copy()
-    for _ in range(tol.DEPTH_BISECTIONS):
-        mid = 0.5 * (lo + hi)
-        m = member(ei + mid * uy, ej + mid * ux)
-        lo = np.where(m, mid, lo)
-        hi = np.where(m, hi, mid)
-    return np.where(relaxed[ei, ej], 0.0, 0.5 * (lo + hi))
+    n = ei.size
+    lo, width = np.zeros_like(step), step.copy()
+    done = 0
+    while done < tol.DEPTH_BISECTIONS:
+        # Every point that the next rounds of bisection could test, in one
+        # call: a call on a few thousand points costs mostly its overhead.
+        rounds = min(_BISECTIONS_PER_CALL, tol.DEPTH_BISECTIONS - done)
+        parts = 1 << rounds
+        offsets = lo + width * (np.arange(1, parts)[:, None] / parts)
+        tested = member((ei + offsets * uy).ravel(), (ej + offsets * ux).ravel()).reshape(parts - 1, n)
+        at = np.zeros(n, np.intp)  # where lo is now, in 1/parts of width
+        for r in range(rounds):
+            mid = at + (parts >> (r + 1))
+            at = np.where(tested[mid - 1, np.arange(n)], mid, at)
+        lo = lo + width * (at / parts)
+        width = width / parts
+        done += rounds
+    return np.where(relaxed[ei, ej], 0.0, lo + 0.5 * width)
+
+
+#: Rounds of bisection per membership call in _depths (2**this - 1 points
+#: per boundary pixel in one call).
+_BISECTIONS_PER_CALL = 2
+
+
+def _neighbour_count(mask):
+    """How many of its 8 neighbours each pixel has in ``mask`` (uint8)."""
+    p = np.pad(mask.view(np.uint8), 1)
+    count = p[:-2, :-2] + p[:-2, 1:-1]
+    for shifted in (p[:-2, 2:], p[1:-1, :-2], p[1:-1, 2:], p[2:, :-2], p[2:, 1:-1], p[2:, 2:]):
+        count += shifted
+    return count
 
 
 _NEIGHBOURS = np.array([(di, dj) for di in (-1, 0, 1) for dj in (-1, 0, 1) if di or dj])

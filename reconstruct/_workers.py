@@ -2,10 +2,11 @@
 threads or processes, or on any ``concurrent.futures.Executor`` (a Dask
 cluster's ``Client.get_executor()`` among them).
 
-Locally, kernels that release the GIL (the averages: distance transforms,
-filters and numpy) run in threads, which share the sections without
-copying them; kernels that hold it (scikit-image's marching cubes) run in
-worker processes.
+Locally, tasks run in forked worker processes. Threads would share the
+sections without copying them, but both kinds of task hold the GIL most of
+the time: scikit-image's marching cubes, and the averages' numpy work on a
+few thousand boundary pixels at a time (on the shell, two threads ran the
+averages 1.1-1.3x faster than one, two processes 1.5-1.7x).
 
 Every task is a pure function of plain arrays, so a task gives the same
 result wherever it runs, and the way the work is cut into tasks never
@@ -21,8 +22,8 @@ from .errors import InputError
 __all__ = ["Workers"]
 
 #: Work (pixels times items) under which tasks run in this process: a pool
-#: costs about a second to start, more than small jobs take in all.
-_LOCAL_WORK = 1 << 24
+#: of forked workers costs 25-40 ms to start, and the masks cross to it.
+_LOCAL_WORK = 1 << 19
 
 #: Tasks per worker, so that uneven tasks still keep every worker busy.
 _TASKS_PER_WORKER = 1
@@ -42,7 +43,6 @@ class Workers:
 
     def __init__(self, jobs=None):
         self._given = None
-        self._threads = None
         self._processes = None
         if isinstance(jobs, concurrent.futures.Executor) or hasattr(jobs, "submit"):
             self._given = jobs
@@ -61,15 +61,11 @@ class Workers:
         self.close()
 
     def close(self):
-        for name in ("_threads", "_processes"):
-            pool = getattr(self, name)
-            if pool is not None:
-                pool.shutdown()
-                setattr(self, name, None)
+        self.release_processes()
 
     def release_processes(self):
         """Shut the local worker processes down (they return their memory);
-        later tasks that hold the GIL start new ones."""
+        later tasks start new ones."""
         if self._processes is not None:
             self._processes.shutdown()
             self._processes = None
@@ -85,23 +81,19 @@ class Workers:
         bounds = [round(k * n / tasks) for k in range(tasks + 1)]
         return [(a, b) for a, b in zip(bounds, bounds[1:]) if b > a]
 
-    def map(self, fn, tasks, *args, holds_gil=False):
+    def map(self, fn, tasks, *args):
         """``[fn(task, *args) for task in tasks]``, in parallel when there is
-        more than one task; ``holds_gil``: run them in processes locally."""
+        more than one task."""
         tasks = list(tasks)
         if len(tasks) <= 1:
             return [fn(task, *args) for task in tasks]
-        executor = self._pool(holds_gil)
+        executor = self._pool()
         futures = [executor.submit(fn, task, *args) for task in tasks]
         return [f.result() for f in futures]
 
-    def _pool(self, processes):
+    def _pool(self):
         if self._given is not None:
             return self._given
-        if not processes:
-            if self._threads is None:
-                self._threads = concurrent.futures.ThreadPoolExecutor(self.count)
-            return self._threads
         if self._processes is None:
             # fork where there is one: workers need not import the caller's
             # main module again (a script without a main guard would run

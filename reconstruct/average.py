@@ -175,6 +175,8 @@ def _average_pairs(sets, t, average=metric_average, workers=None):
             work = (hi - lo) * first.grid.shape[0] * first.grid.shape[1]
             split = workers.split(hi - lo - 1, work) if workers is not None else [(0, hi - lo - 1)]
             tasks += [(lo + a, lo + b + 1) for a, b in split]
+        if workers is not None:
+            Section._measure_edges(sets, workers)
         run = workers.map if workers is not None else lambda fn, ts, *args: [fn(x, *args) for x in ts]
         results = run(_average2d.metric_average_pairs, [[(s.mask, s._known_edge()) for s in sets[a:b]] for a, b in tasks],
                       t, first.grid.spacing)

@@ -64,7 +64,7 @@ def mesh_stack(stack, *, jobs=None):
         # One task per group of slabs, so that few masks cross to workers.
         groups = workers.split(len(tasks), work)
         parts = workers.map(_mesh_slabs, [tasks[a:b] for a, b in groups], grid.spacing, padded_origin(grid),
-                            _far(grid), holds_gil=True)
+                            _far(grid))
         # Meshing is the last step that needs worker processes: let their
         # memory go before the largest step that follows.
         workers.release_processes()

@@ -128,14 +128,27 @@ class Section:
         """The section's Edge, or None; for a section made from a polygon,
         the exact depths of its boundary centres, measured on first use."""
         if self._edge is None and self._polygon is not None:
-            boundary, grid = self._polygon.boundary, self._grid
-
-            def depth(ei, ej, ny, nx):
-                return shapely.distance(boundary, shapely.points(*grid.to_xy(ei, ej)))
-
-            self._edge = Edge.of(self._mask, depth, grid.spacing)
-            self._polygon = None
+            self._set_edge(_polygon_edge(self._mask, self._polygon, self._grid))
         return self._edge
+
+    def _set_edge(self, edge):
+        self._edge = edge
+        self._polygon = None
+
+    @staticmethod
+    def _measure_edges(sections, workers):
+        """Measure the Edges of the sections from polygons that have none
+        yet, as tasks on ``workers`` (a
+        :class:`~reconstruct._workers.Workers`): each costs about an
+        average, and in the calling process they would be serial."""
+        pending = list({id(s): s for s in sections if s._edge is None and s._polygon is not None}.values())
+        grid = pending[0]._grid if pending else None
+        work = sum(s._mask.size for s in pending)
+        tasks = [pending[a:b] for a, b in workers.split(len(pending), work)] if pending else []
+        done = workers.map(_polygon_edges, [[(s._mask, s._polygon) for s in task] for task in tasks], grid)
+        for task, edges in zip(tasks, done):
+            for s, edge in zip(task, edges):
+                s._set_edge(edge)
 
     @property
     def mask(self):
@@ -257,3 +270,28 @@ def _nest_rings(rings, tolerance):
             holes[o].append(rings[k])
     parts = sorted((shapely.Polygon(rings[k], h) for k, h in holes.items()), key=lambda p: -p.area)
     return parts[0] if len(parts) == 1 else shapely.MultiPolygon(parts)
+
+
+def _polygon_edge(mask, polygon, grid):
+    """The Edge of the section ``mask`` made from ``polygon``: the exact
+    depths of its boundary centres."""
+    rings = shapely.get_parts(polygon.boundary)
+    coords, ring = shapely.get_coordinates(rings, return_index=True)
+    same = ring[1:] == ring[:-1]
+    # The distance to the nearest edge, found through a tree of the edges:
+    # several times faster than the distance to the whole boundary.
+    edges = shapely.STRtree(shapely.linestrings(np.stack([coords[:-1][same], coords[1:][same]], axis=1)))
+
+    def depth(ei, ej, ny, nx):
+        (which, _), d = edges.query_nearest(shapely.points(*grid.to_xy(ei, ej)), return_distance=True,
+                                            all_matches=False)
+        out = np.empty(ei.size)
+        out[which] = d
+        return out
+
+    return Edge.of(mask, depth, grid.spacing)
+
+
+def _polygon_edges(items, grid):
+    """``[_polygon_edge(mask, polygon, grid) for mask, polygon in items]``."""
+    return [_polygon_edge(mask, polygon, grid) for mask, polygon in items]
