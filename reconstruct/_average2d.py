@@ -39,7 +39,9 @@ boundary, comes from smoothing:
 * **Second look.** A pixel that fails but has ``PULL_ENCLOSED`` of its 8
   neighbours in the average is tested again with every tolerance times
   ``PULL_RELAX``: at a seam or a corner, rounding can fail both tests by a
-  fraction of a pixel, while a genuine hole fails them by much more.
+  fraction of a pixel, while a genuine hole fails them by much more. Then
+  it is pulled from its neighbours' feet: where the nearest point jumps
+  within a pixel, the feature transform gives the pixel one side only.
 
 * **Sub-pixel depths.** The smoothed depth is up to half a pixel off where
   the boundary runs with the grid, and the result's pixels lose the rest:
@@ -52,7 +54,8 @@ boundary, comes from smoothing:
 Limits: features thinner than about 2 sigma (3 pixels) are smoothed away
 by the boundary model, so holes or slivers of a pixel or two are not
 averaged faithfully; thin wedges of the Voronoi regions at sharp concave
-corners can be lost or widened by a few pixels.
+corners can still be lost or widened by a pixel or two (a stray pinhole in
+about one average in 150 of sharp random stars).
 """
 
 import functools
@@ -405,18 +408,27 @@ def _index_distance(index, spacing):
     return np.sqrt(out, out=out)
 
 
-def _pulled_part(source, target, t, candidates, *, relax=1.0):
+def _pulled_part(source, target, t, candidates, *, relax=1.0, feet_of=None):
     """Which candidate pixels c lie in {t a + (1-t) Π_target(a) : a ∈ source}.
 
     ``source`` and ``target`` are :class:`_Boundary` models; ``relax``
-    multiplies every tolerance. Returns a bool array over the candidates.
+    multiplies every tolerance. ``feet_of``: pixels (outside the target),
+    one per candidate, whose foot is taken as the candidate's. Returns a
+    bool array over the candidates.
     """
     dy, dx = target.spacing
     ci, cj = candidates
     if ci.size == 0:
         return np.zeros(0, bool)
-    gap, (ny, nx), (fi, fj) = target.foot(ci, cj)
-    gap = np.maximum(gap, 0.0)
+    if feet_of is None:
+        gap, (ny, nx), (fi, fj) = target.foot(ci, cj)
+        gap = np.maximum(gap, 0.0)
+    else:
+        _, _, (fi, fj) = target.foot(*feet_of)
+        uy, ux = (ci - fi) * dy, (cj - fj) * dx
+        gap = np.hypot(uy, ux)
+        safe = np.maximum(gap, 1e-12 * max(dy, dx))
+        ny, nx = uy / safe, ux / safe
     step = gap * (1.0 / t - 1.0)  # a = f + (c - f) / t: a is step beyond c
     ai = ci + step * ny / dy
     aj = cj + step * nx / dx
@@ -511,6 +523,24 @@ def _average(a, b, model_a, model_b, t, spacing, offset, shape):
     def pulled_pixels(cand, relax=1.0):
         return pulled(cand, a[cand], b[cand], relax)
 
+    def pulled_via_neighbours(cand, relax):
+        # Near a corner or a medial axis of the other set, the nearest point
+        # jumps within a pixel, and the feature transform picks one side for
+        # a whole pixel: the pull from a neighbour's foot is as good a guess
+        # (one side of a thin wedge of Voronoi regions that the pixels
+        # cannot resolve).
+        hit = np.zeros(cand[0].size, bool)
+        ny, nx = a.shape
+        for di, dj in _NEIGHBOURS:
+            ni, nj = cand[0] + di, cand[1] + dj
+            inside_box = (ni >= 0) & (ni < ny) & (nj >= 0) & (nj < nx)
+            ni, nj = np.clip(ni, 0, ny - 1), np.clip(nj, 0, nx - 1)
+            for source, target, target_mask, weight in ((model_a, model_b, b, t), (model_b, model_a, a, 1.0 - t)):
+                k = np.flatnonzero(~hit & inside_box & ~target_mask[cand] & ~target_mask[ni, nj])
+                hit[k] = _pulled_part(source, target, weight, (cand[0][k], cand[1][k]), relax=relax,
+                                      feet_of=(ni[k], nj[k]))
+        return hit
+
     # c = t a + (1-t) b lies within t |a - b| of B and (1-t) |a - b| of A,
     # and |a - b| is at most the directed Hausdorff distance: pixels beyond
     # cannot be in the average (two pixels of margin for the tolerances).
@@ -530,6 +560,8 @@ def _average(a, b, model_a, model_b, t, spacing, offset, shape):
             break
         tried[cand] = True
         hit = pulled_pixels(cand, relax=tol.PULL_RELAX)
+        k = np.flatnonzero(~hit)
+        hit[k] = pulled_via_neighbours((cand[0][k], cand[1][k]), tol.PULL_RELAX)
         out[cand] = hit
         # Only the neighbours of pixels just let in have more neighbours in
         # the average than before; every other pixel was decided already.

@@ -166,6 +166,17 @@ def test_metric_property_and_no_pinholes_on_random_polygons(seed):
         assert pinholes(C[t], geom_a, geom_b, t) == []
 
 
+# Pairs (numpy seed, weight) where a pixel of a thin wedge of B's
+# nearest-point regions was decided on the wrong side: a pinhole until the
+# second look also pulled from the neighbours' feet (found by
+# benchmarks/bench_sections.py --properties 1000).
+@pytest.mark.parametrize("seed, t", [(45, 0.5), (162, 0.25), (375, 0.25), (455, 0.25), (541, 0.25), (717, 0.25)])
+def test_no_pinholes_where_the_nearest_point_jumps_within_a_pixel(seed, t):
+    rng = np.random.default_rng(seed)
+    geom_a, geom_b = random_blob_with_holes(rng), random_blob_with_holes(rng)
+    assert pinholes(metric_average(sec(geom_a), sec(geom_b), t), geom_a, geom_b, t) == []
+
+
 @settings(max_examples=30, deadline=None)
 @given(st.integers(0, 2**32 - 1), st.booleans())
 def test_intersection_is_kept_exactly(seed, sharp):
