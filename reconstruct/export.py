@@ -71,12 +71,30 @@ def _check_float32(mesh, where):
     meshes = mesh.geometry.values() if isinstance(mesh, trimesh.Scene) else [mesh]
     for m in meshes:
         v = np.ascontiguousarray(np.asarray(m.vertices, dtype=np.float32))
-        distinct = len(np.unique(v.view(np.dtype((np.void, v.itemsize * 3))).ravel()))
-        if distinct < len(v):
+        merged = _coinciding(v)
+        if merged:
             raise InputError(
-                f"{where}{len(v) - distinct} vertices of the mesh become one in 32-bit floats (coordinates up to "
+                f"{where}{merged} vertices of the mesh become one in 32-bit floats (coordinates up to "
                 f"{float(np.abs(m.vertices).max()):.3g}, too far from the origin for the mesh's detail); "
                 "shift or rescale the input's coordinates")
+
+
+def _coinciding(v):
+    """How many rows of ``v`` (V, 3) float32 repeat an earlier one, bit for
+    bit. Rows are sorted by a 64-bit hash of their bits, and only the few
+    that share a hash are compared whole: a unique of the 12-byte rows took
+    1.0 s for the 2.5 M vertices of a 5 M-face mesh. (A key of x and y
+    alone does not do: meshes of stacks repeat them from layer to layer.)"""
+    bits = v.view(np.uint32).astype(np.uint64)
+    mixed = (bits[:, 0] * np.uint64(0x9E3779B97F4A7C15)) ^ (bits[:, 1] * np.uint64(0xC2B2AE3D27D4EB4F)) \
+        ^ (bits[:, 2] * np.uint64(0x165667B19E3779F9))
+    order = np.argsort(mixed)
+    ties = np.flatnonzero(mixed[order[1:]] == mixed[order[:-1]])
+    if ties.size == 0:
+        return 0
+    rows = np.unique(np.concatenate([order[ties], order[ties + 1]]))
+    shared = np.ascontiguousarray(v[rows])
+    return len(rows) - len(np.unique(shared.view(np.dtype((np.void, 12))).ravel()))
 
 
 def write_mesh(mesh, path, *, overwrite=False):

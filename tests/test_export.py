@@ -1,9 +1,13 @@
 """Export by suffix, atomic writes, round trips."""
 
+import numpy as np
 import pytest
 import trimesh
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
 
-from reconstruct.export import read_mesh, write_bytes, write_mesh
+from reconstruct.export import _coinciding, read_mesh, write_bytes, write_mesh
 
 
 @pytest.fixture(scope="module")
@@ -51,3 +55,12 @@ def test_a_mesh_that_float32_would_close_up_is_refused(mesh, tmp_path, suffix):
     with pytest.raises(ValueError, match=f"far\\{suffix}: .* vertices of the mesh become one in 32-bit floats"):
         write_mesh(far, path)
     assert not path.exists()
+
+
+@settings(max_examples=200, deadline=None)
+@given(arrays(np.float32, st.tuples(st.integers(1, 60), st.just(3)),
+              elements=st.sampled_from([0.0, 1.0, -1.0, 0.5, 1e-30, 3.0e38])))
+def test_coinciding_vertices_match_the_brute_force_count(v):
+    # Few distinct values: many rows share x and y, some share all three.
+    brute = len(v) - len({row.tobytes() for row in v})
+    assert _coinciding(np.ascontiguousarray(v)) == brute
