@@ -259,7 +259,6 @@ class _Boundary:
         places = np.full(mask.size, count, np.int32)
         places[np.ravel_multi_index((ei, ej), mask.shape)] = np.arange(count, dtype=np.int32)
         self.nearest = places[index[0] * mask.shape[1] + index[1]]  # (ny, nx) int32
-        self.width = mask.shape[1]
         self.origin = (0, 0)
         self.row = np.append(ei, 0).astype(np.intp)
         self.col = np.append(ej, 0).astype(np.intp)
@@ -324,7 +323,8 @@ class _Boundary:
         else:
             ri = np.clip(np.rint(pi).astype(np.intp), 0, self.shape[0] - 1)
             rj = np.clip(np.rint(pj).astype(np.intp), 0, self.shape[1] - 1)
-        return ri, rj, self.nearest.take((ri + self.origin[0]) * self.width + (rj + self.origin[1]))
+        # nearest is the model's own, shared by its views: its width, not the view's.
+        return ri, rj, self.nearest.take((ri + self.origin[0]) * self.nearest.shape[1] + (rj + self.origin[1]))
 
     def inside(self, pi, pj, relax=1.0):
         """Whether points (fractional indices) are inside the set; ``relax``
@@ -531,12 +531,13 @@ def _average(a, b, model_a, model_b, t, spacing, offset, shape):
         # cannot resolve).
         hit = np.zeros(cand[0].size, bool)
         ny, nx = a.shape
+        parts = [(model_a, model_b, b, t, ~b[cand]), (model_b, model_a, a, 1.0 - t, ~a[cand])]
         for di, dj in _NEIGHBOURS:
             ni, nj = cand[0] + di, cand[1] + dj
             inside_box = (ni >= 0) & (ni < ny) & (nj >= 0) & (nj < nx)
             ni, nj = np.clip(ni, 0, ny - 1), np.clip(nj, 0, nx - 1)
-            for source, target, target_mask, weight in ((model_a, model_b, b, t), (model_b, model_a, a, 1.0 - t)):
-                k = np.flatnonzero(~hit & inside_box & ~target_mask[cand] & ~target_mask[ni, nj])
+            for source, target, target_mask, weight, outside_target in parts:
+                k = np.flatnonzero(~hit & inside_box & outside_target & ~target_mask[ni, nj])
                 hit[k] = _pulled_part(source, target, weight, (cand[0][k], cand[1][k]), relax=relax,
                                       feet_of=(ni[k], nj[k]))
         return hit

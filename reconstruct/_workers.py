@@ -1,5 +1,5 @@
 """Where the independent pieces of a job run: in this process, in local
-threads or processes, or on any ``concurrent.futures.Executor`` (a Dask
+worker processes, or on any ``concurrent.futures.Executor`` (a Dask
 cluster's ``Client.get_executor()`` among them).
 
 Locally, tasks run in forked worker processes. Threads would share the

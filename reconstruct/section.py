@@ -142,10 +142,11 @@ class Section:
         :class:`~reconstruct._workers.Workers`): each costs about an
         average, and in the calling process they would be serial."""
         pending = list({id(s): s for s in sections if s._edge is None and s._polygon is not None}.values())
-        grid = pending[0]._grid if pending else None
-        work = sum(s._mask.size for s in pending)
-        tasks = [pending[a:b] for a, b in workers.split(len(pending), work)] if pending else []
-        done = workers.map(_polygon_edges, [[(s._mask, s._polygon) for s in task] for task in tasks], grid)
+        if not pending:
+            return
+        tasks = [pending[a:b] for a, b in workers.split(len(pending), sum(s._mask.size for s in pending))]
+        done = workers.map(_polygon_edges, [[(s._mask, s._polygon) for s in task] for task in tasks],
+                           pending[0]._grid)
         for task, edges in zip(tasks, done):
             for s, edge in zip(task, edges):
                 s._set_edge(edge)
