@@ -14,6 +14,7 @@ depends on where it runs: a local run and a cluster run agree exactly.
 """
 
 import concurrent.futures
+import gc
 import multiprocessing
 import os
 
@@ -101,6 +102,15 @@ class Workers:
             methods = multiprocessing.get_all_start_methods()
             context = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
             self._processes = concurrent.futures.ProcessPoolExecutor(self.count, mp_context=context)
+            if context.get_start_method() == "fork":
+                # Fork the workers now, with the garbage collector's view of
+                # the heap frozen: a worker's collections would otherwise
+                # write to every object it inherited, and copy the pages.
+                gc.freeze()
+                try:
+                    self._processes.submit(int).result()
+                finally:
+                    gc.unfreeze()
         return self._processes
 
 

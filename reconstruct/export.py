@@ -16,7 +16,8 @@ MESH_FORMATS = {".stl": "stl", ".glb": "glb", ".ply": "ply", ".obj": "obj"}
 
 
 def write_bytes(path, data, *, overwrite=False):
-    """Write ``data`` to ``path`` atomically: a temporary file, then a rename.
+    """Write ``data`` (bytes, or an iterable of bytes written in turn) to
+    ``path`` atomically: a temporary file, then a rename.
 
     A failure part-way never leaves a half-written file, and an existing
     file is only replaced when ``overwrite`` is true.
@@ -28,7 +29,8 @@ def write_bytes(path, data, *, overwrite=False):
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".part")
     try:
         with os.fdopen(fd, "wb") as f:
-            f.write(data)
+            for chunk in [data] if isinstance(data, (bytes, bytearray, memoryview)) else data:
+                f.write(chunk)
         os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes it private; a written file is not
         os.replace(tmp, path)
     except BaseException:
@@ -47,6 +49,15 @@ def _umask():
 def mesh_bytes(mesh, suffix, *, name=None):
     """A mesh encoded for a file suffix (``.stl``, ``.glb``, ``.ply``, ``.obj``).
 
+    Returns
+    -------
+    iterable of bytes
+        To be written in turn (:func:`write_bytes` takes it). Binary STL is
+        encoded as it is written, a quarter of a million faces at a time:
+        trimesh's encoder needs about 150 bytes per face at once, more than
+        the rest of a large job. Every check is made here, before anything
+        is written.
+
     Raises
     ------
     InputError
@@ -60,8 +71,27 @@ def mesh_bytes(mesh, suffix, *, name=None):
     if kind is None:
         raise InputError(f"{where}unknown mesh format {suffix!r}: use one of {', '.join(MESH_FORMATS)}")
     _check_float32(mesh, where)
+    if kind == "stl" and isinstance(mesh, trimesh.Trimesh):
+        return _stl_chunks(mesh)
     data = mesh.export(file_type=kind)
-    return data.encode() if isinstance(data, str) else data
+    return [data.encode() if isinstance(data, str) else data]
+
+
+#: Faces per chunk of a streamed STL file (about 50 MB while encoded).
+_STL_FACES_PER_CHUNK = 1 << 18
+
+
+def _stl_chunks(mesh):
+    """Binary STL by trimesh's encoder, in chunks of faces: the header
+    (whose face count is the whole mesh's) and then the faces' records."""
+    faces = mesh.faces
+    yield trimesh.exchange.stl.export_stl(trimesh.Trimesh())[:80] + np.array(len(faces), "<u4").tobytes()
+    # One part whose faces change, not one per chunk: a Trimesh holds
+    # reference cycles, so each would wait for the garbage collector.
+    part = trimesh.Trimesh(vertices=mesh.vertices, process=False)
+    for start in range(0, len(faces), _STL_FACES_PER_CHUNK):
+        part.faces = faces[start:start + _STL_FACES_PER_CHUNK]
+        yield trimesh.exchange.stl.export_stl(part)[84:]
 
 
 def _check_float32(mesh, where):

@@ -8,10 +8,13 @@ wrong, and comes back as a trimesh.
 """
 
 import contextlib
+from typing import NamedTuple
 
 import numpy as np
 import pyvista as pv
 import trimesh
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 from skimage import measure
 
 from . import _manifold
@@ -52,6 +55,16 @@ def mesh_stack(stack, *, jobs=None):
     vertex on a shared layer comes from the same two values in both slabs,
     so it is the same point, and every cube belongs to one slab: the weld
     is exactly the mesh of the whole volume.
+
+    Nor is the whole mesh certified at once (manifold3d needs about 300
+    bytes per face): every slab is certified where it was meshed, in
+    pieces closed by cones over their open loops (:func:`_certified`), and
+    the weld checks that the cut edges of neighbouring slabs are the same
+    edges, run in opposite directions. Closed, oriented pieces glued along
+    matching edges make a closed, oriented surface. The orientation comes
+    from the signed volumes under the slabs' faces, which add up to the
+    mesh's. Should a piece need manifold3d's repairs, or a weld not match,
+    the welded mesh is certified whole instead.
     """
     plan = layer_plan(stack)
     grid = stack.grid
@@ -61,15 +74,25 @@ def mesh_stack(stack, *, jobs=None):
              for a, b in slabs]
     with _workers_of(jobs) as workers:
         work = len(plan) * grid.shape[0] * grid.shape[1]
-        # One task per group of slabs, so that few masks cross to workers.
-        groups = workers.split(len(tasks), work)
-        parts = workers.map(_mesh_slabs, [tasks[a:b] for a, b in groups], grid.spacing, padded_origin(grid),
-                            _far(grid))
+        # One slab per task when tasks go out: results then come back one
+        # slab at a time, and no worker holds more than one slab's mesh.
+        if len(workers.split(len(tasks), work)) > 1:
+            pieces = workers.map(_mesh_slab, tasks, grid.spacing, padded_origin(grid), _far(grid))
+        else:
+            pieces = [_mesh_slab(task, grid.spacing, padded_origin(grid), _far(grid)) for task in tasks]
         # Meshing is the last step that needs worker processes: let their
         # memory go before the largest step that follows.
         workers.release_processes()
     del tasks
-    return _certified(*_weld([p for group in parts for p in group], parts))
+    volume = sum(p.volume for p in pieces if p is not None)
+    certified = all(p.certified for p in pieces if p is not None)
+    vertices, faces, welded = _weld(pieces)
+    if not (welded and certified):
+        return _certified_whole(vertices, faces, merge=not welded)
+    mesh = trimesh.Trimesh(vertices=vertices, faces=faces, process=False)
+    if volume < 0:
+        mesh.invert()
+    return mesh
 
 
 #: Voxels per meshed slab (32 MB of float32 distances): small enough to
@@ -94,55 +117,87 @@ def _workers_of(jobs):
     return Workers(jobs)
 
 
-def _weld(pieces, owner):
+class _SlabMesh(NamedTuple):
+    """The mesh of one slab, open where the slab was cut from its neighbours."""
+
+    vertices: np.ndarray  #: (V, 3) float, physical (x, y, z)
+    faces: np.ndarray  #: (F, 3) int32 (half the bytes to send back)
+    first: np.ndarray  #: indices of the vertices on the slab's first layer
+    last: np.ndarray  #: and on its last
+    bottom: np.ndarray  #: (E, 2) int, the open edges on the first layer, as the faces run them
+    top: np.ndarray  #: (E, 2) int, and on the last
+    volume: float  #: the signed volume under its faces (the slabs' add up to the mesh's)
+    certified: bool  #: whether manifold3d certified it (see :func:`_certified`)
+
+
+def _weld(pieces):
     """One triangle soup from the slab meshes, each vertex of a shared
-    layer taken once. Returns ``(vertices, faces, merge)``; ``merge`` is
-    True if the two sides of a shared layer did not match exactly (then
-    manifold3d merges by position instead). ``owner``, the list that holds
-    the pieces, is emptied as they are used, so that they are freed."""
+    layer taken once. Returns ``(vertices, faces, welded)``; ``welded`` is
+    False if the two sides of a shared layer did not match exactly, in
+    their vertices or in their open edges (then manifold3d merges by
+    position instead). The list of pieces is emptied as they are copied
+    into the result, so that at most one is held twice."""
     if not any(p is not None for p in pieces):
         raise MeshError("the surface has no faces", status="Empty")
-    remap, offset, welded = [], 0, True
+    remap, kept, offset, welded = [None] * len(pieces), [None] * len(pieces), 0, True
     for k, piece in enumerate(pieces):
         if piece is None:
             continue
-        xyz, _, first, _ = piece
-        index = np.arange(offset, offset + len(xyz))
+        n = len(piece.vertices)
+        keep, index = np.ones(n, bool), np.empty(n, np.int64)
         before = pieces[k - 1] if k else None
-        if before is not None and len(first):
-            last = before[3]
-            a = np.lexsort(before[0][last, :2].T)
-            b = np.lexsort(xyz[first, :2].T)
-            if len(a) == len(b) and np.array_equal(before[0][last[a], :2], xyz[first[b], :2]):
-                index[first[b]] = remap[-1][last[a]]
+        if before is not None and len(piece.first):
+            a = np.lexsort(before.vertices[before.last, :2].T)
+            b = np.lexsort(piece.vertices[piece.first, :2].T)
+            if len(a) == len(b) and np.array_equal(before.vertices[before.last[a], :2],
+                                                   piece.vertices[piece.first[b], :2]):
+                keep[piece.first] = False
+                index[piece.first[b]] = remap[k - 1][before.last[a]]
             else:
                 welded = False
-        remap.append(index)
-        offset += len(xyz)
-    live = [p for p in pieces if p is not None]
-    owner.clear()
+        index[keep] = np.arange(offset, offset + np.count_nonzero(keep))
+        offset += np.count_nonzero(keep)
+        if not keep.all():
+            welded &= _opposite(remap[k - 1][before.top], index[piece.bottom], offset)
+        remap[k], kept[k] = index, keep
+    vertices = np.empty((offset, 3), np.float64)
+    faces = np.empty((sum(len(p.faces) for p in pieces if p is not None), 3), np.int64)
+    v = f = 0
+    for k in range(len(pieces)):
+        piece, pieces[k] = pieces[k], None
+        if piece is None:
+            continue
+        added = piece.vertices[kept[k]]
+        vertices[v:v + len(added)] = added
+        faces[f:f + len(piece.faces)] = remap[k][piece.faces]
+        v, f = v + len(added), f + len(piece.faces)
+        remap[k] = kept[k] = None
     pieces.clear()
-    vertices = np.concatenate([p[0] for p in live])
-    faces = np.concatenate([index[p[1]] for p, index in zip(live, remap)])
-    return vertices, faces, not welded
+    return vertices, faces, welded
 
 
-def _mesh_slabs(tasks, spacing, origin, far):
-    return [_mesh_slab(masks, z, spacing, origin, far) for masks, z in tasks]
+def _opposite(edges, others, n):
+    """Whether two sets of directed edges on vertices ``0 .. n - 1`` are the
+    same edges, run in opposite directions."""
+    return len(edges) == len(others) and np.array_equal(np.sort(edges[:, 0] * n + edges[:, 1]),
+                                                        np.sort(others[:, 1] * n + others[:, 0]))
 
 
-def _mesh_slab(masks, z, spacing, origin, far):
-    """``(vertices, faces, first, last)`` of one slab, with the indices of
-    the vertices on its first and last layer, or None if no surface passes
-    it."""
+def _mesh_slab(task, spacing, origin, far):
+    """The :class:`_SlabMesh` of one slab, given as ``(masks, z)`` of its
+    layers, or None if no surface passes it."""
+    masks, z = task
     if all(m is None for m in masks):
         return None
     volume = slab_volume(masks, spacing, far)
     if not (volume.min() < 0.0 < volume.max()):
         return None
-    verts, faces, _, _ = measure.marching_cubes(
-        volume, level=0.0, spacing=(1.0, spacing[0], spacing[1]),
-        gradient_direction="ascent", allow_degenerate=False)
+    # In index space, so that a vertex on a grid plane has its integer
+    # coordinate exactly; scaled below as scikit-image scales (float64).
+    verts, faces, _, _ = measure.marching_cubes(volume, level=0.0, gradient_direction="ascent",
+                                                allow_degenerate=False)
+    del volume
+    verts = verts.astype(np.float64)
     z = np.asarray(z, dtype=np.float64)
     layer = verts[:, 0]
     k = np.clip(np.floor(layer).astype(np.intp), 0, len(z) - 1)
@@ -150,11 +205,151 @@ def _mesh_slab(masks, z, spacing, origin, far):
     # frac == 0 gives z[k] itself: a vertex on a shared layer lands on the
     # same point from both of its slabs.
     zs = z[k] + frac * (z[np.minimum(k + 1, len(z) - 1)] - z[k])
-    xyz = np.column_stack([origin[1] + verts[:, 2], origin[0] + verts[:, 1], zs])
-    return xyz, faces, np.flatnonzero(layer == 0), np.flatnonzero(layer == len(z) - 1)
+    xy = verts[:, 1:] * np.asarray(spacing, np.float64)
+    xyz = np.column_stack([origin[1] + xy[:, 1], origin[0] + xy[:, 0], zs])
+    n = len(xyz)
+    first, last = np.flatnonzero(layer == 0), np.flatnonzero(layer == len(z) - 1)
+    bottom, top = _open_edges(faces, n, among=first), _open_edges(faces, n, among=last)
+    pieces = _pieces(faces, layer, verts[:, 1], _CERTIFIED_FACES)
+    certified = _certified(xyz, faces, pieces, np.concatenate([bottom, top]), min(spacing) / 4)
+    return _SlabMesh(xyz, faces, first, last, bottom, top, _signed_volume(xyz, faces), certified)
 
 
-def _certified(vertices, faces, merge=True):
+def _open_edges(faces, n, *, among=None):
+    """The edges of ``faces`` (on ``n`` vertices) that no face runs the
+    other way; only those between vertices ``among``, if given."""
+    edges = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2).astype(np.int64)
+    if among is not None:
+        on = np.zeros(n, bool)
+        on[among] = True
+        edges = edges[on[edges[:, 0]] & on[edges[:, 1]]]
+    return edges[~_within(edges[:, 1] * n + edges[:, 0], edges[:, 0] * n + edges[:, 1])]
+
+
+def _within(keys, among):
+    """Which ``keys`` occur in ``among`` (int64 arrays): ``np.isin`` by a
+    sort, several times faster here than its default on millions of keys."""
+    if len(among) == 0:
+        return np.zeros(len(keys), bool)
+    among = np.sort(among)
+    at = np.minimum(np.searchsorted(among, keys), len(among) - 1)
+    return among[at] == keys
+
+
+#: Faces that manifold3d certifies at once (it needs 300-370 bytes per face):
+#: the flat caps at a run's ends make the end slabs' meshes several times
+#: the others', and a worker should not hold a whole one in manifold3d.
+_CERTIFIED_FACES = 1 << 18
+
+
+def _pieces(faces, layer, row, budget):
+    """A piece number for every face: runs of whole layers of cubes of at
+    most ``budget`` faces, and a layer with more (a flat cap) cut into
+    bands of rows of cubes. ``layer``, ``row``: the vertices' index
+    coordinates. No face lies in a grid plane, so the lowest corner of a
+    face says which cube it is in."""
+    cube = np.floor(layer[faces].min(axis=1)).astype(np.intp)
+    cuts = _cuts(np.bincount(cube), budget)
+    piece = np.searchsorted(cuts, cube, side="right") - 1
+    count = len(cuts) - 1
+    for p in np.flatnonzero(np.bincount(piece) > budget):
+        inside = np.flatnonzero(piece == p)
+        rows = np.floor(row[faces[inside]].min(axis=1)).astype(np.intp)
+        band = np.searchsorted(_cuts(np.bincount(rows), budget), rows, side="right") - 1
+        piece[inside[band > 0]] = count + band[band > 0] - 1
+        count += int(band.max())
+    return piece
+
+
+def _cuts(counts, budget):
+    """Where to cut a run of layers with ``counts`` faces each into pieces of
+    at most ``budget`` faces (a layer with more is a piece of its own):
+    ``[0, ..., len(counts)]``, no piece empty."""
+    cuts, held = [0], 0
+    for c, k in enumerate(counts.tolist()):
+        if held and k and held + k > budget:
+            cuts.append(c)
+            held = 0
+        held += k
+    cuts.append(len(counts))
+    return cuts
+
+
+def _certified(vertices, faces, pieces, outer, rise):
+    """Whether manifold3d certifies a slab's mesh, piece by piece, as it is.
+
+    Every piece is closed by cones over the loops of its open edges (see
+    :func:`_cones`) and must be a closed, oriented 2-manifold to manifold3d
+    with no vertex merged, split or removed. The pieces' open edges, but
+    for the slab's own (``outer``), must pair up: each the same edge as
+    one of another piece, run the other way. Closed pieces glued along
+    matching edges make a slab that is closed but for ``outer``.
+    """
+    n = len(vertices)
+    order = np.argsort(pieces, kind="stable")
+    ends = np.cumsum(np.bincount(pieces))
+    opened = []
+    for start, stop in zip(np.concatenate([[0], ends[:-1]]), ends):
+        if stop == start:
+            continue
+        piece = faces[order[start:stop]]
+        edges = _open_edges(piece, n)
+        if not _closes(vertices, piece, edges, rise):
+            return False
+        opened.append(edges)
+    keys = np.concatenate([e[:, 0] * n + e[:, 1] for e in opened])
+    own = outer[:, 0] * n + outer[:, 1]
+    inner = np.sort(keys[~_within(keys, own)])
+    if np.any(inner[1:] == inner[:-1]) or len(inner) != len(keys) - len(own):
+        return False
+    return np.array_equal(inner, np.sort(inner % n * n + inner // n))
+
+
+def _closes(vertices, faces, open_edges, rise):
+    """Whether ``faces``, closed by a cone over every loop of their open
+    edges, is a closed, oriented 2-manifold that manifold3d takes as it is
+    (no vertex merged, split or removed)."""
+    used = np.flatnonzero(np.bincount(faces.ravel(), minlength=len(vertices)))
+    local = np.empty(len(vertices), np.int64)
+    local[used] = np.arange(len(used))
+    vertices, faces = vertices[used], local[faces]
+    if len(open_edges):
+        cones = _cones(vertices, local[open_edges], len(vertices), rise)
+        if cones is None:
+            return False
+        vertices, faces = np.concatenate([vertices, cones[0]]), np.concatenate([faces, cones[1]])
+    try:
+        manifold = _manifold.to_manifold(vertices, faces)
+    except MeshError:
+        return False
+    return manifold.num_vert() == len(vertices) and manifold.num_tri() == len(faces)
+
+
+def _cones(vertices, edges, first, rise):
+    """Close every loop of open edges by a cone: an apex ``rise`` above the
+    mean of the loop's vertices, and a triangle from it over
+    every edge, run the other way. Returns ``(apexes, triangles)``, the
+    apexes numbered from ``first``; None if the edges are not simple loops
+    (every vertex left and entered once).
+
+    A cone is a disc, which is all that certification asks of a cap (the
+    loops need not be flat: a band of a cap has loops on two planes). Flat
+    caps would need the loops triangulated, a third of the time of
+    certifying the slab."""
+    heads, tails = edges[:, 0], edges[:, 1]
+    if len(np.unique(heads)) != len(heads) or not np.array_equal(np.sort(heads), np.sort(tails)):
+        return None
+    on_loops, head = np.unique(heads, return_inverse=True)
+    tail = np.searchsorted(on_loops, tails)
+    graph = coo_matrix((np.ones(len(edges)), (head, tail)), shape=(len(on_loops), len(on_loops)))
+    _, loop = connected_components(graph, directed=True, connection="weak")
+    size = np.bincount(loop)
+    apexes = np.column_stack([np.bincount(loop, vertices[on_loops, k]) / size for k in range(3)])
+    apexes[:, 2] += rise
+    return apexes, np.column_stack([first + loop[head], tails, heads])
+
+
+def _certified_whole(vertices, faces, merge=True):
     """Pass a triangle soup through manifold3d, which certifies a closed,
     oriented 2-manifold (or names what is wrong) and collapses degenerate
     triangles; the result is turned outward.
@@ -175,13 +370,16 @@ def _certified(vertices, faces, merge=True):
     return out
 
 
-def _signed_volumes(mesh):
+def _signed_volumes(vertices, faces):
     """The signed volume of the tetrahedron from the origin to every face
     (their sum is the enclosed volume of a closed mesh)."""
-    v = mesh.vertices
-    f = mesh.faces
-    (x0, y0, z0), (x1, y1, z1), (x2, y2, z2) = (v[f[:, k]].T for k in range(3))
+    (x0, y0, z0), (x1, y1, z1), (x2, y2, z2) = (vertices[faces[:, k]].T for k in range(3))
     return (x0 * (y1 * z2 - z1 * y2) - y0 * (x1 * z2 - z1 * x2) + z0 * (x1 * y2 - y1 * x2)) / 6.0
+
+
+def _signed_volume(vertices, faces, chunk=1 << 18):
+    """The sum of :func:`_signed_volumes`, a chunk of faces at a time."""
+    return float(sum(_signed_volumes(vertices, faces[a:a + chunk]).sum() for a in range(0, len(faces), chunk)))
 
 
 def mesh_figures(mesh):
@@ -196,9 +394,6 @@ def mesh_figures(mesh):
         ``euler`` and ``genus`` (for a closed orientable surface,
         genus = (2 - χ) / 2).
     """
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
     faces = mesh.faces
     n_vertices = len(mesh.vertices)
     # Components joined through vertices; manifold3d keeps the two sides of
@@ -209,7 +404,7 @@ def mesh_figures(mesh):
     used = np.zeros(n_vertices, bool)
     used[faces.reshape(-1)] = True
     face_label = label[faces[:, 0]]
-    volume = np.bincount(face_label, _signed_volumes(mesh), count)
+    volume = np.bincount(face_label, _signed_volumes(mesh.vertices, mesh.faces), count)
     n_faces = np.bincount(face_label, minlength=count)
     n_edges = np.bincount(label[edges[:, 0]], minlength=count)
     n_verts = np.bincount(label[used], minlength=count)
@@ -258,7 +453,7 @@ def smooth_mesh(mesh, *, method="taubin", iterations=10):
         vertices, faces = poly.points, poly.faces.reshape(-1, 4)[:, 1:]
     else:
         raise InputError(f"smooth: unknown method {method!r}; use 'taubin' or 'sinc'")
-    return _certified(vertices, faces)
+    return _certified_whole(vertices, faces)
 
 
 def decimate_mesh(mesh, target_faces):
@@ -276,7 +471,7 @@ def decimate_mesh(mesh, target_faces):
     vertices, faces = fast_simplification.simplify(
         np.array(mesh.vertices, dtype=np.float64, order="C"), np.array(mesh.faces, dtype=np.int64, order="C"),
         target_count=int(target_faces))
-    return _certified(vertices, faces)
+    return _certified_whole(vertices, faces)
 
 
 def mesh_section(mesh, z):

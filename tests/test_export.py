@@ -7,7 +7,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from reconstruct.export import _coinciding, read_mesh, write_bytes, write_mesh
+from reconstruct import export
+from reconstruct.export import _coinciding, mesh_bytes, read_mesh, write_bytes, write_mesh
 
 
 @pytest.fixture(scope="module")
@@ -23,6 +24,16 @@ def test_round_trip(mesh, tmp_path, suffix):
     assert back.volume == pytest.approx(mesh.volume, rel=1e-6)
     if suffix == ".stl":
         assert path.read_bytes()[:5] != b"solid"  # binary
+
+
+@pytest.mark.parametrize("faces", [0, 1, 99, 100, 1280])
+def test_stl_written_in_chunks_is_trimesh_s_stl(mesh, monkeypatch, tmp_path, faces):
+    monkeypatch.setattr(export, "_STL_FACES_PER_CHUNK", 100)
+    part = trimesh.Trimesh(vertices=mesh.vertices, faces=mesh.faces[:faces], process=False)
+    chunks = list(mesh_bytes(part, ".stl"))
+    assert len(chunks) == 1 + -(-faces // 100)
+    assert b"".join(chunks) == part.export(file_type="stl")
+    assert write_mesh(part, tmp_path / "m.stl").read_bytes() == part.export(file_type="stl")
 
 
 def test_writes_are_atomic_and_do_not_overwrite(mesh, tmp_path):

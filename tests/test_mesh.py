@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+import trimesh
 
 from _shapes import random_blob_with_holes
 from reconstruct import Grid, Section, SliceStack, hausdorff, reconstruct
@@ -113,6 +114,102 @@ def test_manifold_status_becomes_a_named_error():
     with pytest.raises(MeshError, match="manifold3d rejected the mesh: NotManifold") as err:
         _manifold.to_manifold(np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0.0]]), np.array([[0, 1, 2], [1, 3, 2]]))
     assert err.value.status == "NotManifold"
+
+
+def _tube(lo=0.0, hi=1.0):
+    """The side faces of a square tube (outer side 2, hole side 1) from z = lo
+    to hi, wound outward and open at both ends: vertices, faces, and the
+    indices of the vertices at each end."""
+    outer = np.array([[0, 0], [2, 0], [2, 2], [0, 2]], float)
+    hole = np.array([[0.5, 0.5], [0.5, 1.5], [1.5, 1.5], [1.5, 0.5]])  # clockwise: outward is into the hole
+    vertices, faces = [], []
+    for loop in (outer, hole):
+        n, base = len(loop), len(vertices)
+        vertices += [(x, y, lo) for x, y in loop] + [(x, y, hi) for x, y in loop]
+        for i in range(n):
+            j = (i + 1) % n
+            faces += [(base + i, base + j, base + n + j), (base + i, base + n + j, base + n + i)]
+    vertices, faces = np.array(vertices), np.array(faces)
+    return vertices, faces, np.flatnonzero(vertices[:, 2] == lo), np.flatnonzero(vertices[:, 2] == hi)
+
+
+def test_cones_close_a_slab():
+    from reconstruct.mesh import _closes, _open_edges
+
+    vertices, faces, bottom, top = _tube(0.25, 1.25)
+    edges = _open_edges(faces, len(vertices))
+    assert len(edges) == 16 and len(_open_edges(faces, len(vertices), among=bottom)) == 8
+    assert _closes(vertices, faces, edges, 0.1)
+    assert _closes(vertices, faces[:, ::-1], _open_edges(faces[:, ::-1], len(vertices)), 0.1)
+    # Edges that are not simple loops get no cones, and no certificate.
+    forked = np.array([[0, 1], [1, 2], [2, 0], [0, 3], [3, 0]])
+    assert not _closes(vertices, faces, forked, 0.1)
+
+
+def test_pieces_glued_along_matching_edges_are_certified():
+    from reconstruct.mesh import _certified
+
+    sphere = trimesh.creation.icosphere(3)
+    v, f = sphere.vertices, sphere.faces
+    pieces = np.digitize(v[f].mean(axis=1)[:, 2], [-0.3, 0.4])  # three bands: two glue loops
+    none = np.empty((0, 2), np.int64)
+    assert _certified(v, f, pieces, none, 0.05)
+    flipped = f.copy()
+    flipped[7] = flipped[7, ::-1]
+    assert not _certified(v, flipped, pieces, none, 0.05)
+    # a face missing: its edges are open in their pieces and match nothing
+    assert not _certified(v, f[1:], pieces[1:], none, 0.05)
+
+
+def test_cuts_keep_pieces_under_the_budget():
+    from reconstruct.mesh import _cuts
+
+    assert _cuts(np.array([3, 3, 3, 3]), 6) == [0, 2, 4]
+    assert _cuts(np.array([3, 9, 0, 2]), 6) == [0, 1, 3, 4]  # a layer over the budget is a piece alone
+    assert _cuts(np.array([0, 0]), 6) == [0, 2]
+    assert _cuts(np.array([5, 0, 0]), 4) == [0, 3]  # no empty piece
+
+
+def _certified_whole(monkeypatch):
+    """Make every slab fail its own certificate, so that the welded mesh is certified whole."""
+    from reconstruct import mesh as mesh_module
+
+    monkeypatch.setattr(mesh_module, "_certified", lambda *args: False)
+
+
+@pytest.mark.parametrize("faces_at_once", [1 << 18, 1000])  # whole slabs; slabs certified in pieces
+def test_slabs_certified_where_they_are_meshed_give_the_whole_certified_mesh(monkeypatch, faces_at_once):
+    from reconstruct import mesh as mesh_module
+
+    stack = FlatTorus().stack_at(np.linspace(-0.24, 0.24, 9), 0.02).refine("chaikin", 1)  # caps with holes
+    with monkeypatch.context() as m:
+        _certified_whole(m)
+        whole = mesh_stack(stack, jobs=1)
+    layer = (stack.grid.shape[0] + 2) * (stack.grid.shape[1] + 2)
+    monkeypatch.setattr(mesh_module, "_SLAB_VOXELS", 2 * layer)
+    monkeypatch.setattr(mesh_module, "_certified_whole", None)  # not called: every slab has its certificate
+    monkeypatch.setattr(mesh_module, "_CERTIFIED_FACES", faces_at_once)
+    slabs = mesh_stack(stack, jobs=1)
+    assert len(mesh_module._slabs(len(stack) + 2, 2)) > 5
+    assert_closed(slabs)
+    assert len(slabs.faces) == len(whole.faces) and len(slabs.vertices) == len(whole.vertices)
+    # manifold3d swaps the diagonals of some near-degenerate pairs: a volume change of 1e-11
+    assert slabs.volume == pytest.approx(whole.volume, rel=1e-9)
+    # marching cubes' float32 layer coordinates round differently in a slab
+    assert np.allclose(np.sort(slabs.vertices, axis=0), np.sort(whole.vertices, axis=0), atol=1e-6 * 0.02)
+    assert slabs.euler_number == whole.euler_number == 0  # genus 1
+
+
+def test_a_weld_that_does_not_match_is_certified_whole(monkeypatch):
+    from reconstruct import mesh as mesh_module
+
+    stack = Ball().stack_at(SPHERE_Z[::4], 0.05)
+    good = mesh_stack(stack, jobs=1)
+    monkeypatch.setattr(mesh_module, "_SLAB_VOXELS", 2 * (stack.grid.shape[0] + 2) * (stack.grid.shape[1] + 2))
+    monkeypatch.setattr(mesh_module, "_opposite", lambda *args: False)
+    merged = mesh_stack(stack, jobs=1)
+    assert_closed(merged)
+    assert len(merged.faces) == len(good.faces) and merged.volume == pytest.approx(good.volume, rel=1e-9)
 
 
 @pytest.mark.slow

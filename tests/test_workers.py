@@ -98,6 +98,6 @@ def test_dask_cluster_gives_the_local_result(monkeypatch):
         assert remote.report["settings"]["workers"] == 2
         # the averages and the slabs ran as tasks, on both workers
         names = {t["key"].split("-")[0] for t in stream.data}
-        assert {"metric_average_pairs", "_mesh_slabs"} <= names
+        assert {"metric_average_pairs", "_mesh_slab"} <= names
         assert len({t["worker"] for t in stream.data}) == 2
     _same(local, remote)
