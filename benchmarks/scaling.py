@@ -13,7 +13,9 @@ the job together, sampled) against the size of the float32 volume of the
 refined stack, which is never held (target: at most 2x that plus 300 MB).
 Last, the speed-up of all cores over one on the large stack (``--speedup``
 sections of 1024 x 1024, Chaikin, 1 level; target: at least 1.6 on two
-cores).
+cores): one job and all cores in turn, ``--repeats`` times each, and the
+ratio of the best times (on a shared machine the same 2-job run took 30 s
+and 46 s within ten minutes; the best is the least disturbed).
 """
 
 import argparse
@@ -78,6 +80,7 @@ def main(argv=None):
     parser.add_argument("--counts", default="25,50,100,200")
     parser.add_argument("--jobs", type=int, default=None)
     parser.add_argument("--speedup", type=int, default=101, help="sections of the speed-up stack (0: skip)")
+    parser.add_argument("--repeats", type=int, default=3, help="runs of each speed-up case (best counts)")
     parser.add_argument("--json", help="also write the rows here")
     parser.add_argument("--run", nargs=3, type=int, metavar=("SIDE", "SECTIONS", "LEVELS"), help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
@@ -97,24 +100,29 @@ def main(argv=None):
     speedup = []
     if args.speedup:
         cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-        for jobs in (1, cores):
-            print(f"speed-up stack, {jobs} job(s) ...", file=sys.stderr, flush=True)
-            speedup.append(measured([__file__, "--run", "1024", str(args.speedup), "1", "--jobs", str(jobs)]))
-            speedup[-1]["jobs"] = jobs
+        for repeat in range(args.repeats):
+            for jobs in (1, cores):
+                print(f"speed-up stack, {jobs} job(s), run {repeat + 1} ...", file=sys.stderr, flush=True)
+                speedup.append(measured([__file__, "--run", "1024", str(args.speedup), "1", "--jobs", str(jobs)]))
+                speedup[-1]["jobs"] = jobs
     print(f"Machine: {machine()}; jobs: {args.jobs or 'one per core'}")
     if by_pixels:
         table("Pixels per section (9 sections, Chaikin, 3 levels):", by_pixels, "pixels")
     if by_sections:
         table("Sections (512 x 512, Chaikin, 2 levels):", by_sections, "sections")
     if speedup:
-        one, many = speedup
+        one = min((r for r in speedup if r["jobs"] == 1), key=lambda r: r["seconds"])
         print(f"\nSpeed-up on {one['sections']} sections of {one['grid'][0]} x {one['grid'][1]} "
-              f"(Chaikin, 1 level, {one['layers']} layers, {one['faces']:,} faces):\n")
-        print("| jobs | seconds (refine + mesh) | peak MB | speed-up |")
+              f"(Chaikin, 1 level, {one['layers']} layers, {one['faces']:,} faces), runs in turn:\n")
+        print("| jobs | seconds (refine + mesh) | peak MB | speed-up over the best 1-job run |")
         print("|---|---|---|---|")
         for r in speedup:
             print(f"| {r['jobs']} | {r['seconds']:.2f} ({r['refine_s']:.2f} + {r['mesh_s']:.2f}) | "
                   f"{r['peak_mb']:.0f} | {one['seconds'] / r['seconds']:.2f} |")
+        best = min((r for r in speedup if r["jobs"] != 1), key=lambda r: r["seconds"])
+        print(f"\nBest of each: {one['seconds']:.2f} s and {best['seconds']:.2f} s, speed-up "
+              f"{one['seconds'] / best['seconds']:.2f} (refine {one['refine_s'] / best['refine_s']:.2f}, "
+              f"mesh {one['mesh_s'] / best['mesh_s']:.2f})")
     if args.json:
         with open(args.json, "w") as f:
             json.dump({"machine": machine(), "pixels": by_pixels, "sections": by_sections, "speedup": speedup},
