@@ -2,9 +2,11 @@
 
 Marching cubes (scikit-image, Lewiner) runs in index space; vertices are
 then mapped to physical (x, y, z), the z through the true z of every layer,
-so uneven spacing comes out at the right heights. The result goes through
-manifold3d, which either certifies a closed 2-manifold or names what is
-wrong, and comes back as a trimesh.
+so uneven spacing comes out at the right heights. manifold3d certifies
+every slab's mesh where it was meshed (closed off by cones over its cut
+loops) and the weld checks the cuts, so the whole mesh is never held in
+manifold3d; if any of it fails, the welded mesh goes through manifold3d
+whole, which repairs what it can or names what is wrong.
 """
 
 import contextlib
