@@ -78,10 +78,11 @@ def mesh_stack(stack, *, jobs=None):
         work = len(plan) * grid.shape[0] * grid.shape[1]
         # One slab per task when tasks go out: results then come back one
         # slab at a time, and no worker holds more than one slab's mesh.
+        args = grid.spacing, padded_origin(grid), _far(grid)
         if len(workers.split(len(tasks), work)) > 1:
-            pieces = workers.map(_mesh_slab, tasks, grid.spacing, padded_origin(grid), _far(grid))
+            pieces = workers.map(_mesh_slab, tasks, *args)
         else:
-            pieces = [_mesh_slab(task, grid.spacing, padded_origin(grid), _far(grid)) for task in tasks]
+            pieces = [_mesh_slab(task, *args) for task in tasks]
         # Meshing is the last step that needs worker processes: let their
         # memory go before the largest step that follows.
         workers.release_processes()
@@ -299,12 +300,13 @@ def _certified(vertices, faces, pieces, outer, rise):
         if not _closes(vertices, piece, edges, rise):
             return False
         opened.append(edges)
-    keys = np.concatenate([e[:, 0] * n + e[:, 1] for e in opened])
-    own = outer[:, 0] * n + outer[:, 1]
-    inner = np.sort(keys[~_within(keys, own)])
-    if np.any(inner[1:] == inner[:-1]) or len(inner) != len(keys) - len(own):
+    edges = np.concatenate(opened)
+    keys = edges[:, 0] * n + edges[:, 1]
+    ordered = np.sort(keys)
+    if np.any(ordered[1:] == ordered[:-1]):  # an edge open in two pieces
         return False
-    return np.array_equal(inner, np.sort(inner % n * n + inner // n))
+    inner = edges[~_within(keys, outer[:, 0] * n + outer[:, 1])]
+    return len(inner) == len(edges) - len(outer) and _opposite(inner, inner, n)
 
 
 def _closes(vertices, faces, open_edges, rise):
@@ -339,9 +341,9 @@ def _cones(vertices, edges, first, rise):
     caps would need the loops triangulated, a third of the time of
     certifying the slab."""
     heads, tails = edges[:, 0], edges[:, 1]
-    if len(np.unique(heads)) != len(heads) or not np.array_equal(np.sort(heads), np.sort(tails)):
-        return None
     on_loops, head = np.unique(heads, return_inverse=True)
+    if len(on_loops) != len(heads) or not np.array_equal(on_loops, np.sort(tails)):
+        return None
     tail = np.searchsorted(on_loops, tails)
     graph = coo_matrix((np.ones(len(edges)), (head, tail)), shape=(len(on_loops), len(on_loops)))
     _, loop = connected_components(graph, directed=True, connection="weak")
