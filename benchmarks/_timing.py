@@ -24,7 +24,7 @@ def best_of(fn, repeats):
 TIMED_PART_DONE = "--timed part done--"
 
 
-def measured(args, *, poll=0.1):
+def measured(args, *, poll=0.1, memory=True):
     """Run ``python3 args...`` in a fresh process and measure it.
 
     The child prints JSON on its last line and ``TIMED_PART_DONE`` when the
@@ -35,7 +35,9 @@ def measured(args, *, poll=0.1):
     minus the child's size when it started timing (its imports and input).
     Reading smaps is not free: at 0.02 s it took ~40% of a core, enough to
     slow the measured run on a 2-core machine, so the default is 0.1 s.
-    Returns the child's JSON with ``peak_mb`` added.
+    Returns the child's JSON with ``peak_mb`` added, or without sampling at
+    all (``memory=False``: for times alone, as reading a process's smaps
+    also holds up its memory mappings while it reads).
     """
     import psutil
 
@@ -65,7 +67,7 @@ def measured(args, *, poll=0.1):
     sampler = None
     for line in child.stdout:
         line = line.rstrip("\n")
-        if line == "--timing starts--":
+        if line == "--timing starts--" and memory:
             state["base"] = tree_rss()
             sampler = threading.Thread(target=sample, daemon=True)
             sampler.start()
@@ -79,7 +81,8 @@ def measured(args, *, poll=0.1):
     if child.returncode:
         raise RuntimeError(f"{' '.join(args)} failed with exit code {child.returncode}")
     out = json.loads(lines[-1])
-    out["peak_mb"] = (state["peak"] - (state["base"] or 0)) / 2**20
+    if memory:
+        out["peak_mb"] = (state["peak"] - (state["base"] or 0)) / 2**20
     return out
 
 

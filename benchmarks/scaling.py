@@ -13,14 +13,18 @@ the job together, sampled) against the size of the float32 volume of the
 refined stack, which is never held (target: at most 2x that plus 300 MB).
 Last, the speed-up of all cores over one on the large stack (``--speedup``
 sections of 1024 x 1024, Chaikin, 1 level; target: at least 1.6 on two
-cores): one job and all cores in turn, ``--repeats`` times each, and the
-ratio of the best times (on a shared machine the same 2-job run took 30 s
-and 46 s within ten minutes; the best is the least disturbed).
+cores): one job held to one core (the serial reference), one job as it
+comes (manifold3d's own threads then use the other cores in part of the
+meshing), and all cores, in turn, ``--repeats`` times each, and the ratios
+of the best times (on a shared machine the same 2-job run took 30 s and
+46 s within ten minutes; the best is the least disturbed). These runs are
+timed without the memory sampler.
 """
 
 import argparse
 import json
 import os
+import statistics
 import sys
 import tempfile
 import time
@@ -33,7 +37,9 @@ sys.path.insert(0, HERE)
 from _timing import machine, measured, timing_done, timing_starts  # noqa: E402
 
 
-def run_one(side, sections, levels, jobs):
+def run_one(side, sections, levels, jobs, one_core=False):
+    if one_core:  # before manifold3d sizes its thread pool by the CPUs it may use
+        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
     import numpy as np
 
     from reconstruct import Grid, analytic
@@ -83,9 +89,10 @@ def main(argv=None):
     parser.add_argument("--repeats", type=int, default=3, help="runs of each speed-up case (best counts)")
     parser.add_argument("--json", help="also write the rows here")
     parser.add_argument("--run", nargs=3, type=int, metavar=("SIDE", "SECTIONS", "LEVELS"), help=argparse.SUPPRESS)
+    parser.add_argument("--one-core", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.run:
-        run_one(*args.run, args.jobs)
+        run_one(*args.run, args.jobs, args.one_core)
         return
     extra = ["--jobs", str(args.jobs)] if args.jobs else []
     by_pixels, by_sections = [], []
@@ -100,29 +107,41 @@ def main(argv=None):
     speedup = []
     if args.speedup:
         cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+        # One core (the reference), one job (manifold3d's own threads may
+        # still use the other cores), all cores: in turn, so that the
+        # machine's drift falls on all three alike.
+        kinds = [("1 core", 1, ["--one-core"]), ("1 job", 1, []), (f"{cores} jobs", cores, [])]
         for repeat in range(args.repeats):
-            for jobs in (1, cores):
-                print(f"speed-up stack, {jobs} job(s), run {repeat + 1} ...", file=sys.stderr, flush=True)
-                speedup.append(measured([__file__, "--run", "1024", str(args.speedup), "1", "--jobs", str(jobs)]))
-                speedup[-1]["jobs"] = jobs
+            for kind, jobs, flags in kinds:
+                print(f"speed-up stack, {kind}, run {repeat + 1} ...", file=sys.stderr, flush=True)
+                speedup.append(measured([__file__, "--run", "1024", str(args.speedup), "1", "--jobs", str(jobs),
+                                         *flags], memory=False))
+                speedup[-1]["kind"] = kind
     print(f"Machine: {machine()}; jobs: {args.jobs or 'one per core'}")
     if by_pixels:
         table("Pixels per section (9 sections, Chaikin, 3 levels):", by_pixels, "pixels")
     if by_sections:
         table("Sections (512 x 512, Chaikin, 2 levels):", by_sections, "sections")
     if speedup:
-        one = min((r for r in speedup if r["jobs"] == 1), key=lambda r: r["seconds"])
+        best = {kind: min((r for r in speedup if r["kind"] == kind), key=lambda r: r["seconds"]) for kind, *_ in kinds}
+        one, every = best["1 core"], best[kinds[-1][0]]
         print(f"\nSpeed-up on {one['sections']} sections of {one['grid'][0]} x {one['grid'][1]} "
               f"(Chaikin, 1 level, {one['layers']} layers, {one['faces']:,} faces), runs in turn:\n")
-        print("| jobs | seconds (refine + mesh) | peak MB | speed-up over the best 1-job run |")
-        print("|---|---|---|---|")
+        print("| run | seconds (refine + mesh) | speed-up over the best 1-core run |")
+        print("|---|---|---|")
         for r in speedup:
-            print(f"| {r['jobs']} | {r['seconds']:.2f} ({r['refine_s']:.2f} + {r['mesh_s']:.2f}) | "
-                  f"{r['peak_mb']:.0f} | {one['seconds'] / r['seconds']:.2f} |")
-        best = min((r for r in speedup if r["jobs"] != 1), key=lambda r: r["seconds"])
-        print(f"\nBest of each: {one['seconds']:.2f} s and {best['seconds']:.2f} s, speed-up "
-              f"{one['seconds'] / best['seconds']:.2f} (refine {one['refine_s'] / best['refine_s']:.2f}, "
-              f"mesh {one['mesh_s'] / best['mesh_s']:.2f})")
+            print(f"| {r['kind']} | {r['seconds']:.2f} ({r['refine_s']:.2f} + {r['mesh_s']:.2f}) | "
+                  f"{one['seconds'] / r['seconds']:.2f} |")
+        rounds = [speedup[k:k + len(kinds)] for k in range(0, len(speedup), len(kinds))]
+        for base in ("1 core", "1 job"):
+            ratios = sorted(next(r for r in rnd if r["kind"] == base)["seconds"] / rnd[-1]["seconds"] for rnd in rounds)
+            print(f"\n{kinds[-1][0]} over {base}, round by round: {', '.join(f'{x:.2f}' for x in ratios)} "
+                  f"(median {statistics.median(ratios):.2f})")
+        print(f"\nBest of each: 1 core {one['seconds']:.2f} s, 1 job {best['1 job']['seconds']:.2f} s, "
+              f"{kinds[-1][0]} {every['seconds']:.2f} s; speed-up over 1 core "
+              f"{one['seconds'] / every['seconds']:.2f} (refine {one['refine_s'] / every['refine_s']:.2f}, "
+              f"mesh {one['mesh_s'] / every['mesh_s']:.2f}), over 1 job "
+              f"{best['1 job']['seconds'] / every['seconds']:.2f}")
     if args.json:
         with open(args.json, "w") as f:
             json.dump({"machine": machine(), "pixels": by_pixels, "sections": by_sections, "speedup": speedup},

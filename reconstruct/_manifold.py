@@ -1,5 +1,7 @@
 """The one adapter to manifold3d: status values in, project exceptions out."""
 
+import os
+
 import manifold3d
 import numpy as np
 import trimesh
@@ -53,3 +55,24 @@ def to_trimesh(manifold):
 def volume(manifold):
     """Signed volume of a Manifold: negative when it is inside out."""
     return float(manifold.volume())
+
+
+def use_one_thread():
+    """Let manifold3d run on this process's thread alone.
+
+    manifold3d runs its larger steps on a thread pool (TBB's) sized, once,
+    by the CPUs the process may use when it first runs one. Local worker
+    processes, one per core, call this first: with a pool each, two
+    workers kept four threads busy on two cores, and each waited about an
+    eighth of its time for a core. So the pool is started while the process may
+    use one CPU, and then the process gets all of them back. Where the
+    pool already runs, this changes nothing.
+    """
+    if not hasattr(os, "sched_setaffinity"):
+        return
+    cpus = os.sched_getaffinity(0)
+    os.sched_setaffinity(0, {min(cpus)})
+    try:
+        manifold3d.Manifold.cube().num_vert()
+    finally:
+        os.sched_setaffinity(0, cpus)

@@ -15,8 +15,11 @@ depends on where it runs: a local run and a cluster run agree exactly.
 
 import concurrent.futures
 import gc
+import math
 import multiprocessing
 import os
+
+import numpy as np
 
 from .errors import InputError
 
@@ -84,13 +87,15 @@ class Workers:
 
     def map(self, fn, tasks, *args):
         """``[fn(task, *args) for task in tasks]``, in parallel when there is
-        more than one task."""
+        more than one task; bool arrays in the tasks and results (through
+        lists and tuples) travel as bits."""
         tasks = list(tasks)
         if len(tasks) <= 1:
             return [fn(task, *args) for task in tasks]
         executor = self._pool()
-        futures = [executor.submit(fn, task, *args) for task in tasks]
-        return [f.result() for f in futures]
+        call, args = _OnBits(fn), _to_bits(args, {})
+        futures = [executor.submit(call, _to_bits(task, {}), *args) for task in tasks]
+        return [_from_bits(f.result(), {}) for f in futures]
 
     def _pool(self):
         if self._given is not None:
@@ -101,7 +106,8 @@ class Workers:
             # twice), and they start at once.
             methods = multiprocessing.get_all_start_methods()
             context = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
-            self._processes = concurrent.futures.ProcessPoolExecutor(self.count, mp_context=context)
+            self._processes = concurrent.futures.ProcessPoolExecutor(self.count, mp_context=context,
+                                                                     initializer=_start_worker)
             if context.get_start_method() == "fork":
                 # Fork the workers now, with the garbage collector's view of
                 # the heap frozen: a worker's collections would otherwise
@@ -112,6 +118,65 @@ class Workers:
                 finally:
                     gc.unfreeze()
         return self._processes
+
+
+class _Bits:
+    """A bool array as it travels to and from a worker: its bits. That is
+    an eighth of the bytes to pickle, pipe and read: 100 masks of 1021²
+    took 0.5 s to come back from a local worker, 0.15 s as bits, packing
+    and unpacking included."""
+
+    __slots__ = ("shape", "bits")
+
+    def __init__(self, array):
+        self.shape = array.shape
+        self.bits = np.packbits(array, axis=None)
+
+    def array(self):
+        return np.unpackbits(self.bits, count=math.prod(self.shape)).reshape(self.shape).view(bool)
+
+
+def _to_bits(x, memo):
+    """``x`` with every bool array in it (through lists and plain tuples) as
+    _Bits; one array met twice is one _Bits (``memo``), so it arrives as
+    one array."""
+    if isinstance(x, np.ndarray) and x.dtype == bool and x.ndim:
+        if id(x) not in memo:
+            memo[id(x)] = _Bits(x)
+        return memo[id(x)]
+    if type(x) in (list, tuple):
+        return type(x)(_to_bits(v, memo) for v in x)
+    return x
+
+
+def _from_bits(x, memo):
+    """The inverse of :func:`_to_bits`."""
+    if isinstance(x, _Bits):
+        if id(x) not in memo:
+            memo[id(x)] = x.array()
+        return memo[id(x)]
+    if type(x) in (list, tuple):
+        return type(x)(_from_bits(v, memo) for v in x)
+    return x
+
+
+class _OnBits:
+    """A task function called on arrays sent as bits, its result sent back
+    the same way. It keeps the function's name (a Dask task's key)."""
+
+    def __init__(self, fn):
+        self.fn = fn
+        self.__name__ = getattr(fn, "__name__", "task")
+
+    def __call__(self, task, *args):
+        return _to_bits(self.fn(_from_bits(task, {}), *_from_bits(args, {})), {})
+
+
+def _start_worker():
+    # One thread per worker: the workers are already one per core.
+    from ._manifold import use_one_thread
+
+    use_one_thread()
 
 
 def _executor_size(executor):

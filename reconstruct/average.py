@@ -148,44 +148,100 @@ def directed_hausdorff(A, B):
     return _directed_kernel(A, B)
 
 
-def _average_pairs(sets, t, average=metric_average, workers=None):
+def _average_pairs(sets, t, average=metric_average):
     """``[average(sets[i], sets[i + 1], t)]`` for every consecutive pair.
 
     A pair of one set with itself (the padded ends of subdivision) gives
-    that set back. Metric averages of Sections share each set's boundary
-    model between its two pairs and run as tasks on ``workers`` (a
-    :class:`~reconstruct._workers.Workers`), cut the same way wherever they
-    run.
+    that set back.
     """
-    pairs = [i for i in range(len(sets) - 1) if sets[i] is not sets[i + 1]]
     out = list(sets[:-1])  # a set paired with itself is its own average
-    if pairs and average is metric_average and isinstance(sets[0], Section):
-        t = _check_weight(t)
-        first = sets[0]
-        for s in sets[1:]:
-            _check_same_kind(first, s, "metric_average")
-        # Runs of consecutive pairs, each one task (sharing models inside).
-        spans, start = [], pairs[0]
-        for a, b in zip(pairs, pairs[1:] + [None]):
-            if b != a + 1:
-                spans.append((start, a + 2))
-                start = b
-        tasks = []
-        for lo, hi in spans:
-            work = (hi - lo) * first.grid.shape[0] * first.grid.shape[1]
-            split = workers.split(hi - lo - 1, work) if workers is not None else [(0, hi - lo - 1)]
-            tasks += [(lo + a, lo + b + 1) for a, b in split]
-        if workers is not None:
-            Section._measure_edges(sets, workers)
-        run = workers.map if workers is not None else lambda fn, ts, *args: [fn(x, *args) for x in ts]
-        results = run(_average2d.metric_average_pairs, [[(s.mask, s._known_edge()) for s in sets[a:b]] for a, b in tasks],
-                      t, first.grid.spacing)
-        for (a, _), averages in zip(tasks, results):
-            for k, (mask, edge) in enumerate(averages):
-                out[a + k] = Section._wrap(mask, first.grid, edge)
-        return out
-    for i in pairs:
-        out[i] = average(sets[i], sets[i + 1], t)
+    for i in range(len(sets) - 1):
+        if sets[i] is not sets[i + 1]:
+            out[i] = average(sets[i], sets[i + 1], t)
+    return out
+
+
+def _metric_spline_step(sets, m, workers=None):
+    """One step of the degree-m spline scheme on Sections by metric
+    averages: the linear refinement ``F_0, F_0 ⊕ F_1, F_1, ...`` and then
+    m − 1 rounds of averaging consecutive pairs, all with weight 1/2
+    (:mod:`reconstruct.subdivision`); the 2n − m sets that come out.
+
+    The step runs as tasks on ``workers`` (a
+    :class:`~reconstruct._workers.Workers`), each task every round for one
+    span of the output, from the input sets that span needs: the sets
+    between the rounds stay in the task, neither sent back nor waited for.
+    Spans start at an input set, so for Chaikin no average is computed in
+    two tasks. A set paired with itself is its own average, and an input
+    set that comes out is the same object.
+    """
+    first = sets[0]
+    for s in sets[1:]:
+        _check_same_kind(first, s, "metric_average")
+    n = len(sets)
+    count = 2 * n - m
+    if count <= 0:
+        return []
+    # Identity classes: one number for one set object repeated.
+    ids = []
+    for i, s in enumerate(sets):
+        ids.append(ids[-1] if i and s is sets[i - 1] else i)
+    split = workers.split(count, n * first.grid.shape[0] * first.grid.shape[1]) if workers is not None else [(0, count)]
+    cuts = sorted({0, count} | {b - b % 2 for _, b in split[:-1]})
+    if workers is not None:
+        Section._measure_edges(sets, workers)
+    tasks = []
+    for p, q in zip(cuts, cuts[1:]):
+        lo, hi = p // 2, (q + m - 1) // 2 + 1  # the input sets of output positions [p, q)
+        tasks.append(([(s.mask, s._known_edge()) for s in sets[lo:hi]], p - 2 * lo, q - p, ids[lo:hi]))
+    run = workers.map if workers is not None else lambda fn, ts, *a: [fn(x, *a) for x in ts]
+    results = run(_metric_spline_span, tasks, m, first.grid.spacing)
+    out = []
+    for outputs in results:
+        made = {}
+        for key, value in outputs:
+            if key[0] == "in":
+                out.append(sets[key[1]])
+            else:
+                if key not in made:
+                    made[key] = Section._wrap(value[0], first.grid, value[1])
+                out.append(made[key])
+    return out
+
+
+def _metric_spline_span(task, m, spacing):
+    """Every round of one spline step for output positions ``[start,
+    start + length)`` of the task's input sets (see
+    :func:`_metric_spline_step`), as ``(key, (mask, edge) or None)``."""
+    items, start, length, ids = task
+    values = {("in", i): item for i, item in zip(ids, items)}
+    keys = [("in", i) for i in ids]
+    halves = _metric_round(values, keys, ("h",), spacing)
+    keys = [k for pair in zip(keys, halves) for k in pair] + keys[-1:]
+    keys = keys[start:start + length + m - 1]
+    for r in range(1, m):
+        keys = _metric_round(values, keys, ("r", r), spacing)
+        values = {k: values[k] for k in set(keys)}  # the sets of earlier rounds go
+    return [(k, None if k[0] == "in" else values[k]) for k in keys]
+
+
+def _metric_round(values, keys, tag, spacing):
+    """Averages of consecutive sets named by ``keys`` (a name repeated is
+    one set, its own average), added to ``values``; their names. Runs of
+    consecutive pairs go to the kernel together, which builds every set's
+    boundary model once for both of its pairs."""
+    out = [k if k == keys[j + 1] else tag + (keys[j], keys[j + 1]) for j, k in enumerate(keys[:-1])]
+    todo = [j for j, k in enumerate(out) if k not in values]
+    runs = []
+    for j in todo:
+        if runs and runs[-1][-1] == j - 1:
+            runs[-1].append(j)
+        else:
+            runs.append([j])
+    for run in runs:
+        averages = _average2d.metric_average_pairs([values[keys[j]] for j in run + [run[-1] + 1]], 0.5, spacing)
+        for j, value in zip(run, averages):
+            values[out[j]] = value
     return out
 
 

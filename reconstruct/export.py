@@ -1,5 +1,7 @@
 """Writing meshes and files: by suffix, atomically."""
 
+import collections
+import concurrent.futures
 import os
 import pathlib
 import tempfile
@@ -77,21 +79,56 @@ def mesh_bytes(mesh, suffix, *, name=None):
     return [data.encode() if isinstance(data, str) else data]
 
 
-#: Faces per chunk of a streamed STL file (about 50 MB while encoded).
+#: Faces per chunk of a streamed STL file (about 13 MB encoded, 50 MB
+#: while it is encoded).
 _STL_FACES_PER_CHUNK = 1 << 18
+
+#: Threads that encode STL chunks: numpy lets go of the GIL in most of the
+#: encoding's array steps (5 M faces: 1.9-2.0 s on one thread, 1.6-1.7 s
+#: on two).
+_STL_THREADS = min(4, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
 
 
 def _stl_chunks(mesh):
-    """Binary STL by trimesh's encoder, in chunks of faces: the header
-    (whose face count is the whole mesh's) and then the faces' records."""
-    faces = mesh.faces
+    """Binary STL in chunks of faces: the header (whose face count is the
+    whole mesh's) and then the faces' records, encoded by a few threads
+    while earlier chunks are written, at most one chunk ahead per thread."""
+    vertices, faces = np.asarray(mesh.vertices, dtype=np.float64), mesh.faces
     yield trimesh.exchange.stl.export_stl(trimesh.Trimesh())[:80] + np.array(len(faces), "<u4").tobytes()
-    # One part whose faces change, not one per chunk: a Trimesh holds
-    # reference cycles, so each would wait for the garbage collector.
-    part = trimesh.Trimesh(vertices=mesh.vertices, process=False)
-    for start in range(0, len(faces), _STL_FACES_PER_CHUNK):
-        part.faces = faces[start:start + _STL_FACES_PER_CHUNK]
-        yield trimesh.exchange.stl.export_stl(part)[84:]
+    starts = range(0, len(faces), _STL_FACES_PER_CHUNK)
+    if len(starts) <= 1 or _STL_THREADS == 1:
+        for start in starts:
+            yield _stl_records(vertices, faces[start:start + _STL_FACES_PER_CHUNK])
+        return
+    with concurrent.futures.ThreadPoolExecutor(_STL_THREADS) as pool:
+        pending = collections.deque()
+        for start in starts:
+            pending.append(pool.submit(_stl_records, vertices, faces[start:start + _STL_FACES_PER_CHUNK]))
+            if len(pending) > _STL_THREADS:
+                yield pending.popleft().result()
+        while pending:
+            yield pending.popleft().result()
+
+
+def _stl_records(vertices, faces):
+    """The binary STL records of faces: what trimesh's ``export_stl`` writes
+    for them (its dtype, its edge cross products, its unit normals with
+    zeros for degenerate faces), without a Trimesh, whose cache hashes the
+    vertices at every chunk, and without the BLAS product in trimesh's
+    normalisation (its threads would spin against the encoding threads):
+    the squared lengths are summed in the same order."""
+    triangles = vertices[faces]
+    crosses = trimesh.triangles.cross(triangles)
+    squares = crosses * crosses
+    norms = np.sqrt(squares[:, 0] + squares[:, 1] + squares[:, 2])
+    valid = norms > trimesh.util.TOL_ZERO
+    records = np.zeros(len(faces), dtype=trimesh.exchange.stl._stl_dtype)
+    if valid.all():
+        records["normals"] = crosses * (norms ** -1)[:, None]
+    else:
+        records["normals"][valid] = crosses[valid] * (norms[valid] ** -1)[:, None]
+    records["vertices"] = triangles
+    return records.tobytes()
 
 
 def _check_float32(mesh, where):

@@ -38,3 +38,52 @@ def test_weight_must_be_a_number():
 def test_unknown_set_type():
     with pytest.raises(TypeError, match="unsupported set type str"):
         metric_average("a", "b", 0.5)
+
+
+class _SerialWorkers:
+    """Cuts work like ``count`` workers and runs the tasks here, through the
+    same bits the local workers receive."""
+
+    def __init__(self, count):
+        from reconstruct._workers import Workers
+
+        self._cut = Workers(count)
+        self.count = count
+
+    def split(self, n, work):
+        from reconstruct import _workers
+
+        saved, _workers._LOCAL_WORK = _workers._LOCAL_WORK, 0
+        try:
+            return self._cut.split(n, work)
+        finally:
+            _workers._LOCAL_WORK = saved
+
+    def map(self, fn, tasks, *args):
+        from reconstruct._workers import _from_bits, _OnBits, _to_bits
+
+        return [_from_bits(_OnBits(fn)(_to_bits(t, {}), *_to_bits(args, {})), {}) for t in tasks]
+
+
+@pytest.mark.parametrize("m", [1, 2, 3, 4])
+@pytest.mark.parametrize("count", [1, 2, 3])
+def test_spline_step_in_spans_is_the_step_round_by_round(m, count):
+    """One step of the degree-m scheme on Sections, cut into spans that each
+    run every round, is the step computed round by round with one metric
+    average per pair, and a padded end set comes out as the same object."""
+    from _shapes import annulus
+
+    from reconstruct import Grid, Section
+    from reconstruct.average import _average_pairs, _metric_spline_step
+
+    grid = Grid.covering((-1, -1, 1, 1), 0.04)
+    shapes = [Section.from_geometry(annulus(0.1 + 0.06 * k, 0.5 + 0.1 * (k % 3)), grid) for k in range(5)]
+    sets = [shapes[0]] * (m - 1) + shapes + [shapes[-1]] * (m - 1)
+    reference = [f for pair in zip(sets, _average_pairs(sets, 0.5, metric_average)) for f in pair] + [sets[-1]]
+    for _ in range(m - 1):
+        reference = _average_pairs(reference, 0.5, metric_average)
+    spans = _metric_spline_step(sets, m, _SerialWorkers(count))
+    assert len(spans) == len(reference) == 2 * len(sets) - m
+    assert all(np.array_equal(a.mask, b.mask) for a, b in zip(spans, reference))
+    assert [a is b for a, b in zip(spans, spans[1:])] == [a is b for a, b in zip(reference, reference[1:])]
+    assert spans[0] is shapes[0] and spans[-1] is shapes[-1]

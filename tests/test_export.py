@@ -26,14 +26,25 @@ def test_round_trip(mesh, tmp_path, suffix):
         assert path.read_bytes()[:5] != b"solid"  # binary
 
 
+@pytest.mark.parametrize("threads", [1, 3])
 @pytest.mark.parametrize("faces", [0, 1, 99, 100, 1280])
-def test_stl_written_in_chunks_is_trimesh_s_stl(mesh, monkeypatch, tmp_path, faces):
+def test_stl_written_in_chunks_is_trimesh_s_stl(mesh, monkeypatch, tmp_path, faces, threads):
     monkeypatch.setattr(export, "_STL_FACES_PER_CHUNK", 100)
+    monkeypatch.setattr(export, "_STL_THREADS", threads)
     part = trimesh.Trimesh(vertices=mesh.vertices, faces=mesh.faces[:faces], process=False)
     chunks = list(mesh_bytes(part, ".stl"))
     assert len(chunks) == 1 + -(-faces // 100)
     assert b"".join(chunks) == part.export(file_type="stl")
     assert write_mesh(part, tmp_path / "m.stl").read_bytes() == part.export(file_type="stl")
+
+
+def test_stl_of_degenerate_faces_has_trimesh_s_zero_normals(mesh, monkeypatch):
+    monkeypatch.setattr(export, "_STL_FACES_PER_CHUNK", 7)
+    faces = mesh.faces[:20].copy()
+    faces[[3, 11, 12], 2] = faces[[3, 11, 12], 0]  # zero area
+    part = trimesh.Trimesh(vertices=mesh.vertices, faces=faces, process=False)
+    assert not part.face_normals[[3, 11, 12]].any()
+    assert b"".join(mesh_bytes(part, ".stl")) == part.export(file_type="stl")
 
 
 def test_writes_are_atomic_and_do_not_overwrite(mesh, tmp_path):

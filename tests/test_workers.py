@@ -98,6 +98,47 @@ def test_dask_cluster_gives_the_local_result(monkeypatch):
         assert remote.report["settings"]["workers"] == 2
         # the averages and the slabs ran as tasks, on both workers
         names = {t["key"].split("-")[0] for t in stream.data}
-        assert {"metric_average_pairs", "_mesh_slab"} <= names
+        assert {"_metric_spline_span", "_mesh_slab"} <= names
         assert len({t["worker"] for t in stream.data}) == 2
     _same(local, remote)
+
+
+def test_masks_travel_as_bits_and_come_back_the_same():
+    from reconstruct._workers import _Bits, _from_bits, _to_bits
+
+    rng = np.random.default_rng(3)
+    mask = rng.random((37, 29)) > 0.4
+    task = [(mask, 1.5), (mask, None), ("key", (rng.random((2, 2)) > 0.5, np.arange(3)))]
+    sent = _to_bits(task, {})
+    assert isinstance(sent[0][0], _Bits) and sent[0][0] is sent[1][0]  # one array, one _Bits
+    assert sent[0][0].bits.nbytes == -(-mask.size // 8)
+    back = _from_bits(sent, {})
+    assert back[0][0] is back[1][0] and back[0][0].dtype == bool and back[0][0].flags.c_contiguous
+    assert np.array_equal(back[0][0], mask) and np.array_equal(back[2][1][0], task[2][1][0])
+    assert back[0][1] == 1.5 and back[2][0] == "key" and back[2][1][1] is task[2][1][1]  # other values as they were
+
+
+def test_a_worker_runs_manifold3d_on_one_thread_and_keeps_every_cpu():
+    """In a fresh process, as in a new worker: after ``use_one_thread`` the
+    process may still use every CPU, and manifold3d's work on a large mesh
+    starts no thread."""
+    import os
+    import subprocess
+    import sys
+
+    if not hasattr(os, "sched_getaffinity") or not os.path.isdir("/proc/self/task"):
+        pytest.skip("no CPU affinity or thread list here")
+    code = """
+import os, numpy as np, trimesh, manifold3d
+from reconstruct._manifold import use_one_thread
+cpus = os.sched_getaffinity(0)
+use_one_thread()
+assert os.sched_getaffinity(0) == cpus, "affinity not restored"
+threads = len(os.listdir("/proc/self/task"))
+m = trimesh.creation.icosphere(subdivisions=6)
+mesh = manifold3d.Mesh(vert_properties=m.vertices.astype(np.float32), tri_verts=m.faces.astype(np.uint32))
+assert manifold3d.Manifold(mesh).volume() > 4
+print(threads, len(os.listdir("/proc/self/task")))
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out[0] == out[1]
