@@ -161,6 +161,12 @@ def _average_pairs(sets, t, average=metric_average):
     return out
 
 
+#: Output sets per task of a spline step (even, so that spans start at an
+#: input set): a set at a cut has its boundary model built in both tasks,
+#: 2-3 % more work for Chaikin, and tasks enough for workers to share.
+_SPAN = 16
+
+
 def _metric_spline_step(sets, m, workers=None):
     """One step of the degree-m spline scheme on Sections by metric
     averages: the linear refinement ``F_0, F_0 ⊕ F_1, F_1, ...`` and then
@@ -169,11 +175,12 @@ def _metric_spline_step(sets, m, workers=None):
 
     The step runs as tasks on ``workers`` (a
     :class:`~reconstruct._workers.Workers`), each task every round for one
-    span of the output, from the input sets that span needs: the sets
-    between the rounds stay in the task, neither sent back nor waited for.
-    Spans start at an input set, so for Chaikin no average is computed in
-    two tasks. A set paired with itself is its own average, and an input
-    set that comes out is the same object.
+    span of ``_SPAN`` output sets, from the input sets that span needs: the
+    sets between the rounds stay in the task, neither sent back nor waited
+    for. The spans are the same however many workers there are, so the
+    result is too. Spans start at an input set, so for Chaikin no average
+    is computed in two tasks. A set paired with itself is its own average,
+    and an input set that comes out is the same object.
     """
     first = sets[0]
     for s in sets[1:]:
@@ -186,15 +193,21 @@ def _metric_spline_step(sets, m, workers=None):
     ids = []
     for i, s in enumerate(sets):
         ids.append(ids[-1] if i and s is sets[i - 1] else i)
-    split = workers.split(count, n * first.grid.shape[0] * first.grid.shape[1]) if workers is not None else [(0, count)]
-    cuts = sorted({0, count} | {b - b % 2 for _, b in split[:-1]})
+    # Spans of a fixed length, wherever and on however many workers they
+    # run: a set's boundary model is built on the box of its neighbours in
+    # the span, and ties between equidistant nearest points can fall the
+    # other way on another box, so cuts that moved with the number of
+    # workers moved pixels too (1-2 pixels in up to 7 of 48 layers).
+    cuts = list(range(0, count, _SPAN)) + [count]
     if workers is not None:
         Section._measure_edges(sets, workers)
     tasks = []
     for p, q in zip(cuts, cuts[1:]):
         lo, hi = p // 2, (q + m - 1) // 2 + 1  # the input sets of output positions [p, q)
         tasks.append(([(s.mask, s._known_edge()) for s in sets[lo:hi]], p - 2 * lo, q - p, ids[lo:hi]))
-    run = workers.map if workers is not None else lambda fn, ts, *a: [fn(x, *a) for x in ts]
+    work = n * first.grid.shape[0] * first.grid.shape[1]
+    parallel = workers is not None and len(workers.split(len(tasks), work)) > 1
+    run = workers.map if parallel else lambda fn, ts, *a: [fn(x, *a) for x in ts]
     results = run(_metric_spline_span, tasks, m, first.grid.spacing)
     out = []
     for outputs in results:

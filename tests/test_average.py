@@ -87,3 +87,23 @@ def test_spline_step_in_spans_is_the_step_round_by_round(m, count):
     assert all(np.array_equal(a.mask, b.mask) for a, b in zip(spans, reference))
     assert [a is b for a, b in zip(spans, spans[1:])] == [a is b for a, b in zip(reference, reference[1:])]
     assert spans[0] is shapes[0] and spans[-1] is shapes[-1]
+
+
+def test_spline_steps_do_not_depend_on_the_number_of_workers():
+    """The bundled shell without its section 5, where cuts that followed the
+    number of workers moved 1-2 pixels in 6 of 48 layers (ties between
+    equidistant nearest points on a different box)."""
+    import pathlib
+
+    from reconstruct.read import read_input
+    from reconstruct.stack import SliceStack
+    from reconstruct.subdivision import refine_run
+
+    path = pathlib.Path(__file__).parent.parent / "sample_data" / "shell.json"
+    stack = next(iter(read_input(path, pixel_size=0.005).stacks.values()))
+    keep = [2, 3, 4, 6, 7, 8]
+    sub = SliceStack(stack.z[keep], [stack.sections[k] for k in keep])
+    results = [refine_run(sub.z, list(sub.sections), 2, 3, workers=w)[1] for w in (None, _SerialWorkers(2), _SerialWorkers(5))]
+    assert len(results[0]) == 48
+    for other in results[1:]:
+        assert all(np.array_equal(a.mask, b.mask) for a, b in zip(results[0], other))
