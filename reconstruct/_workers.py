@@ -9,8 +9,9 @@ few thousand boundary pixels at a time (on the shell, two threads ran the
 averages 1.1-1.3x faster than one, two processes 1.5-1.7x).
 
 Every task is a pure function of plain arrays, so a task gives the same
-result wherever it runs, and the way the work is cut into tasks never
-depends on where it runs: a local run and a cluster run agree exactly.
+result wherever it runs, and the way the work is cut into tasks depends
+neither on where it runs nor on how many workers there are: a local run
+on any number of cores and a cluster run agree exactly.
 """
 
 import concurrent.futures
