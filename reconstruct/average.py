@@ -163,7 +163,9 @@ def _average_pairs(sets, t, average=metric_average):
 
 #: Output sets per task of a spline step (even, so that spans start at an
 #: input set): a set at a cut has its boundary model built in both tasks,
-#: 2-3 % more work for Chaikin, and tasks enough for workers to share.
+#: about 2 more model builds per 25 for Chaikin (refine of 51 sections of
+#: 1021² at one job: 23.1-25.4 s against 21.6-24.0 s as one span, within
+#: this machine's noise), and tasks enough for workers to share.
 _SPAN = 16
 
 
