@@ -95,14 +95,9 @@ def _stl_chunks(mesh):
     while earlier chunks are written, at most one chunk ahead per thread."""
     vertices, faces = np.asarray(mesh.vertices, dtype=np.float64), mesh.faces
     yield trimesh.exchange.stl.export_stl(trimesh.Trimesh())[:80] + np.array(len(faces), "<u4").tobytes()
-    starts = range(0, len(faces), _STL_FACES_PER_CHUNK)
-    if len(starts) <= 1 or _STL_THREADS == 1:
-        for start in starts:
-            yield _stl_records(vertices, faces[start:start + _STL_FACES_PER_CHUNK])
-        return
     with concurrent.futures.ThreadPoolExecutor(_STL_THREADS) as pool:
         pending = collections.deque()
-        for start in starts:
+        for start in range(0, len(faces), _STL_FACES_PER_CHUNK):
             pending.append(pool.submit(_stl_records, vertices, faces[start:start + _STL_FACES_PER_CHUNK]))
             if len(pending) > _STL_THREADS:
                 yield pending.popleft().result()
