@@ -8,6 +8,11 @@ import trimesh
 
 from .errors import MeshError
 
+#: What manifold3d raises for a mesh it rejects (4.x); 3.x raises nothing.
+_MANIFOLD_ERRORS = tuple(
+    e for e in (getattr(manifold3d, "ManifoldError", None),) if isinstance(e, type)
+)
+
 
 def to_manifold(vertices, faces, *, merge=False):
     """A manifold3d Manifold of a triangle mesh, or MeshError naming the status.
@@ -30,8 +35,15 @@ def to_manifold(vertices, faces, *, merge=False):
     )
     if merge:
         mesh.merge()
-    manifold = manifold3d.Manifold(mesh)
-    status = manifold.status()
+    # manifold3d 3.x reports a rejected mesh in ``status()``; 4.x raises
+    # ``ManifoldError`` carrying the same enum in ``code``. Both end here.
+    try:
+        manifold = manifold3d.Manifold(mesh)
+        status = manifold.status()
+    except _MANIFOLD_ERRORS as exc:
+        status = getattr(exc, "code", None)
+        name = getattr(status, "name", None) or str(exc) or type(exc).__name__
+        raise MeshError(f"manifold3d rejected the mesh: {name}", status=name) from None
     if status != manifold3d.Error.NoError:
         raise MeshError(f"manifold3d rejected the mesh: {status.name}", status=status.name)
     if manifold.is_empty():

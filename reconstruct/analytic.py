@@ -34,6 +34,7 @@ class _Shape:
     name = ""
     z_range = (0.0, 1.0)
     bounds = (-1.0, -1.0, 1.0, 1.0)  # (xmin, ymin, xmax, ymax) of every section
+    spacing = 0.125  # the slice spacing of ``reconstruct sample`` unless told
 
     def section(self, z):
         """The exact section at z as a shapely geometry (empty outside the range)."""
@@ -62,7 +63,8 @@ class _Shape:
         lo, hi = self.z_range
         n = int(round((hi - lo) / spacing))
         if n < 1 or not math.isclose(lo + n * spacing, hi, rel_tol=0, abs_tol=1e-9 * (hi - lo)):
-            raise InputError(f"{self.name}: spacing {spacing!r} does not divide the range [{lo}, {hi}]")
+            raise InputError(f"{self.name}: spacing {spacing!r} does not divide the range [{lo}, {hi}] "
+                             f"(e.g. {self.spacing!r} does)")
         return np.linspace(lo, hi, n + 1)
 
     def stack(self, spacing, pixel_size=None, *, grid=None):
@@ -167,6 +169,7 @@ class FlatTorus(_Shape):
     major, minor = 0.6, 0.25
     z_range = (-0.25, 0.25)
     bounds = (-0.85, -0.85, 0.85, 0.85)
+    spacing = 0.0625
 
     def section(self, z):
         self._check(z)
@@ -192,6 +195,7 @@ class TwoBalls(_Shape):
     radius, offset = 0.6, 0.5
     z_range = (-0.6, 0.6)
     bounds = (-1.1, -0.6, 1.1, 0.6)
+    spacing = 0.1
 
     def section(self, z):
         self._check(z)

@@ -10,6 +10,7 @@ import json
 import math
 import os
 import pathlib
+import re
 import sys
 import time
 import warnings
@@ -102,31 +103,47 @@ class _NoStatus:
         return False
 
 
+def _memory_need(args, grid, n_sections):
+    """Peak bytes to mesh ``n_sections`` on ``grid`` (see BYTES_PER_VOXEL)."""
+    if args.z_step is None:
+        refined = (n_sections - 1) * 2 ** args.levels + 3
+    else:
+        refined = n_sections * 2 ** args.levels + 3  # a bound: z_step is checked after reading
+    return BYTES_PER_VOXEL * refined * (grid.shape[0] + 2) * (grid.shape[1] + 2), refined
+
+
 def _read(args, progress):
     from .read import read_input
 
-    def check_grid(grid, n_sections):
-        if args.z_step is None:
-            refined = (n_sections - 1) * 2 ** args.levels + 3
-        else:
-            refined = n_sections * 2 ** args.levels + 3  # a bound: z_step is checked after reading
-        need = BYTES_PER_VOXEL * refined * (grid.shape[0] + 2) * (grid.shape[1] + 2)
+    def check_grid(grid, n_sections, name):
+        need, refined = _memory_need(args, grid, n_sections)
         if need > args.max_memory:
             px = max(grid.spacing)
             fit = px * math.sqrt(need / args.max_memory) * 1.05
             raise ReconstructError(
-                f"{args.input}: the grid ({grid.shape[0]} x {grid.shape[1]} pixels of {px:g}, about {refined} "
-                f"refined sections) needs about {_human(need)}, over the memory limit of {_human(args.max_memory)}; "
-                f"pixel size {fit:.3g} would fit (or raise --max-memory)")
+                f"{args.input}: {name}: the grid ({grid.shape[0]} x {grid.shape[1]} pixels of {px:g}, about "
+                f"{refined} refined sections) needs about {_human(need)}, over the memory limit of "
+                f"{_human(args.max_memory)}; pixel size {fit:.3g} would fit (or raise --max-memory)")
+
+    # Structures are meshed one after another, so each may use the whole limit.
+    def fits(grid, n_sections):
+        return _memory_need(args, grid, n_sections)[0] <= args.max_memory
 
     with progress.stage(f"reading {args.input}"):
         inp = read_input(args.input, pixel_size=args.pixel_size, z_spacing=args.z_spacing,
                          pixel_spacing=args.pixel_spacing, label=args.label, roi=args.roi, repair=args.repair,
-                         check_grid=check_grid)
-    for stack in inp.stacks.values():
-        check_grid(stack.grid, len(stack))
+                         check_grid=check_grid, fits=fits)
+    if not inp.stacks:
+        raise ReconstructError(f"{args.input}: no structure can be meshed (" + "; ".join(
+            f"{r['name']}: {r['reason']}" for r in inp.rois) + ")")
+    if inp.pixel_size is None:  # masks: their pixels are given
+        for name, stack in inp.stacks.items():
+            check_grid(stack.grid, len(stack), name)
     if inp.pixel_size_default:
-        progress.note(f"pixel size {inp.pixel_size:g} {inp.units} (derived from the data; set it with --pixel-size)")
+        sizes = sorted(set(inp.pixel_sizes.values()))
+        what = f"{sizes[0]:g}" if len(sizes) == 1 else ", ".join(f"{n} {v:g}" for n, v in inp.pixel_sizes.items())
+        progress.note(f"pixel size {what} {inp.units}".rstrip() + " (chosen from the data and the memory limit; "
+                      "set it with --pixel-size)")
     for note in inp.notes:
         progress.note(note)
     return inp
@@ -169,7 +186,8 @@ def _outputs_for(name, path, many):
     path = pathlib.Path(path)
     if not many:
         return path
-    return path.with_name(f"{path.stem}-{name}{path.suffix}")
+    safe = re.sub(r"[^\w.+-]+", "_", name).strip("_")  # ROI names hold spaces and slashes
+    return path.with_name(f"{path.stem}-{safe}{path.suffix}")
 
 
 def _check_outputs(paths, inputs, force):
@@ -184,8 +202,9 @@ def _check_outputs(paths, inputs, force):
 
 
 def _cmd_mesh(args):
-    from .export import MESH_FORMATS, mesh_bytes, write_bytes
+    from .export import MESH_FORMATS, check_stored_mesh, mesh_bytes, write_bytes
     from .pipeline import reconstruct
+    from .report import genus_counts
     from .slicejson import stack_to_slice_json
 
     progress = _Progress(args.quiet)
@@ -214,6 +233,8 @@ def _cmd_mesh(args):
                                             smooth=args.smooth, decimate=args.decimate, jobs=args.workers)
             except MeshError as exc:
                 raise ReconstructError(f"{args.input}: no usable mesh from {name}: {exc}") from None
+            except ReconstructError as exc:  # the library's word on a stack that read: name the file
+                raise ReconstructError(f"{args.input}: {name}: {exc}") from None
     if one_glb:
         import trimesh
 
@@ -221,12 +242,14 @@ def _cmd_mesh(args):
         for name, r in results.items():
             scene.add_geometry(r.mesh, node_name=name, geom_name=name)
         planned[out] = mesh_bytes(scene, ".glb", name=out)
+        meshes = {out}
     else:
         for name, r in results.items():
             for target in [out, *getattr(args, "also", [])]:
                 target = pathlib.Path(target)
                 path = _outputs_for(name, target, many)
                 planned[path] = mesh_bytes(r.mesh, target.suffix, name=path)
+        meshes = set(planned)
     if args.report:
         report_path = pathlib.Path(args.report)
         json_bytes, html_bytes = _evaluated_report(args, inp, results, progress)
@@ -240,14 +263,20 @@ def _cmd_mesh(args):
             planned[_outputs_for(name, args.sections_out, many)] = (json.dumps(doc) + "\n").encode()
     _check_outputs(planned, [args.input], args.force)
     for path, data in planned.items():
-        write_bytes(path, data, overwrite=args.force)
+        # A mesh file is read back as stored before it takes its name:
+        # "watertight" below is said of the file, not of the mesh in memory.
+        check = None
+        if path in meshes:
+            def check(tmp, path=path):
+                check_stored_mesh(tmp, path.suffix, name=path)
+        write_bytes(path, data, overwrite=args.force, check=check)
     elapsed = time.perf_counter() - started
     for name, r in results.items():
         m = r.report["mesh"]
         target = out if one_glb else _outputs_for(name, out, many)
         units = f" {inp.units}^3" if inp.units else ""
         print(f"{target}: {m['faces']} faces, watertight: {m['watertight']}, volume {m['volume']:.6g}{units}, "
-              f"{m['components']} component(s), genus {', '.join(str(c['genus']) for c in m['per_component'])}")
+              f"{m['components']} component(s): {genus_counts(m['per_component'])}")
     extra = [str(p) for p in planned if p != out]
     if extra:
         print("also wrote " + ", ".join(extra))
@@ -261,15 +290,26 @@ def _cmd_info(args):
     inp = read_input(args.input, pixel_size=args.pixel_size, z_spacing=args.z_spacing,
                      pixel_spacing=args.pixel_spacing, label=args.label, roi=args.roi, repair=args.repair)
     info = {"input": str(args.input), "kind": inp.kind, "units": inp.units, "pixel_size": inp.pixel_size,
-            "structures_in_file": inp.names, "notes": inp.notes, "structures": summary(inp)}
+            "pixel_sizes": inp.pixel_sizes, "structures_in_file": inp.names, "rois": inp.rois, "notes": inp.notes,
+            "structures": summary(inp)}
     if args.json:
         print(json.dumps(info, indent=2))
         return 0
     print(f"{args.input}: {inp.kind}" + (f", units {inp.units}" if inp.units else ""))
-    if inp.names:
+    if inp.rois:
+        print(f"  {len(inp.rois)} ROIs:")
+        print(f"    {'number':>6}  {'name':<20} {'type':<12} {'contours':>8} {'planes':>6}  {'z range':<21} meshable")
+        for r in inp.rois:
+            z = "" if r["z_range"] is None else f"{r['z_range'][0]:g} to {r['z_range'][1]:g}"
+            print(f"    {r['number']:>6}  {r['name']:<20} {r['type'] or '-':<12} {r['contours']:>8} {r['sections']:>6}  "
+                  f"{z:<21} " + ("yes" if r["meshable"] else f"no: {r['reason']}"))
+    elif inp.names:
         print(f"  structures in the file: {', '.join(inp.names)}")
     if inp.pixel_size is not None:
-        print(f"  rasterised at pixel size {inp.pixel_size:g}" + (" (derived from the data)" if inp.pixel_size_default else ""))
+        sizes = sorted(set(inp.pixel_sizes.values()))
+        print("  rasterised at pixel size " + (f"{sizes[0]:g}" if len(sizes) == 1 else
+                                               ", ".join(f"{n} {v:g}" for n, v in inp.pixel_sizes.items()))
+              + (" (derived from the data)" if inp.pixel_size_default else ""))
     for note in inp.notes:
         print(f"  note: {note}")
     for s in info["structures"]:
@@ -326,6 +366,7 @@ def _cmd_sample(args):
 
     sh = shape(args.name)
     lo, hi = sh.z_range
+    args.spacing = args.spacing or sh.spacing
     z = sh.z_samples(args.spacing)
     tolerance = args.pixel_size / 20  # polygons far finer than the pixels they will be read at
     items = [(float(v), sh.section(float(v)).simplify(tolerance)) for v in z]
@@ -413,6 +454,8 @@ def _cmd_compare(args):
                     results[key] = reconstruct(stack, scheme=scheme, levels=args.levels, jobs=args.workers)
                 except MeshError as exc:
                     raise ReconstructError(f"{args.input}: no usable mesh from {name} with {scheme}: {exc}") from None
+                except ReconstructError as exc:
+                    raise ReconstructError(f"{args.input}: {name} with {scheme}: {exc}") from None
             stacks[key] = stack
 
     def table(doc):
@@ -444,11 +487,18 @@ def _cmd_compare(args):
     return 0
 
 
+SCHEMES_HELP = ("linear, chaikin, bspline<m> (e.g. bspline3; metric-average subdivision), sdf (signed-distance "
+                "blend, the usual baseline), spline-rows or holder-rows (1D interpolation row by row)")
+LEVELS_HELP = "refinement levels: each doubles the sections between two inputs (0 to 8, default 3)"
+MEMORY_HELP = (f"memory for one structure's volume (default {DEFAULT_MAX_MEMORY}): a default pixel size is "
+               "coarsened to fit it, and a pixel size you set that does not fit is refused")
+
 EPILOG = """examples:
   reconstruct demo                                  the main job on the bundled sample
   reconstruct mesh sample_data/shell.json -o shell.stl --report out/report.json
   reconstruct info sample_data/masks
   reconstruct sample twoballs -o twoballs.json && reconstruct compare twoballs.json
+  reconstruct mesh plan.dcm -o plan.glb             every structure of an RTSTRUCT, one node each
   reconstruct convergence ball --spacings 0.5,0.25,0.125
 """
 
@@ -489,7 +539,9 @@ def _input_options(p):
     p.add_argument("--z-spacing", type=_positive(float), help="section spacing for masks without a manifest")
     p.add_argument("--pixel-spacing", type=_positive(float), help="pixel size for masks without a manifest")
     p.add_argument("--label", type=int, help="pick one label of a label image")
-    p.add_argument("--roi", help="pick one structure of an RTSTRUCT (list them with 'reconstruct info')")
+    p.add_argument("--roi", action="append", metavar="NAME",
+                   help="one structure of an RTSTRUCT; give it again for more (default: every ROI with closed "
+                        "planar contours in two planes or more; list them with 'reconstruct info')")
     p.add_argument("--repair", action="store_true", help="repair self-intersecting rings with shapely's make_valid")
 
 
@@ -512,9 +564,8 @@ def build_parser():
     _input_options(mesh)
     _worker_options(mesh)
     mesh.add_argument("-o", "--output", required=True, help="mesh file: .stl, .glb, .ply or .obj")
-    mesh.add_argument("--scheme", default="chaikin",
-                      help="linear, chaikin (default), bspline<m> (e.g. bspline3), sdf, spline-rows or holder-rows")
-    mesh.add_argument("--levels", type=_levels, default=3, help="refinement levels (default 3)")
+    mesh.add_argument("--scheme", default="chaikin", help=f"{SCHEMES_HELP} (default chaikin)")
+    mesh.add_argument("--levels", type=_levels, default=3, help=LEVELS_HELP)
     mesh.add_argument("--z-step", type=_positive(float), help="mesh the refined object every DZ instead")
     mesh.add_argument("--smooth", choices=("taubin", "sinc"), help="smooth the mesh (volume kept within 1%%)")
     mesh.add_argument("--decimate", type=_positive(int), metavar="FACES", help="reduce to about this many faces")
@@ -523,8 +574,7 @@ def build_parser():
     mesh.add_argument("--sections-out", help="write the refined sections as slice JSON here")
     mesh.add_argument("--force", action="store_true", help="overwrite existing output files")
     mesh.add_argument("--quiet", action="store_true", help="no progress on stderr")
-    mesh.add_argument("--max-memory", type=_parse_memory, default=_parse_memory(DEFAULT_MAX_MEMORY),
-                      help=f"refuse grids that would need more (default {DEFAULT_MAX_MEMORY})")
+    mesh.add_argument("--max-memory", type=_parse_memory, default=_parse_memory(DEFAULT_MAX_MEMORY), help=MEMORY_HELP)
     mesh.set_defaults(run=_cmd_mesh)
 
     info = sub.add_parser(
@@ -545,7 +595,9 @@ def build_parser():
                "  reconstruct sample twoballs -o twoballs.json --spacing 0.1")
     sample.add_argument("name", help="shell, ball, torus or twoballs")
     sample.add_argument("-o", "--output", required=True, help="slice JSON file")
-    sample.add_argument("--spacing", type=_positive(float), default=0.125, help="slice spacing (default 0.125)")
+    sample.add_argument("--spacing", type=_positive(float),
+                        help="slice spacing; it must divide the shape's z range (default: 0.125, 0.0625 for the "
+                             "torus, 0.1 for twoballs)")
     sample.add_argument("--pixel-size", type=_positive(float), default=0.005,
                         help="the pixel size the sections are meant for (polygons are kept 20 times finer)")
     sample.add_argument("--force", action="store_true", help="overwrite an existing file")
@@ -561,12 +613,13 @@ def build_parser():
                "  reconstruct convergence shell --spacings 0.25,0.125,0.0625 -o shell-convergence.png")
     conv.add_argument("name", help="shell, ball, torus or twoballs")
     conv.add_argument("--spacings", default="0.5,0.25,0.125", help="comma-separated slice spacings")
-    conv.add_argument("--scheme", default="chaikin")
-    conv.add_argument("--levels", type=_levels, default=3)
-    conv.add_argument("--pixel-size", type=_positive(float), default=0.005)
+    conv.add_argument("--scheme", default="chaikin", help=f"{SCHEMES_HELP} (default chaikin)")
+    conv.add_argument("--levels", type=_levels, default=3, help=LEVELS_HELP)
+    conv.add_argument("--pixel-size", type=_positive(float), default=0.005,
+                      help="the pixel size the exact sections are rasterised at (default 0.005)")
     conv.add_argument("-o", "--output", default="convergence.png", help="the plot (default convergence.png)")
     conv.add_argument("--force", action="store_true", help="overwrite an existing plot")
-    conv.add_argument("--quiet", action="store_true")
+    conv.add_argument("--quiet", action="store_true", help="no progress on stderr")
     conv.set_defaults(run=_cmd_convergence)
 
     compare = sub.add_parser(
@@ -577,13 +630,16 @@ def build_parser():
         epilog="examples:\n  reconstruct compare shell.json --schemes chaikin,linear,sdf --report out/compare.json")
     _input_options(compare)
     _worker_options(compare)
-    compare.add_argument("--schemes", default="chaikin,linear,sdf")
-    compare.add_argument("--levels", type=_levels, default=3)
+    compare.add_argument("--schemes", default="chaikin,linear,sdf",
+                         help=f"comma-separated schemes, each one of: {SCHEMES_HELP} (default chaikin,linear,sdf)")
+    compare.add_argument("--levels", type=_levels, default=3, help=LEVELS_HELP)
     compare.add_argument("--truth", help="compare with this analytic shape (default: the file's metadata)")
-    compare.add_argument("--report", default="compare/report.json", help="JSON; the HTML page goes beside it")
-    compare.add_argument("--force", action="store_true")
-    compare.add_argument("--quiet", action="store_true")
-    compare.add_argument("--max-memory", type=_parse_memory, default=_parse_memory(DEFAULT_MAX_MEMORY))
+    compare.add_argument("--report", default="compare/report.json",
+                         help="JSON; the HTML page goes beside it (default compare/report.json)")
+    compare.add_argument("--force", action="store_true", help="overwrite existing report files")
+    compare.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    compare.add_argument("--max-memory", type=_parse_memory, default=_parse_memory(DEFAULT_MAX_MEMORY),
+                         help=MEMORY_HELP)
     compare.set_defaults(run=_cmd_compare)
 
     shape = sub.add_parser(

@@ -5,24 +5,27 @@ import concurrent.futures
 import os
 import pathlib
 import tempfile
+import warnings
 
 import numpy as np
 import trimesh
 
 from .errors import InputError
 
-__all__ = ["MESH_FORMATS", "write_mesh", "write_bytes"]
+__all__ = ["MESH_FORMATS", "write_mesh", "write_bytes", "check_stored_mesh"]
 
 #: File suffix -> trimesh export type. STL is binary.
 MESH_FORMATS = {".stl": "stl", ".glb": "glb", ".ply": "ply", ".obj": "obj"}
 
 
-def write_bytes(path, data, *, overwrite=False):
+def write_bytes(path, data, *, overwrite=False, check=None):
     """Write ``data`` (bytes, or an iterable of bytes written in turn) to
     ``path`` atomically: a temporary file, then a rename.
 
     A failure part-way never leaves a half-written file, and an existing
-    file is only replaced when ``overwrite`` is true.
+    file is only replaced when ``overwrite`` is true. ``check``, if given,
+    is called with the temporary file's path once it is complete and
+    before the rename; an exception from it leaves nothing behind.
     """
     path = pathlib.Path(path)
     if path.exists() and not overwrite:
@@ -33,6 +36,8 @@ def write_bytes(path, data, *, overwrite=False):
         with os.fdopen(fd, "wb") as f:
             for chunk in [data] if isinstance(data, (bytes, bytearray, memoryview)) else data:
                 f.write(chunk)
+        if check is not None:
+            check(tmp)
         os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes it private; a written file is not
         os.replace(tmp, path)
     except BaseException:
@@ -173,9 +178,126 @@ def write_mesh(mesh, path, *, overwrite=False):
     Returns
     -------
     pathlib.Path
+
+    Raises
+    ------
+    InputError
+        If the file would not read back closed (:func:`check_stored_mesh`);
+        nothing is written then.
     """
     path = pathlib.Path(path)
-    return write_bytes(path, mesh_bytes(mesh, path.suffix, name=path), overwrite=overwrite)
+    return write_bytes(path, mesh_bytes(mesh, path.suffix, name=path), overwrite=overwrite,
+                       check=lambda tmp: check_stored_mesh(tmp, path.suffix, name=path))
+
+
+def check_stored_mesh(path, suffix, *, name=None):
+    """Read a written mesh file back as its format stores it and refuse it
+    unless every body is closed and consistently oriented outwards.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The file to read (for example the temporary file that
+        :func:`write_bytes` hands to its ``check``).
+    suffix : str
+        Its format, as a file suffix.
+    name : str, optional
+        The file as the user knows it, to start the message.
+
+    Raises
+    ------
+    InputError
+        If a body has an edge without exactly one opposite twin, a face
+        whose corners coincide, or a volume that is not positive. STL
+        stores bare float32 triangles, which readers join by position, so
+        its corners are joined bit for bit first; the indexed formats are
+        checked as indexed.
+
+    Notes
+    -----
+    This check is made on the file, not on the mesh in memory: the mesh
+    was certified by manifold3d before, and this makes sure that what a
+    reader gets is still closed, whatever happened in between (rounding
+    to 32-bit floats, an encoder, a library's version).
+    """
+    kind = MESH_FORMATS.get(pathlib.Path(f"x{suffix}").suffix.lower())
+    where = f"{name or path}: "
+    if kind == "stl":
+        records = np.fromfile(path, dtype=trimesh.exchange.stl._stl_dtype, offset=84)
+        corners = np.ascontiguousarray(records["vertices"].reshape(-1, 3))
+        del records
+        faces = _join_positions(corners).reshape(-1, 3)
+        bodies = [(corners, np.arange(len(corners)).reshape(-1, 3), faces)]
+    else:
+        loaded = trimesh.load(str(path), file_type=kind, process=False)
+        meshes = loaded.geometry.values() if isinstance(loaded, trimesh.Scene) else [loaded]
+        bodies = []
+        for m in meshes:
+            v = np.asarray(m.vertices, dtype=np.float32)
+            bodies.append((v, np.asarray(m.faces), np.asarray(m.faces)))
+    problems = (_open_or_inverted(*body) for body in bodies)
+    problem = next((p for p in problems if p), "") or _trimesh_reads_open(path, kind)
+    if problem:
+        raise InputError(
+            f"{where}the mesh as written in 32-bit floats reads back {problem}; nothing was written (coordinates "
+            "far from the origin for the mesh's detail lose it there: shift or rescale the input's coordinates)")
+
+
+def _trimesh_reads_open(path, kind):
+    """What trimesh, the reader most Python users load a mesh with, finds
+    wrong with the file, or "". It joins STL corners by position to a
+    fixed tolerance, which fails where that tolerance is below the
+    spacing of 32-bit floats; the exact check above does not see that."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # its rounding overflows there, which is what this finds
+        loaded = trimesh.load(str(path), file_type=kind)
+        for m in loaded.geometry.values() if isinstance(loaded, trimesh.Scene) else [loaded]:
+            if not m.is_watertight:
+                return "open to trimesh (its corners do not join up)"
+            if not m.is_winding_consistent:
+                return "with inconsistent winding to trimesh"
+    return ""
+
+
+def _join_positions(v):
+    """Index of each row of ``v`` (N, 3) float32 among its distinct rows,
+    bit for bit (as STL readers join corners)."""
+    bits = v.view(np.uint32).astype(np.uint64)
+    mixed = (bits[:, 0] * np.uint64(0x9E3779B97F4A7C15)) ^ (bits[:, 1] * np.uint64(0xC2B2AE3D27D4EB4F)) \
+        ^ (bits[:, 2] * np.uint64(0x165667B19E3779F9))
+    keys, first, inverse = np.unique(mixed, return_index=True, return_inverse=True)
+    if np.array_equal(v[first[inverse]].view(np.uint32), v.view(np.uint32)):
+        return inverse
+    # A hash shared by distinct rows: join by the rows themselves.
+    return np.unique(np.ascontiguousarray(v).view(np.dtype((np.void, 12))).ravel(), return_inverse=True)[1]
+
+
+def _open_or_inverted(vertices, corner_faces, faces):
+    """What is wrong with a body, in words, or "" if it is closed, each edge
+    paired with one opposite twin, and of positive volume. ``faces`` index
+    the joined vertices, ``corner_faces`` the positions in ``vertices``."""
+    if len(faces) == 0:
+        return "empty"
+    f = faces.astype(np.int64)
+    if ((f[:, 0] == f[:, 1]) | (f[:, 1] == f[:, 2]) | (f[:, 2] == f[:, 0])).any():
+        n = int(((f[:, 0] == f[:, 1]) | (f[:, 1] == f[:, 2]) | (f[:, 2] == f[:, 0])).sum())
+        return f"with {n} faces collapsed to a line or a point"
+    n = int(f.max()) + 1
+    heads, tails = f.ravel(), f[:, [1, 2, 0]].ravel()
+    directed = np.sort(heads * n + tails)
+    if (directed[1:] == directed[:-1]).any():
+        return "with edges used twice in one direction (not oriented or not manifold)"
+    reverse = tails * n + heads
+    at = np.searchsorted(directed, reverse).clip(max=len(directed) - 1)
+    unpaired = int((directed[at] != reverse).sum())
+    if unpaired:
+        return f"open ({unpaired} edges without an opposite twin)"
+    v = np.asarray(vertices, dtype=np.float64)
+    t = (v - v[0])[corner_faces]  # about a vertex of the body: far from the origin, products cancel
+    volume = np.einsum("ij,ij->i", t[:, 0], np.cross(t[:, 1], t[:, 2])).sum() / 6
+    if not volume > 0:
+        return f"inside out (volume {volume:.3g})"
+    return ""
 
 
 def read_mesh(path):

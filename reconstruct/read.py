@@ -44,7 +44,8 @@ class Input:
     Attributes
     ----------
     stacks : dict of str -> SliceStack
-        One stack per structure (one, unless the input holds several labels).
+        One stack per structure (one, unless the input holds several labels
+        or ROIs; none for an RTSTRUCT none of whose ROIs can be meshed).
     units : str
     source : str
         The path as given.
@@ -60,6 +61,13 @@ class Input:
         Things the reader did that the user should know (repairs, choices).
     names : list of str
         Every structure in the file (ROIs or labels), picked or not.
+    pixel_sizes : dict of str -> float
+        The pixel size of each structure's grid (polygon inputs).
+    rois : list of dict
+        For an RTSTRUCT, every ROI: ``name``, ``number``, ``type`` (its
+        interpreted type), ``contours``, ``skipped`` (counts of contours
+        that are not closed planar, by type), ``sections``, ``z_range``,
+        ``meshable`` and, if not, the ``reason``.
     """
 
     stacks: dict
@@ -71,33 +79,42 @@ class Input:
     pixel_size_default: bool = False
     notes: list = field(default_factory=list)
     names: list = field(default_factory=list)
+    pixel_sizes: dict = field(default_factory=dict)
+    rois: list = field(default_factory=list)
 
 
 def read_input(path, *, pixel_size=None, grid=None, z_spacing=None, pixel_spacing=None, label=None, roi=None,
-               repair=False, check_grid=None):
+               repair=False, check_grid=None, fits=None):
     """Read slices from a file or folder.
 
     Parameters
     ----------
     path : str or path-like
     pixel_size : float, optional
-        Pixel size for polygon inputs; by default about 1/400 of the larger
-        extent of the sections, rounded to 1, 2 or 5 times a power of ten.
+        Pixel size for polygon inputs. By default each structure gets
+        about 1/400 of the larger extent of its sections, rounded to 1, 2
+        or 5 times a power of ten, and coarser such steps while ``fits``
+        says no (each choice is in ``notes``).
     grid : Grid, optional
         Rasterise polygon inputs on exactly this grid instead.
     z_spacing, pixel_spacing : float, optional
         Section spacing and pixel size for masks without a manifest.
     label : int, optional
         Pick one label of a label image.
-    roi : str, optional
-        Pick one structure of an RTSTRUCT.
+    roi : str or list of str, optional
+        The structures of an RTSTRUCT to read; by default every ROI that
+        has closed planar contours in two planes or more (the others are
+        listed in ``rois`` and ``notes``).
     repair : bool, optional
         Repair self-intersecting rings with shapely's ``make_valid`` (and
         say so in ``notes``) instead of refusing them.
     check_grid : callable, optional
-        ``check_grid(grid, n_sections)``, called before polygons are
-        rasterised (and for masks, after reading), to refuse grids too
-        large for memory.
+        ``check_grid(grid, n_sections, name)``, called before polygons are
+        rasterised at a pixel size the caller set (and, by the caller, for
+        masks), to refuse grids too large for memory by raising.
+    fits : callable, optional
+        ``fits(grid, n_sections) -> bool``: whether a default grid may be
+        used; a coarser pixel is tried until it does.
 
     Returns
     -------
@@ -109,7 +126,7 @@ def read_input(path, *, pixel_size=None, grid=None, z_spacing=None, pixel_spacin
     if p.is_dir():
         return _read_mask_folder(p, path, z_spacing, pixel_spacing, label)
     suffix = p.suffix.lower()
-    polygon_opts = dict(pixel_size=pixel_size, grid=grid, check_grid=check_grid)
+    polygon_opts = dict(pixel_size=pixel_size, grid=grid, check_grid=check_grid, fits=fits)
     if suffix == ".json":
         return _polygons_input(path, "slice JSON", *_slice_json(p, path, repair), **polygon_opts)
     if suffix == ".geojson":
@@ -141,7 +158,7 @@ def _reason(exc):
 def _slice_json(p, source, repair):
     notes = []
     units, metadata, items = parse_slice_json(_read_text(p, source), source, repair=repair, notes=notes)
-    return items, units, metadata, notes, []
+    return {pathlib.Path(source).stem: items}, units, metadata, notes, []
 
 
 def _geojson(p, source, repair):
@@ -179,52 +196,122 @@ def _geojson(p, source, repair):
     if not by_z:
         raise InputError(f"{source}: no features")
     items = [(z, shapely.union_all(by_z[z])) for z in sorted(by_z)]
-    return items, doc.get("units", ""), {}, notes, []
+    return {pathlib.Path(source).stem: items}, doc.get("units", ""), {}, notes, []
 
 
 def _rtstruct(p, source, roi):
     import pydicom
+    from pydicom.errors import InvalidDicomError
 
+    notes = []
     try:
-        ds = pydicom.dcmread(str(p))
+        try:
+            ds = pydicom.dcmread(str(p))
+        except InvalidDicomError:
+            # Older systems write the data set without the preamble and file
+            # meta header; pydicom reads those when forced.
+            ds = pydicom.dcmread(str(p), force=True)
+            notes.append("the file has no DICOM file meta header; read as a bare data set")
+        modality = getattr(ds, "Modality", None)
     except Exception as exc:  # pydicom raises many kinds
-        raise InputError(f"{source}: not a readable DICOM file ({exc})") from None
-    if getattr(ds, "Modality", None) != "RTSTRUCT":
-        raise InputError(f"{source}: DICOM modality is {getattr(ds, 'Modality', 'missing')!r}, not RTSTRUCT")
-    names = {int(r.ROINumber): str(r.ROIName) for r in getattr(ds, "StructureSetROISequence", [])}
-    if not names:
+        raise InputError(f"{source}: not a readable DICOM file ({_one_line(exc)})") from None
+    if modality != "RTSTRUCT":
+        raise InputError(f"{source}: DICOM modality is {modality or 'missing'!r}, not RTSTRUCT")
+    try:
+        catalogue, contours = _rtstruct_catalogue(ds, source)
+    except (AttributeError, TypeError, ValueError, KeyError) as exc:
+        raise InputError(f"{source}: malformed RTSTRUCT ({_one_line(exc)})") from None
+    if not catalogue:
         raise InputError(f"{source}: the RTSTRUCT has no structures")
-    listing = ", ".join(sorted(names.values()))
+    by_name = {r["name"]: r for r in catalogue}
+    listing = ", ".join(r["name"] for r in catalogue)
     if roi is None:
-        if len(names) > 1:
-            raise InputError(f"{source}: several structures; pick one with --roi (ROIs: {listing})")
-        roi = next(iter(names.values()))
-    number = next((n for n, name in names.items() if name == roi), None)
-    if number is None:
-        raise InputError(f"{source}: no ROI named {roi!r} (ROIs: {listing})")
-    by_z = {}
-    for rc in getattr(ds, "ROIContourSequence", []):
-        if int(rc.ReferencedROINumber) != number:
-            continue
-        for k, c in enumerate(getattr(rc, "ContourSequence", [])):
-            data = np.asarray(c.ContourData, dtype=np.float64).reshape(-1, 3)
-            where = f"{source}: ROI {roi!r}, contour {k}"
-            if not np.isfinite(data).all():
-                raise InputError(f"{where}: coordinates must be finite")
+        picked = [r["name"] for r in catalogue if r["meshable"]]  # may be none: the Input then lists them
+    else:
+        picked = [roi] if isinstance(roi, str) else list(dict.fromkeys(roi))
+        for name in picked:
+            if name not in by_name:
+                raise InputError(f"{source}: no ROI named {name!r} (ROIs: {listing})")
+            if not by_name[name]["meshable"]:
+                raise InputError(f"{source}: ROI {name!r} cannot be meshed: {by_name[name]['reason']}")
+    for r in catalogue:
+        if r["skipped"] and r["meshable"]:
+            notes.append(f"ROI {r['name']!r}: skipped " + ", ".join(f"{n} {t} contour(s)" for t, n in r["skipped"].items())
+                         + " (only CLOSED_PLANAR contours are areas)")
+        if roi is None and not r["meshable"]:
+            notes.append(f"ROI {r['name']!r} is not meshed: {r['reason']}")
+    structures = {}
+    for name in picked:
+        by_z = {}
+        for k, c in contours[by_name[name]["number"]]:
+            where = f"{source}: ROI {name!r}, contour {k}"
+            data = _contour_points(c, where)
             if np.ptp(data[:, 2]) > 1e-3:
                 raise InputError(f"{where}: the contour is not planar in z")
             z = round(float(data[0, 2]), 4)
-            ring = polygon_geometry(data[:, :2], [], f"{where} (z = {z!r})")
-            by_z.setdefault(z, []).append(ring)
-    if not by_z:
-        raise InputError(f"{source}: ROI {roi!r} has no contours")
-    items = []
-    for z in sorted(by_z):
-        geom = shapely.Polygon()
-        for ring in by_z[z]:  # even-odd: a contour inside another is a hole
-            geom = geom.symmetric_difference(ring)
-        items.append((z, geom))
-    return items, "mm", {"roi": roi}, [], sorted(names.values())
+            by_z.setdefault(z, []).append(polygon_geometry(data[:, :2], [], f"{where} (z = {z!r})"))
+        items = []
+        for z in sorted(by_z):
+            geom = shapely.Polygon()
+            for ring in by_z[z]:  # even-odd: a contour inside another is a hole
+                geom = geom.symmetric_difference(ring)
+            items.append((z, geom))
+        structures[name] = items
+    metadata = {"roi": picked[0]} if len(picked) == 1 else {}
+    return structures, "mm", metadata, notes, [r["name"] for r in catalogue], catalogue
+
+
+def _one_line(exc):
+    return " ".join(str(exc).split()) or type(exc).__name__
+
+
+def _contour_points(c, where):
+    try:
+        data = np.asarray(c.ContourData, dtype=np.float64).reshape(-1, 3)
+    except (AttributeError, TypeError, ValueError):
+        raise InputError(f"{where}: ContourData must be x, y, z triples") from None
+    if not np.isfinite(data).all():
+        raise InputError(f"{where}: coordinates must be finite")
+    return data
+
+
+def _rtstruct_catalogue(ds, source):
+    """Every ROI of the structure set, meshable or not, and each ROI
+    number's closed planar contours as (index in its sequence, contour)."""
+    kinds = {int(o.ReferencedROINumber): str(getattr(o, "RTROIInterpretedType", "") or "")
+             for o in getattr(ds, "RTROIObservationsSequence", [])}
+    contours, skipped, zs, counts = {}, {}, {}, {}
+    for rc in getattr(ds, "ROIContourSequence", []):
+        number = int(rc.ReferencedROINumber)
+        for k, c in enumerate(getattr(rc, "ContourSequence", None) or []):
+            counts[number] = counts.get(number, 0) + 1
+            kind = str(getattr(c, "ContourGeometricType", "CLOSED_PLANAR") or "CLOSED_PLANAR").upper()
+            if kind != "CLOSED_PLANAR":
+                skipped.setdefault(number, {}).setdefault(kind, 0)
+                skipped[number][kind] += 1
+                continue
+            contours.setdefault(number, []).append((k, c))
+            data = _contour_points(c, f"{source}: ROI {number}, contour {k}")
+            if len(data):
+                zs.setdefault(number, set()).add(round(float(data[0, 2]), 4))
+    catalogue = []
+    for r in getattr(ds, "StructureSetROISequence", []):
+        number = int(r.ROINumber)
+        z = sorted(zs.get(number, ()))
+        if not counts.get(number):
+            reason = "no contours"
+        elif not z:
+            reason = "no closed planar contours (" + ", ".join(skipped.get(number, {})) + " only)"
+        elif len(z) < 2:
+            reason = f"contours in one plane only (z = {z[0]:g}): a single section has no thickness"
+        else:
+            reason = ""
+        catalogue.append({"name": str(r.ROIName), "number": number, "type": kinds.get(number, ""),
+                          "contours": counts.get(number, 0), "skipped": skipped.get(number, {}),
+                          "sections": len(z), "z_range": [z[0], z[-1]] if z else None,
+                          "meshable": not reason, "reason": reason})
+    contours.update({n: [] for n in (r["number"] for r in catalogue) if n not in contours})
+    return catalogue, contours
 
 
 def default_pixel_size(bounds, cells=400):
@@ -241,26 +328,51 @@ def default_pixel_size(bounds, cells=400):
     return power
 
 
-def _polygons_input(source, kind, items, units, metadata, notes, names, *, pixel_size, grid, check_grid):
-    geoms = [g for _, g in items if not g.is_empty]
-    if not geoms:
-        raise InputError(f"{source}: every section is empty; there is nothing to reconstruct")
-    bounds = shapely.union_all(geoms).bounds
-    chosen_default = False
-    if grid is None:
-        if pixel_size is None:
-            pixel_size, chosen_default = default_pixel_size(bounds), True
-        pixel_size = float(pixel_size)
-        if not (math.isfinite(pixel_size) and pixel_size > 0):
-            raise InputError(f"{source}: pixel size must be a positive number, got {pixel_size!r}")
-        grid = Grid.covering(bounds, pixel_size)
-    else:
-        pixel_size = max(grid.spacing)
-    if check_grid is not None:
-        check_grid(grid, len(items))
-    stack = SliceStack([z for z, _ in items], [Section.from_geometry(g, grid) for _, g in items])
-    name = metadata.get("roi") or pathlib.Path(source).stem
-    return Input({name: stack}, units, str(source), kind, metadata, pixel_size, chosen_default, notes, names)
+def _coarser(pixel_size):
+    """The next of 1, 2, 5 x 10^k above ``pixel_size``."""
+    power = 10.0 ** math.floor(math.log10(pixel_size) + 1e-9)
+    for step in (2, 5, 10):
+        if step * power > pixel_size * (1 + 1e-9):
+            return step * power
+    return 10 * power
+
+
+def _polygons_input(source, kind, structures, units, metadata, notes, names, catalogue=None, *, pixel_size, grid,
+                    check_grid, fits):
+    """Rasterise each structure's ``[(z, geometry), ...]`` on a grid of its own."""
+    stacks, sizes, coarsened = {}, {}, {}
+    for name, items in structures.items():
+        geoms = [g for _, g in items if not g.is_empty]
+        if not geoms:
+            raise InputError(f"{source}: {name}: every section is empty; there is nothing to reconstruct"
+                             if len(structures) > 1 else
+                             f"{source}: every section is empty; there is nothing to reconstruct")
+        bounds = shapely.union_all(geoms).bounds
+        if grid is not None:
+            g = grid
+        elif pixel_size is not None:
+            size = float(pixel_size)
+            if not (math.isfinite(size) and size > 0):
+                raise InputError(f"{source}: pixel size must be a positive number, got {pixel_size!r}")
+            g = Grid.covering(bounds, size)
+        else:
+            size = first = default_pixel_size(bounds)
+            g = Grid.covering(bounds, size)
+            while fits is not None and not fits(g, len(items)):
+                size = _coarser(size)
+                g = Grid.covering(bounds, size)
+            if size != first:
+                coarsened[name] = (first, size)
+        if check_grid is not None and (grid is not None or pixel_size is not None):
+            check_grid(g, len(items), name)
+        stacks[name] = SliceStack([z for z, _ in items], [Section.from_geometry(geom, g) for _, geom in items])
+        sizes[name] = float(max(g.spacing))
+    for name, (first, size) in coarsened.items():
+        notes.append(f"{name}: pixel size {size:g} {units}".rstrip() + f", the finest that fits the memory limit "
+                     f"(the data's default {first:g} would not)")
+    chosen_default = grid is None and pixel_size is None
+    return Input(stacks, units, str(source), kind, metadata, min(sizes.values(), default=None), chosen_default,
+                 notes, names, sizes, catalogue or [])
 
 
 # --- masks ------------------------------------------------------------------------

@@ -154,8 +154,7 @@ def mesh_render(mesh, truth=None):
         plotter.add_mesh(poly, color="#d8c69a", smooth_shading=True)
     plotter.set_background("white")
     plotter.view_isometric()
-    plotter.reset_camera()
-    plotter.camera.zoom(1.25)
+    plotter.reset_camera()  # frames the bounding sphere: the whole object, whatever its shape
     img = plotter.screenshot(return_img=True)
     plotter.close()
     plt = _plt()
@@ -221,6 +220,20 @@ def _fmt(v):
     return str(v)
 
 
+#: Components listed one by one in a report; the rest are counted by genus.
+_LARGEST = 5
+
+
+def genus_counts(per_component):
+    """``"9 of genus 0, 1 of genus 14"``: a mesh's components counted by
+    genus (the per-component list of :func:`reconstruct.mesh.mesh_figures`,
+    which may hold hundreds)."""
+    counts = {}
+    for c in per_component:
+        counts[c["genus"]] = counts.get(c["genus"], 0) + 1
+    return ", ".join(f"{n} of genus {g}" for g, n in sorted(counts.items())) or "none"
+
+
 def _structure_html(name, ev, images):
     rec = ev["reconstruction"]
     m = rec["mesh"]
@@ -228,8 +241,9 @@ def _structure_html(name, ev, images):
     parts.append(_table([
         ["faces", m["faces"]], ["vertices", m["vertices"]], ["watertight", m["watertight"]],
         ["volume", m["volume"]], ["surface area", m["area"]], ["components", m["components"]],
-        ["genus per component", ", ".join(str(c["genus"]) for c in m["per_component"])],
-        ["Euler characteristic per component", ", ".join(str(c["euler"]) for c in m["per_component"])],
+        ["components by genus", genus_counts(m["per_component"])],
+        [f"largest {min(len(m['per_component']), _LARGEST)} (volume, genus, Euler characteristic)",
+         "; ".join(f"{c['volume']:.4g}, genus {c['genus']}, χ {c['euler']}" for c in m["per_component"][:_LARGEST])],
         ["bounding box", " .. ".join(", ".join(f"{v:.4g}" for v in b) for b in m["bounds"])],
     ], ["mesh", "value"]))
     t = dict(rec["timings"])

@@ -120,6 +120,7 @@ class Section:
         x, y = grid.to_xy(np.arange(rows.start, rows.stop)[:, None], np.arange(cols.start, cols.stop)[None, :])
         shapely.prepare(geom)
         mask[rows, cols] = shapely.intersects_xy(geom, x, y)
+        geom = _keep_small_parts(mask, geom, grid)
         out = cls._wrap(mask, grid)
         out._polygon = geom
         return out
@@ -271,6 +272,38 @@ def _nest_rings(rings, tolerance):
             holes[o].append(rings[k])
     parts = sorted((shapely.Polygon(rings[k], h) for k, h in holes.items()), key=lambda p: -p.area)
     return parts[0] if len(parts) == 1 else shapely.MultiPolygon(parts)
+
+
+def _keep_small_parts(mask, geom, grid):
+    """Give every part of ``geom`` that covers no pixel centre its nearest
+    pixel, in ``mask`` (in place), so that no part of a section vanishes
+    at one pixel size and not at another. Returns the geometry the mask
+    now samples: ``geom`` with those pixels' cells added, so that the
+    boundary depths measured from it stay those of a polygon holding
+    every pixel centre of the mask."""
+    parts = shapely.get_parts(geom)
+    if len(parts) == 1 and mask.any():
+        return geom
+    cells = []
+    for part in parts:
+        x0, y0, x1, y1 = part.bounds
+        i0, j0 = grid.to_index(x0, y0)
+        i1, j1 = grid.to_index(x1, y1)
+        r0, r1 = max(0, int(np.ceil(i0))), min(grid.shape[0] - 1, int(np.floor(i1)))
+        c0, c1 = max(0, int(np.ceil(j0))), min(grid.shape[1] - 1, int(np.floor(j1)))
+        if r0 <= r1 and c0 <= c1:
+            x, y = grid.to_xy(np.arange(r0, r1 + 1)[:, None], np.arange(c0, c1 + 1)[None, :])
+            if (mask[r0:r1 + 1, c0:c1 + 1] & shapely.intersects_xy(part, x, y)).any():
+                continue
+        px, py = shapely.get_coordinates(part.point_on_surface())[0]
+        i, j = grid.to_index(px, py)
+        i = min(max(int(round(float(i))), 0), grid.shape[0] - 1)
+        j = min(max(int(round(float(j))), 0), grid.shape[1] - 1)
+        mask[i, j] = True
+        cx, cy = grid.to_xy(i, j)
+        hy, hx = grid.spacing[0] / 2, grid.spacing[1] / 2
+        cells.append(shapely.box(float(cx) - hx, float(cy) - hy, float(cx) + hx, float(cy) + hy))
+    return shapely.union_all([geom, *cells]) if cells else geom
 
 
 def _polygon_edge(mask, polygon, grid):

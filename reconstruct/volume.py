@@ -101,8 +101,10 @@ def layer_plan(stack):
         plan += [(i, float(stack.z[i])) for i in range(start, stop)]
         plan.append((None, float(stack.z[stop - 1])))
     if not plan:
-        raise MeshError("every run of sections is a single section, which has no thickness; there is nothing "
-                        "to mesh", status="Empty")
+        lone = ", ".join(f"section {a} (z = {float(stack.z[a]):g})" for a, _ in runs[:5]) + (
+            f" and {len(runs) - 5} more" if len(runs) > 5 else "")
+        raise MeshError(f"every run of sections is a single section, which has no thickness ({lone}); there is "
+                        "nothing to mesh", status="Empty")
     return plan
 
 

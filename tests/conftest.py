@@ -12,8 +12,10 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 SAMPLES = ROOT / "sample_data"
 
 
-def make_rtstruct(path, rois):
-    """Write a minimal DICOM RTSTRUCT: ``rois`` maps a name to [(z, [rings])]."""
+def make_rtstruct(path, rois, *, points=(), bare=False):
+    """Write a minimal DICOM RTSTRUCT: ``rois`` maps a name to [(z, [rings])];
+    ``points`` names ROIs of one POINT contour each (isocentres); ``bare``
+    writes the data set alone (no preamble, no file meta)."""
     from pydicom.dataset import Dataset, FileMetaDataset
     from pydicom.sequence import Sequence
     from pydicom.uid import ExplicitVRLittleEndian, generate_uid
@@ -47,7 +49,30 @@ def make_rtstruct(path, rois):
                 items.append(c)
         rc.ContourSequence = Sequence(items)
         contours.append(rc)
+    for number, name in enumerate(points, start=len(rois) + 1):
+        roi = Dataset()
+        roi.ROINumber = number
+        roi.ROIName = name
+        structures.append(roi)
+        c = Dataset()
+        c.ContourGeometricType = "POINT"
+        c.NumberOfContourPoints = 1
+        c.ContourData = [1.0, 2.0, 3.0]
+        rc = Dataset()
+        rc.ReferencedROINumber = number
+        rc.ContourSequence = Sequence([c])
+        contours.append(rc)
     ds.StructureSetROISequence = Sequence(structures)
     ds.ROIContourSequence = Sequence(contours)
-    ds.save_as(str(path), enforce_file_format=True)
+    if not bare:
+        ds.save_as(str(path), enforce_file_format=True)
+    else:
+        from pydicom.filebase import DicomFileLike
+        from pydicom.filewriter import write_dataset
+
+        del ds.file_meta
+        with open(path, "wb") as raw:  # what older systems write: the bare data set
+            f = DicomFileLike(raw)
+            f.is_little_endian, f.is_implicit_VR = True, True
+            write_dataset(f, ds)
     return path

@@ -3,6 +3,7 @@
 import copy
 import hashlib
 import json
+import pathlib
 import re
 import subprocess
 import sys
@@ -342,3 +343,143 @@ def test_unreachable_scheduler_is_one_line(capsys, tmp_path):
     assert code == 1 and not out.exists()
     assert len(err.strip().splitlines()) == 1
     assert re.match(r"reconstruct: error: --scheduler tcp://127\.0\.0\.1:9: cannot connect", err)
+
+
+# --- random multi-part stacks: tiny and far-apart parts at random pixel sizes -------------
+
+_PART = st.tuples(st.floats(-6, 6), st.floats(-6, 6), st.floats(-2.5, 0.5), st.integers(3, 12))  # x, y, log10 r, sides
+
+
+def _polygon_part(x, y, log_r, sides):
+    r = 10.0 ** log_r
+    return [[x + r * np.cos(2 * np.pi * k / sides), y + r * np.sin(2 * np.pi * k / sides)] for k in range(sides)]
+
+
+@settings(max_examples=int(__import__("os").environ.get("MULTIPART", 100)), deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+@given(sections=st.lists(st.lists(_PART, min_size=0, max_size=4), min_size=1, max_size=10),
+       pixel=st.sampled_from([0.05, 0.1, 0.15, 0.17, 0.2, 0.25, 0.4]),
+       scheme=st.sampled_from(["chaikin", "linear", "sdf"]))
+def test_random_multi_part_stacks_never_fail_internally(sections, pixel, scheme, tmp_path_factory, capsys):
+    """Success or one clean line naming the file, whatever the parts: a stack that reads is never an internal error."""
+    from shapely.geometry import Polygon
+
+    slices = []
+    for k, parts in enumerate(sections):
+        polys = [Polygon(_polygon_part(*p)) for p in parts]
+        kept = []  # the parts of one section must not overlap (a slice file's polygons are disjoint)
+        for poly in polys:
+            if all(poly.distance(q) > 0 for q in kept):
+                kept.append(poly)
+        slices.append({"z": 0.7 * k, "polygons": [{"exterior": [list(c) for c in q.exterior.coords]} for q in kept]})
+    folder = tmp_path_factory.mktemp("parts")
+    src = folder / "parts.json"
+    src.write_text(json.dumps({"units": "mm", "slices": slices}))
+    out = folder / "out.stl"
+    code, stdout, err = run(["mesh", src, "-o", out, "--pixel-size", pixel, "--levels", "1", "--scheme", scheme,
+                             "--quiet", "--jobs", "1"], capsys)
+    assert code in (0, 1), err
+    assert "Traceback" not in err and "internal error" not in err, err
+    if code == 1:
+        assert len(err.strip().splitlines()) == 1 and str(src) in err and not out.exists(), err
+    else:
+        assert "watertight: True" in stdout and read_mesh(out).is_watertight
+
+
+# --- the README's examples, as written -----------------------------------------------------
+
+def _readme_block(heading, language=""):
+    text = (ROOT / "README.md").read_text()
+    return re.search(rf"## {heading}.*?```{language}\n(.*?)```", text, re.S).group(1)
+
+
+README_USE = [line for line in _readme_block("Use").splitlines() if line.strip()]
+
+
+def _plan(path):
+    """The RTSTRUCT the README calls plan.dcm: two closed ROIs and a point."""
+    from shapely.geometry import Point
+
+    ptv = [(z, [Point(0, 0).buffer(8 - abs(z)).exterior]) for z in (-4.0, -2.0, 0.0, 2.0, 4.0)]
+    bladder = [(z, [Point(20, 0).buffer(5).exterior]) for z in (-2.0, 0.0, 2.0)]
+    return make_rtstruct(path, {"PTV": ptv, "Bladder": bladder})
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("line", README_USE, ids=[" ".join(line.split()[:3]) for line in README_USE])
+def test_readme_example_runs_as_written(line, tmp_path):
+    import os
+
+    (tmp_path / "sample_data").symlink_to(SAMPLES)
+    _plan(tmp_path / "plan.dcm")
+    env = dict(os.environ, PATH=f"{pathlib.Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}")
+    done = subprocess.run(["bash", "-c", line], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    assert "internal error" not in done.stderr
+
+
+def test_readme_python_snippet_runs_as_shown(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    exec(compile(_readme_block("Use", "python"), "README.md", "exec"), {})
+    assert read_mesh(tmp_path / "object.stl").is_watertight
+
+
+# --- RTSTRUCTs as users have them ------------------------------------------------------------
+
+def test_info_lists_every_roi_of_real_files(capsys):
+    from pydicom.data import get_testdata_file
+
+    for path, rois in ((get_testdata_file("rtstruct.dcm"), ["patient", "Isocenter 1", "Isocenter 2"]),
+                       (ROOT / "tests" / "data" / "rtss-anonymised-plan.dcm", ["BODY", "Areola", "Lt Lung"])):
+        code, out, err = run(["info", path, "--pixel-size", "4"], capsys)
+        assert code == 0, err
+        assert all(name in out for name in rois)
+    assert "no: no contours" in out  # Areola
+    assert "file meta header" not in out  # the plan has one
+
+
+def test_mesh_every_roi_of_a_plan(tmp_path, capsys):
+    import trimesh
+
+    plan = _plan(tmp_path / "plan.dcm")
+    code, out, err = run(["mesh", plan, "-o", tmp_path / "plan.glb", "--levels", "1"], capsys)
+    assert code == 0, err
+    assert "pixel size" in err and "chosen from the data" in err
+    scene = trimesh.load(tmp_path / "plan.glb")
+    assert sorted(scene.graph.nodes_geometry) == ["Bladder", "PTV"]
+    assert all(g.is_watertight for g in scene.geometry.values())
+    code, out, err = run(["mesh", plan, "-o", tmp_path / "each.stl", "--levels", "1", "--roi", "PTV", "--roi", "Bladder",
+                          "--quiet"], capsys)
+    assert code == 0 and read_mesh(tmp_path / "each-PTV.stl").is_watertight
+    assert read_mesh(tmp_path / "each-Bladder.stl").is_watertight
+
+
+def test_a_default_pixel_size_fits_and_a_set_one_is_refused(tmp_path, capsys):
+    plan = _plan(tmp_path / "plan.dcm")
+    out = tmp_path / "ptv.stl"
+    code, _, err = run(["mesh", plan, "--roi", "PTV", "-o", out, "--levels", "1", "--max-memory", "20MB"], capsys)
+    assert code == 0, err
+    assert "PTV: pixel size" in err and "the finest that fits the memory limit" in err
+    out.unlink()
+    check_refused(["mesh", plan, "--roi", "PTV", "-o", out, "--levels", "1", "--max-memory", "20MB",
+                   "--pixel-size", "0.01"], r"plan.dcm: PTV: the grid .* over the memory limit", out, capsys)
+
+
+def test_every_option_of_every_command_is_described():
+    import argparse
+
+    from reconstruct.cli import build_parser
+
+    parser = build_parser()
+    commands = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction)).choices
+    for name, sub in commands.items():
+        for action in sub._actions:
+            if not isinstance(action, argparse._HelpAction):
+                assert action.help, f"{name} {action.option_strings or action.dest} has no help"
+
+
+def test_help_does_not_load_the_library():
+    done = subprocess.run([sys.executable, "-c", "import sys, reconstruct.cli; "
+                           "print(sorted(m for m in ('numpy', 'scipy', 'manifold3d', 'trimesh') if m in sys.modules))"],
+                          capture_output=True, text=True, check=True)
+    assert done.stdout.strip() == "[]"

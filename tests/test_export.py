@@ -8,7 +8,8 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from reconstruct import export
-from reconstruct.export import _coinciding, mesh_bytes, read_mesh, write_bytes, write_mesh
+from reconstruct.errors import InputError
+from reconstruct.export import _coinciding, check_stored_mesh, mesh_bytes, read_mesh, write_bytes, write_mesh
 
 
 @pytest.fixture(scope="module")
@@ -35,7 +36,11 @@ def test_stl_written_in_chunks_is_trimesh_s_stl(mesh, monkeypatch, tmp_path, fac
     chunks = list(mesh_bytes(part, ".stl"))
     assert len(chunks) == 1 + -(-faces // 100)
     assert b"".join(chunks) == part.export(file_type="stl")
-    assert write_mesh(part, tmp_path / "m.stl").read_bytes() == part.export(file_type="stl")
+    assert write_bytes(tmp_path / "m.stl", mesh_bytes(part, ".stl")).read_bytes() == part.export(file_type="stl")
+    if faces < len(mesh.faces):  # a part of a closed mesh is open, and is not written
+        with pytest.raises(InputError, match="reads back (open|empty)"):
+            write_mesh(part, tmp_path / "open.stl")
+        assert [p.name for p in tmp_path.iterdir()] == ["m.stl"]
 
 
 def test_stl_of_degenerate_faces_has_trimesh_s_zero_normals(mesh, monkeypatch):
@@ -86,3 +91,57 @@ def test_coinciding_vertices_match_the_brute_force_count(v):
     # Few distinct values: many rows share x and y, some share all three.
     brute = len(v) - len({row.tobytes() for row in v})
     assert _coinciding(np.ascontiguousarray(v)) == brute
+
+
+# --- the file read back as stored ---------------------------------------------------
+
+
+def _closed_by_brute_force(faces):
+    """Every directed edge once, and its reverse once: a plain dict count."""
+    count = {}
+    for a, b, c in faces:
+        for e in ((a, b), (b, c), (c, a)):
+            count[e] = count.get(e, 0) + 1
+    return all(n == 1 and count.get((e[1], e[0])) == 1 for e, n in count.items()) and all(
+        len({a, b, c}) == 3 for a, b, c in faces)
+
+
+@pytest.mark.parametrize("suffix", [".stl", ".glb", ".ply", ".obj"])
+@pytest.mark.parametrize("damage", ["none", "drop", "flip", "far"])
+def test_stored_mesh_is_checked_as_read_back(mesh, tmp_path, suffix, damage):
+    faces, vertices = mesh.faces.copy(), mesh.vertices.copy()
+    if damage == "drop":
+        faces = faces[1:]
+    elif damage == "flip":
+        faces[0] = faces[0][::-1]
+    elif damage == "far":  # float32 joins neighbouring vertices out here
+        vertices = vertices + [0.0, 0.0, 3.5e13]
+    m = trimesh.Trimesh(vertices=vertices, faces=faces, process=False)
+    path = tmp_path / f"m{suffix}"
+    expect_closed = damage == "none"
+    assert _closed_by_brute_force(faces.tolist()) == (damage in ("none", "far"))
+    if expect_closed:
+        assert write_mesh(m, path) == path
+        check_stored_mesh(path, suffix)
+    else:
+        with pytest.raises(InputError, match=f"{path}: .*reads back|32-bit floats") as err:
+            write_mesh(m, path)
+        assert "\n" not in str(err.value)
+        assert not path.exists() and not list(tmp_path.iterdir())
+
+
+def test_stored_check_follows_the_brute_force_reference(mesh, tmp_path):
+    rng = np.random.default_rng(5)
+    for k in range(20):
+        faces = mesh.faces.copy()
+        hit = rng.integers(len(faces), size=rng.integers(0, 3))
+        faces[hit] = faces[hit][:, ::-1]
+        part = trimesh.Trimesh(vertices=mesh.vertices, faces=faces, process=False)
+        path = write_bytes(tmp_path / f"m{k}.stl", mesh_bytes(part, ".stl"))
+        closed = _closed_by_brute_force(faces.tolist())
+        try:
+            check_stored_mesh(path, ".stl")
+            ok = True
+        except InputError:
+            ok = False
+        assert ok == closed

@@ -12,6 +12,8 @@ from reconstruct.slicejson import geometries_to_slice_json, stack_to_slice_json
 
 from conftest import SAMPLES, make_rtstruct
 
+DATA = __import__('pathlib').Path(__file__).parent / 'data'
+
 
 def only(inp):
     (stack,) = inp.stacks.values()
@@ -97,15 +99,55 @@ def test_rtstruct_by_roi_with_even_odd_nesting(tmp_path):
     })
     inp = read_input(path, roi="PTV", pixel_size=1.0)
     stack = only(inp)
-    assert inp.names == ["Cord", "PTV"] and inp.units == "mm"
+    assert inp.names == ["PTV", "Cord"] and inp.units == "mm"  # the file's order
     np.testing.assert_allclose(stack.z, [0.0, 2.5, 5.0])
     ref = only(read_input(_as_slice_json(tmp_path, [(z, ring) for z in (0.0, 2.5, 5.0)]), grid=stack.grid))
     assert_same(stack, ref)
     assert all(len(s.holes()) == 1 for s in stack.sections)  # the inner contour is a hole
-    with pytest.raises(ValueError, match=r"no ROI named 'Lung' \(ROIs: Cord, PTV\)"):
+    with pytest.raises(ValueError, match=r"no ROI named 'Lung' \(ROIs: PTV, Cord\)"):
         read_input(path, roi="Lung")
-    with pytest.raises(ValueError, match=r"several structures; pick one with --roi \(ROIs: Cord, PTV\)"):
-        read_input(path)
+    both = read_input(path, pixel_size=1.0)  # every meshable ROI, each on a grid of its own
+    assert list(both.stacks) == ["PTV", "Cord"] and [r["meshable"] for r in both.rois] == [True, True]
+    assert_same(both.stacks["PTV"], stack)
+    assert list(read_input(path, roi=["Cord", "PTV"], pixel_size=1.0).stacks) == ["Cord", "PTV"]
+
+
+def test_rtstruct_as_users_have_them(tmp_path):
+    """Bare data sets (no file meta), POINT contours and empty ROIs are read, skipped and listed."""
+    rois = {"PTV": [(z, [disk(40).exterior]) for z in (0.0, 2.5, 5.0)], "Flat": [(1.0, [disk(5).exterior])]}
+    path = make_rtstruct(tmp_path / "old.dcm", rois, points=["Iso"], bare=True)
+    assert path.read_bytes()[128:132] != b"DICM"
+    inp = read_input(path, pixel_size=1.0)
+    assert list(inp.stacks) == ["PTV"]
+    table = {r["name"]: r for r in inp.rois}
+    assert table["Iso"]["meshable"] is False and "POINT" in table["Iso"]["reason"]
+    assert table["Flat"]["meshable"] is False and "one plane" in table["Flat"]["reason"]
+    assert table["PTV"]["sections"] == 3 and table["PTV"]["z_range"] == [0.0, 5.0]
+    assert any("file meta" in n for n in inp.notes) and any("'Iso'" in n for n in inp.notes)
+    with pytest.raises(ValueError, match=r"old.dcm: ROI 'Iso' cannot be meshed: no closed planar contours"):
+        read_input(path, roi="Iso")
+
+
+@pytest.mark.parametrize("name", ["pydicom", "plan"])
+def test_real_rtstructs_list_every_roi(name):
+    from pydicom.data import get_testdata_file
+
+    path = get_testdata_file("rtstruct.dcm") if name == "pydicom" else DATA / "rtss-anonymised-plan.dcm"
+    inp = read_input(path, pixel_size=4.0)
+    names = [r["name"] for r in inp.rois]
+    if name == "pydicom":
+        assert names == ["patient", "Isocenter 1", "Isocenter 2"] and list(inp.stacks) == ["patient"]
+    else:
+        assert len(names) == 10 and "Areola" not in inp.stacks and len(inp.stacks) == 9
+    assert all(r["meshable"] == (r["name"] in inp.stacks) for r in inp.rois)
+
+
+def test_default_pixel_size_is_coarsened_to_fit(tmp_path):
+    path = make_rtstruct(tmp_path / "rs.dcm", {"PTV": [(z, [disk(40).exterior]) for z in (0.0, 2.5, 5.0)]})
+    fine = read_input(path)
+    assert fine.pixel_sizes == {"PTV": 0.2} and fine.pixel_size_default
+    coarse = read_input(path, fits=lambda grid, n: grid.shape[0] * grid.shape[1] <= 100 * 100)
+    assert coarse.pixel_sizes == {"PTV": 1.0} and any("finest that fits" in n for n in coarse.notes)
 
 
 def _as_slice_json(tmp_path, items):
