@@ -88,3 +88,8 @@ INTERP_ROOT_IMAG = 1e-9
 #: Row schemes, in pixels: an interval end this close past a pixel centre
 #: still includes it, so that ends computed at pixel centres round back.
 ROW_PIXEL_TOL = 1e-9
+#: Meshes are stored in 32-bit floats (every output format here), whose
+#: spacing at a coordinate of magnitude M is M * 2**-23. A stack is refused
+#: when that spacing at its farthest point exceeds 1/this of its finest step
+#: (pixel or section gap): the stored mesh would lose its own detail.
+FLOAT32_STEPS = 16

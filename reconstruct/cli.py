@@ -121,7 +121,7 @@ def _read(args, progress):
             px = max(grid.spacing)
             fit = px * math.sqrt(need / args.max_memory) * 1.05
             raise ReconstructError(
-                f"{args.input}: {name}: the grid ({grid.shape[0]} x {grid.shape[1]} pixels of {px:g}, about "
+                f"{args.input}: {name + ': ' if name else ''}the grid ({grid.shape[0]} x {grid.shape[1]} pixels of {px:g}, about "
                 f"{refined} refined sections) needs about {_human(need)}, over the memory limit of "
                 f"{_human(args.max_memory)}; pixel size {fit:.3g} would fit (or raise --max-memory)")
 
@@ -138,7 +138,7 @@ def _read(args, progress):
             f"{r['name']}: {r['reason']}" for r in inp.rois) + ")")
     if inp.pixel_size is None:  # masks: their pixels are given
         for name, stack in inp.stacks.items():
-            check_grid(stack.grid, len(stack), name)
+            check_grid(stack.grid, len(stack), name if len(inp.stacks) > 1 else None)
     if inp.pixel_size_default:
         sizes = sorted(set(inp.pixel_sizes.values()))
         what = f"{sizes[0]:g}" if len(sizes) == 1 else ", ".join(f"{n} {v:g}" for n, v in inp.pixel_sizes.items())
@@ -273,7 +273,7 @@ def _cmd_mesh(args):
     elapsed = time.perf_counter() - started
     for name, r in results.items():
         m = r.report["mesh"]
-        target = out if one_glb else _outputs_for(name, out, many)
+        target = f"{out} [{name}]" if one_glb else _outputs_for(name, out, many)
         units = f" {inp.units}^3" if inp.units else ""
         print(f"{target}: {m['faces']} faces, watertight: {m['watertight']}, volume {m['volume']:.6g}{units}, "
               f"{m['components']} component(s): {genus_counts(m['per_component'])}")

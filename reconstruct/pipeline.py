@@ -1,10 +1,12 @@
 """The whole job: refine a stack, mesh it, and report on what came out."""
 
+import math
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from ._tolerances import FLOAT32_STEPS
 from ._workers import Workers
 from .average import metric_average
 from .errors import InputError
@@ -76,6 +78,7 @@ def reconstruct(stack, *, scheme="chaikin", levels=3, degree=None, z_step=None, 
     """
     if not isinstance(stack, SliceStack):
         raise InputError(f"reconstruct: expected a SliceStack, got {type(stack).__name__}")
+    _check_float32_detail(stack)
     timings = {}
     with Workers(jobs) as workers:
         t0 = time.perf_counter()
@@ -180,3 +183,20 @@ def input_fidelity(stack, mesh):
     values = [r["hausdorff"] for r in rows]
     return {"per_section": rows, "max": max(values) if values else None,
             "mean": float(np.mean(values)) if values else None}
+
+
+def _check_float32_detail(stack):
+    """Refuse, before any work, a stack whose mesh 32-bit floats cannot
+    hold (see ``_tolerances.FLOAT32_STEPS``); the written file is checked
+    again as read back, so this only spares the wait."""
+    if stack.grid is None:
+        return
+    z = np.asarray(stack.z, dtype=np.float64)
+    xmin, ymin, xmax, ymax = stack.grid.bounds
+    far = max(abs(xmin), abs(xmax), abs(ymin), abs(ymax), float(np.abs(z).max()))
+    gaps = np.diff(z)
+    step = min(min(stack.grid.spacing), float(gaps.min()) if gaps.size else math.inf)
+    if far * 2.0 ** -23 * FLOAT32_STEPS > step:
+        raise InputError(
+            f"coordinates up to {far:.3g} are too far from the origin for a step of {step:.3g} in 32-bit floats, "
+            "which every mesh format here stores: shift or rescale the input's coordinates")

@@ -111,7 +111,9 @@ def read_input(path, *, pixel_size=None, grid=None, z_spacing=None, pixel_spacin
     check_grid : callable, optional
         ``check_grid(grid, n_sections, name)``, called before polygons are
         rasterised at a pixel size the caller set (and, by the caller, for
-        masks), to refuse grids too large for memory by raising.
+        masks), to refuse grids too large for memory by raising; ``name``
+        is the structure's where the input holds several or names them
+        (an RTSTRUCT's ROI), else None.
     fits : callable, optional
         ``fits(grid, n_sections) -> bool``: whether a default grid may be
         used; a coarser pixel is tried until it does.
@@ -364,7 +366,7 @@ def _polygons_input(source, kind, structures, units, metadata, notes, names, cat
             if size != first:
                 coarsened[name] = (first, size)
         if check_grid is not None and (grid is not None or pixel_size is not None):
-            check_grid(g, len(items), name)
+            check_grid(g, len(items), name if len(structures) > 1 or catalogue else None)
         stacks[name] = SliceStack([z for z, _ in items], [Section.from_geometry(geom, g) for _, geom in items])
         sizes[name] = float(max(g.spacing))
     for name, (first, size) in coarsened.items():

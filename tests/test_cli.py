@@ -261,17 +261,27 @@ def test_existing_output_is_kept_without_force(tmp_path, capsys):
     assert code == 0 and read_mesh(out).is_watertight
 
 
-def test_z_too_far_for_a_float32_mesh_is_one_line(tmp_path, capsys):
+def test_z_too_far_for_a_float32_mesh_is_one_line(tmp_path, capsys, monkeypatch):
     """A section far away (the mutation test found 3.5e11): the mesh cannot be stored, said in one line."""
     doc = copy.deepcopy(GOOD)
     doc["slices"][0]["z"] = -3.5e13  # vertices of the far cap merge (at 3.5e11 a few did, by chance)
     src = tmp_path / "far.json"
     src.write_text(json.dumps(doc))
     out = tmp_path / "out.stl"
-    code, _, err = run(["mesh", src, "-o", out, "--pixel-size", "0.1", "--levels", "1", "--quiet"], capsys)
+    argv = ["mesh", src, "-o", out, "--pixel-size", "0.1", "--levels", "1", "--quiet"]
+    code, _, err = run(argv, capsys)
     assert code == 1
-    assert len(err.strip().splitlines()) == 1 and f"{out}: " in err and "32-bit floats" in err
+    assert len(err.strip().splitlines()) == 1 and f"{src}: " in err and "32-bit floats" in err
     assert not out.exists()
+    # Past the early refusal, the file as read back is what decides: never "watertight" for an open file.
+    import reconstruct.pipeline
+
+    monkeypatch.setattr(reconstruct.pipeline, "_check_float32_detail", lambda stack: None)
+    code, stdout, err = run(argv, capsys)
+    assert code == 1 and "watertight" not in stdout, stdout
+    assert len(err.strip().splitlines()) == 1 and (f"{out}: " in err or f"{src}: " in err), err
+    assert "internal error" not in err
+    assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == ["far.json"]
 
 
 # --- random mutations: success or a clean exit 1, never a traceback ----------------------
@@ -400,7 +410,7 @@ def _plan(path):
     """The RTSTRUCT the README calls plan.dcm: two closed ROIs and a point."""
     from shapely.geometry import Point
 
-    ptv = [(z, [Point(0, 0).buffer(8 - abs(z)).exterior]) for z in (-4.0, -2.0, 0.0, 2.0, 4.0)]
+    ptv = [(z, [Point(0, 0).buffer(8 - abs(z)).exterior]) for z in (-3.0, 0.0, 3.0)]
     bladder = [(z, [Point(20, 0).buffer(5).exterior]) for z in (-2.0, 0.0, 2.0)]
     return make_rtstruct(path, {"PTV": ptv, "Bladder": bladder})
 
@@ -442,14 +452,15 @@ def test_mesh_every_roi_of_a_plan(tmp_path, capsys):
     import trimesh
 
     plan = _plan(tmp_path / "plan.dcm")
-    code, out, err = run(["mesh", plan, "-o", tmp_path / "plan.glb", "--levels", "1"], capsys)
+    code, out, err = run(["mesh", plan, "-o", tmp_path / "plan.glb", "--levels", "1", "--max-memory", "30MB"], capsys)
     assert code == 0, err
-    assert "pixel size" in err and "chosen from the data" in err
+    assert "pixel size" in err and "chosen from the data" in err and "finest that fits" in err
+    assert f"{tmp_path / 'plan.glb'} [PTV]: " in out and f"{tmp_path / 'plan.glb'} [Bladder]: " in out
     scene = trimesh.load(tmp_path / "plan.glb")
     assert sorted(scene.graph.nodes_geometry) == ["Bladder", "PTV"]
     assert all(g.is_watertight for g in scene.geometry.values())
     code, out, err = run(["mesh", plan, "-o", tmp_path / "each.stl", "--levels", "1", "--roi", "PTV", "--roi", "Bladder",
-                          "--quiet"], capsys)
+                          "--quiet", "--pixel-size", "0.2"], capsys)
     assert code == 0 and read_mesh(tmp_path / "each-PTV.stl").is_watertight
     assert read_mesh(tmp_path / "each-Bladder.stl").is_watertight
 
