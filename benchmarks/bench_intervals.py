@@ -17,6 +17,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 from _timing import best_of  # noqa: E402
+
 from reconstruct import IntervalSet, cancel, hausdorff, metric_average  # noqa: E402
 
 
@@ -40,9 +41,9 @@ def main(argv=None):
         A, B = random_set(n, rng), random_set(n, rng)
         C = metric_average(A, B, 0.3)
         ops = {
-            "metric_average": lambda: metric_average(A, B, 0.3),
-            "hausdorff": lambda: hausdorff(A, B),
-            "cancel": lambda: cancel(C, B, 0.3),
+            "metric_average": lambda A=A, B=B: metric_average(A, B, 0.3),
+            "hausdorff": lambda A=A, B=B: hausdorff(A, B),
+            "cancel": lambda B=B, C=C: cancel(C, B, 0.3),
         }
         rows.append((n, {name: best_of(fn, args.repeats) for name, fn in ops.items()}))
     names = list(rows[0][1])

@@ -52,7 +52,8 @@ def main(argv=None):
         return
     rows = []
     for pixel in (float(s) for s in args.sizes.split(",")):
-        out = subprocess.run([sys.executable, __file__, "--one", str(pixel)], capture_output=True, text=True, check=True)
+        out = subprocess.run([sys.executable, __file__, "--one", str(pixel)], capture_output=True, text=True,
+                             check=True)
         rows.append(json.loads(out.stdout.strip().splitlines()[-1]))
     print("| pixel | voxels | faces | whole mesh_stack s | us / voxel | peak MB | bytes / voxel | watertight |")
     print("|---|---|---|---|---|---|---|---|")

@@ -26,8 +26,8 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 from _shapes import annulus, half_annulus  # noqa: E402
 from _timing import best_of  # noqa: E402
-from reconstruct import Grid, Section, metric_average  # noqa: E402
 
+from reconstruct import Grid, Section, metric_average  # noqa: E402
 
 
 def speed(n, repeats):
@@ -44,13 +44,13 @@ def speed(n, repeats):
     print("|---|---|---|---|")
     for name, (ga, gb) in cases.items():
         A, B = Section.from_geometry(ga, grid), Section.from_geometry(gb, grid)
-        edt = best_of(lambda: ndi.distance_transform_edt(~A.mask, return_indices=True), repeats)
-        avg = best_of(lambda: metric_average(A, B, 0.5), repeats)
+        edt = best_of(lambda A=A: ndi.distance_transform_edt(~A.mask, return_indices=True), repeats)
+        avg = best_of(lambda A=A, B=B: metric_average(A, B, 0.5), repeats)
         print(f"| {name} | {avg:.3f} | {edt:.3f} | {avg / edt:.2f} |")
 
 
 def properties(count):
-    from test_average2d import H, WEIGHTS, hausdorff, pinholes, random_blob_with_holes, sec
+    from test_average2d import WEIGHTS, H, hausdorff, pinholes, random_blob_with_holes, sec
 
     deviations, artifacts = [], 0
     for seed in range(count):

@@ -71,7 +71,6 @@ from . import _tolerances as tol
 from .errors import EmptySetError
 
 
-
 def _bbox(mask):
     """(row0, row1, col0, col1) of the true pixels (ends exclusive), or None."""
     rows = np.flatnonzero(mask.any(axis=1))

@@ -64,8 +64,8 @@ def metric_average(A, B, t):
     >>> A = IntervalSet([(0, 1), (5, 6)])
     >>> B = IntervalSet([(1, 4)])
     >>> metric_average(A, B, 0.5).intervals
-    array([[0.5, 3.5],
-           [4.5, 5. ]])
+    array([[0.5, 2. ],
+           [4. , 5. ]])
     """
     t = _check_weight(t)
     _check_same_kind(A, B, "metric_average")
@@ -102,6 +102,13 @@ def minkowski_average(A, B, t):
     convolution on a lattice of 1/8 pixel; t is taken to the nearest
     multiple of 1/8) and the pixels that receive one are in; with an empty
     operand the result is empty.
+
+    Examples
+    --------
+    >>> from reconstruct import IntervalSet
+    >>> minkowski_average(IntervalSet([(0, 1), (5, 6)]), IntervalSet([(1, 4)]), 0.5).intervals
+    array([[0.5, 2.5],
+           [3. , 5. ]])
     """
     t = _check_weight(t)
     _check_same_kind(A, B, "minkowski_average")
@@ -126,6 +133,12 @@ def hausdorff(A, B):
         Exact for IntervalSets (linear time). For Sections, in physical
         units between the pixel-centre sets, by Euclidean distance
         transforms; 0 for two empty sections and infinity for one.
+
+    Examples
+    --------
+    >>> from reconstruct import IntervalSet
+    >>> hausdorff(IntervalSet([(0, 1)]), IntervalSet([(0, 3)]))
+    2.0
     """
     _check_same_kind(A, B, "hausdorff")
     return _hausdorff_kernel(A, B)
@@ -143,6 +156,13 @@ def directed_hausdorff(A, B):
     -------
     float
         How far A reaches out of B; zero when A ⊆ B.
+
+    Examples
+    --------
+    >>> from reconstruct import IntervalSet
+    >>> A, B = IntervalSet([(0, 1)]), IntervalSet([(0, 3)])
+    >>> directed_hausdorff(A, B), directed_hausdorff(B, A)
+    (0.0, 2.0)
     """
     _check_same_kind(A, B, "directed_hausdorff")
     return _directed_kernel(A, B)

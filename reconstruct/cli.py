@@ -121,8 +121,8 @@ def _read(args, progress):
             px = max(grid.spacing)
             fit = px * math.sqrt(need / args.max_memory) * 1.05
             raise ReconstructError(
-                f"{args.input}: {name + ': ' if name else ''}the grid ({grid.shape[0]} x {grid.shape[1]} pixels of {px:g}, about "
-                f"{refined} refined sections) needs about {_human(need)}, over the memory limit of "
+                f"{args.input}: {name + ': ' if name else ''}the grid ({grid.shape[0]} x {grid.shape[1]} pixels "
+                f"of {px:g}, about {refined} refined sections) needs about {_human(need)}, over the memory limit of "
                 f"{_human(args.max_memory)}; pixel size {fit:.3g} would fit (or raise --max-memory)")
 
     # Structures are meshed one after another, so each may use the whole limit.
@@ -301,8 +301,8 @@ def _cmd_info(args):
         print(f"    {'number':>6}  {'name':<20} {'type':<12} {'contours':>8} {'planes':>6}  {'z range':<21} meshable")
         for r in inp.rois:
             z = "" if r["z_range"] is None else f"{r['z_range'][0]:g} to {r['z_range'][1]:g}"
-            print(f"    {r['number']:>6}  {r['name']:<20} {r['type'] or '-':<12} {r['contours']:>8} {r['sections']:>6}  "
-                  f"{z:<21} " + ("yes" if r["meshable"] else f"no: {r['reason']}"))
+            print(f"    {r['number']:>6}  {r['name']:<20} {r['type'] or '-':<12} {r['contours']:>8} "
+                  f"{r['sections']:>6}  {z:<21} " + ("yes" if r["meshable"] else f"no: {r['reason']}"))
     elif inp.names:
         print(f"  structures in the file: {', '.join(inp.names)}")
     if inp.pixel_size is not None:
@@ -534,7 +534,8 @@ def _workers(args):
 
 
 def _input_options(p):
-    p.add_argument("input", help="slice JSON, GeoJSON, a mask folder, a multi-page TIFF, .npy/.npz, or a DICOM RTSTRUCT")
+    p.add_argument("input",
+                   help="slice JSON, GeoJSON, a mask folder, a multi-page TIFF, .npy/.npz, or a DICOM RTSTRUCT")
     p.add_argument("--pixel-size", type=_positive(float), help="pixel size for polygon inputs (default: from the data)")
     p.add_argument("--z-spacing", type=_positive(float), help="section spacing for masks without a manifest")
     p.add_argument("--pixel-spacing", type=_positive(float), help="pixel size for masks without a manifest")

@@ -552,7 +552,8 @@ def _follow(s, kind, y):
 def _metric_polynomial(x, samples, holes, domain):
     layers, edges = _graph(samples)
     tree = _significant_chains(samples, layers, edges)
-    chains = {"lower": np.array([s.intervals[0, 0] for s in samples]), "upper": np.array([s.intervals[-1, 1] for s in samples])}
+    chains = {"lower": np.array([s.intervals[0, 0] for s in samples]),
+              "upper": np.array([s.intervals[-1, 1] for s in samples])}
     fitted = []
     for number, hole in enumerate(holes):
         g, h = (_chain_through(tree, samples, hole, side) for side in ("lower", "upper"))

@@ -121,7 +121,7 @@ class IntervalSet:
 
     def __repr__(self):
         # Shortest round-trip reprs: a repr that hides a near-tie is useless.
-        body = ", ".join(f"[{float(l)!r}, {float(r)!r}]" for l, r in self._iv[:8])
+        body = ", ".join(f"[{float(a)!r}, {float(b)!r}]" for a, b in self._iv[:8])
         if len(self) > 8:
             body += f", ... ({len(self)} intervals)"
         return f"IntervalSet([{body}])"
@@ -550,6 +550,13 @@ def cancel(C, B, t):
     would be no stricter test: where a hole centre of A ties with a point
     of B, rounding decides whether C has one isolated point more or less,
     and both answers are right to rounding.
+
+    Examples
+    --------
+    >>> from reconstruct import metric_average
+    >>> A, B = IntervalSet([(0, 1), (5, 6)]), IntervalSet([(1, 4)])
+    >>> cancel(metric_average(A, B, 0.5), B, 0.5)
+    IntervalSet([[0.0, 1.0], [5.0, 6.0]])
     """
     if not isinstance(C, IntervalSet) or not isinstance(B, IntervalSet):
         raise TypeError(

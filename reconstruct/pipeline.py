@@ -75,6 +75,16 @@ def reconstruct(stack, *, scheme="chaikin", levels=3, degree=None, z_step=None, 
     Returns
     -------
     Reconstruction
+
+    Examples
+    --------
+    >>> from shapely.geometry import Point
+    >>> from reconstruct import Grid, Section, SliceStack
+    >>> grid = Grid.covering((-1, -1, 1, 1), 0.05)
+    >>> disks = [Section.from_geometry(Point(0, 0).buffer(r), grid) for r in (1.0, 0.5)]
+    >>> result = reconstruct(SliceStack([0.0, 1.0], disks), scheme="linear", levels=1)
+    >>> result.report["mesh"]["watertight"], result.report["mesh"]["components"]
+    (True, 1)
     """
     if not isinstance(stack, SliceStack):
         raise InputError(f"reconstruct: expected a SliceStack, got {type(stack).__name__}")

@@ -238,8 +238,8 @@ def _rtstruct(p, source, roi):
                 raise InputError(f"{source}: ROI {name!r} cannot be meshed: {by_name[name]['reason']}")
     for r in catalogue:
         if r["skipped"] and r["meshable"]:
-            notes.append(f"ROI {r['name']!r}: skipped " + ", ".join(f"{n} {t} contour(s)" for t, n in r["skipped"].items())
-                         + " (only CLOSED_PLANAR contours are areas)")
+            kinds = ", ".join(f"{n} {t} contour(s)" for t, n in r["skipped"].items())
+            notes.append(f"ROI {r['name']!r}: skipped {kinds} (only CLOSED_PLANAR contours are areas)")
         if roi is None and not r["meshable"]:
             notes.append(f"ROI {r['name']!r} is not meshed: {r['reason']}")
     structures = {}
@@ -490,7 +490,8 @@ def _manifest(folder, source, files):
 
 
 def _read_mask_folder(folder, source, z_spacing, pixel_spacing, label):
-    files = sorted((f for f in folder.iterdir() if f.suffix.lower() in IMAGE_SUFFIXES), key=lambda f: _natural_key(f.name))
+    files = sorted((f for f in folder.iterdir() if f.suffix.lower() in IMAGE_SUFFIXES),
+                   key=lambda f: _natural_key(f.name))
     if not files:
         raise InputError(f"{source}: the folder holds no PNG or TIFF images")
     if (folder / "slices.json").exists():

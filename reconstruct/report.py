@@ -295,8 +295,9 @@ def _structure_html(name, ev, images):
 def html_report(doc, images, title="reconstruct report"):
     """The self-contained page for a report document."""
     s = doc["settings"]
+    units = ", units " + html.escape(doc["input"]["units"]) if doc["input"]["units"] else ""
     head = (f"<h1>{html.escape(title)}</h1><p>Input <code>{html.escape(doc['input']['path'])}</code> "
-            f"({html.escape(doc['input']['kind'])}{', units ' + html.escape(doc['input']['units']) if doc['input']['units'] else ''}); "
+            f"({html.escape(doc['input']['kind'])}{units}); "
             f"scheme <b>{html.escape(str(s['scheme']))}</b>, {s['levels']} levels"
             + (f", pixel size {doc['input']['pixel_size']:g}" if doc["input"].get("pixel_size") else "")
             + f"; reconstruct {html.escape(doc['version'])}.</p>")

@@ -40,6 +40,15 @@ class Section:
     -----
     Empty sections are legal values; the metric average refuses them.
     Sections are immutable (the mask is a read-only copy).
+
+    Examples
+    --------
+    >>> from shapely.geometry import box
+    >>> from reconstruct import Grid
+    >>> grid = Grid.covering((0, 0, 1, 1), 0.25, margin=0)
+    >>> section = Section.from_geometry(box(0, 0, 1, 1), grid)
+    >>> int(section.mask.sum()), section.n_components()
+    (25, 1)
     """
 
     # _edge: how far the boundary pixels' centres lie inside the true

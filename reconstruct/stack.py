@@ -5,10 +5,10 @@ import numbers
 
 import numpy as np
 
+from ._workers import Workers
 from .average import _kind, hausdorff, metric_average
 from .errors import InputError
 from .section import Section
-from ._workers import Workers
 from .subdivision import refine_run, scheme_degree
 
 __all__ = ["SliceStack"]
@@ -37,6 +37,15 @@ class SliceStack:
     ValueError
         On NaN, infinite, unsorted or repeated z, a length mismatch, mixed
         kinds or mixed grids; the message gives the offending index.
+
+    Examples
+    --------
+    >>> from reconstruct import IntervalSet
+    >>> stack = SliceStack([0.0, 1.0], [IntervalSet([(0, 1)]), IntervalSet([(0, 3)])])
+    >>> stack.refine("linear", levels=1).sections[1]
+    IntervalSet([[0.0, 2.0]])
+    >>> stack.at(0.25)
+    IntervalSet([[0.0, 1.5]])
     """
 
     __slots__ = ("_z", "_sections", "_grid")
@@ -60,7 +69,8 @@ class SliceStack:
             i = int(steps[0]) + 1
             word = "repeats" if z[i] == z[i - 1] else "is below"
             raise InputError(
-                f"SliceStack: z[{i}] = {float(z[i])!r} {word} z[{i - 1}] = {float(z[i - 1])!r}; z must be strictly increasing"
+                f"SliceStack: z[{i}] = {float(z[i])!r} {word} z[{i - 1}] = {float(z[i - 1])!r}; "
+                "z must be strictly increasing"
             )
         kinds = {_kind(s) for s in sections if s is not None}
         if len(kinds) > 1:

@@ -103,7 +103,8 @@ def test_spline_steps_do_not_depend_on_the_number_of_workers():
     stack = next(iter(read_input(path, pixel_size=0.005).stacks.values()))
     keep = [2, 3, 4, 6, 7, 8]
     sub = SliceStack(stack.z[keep], [stack.sections[k] for k in keep])
-    results = [refine_run(sub.z, list(sub.sections), 2, 3, workers=w)[1] for w in (None, _SerialWorkers(2), _SerialWorkers(5))]
+    results = [refine_run(sub.z, list(sub.sections), 2, 3, workers=w)[1]
+               for w in (None, _SerialWorkers(2), _SerialWorkers(5))]
     assert len(results[0]) == 48
     for other in results[1:]:
         assert all(np.array_equal(a.mask, b.mask) for a, b in zip(results[0], other))

@@ -8,13 +8,13 @@ holds for the survey shell's half-annuli.
 
 import numpy as np
 import pytest
-from scipy import ndimage as ndi
+from _shapes import annulus, annulus_perimeter, disk, half_annulus, random_blob_with_holes, random_star
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from scipy import ndimage as ndi
 from scipy.spatial.distance import directed_hausdorff as brute_directed
 from shapely.geometry import MultiPolygon, Point, box
 
-from _shapes import annulus, annulus_perimeter, disk, half_annulus, random_blob_with_holes, random_star
 from reconstruct import Grid, Section, directed_hausdorff, hausdorff, metric_average, minkowski_average
 
 H = 0.01

@@ -10,10 +10,10 @@ import sys
 
 import numpy as np
 import pytest
+from conftest import ROOT, SAMPLES, make_rtstruct
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from conftest import ROOT, SAMPLES, make_rtstruct
 from reconstruct import __version__
 from reconstruct.cli import main
 from reconstruct.export import read_mesh
@@ -155,7 +155,8 @@ BAD_JSON = {
     "polygon with 2 points": (_set(["slices", 1, "polygons", 0, "exterior"], [[0, 0], [1, 1]]),
                               r"slice 1 \(z = 1.0\), polygon 0, exterior: a ring needs at least 3 distinct points"),
     "NaN coordinate": (_set(["slices", 0, "polygons", 0, "exterior", 2], [float("nan"), 1.0]),
-                       r"slice 0 \(z = 0.0\), polygon 0, exterior: point 2 is \[nan, 1.0\]; coordinates must be finite"),
+                       r"slice 0 \(z = 0.0\), polygon 0, exterior: point 2 is \[nan, 1.0\]; "
+                       r"coordinates must be finite"),
     "infinite coordinate": (_set(["slices", 2, "polygons", 0, "exterior", 1], [1e400, 0.0]),
                             r"slice 2 \(z = 2.0\), polygon 0, exterior: point 1 is \[inf, 0.0\]"),
     "self-intersecting ring": (_set(["slices", 1, "polygons", 0, "exterior"], [[0, 0], [2, 2], [2, 0], [0, 2]]),
@@ -164,7 +165,8 @@ BAD_JSON = {
     "z missing": (lambda d: d["slices"][1].pop("z"), r"slice 1 has no z"),
     "z not a number": (_set(["slices", 1, "z"], "one"), r'slice 1: z must be a number, got "one"'),
     "z duplicated": (_set(["slices", 2, "z"], 1.0), r"slice 2 \(z = 1.0\) repeats the z of slice 1"),
-    "z unsorted": (_set(["slices", 2, "z"], 0.5), r"slice 2 \(z = 0.5\) is below slice 1 \(z = 1.0\); slices must be sorted"),
+    "z unsorted": (_set(["slices", 2, "z"], 0.5),
+                   r"slice 2 \(z = 0.5\) is below slice 1 \(z = 1.0\); slices must be sorted"),
     "every section empty": (lambda d: [s.update(polygons=[]) for s in d["slices"]], r"every section is empty"),
 }
 
@@ -237,7 +239,8 @@ def test_rtstruct_without_the_roi(tmp_path, capsys):
 
     path = make_rtstruct(tmp_path / "rs.dcm", {"PTV": [(0.0, [box(0, 0, 10, 10).exterior])]})
     out = tmp_path / "out.stl"
-    check_refused(["mesh", path, "--roi", "Heart", "-o", out], r"rs.dcm: no ROI named 'Heart' \(ROIs: PTV\)", out, capsys)
+    check_refused(["mesh", path, "--roi", "Heart", "-o", out], r"rs.dcm: no ROI named 'Heart' \(ROIs: PTV\)", out,
+                  capsys)
     code, out_, _ = run(["info", path], capsys)
     assert code == 0 and "PTV" in out_
 
@@ -301,7 +304,8 @@ JUNK = st.one_of(st.none(), st.booleans(), st.integers(-10, 10), st.floats(allow
                  st.text(max_size=5), st.lists(st.integers(0, 3), max_size=3), st.just({}), st.just([[0, 0]]))
 
 
-@settings(max_examples=int(__import__("os").environ.get("MUTATIONS", 60)), deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=int(__import__("os").environ.get("MUTATIONS", 60)), deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(data=st.data())
 def test_random_mutations_fail_cleanly(data, tmp_path_factory, capsys):
     doc = copy.deepcopy(GOOD)
@@ -459,8 +463,8 @@ def test_mesh_every_roi_of_a_plan(tmp_path, capsys):
     scene = trimesh.load(tmp_path / "plan.glb")
     assert sorted(scene.graph.nodes_geometry) == ["Bladder", "PTV"]
     assert all(g.is_watertight for g in scene.geometry.values())
-    code, out, err = run(["mesh", plan, "-o", tmp_path / "each.stl", "--levels", "1", "--roi", "PTV", "--roi", "Bladder",
-                          "--quiet", "--pixel-size", "0.2"], capsys)
+    code, out, err = run(["mesh", plan, "-o", tmp_path / "each.stl", "--levels", "1", "--roi", "PTV",
+                          "--roi", "Bladder", "--quiet", "--pixel-size", "0.2"], capsys)
     assert code == 0 and read_mesh(tmp_path / "each-PTV.stl").is_watertight
     assert read_mesh(tmp_path / "each-Bladder.stl").is_watertight
 

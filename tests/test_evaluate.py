@@ -4,8 +4,8 @@ import math
 
 import numpy as np
 import pytest
-
 from _shapes import annulus
+
 from reconstruct import Grid, Section, SliceStack
 from reconstruct.analytic import Ball, Shell
 from reconstruct.evaluate import convergence, dice, leave_one_out, truth_sections

@@ -3,10 +3,9 @@
 import numpy as np
 import pytest
 import trimesh
-
 from _shapes import random_blob_with_holes
-from reconstruct import Grid, Section, SliceStack, hausdorff, reconstruct
-from reconstruct import _manifold
+
+from reconstruct import Grid, Section, SliceStack, _manifold, hausdorff, reconstruct
 from reconstruct.analytic import Ball, FlatTorus, Shell
 from reconstruct.errors import MeshError
 from reconstruct.mesh import decimate_mesh, mesh_section, mesh_stack, smooth_mesh
@@ -112,7 +111,8 @@ def test_smoothing_and_decimation_keep_the_mesh_closed(sphere):
 def test_manifold_status_becomes_a_named_error():
     # two triangles sharing an edge: an open sheet, which manifold3d refuses
     with pytest.raises(MeshError, match="manifold3d rejected the mesh: NotManifold") as err:
-        _manifold.to_manifold(np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0.0]]), np.array([[0, 1, 2], [1, 3, 2]]))
+        _manifold.to_manifold(np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0.0]]),
+                              np.array([[0, 1, 2], [1, 3, 2]]))
     assert err.value.status == "NotManifold"
 
 

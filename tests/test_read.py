@@ -4,13 +4,12 @@ import json
 
 import numpy as np
 import pytest
+from _shapes import annulus, disk
+from conftest import SAMPLES, make_rtstruct
 from shapely.geometry import box
 
-from _shapes import annulus, disk
 from reconstruct.read import default_pixel_size, read_input
 from reconstruct.slicejson import geometries_to_slice_json, stack_to_slice_json
-
-from conftest import SAMPLES, make_rtstruct
 
 DATA = __import__('pathlib').Path(__file__).parent / 'data'
 

@@ -6,8 +6,8 @@ import shutil
 import subprocess
 
 import pytest
-
 from conftest import SAMPLES
+
 from reconstruct.cli import main
 
 

@@ -39,7 +39,7 @@ def test_empty_sections_split_the_stack_and_stay_empty():
     refined = refine_rows(stack, 2)
     assert [(float(z), s.is_empty) for z, s in refined if s.is_empty] == [(2.0, True)]
     # each run is refined on its own: nothing leaks towards the gap
-    for z, s in refined:
+    for _, s in refined:
         if not s.is_empty:
             np.testing.assert_array_equal(s.mask, disk)
 

@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 import shapely
+from _shapes import annulus, disk, random_blob_with_holes, random_star
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from shapely.geometry import MultiPolygon, Polygon, box
 
-from _shapes import annulus, disk, random_blob_with_holes, random_star
 from reconstruct import Grid, Section
 
 H = 0.01

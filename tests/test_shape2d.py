@@ -5,8 +5,8 @@ import re
 
 import numpy as np
 import pytest
-
 from conftest import SAMPLES
+
 from reconstruct import analytic
 from reconstruct.cli import main
 from reconstruct.interpolation import interpolate_sections

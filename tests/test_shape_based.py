@@ -1,8 +1,8 @@
 """Signed-distance interpolation, the usual method kept for comparison."""
 
 import numpy as np
-
 from _shapes import disk
+
 from reconstruct import Grid, Section, SliceStack, hausdorff
 from reconstruct.shape_based import refine_sdf
 

@@ -2,8 +2,8 @@
 
 import numpy as np
 import pytest
-
 from _shapes import annulus, disk
+
 from reconstruct import Grid, IntervalSet, Section, SliceStack, hausdorff, metric_average
 
 GRID = Grid.covering((-1, -1, 1, 1), 0.02)

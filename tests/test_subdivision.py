@@ -2,9 +2,9 @@
 
 import numpy as np
 import pytest
+from _shapes import annulus, random_blob_with_holes
 from scipy.interpolate import BSpline
 
-from _shapes import annulus, random_blob_with_holes
 from reconstruct import Grid, Section, SliceStack, hausdorff, minkowski_average
 from reconstruct.analytic import Shell
 from reconstruct.subdivision import scheme_degree

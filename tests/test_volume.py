@@ -2,8 +2,8 @@
 
 import numpy as np
 import pytest
-
 from _shapes import disk
+
 from reconstruct import Grid, Section, SliceStack
 from reconstruct.volume import signed_distance, stack_volume
 

@@ -6,10 +6,9 @@ cut into tasks does not depend on where it runs.
 
 import numpy as np
 import pytest
-
 from _shapes import annulus, disk
-from reconstruct import Grid, Section, SliceStack, reconstruct
-from reconstruct import _workers
+
+from reconstruct import Grid, Section, SliceStack, _workers, reconstruct
 from reconstruct._workers import Workers
 from reconstruct.mesh import mesh_stack
 
