@@ -10,20 +10,18 @@ import json
 import math
 import os
 import pathlib
-import re
 import sys
 import time
 import warnings
 
 from . import __version__
-from .errors import InputError, MeshError, ReconstructError
+from .errors import InputError, ReconstructError
 
-SAMPLE_DATA = pathlib.Path(__file__).resolve().parents[1] / "sample_data"
-
-#: Peak bytes per voxel of the meshed volume (refined sections x pixels),
-#: measured by benchmarks/bench_mesh.py (about 40), with room to spare.
-BYTES_PER_VOXEL = 48
 DEFAULT_MAX_MEMORY = "4GiB"
+
+#: How the command line says what would get past an error (its ``hint``).
+HINTS = {"overwrite": "use --force to overwrite it", "spacing": "give --z-spacing and --pixel-spacing",
+         "repair": "pass --repair", "max_memory": "or raise --max-memory"}
 
 
 class _Usage(Exception):
@@ -43,13 +41,6 @@ def _parse_memory(text):
     if not value > 0:
         raise argparse.ArgumentTypeError(f"memory size must be positive: {text!r}")
     return value
-
-
-def _human(nbytes):
-    for unit, size in (("TiB", 2**40), ("GiB", 2**30), ("MiB", 2**20), ("KiB", 2**10)):
-        if nbytes >= size:
-            return f"{nbytes / size:.1f} {unit}"
-    return f"{nbytes:.0f} B"
 
 
 def _positive(kind):
@@ -78,7 +69,6 @@ class _Progress:
     """Progress on stderr (rich), one line per stage, silent with --quiet."""
 
     def __init__(self, quiet):
-        self.quiet = quiet
         self.console = None
         if not quiet:
             from rich.console import Console
@@ -87,7 +77,7 @@ class _Progress:
 
     def stage(self, text):
         if self.console is None:
-            return _NoStatus()
+            return contextlib.nullcontext()
         return self.console.status(text, spinner="dots")
 
     def note(self, text):
@@ -95,50 +85,14 @@ class _Progress:
             self.console.print(text, markup=False, highlight=False, soft_wrap=True)
 
 
-class _NoStatus:
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        return False
-
-
-def _memory_need(args, grid, n_sections):
-    """Peak bytes to mesh ``n_sections`` on ``grid`` (see BYTES_PER_VOXEL)."""
-    if args.z_step is None:
-        refined = (n_sections - 1) * 2 ** args.levels + 3
-    else:
-        refined = n_sections * 2 ** args.levels + 3  # a bound: z_step is checked after reading
-    return BYTES_PER_VOXEL * refined * (grid.shape[0] + 2) * (grid.shape[1] + 2), refined
-
-
 def _read(args, progress):
-    from .read import read_input
-
-    def check_grid(grid, n_sections, name):
-        need, refined = _memory_need(args, grid, n_sections)
-        if need > args.max_memory:
-            px = max(grid.spacing)
-            fit = px * math.sqrt(need / args.max_memory) * 1.05
-            raise ReconstructError(
-                f"{args.input}: {name + ': ' if name else ''}the grid ({grid.shape[0]} x {grid.shape[1]} pixels "
-                f"of {px:g}, about {refined} refined sections) needs about {_human(need)}, over the memory limit of "
-                f"{_human(args.max_memory)}; pixel size {fit:.3g} would fit (or raise --max-memory)")
-
-    # Structures are meshed one after another, so each may use the whole limit.
-    def fits(grid, n_sections):
-        return _memory_need(args, grid, n_sections)[0] <= args.max_memory
+    from .jobs import read_within
 
     with progress.stage(f"reading {args.input}"):
-        inp = read_input(args.input, pixel_size=args.pixel_size, z_spacing=args.z_spacing,
-                         pixel_spacing=args.pixel_spacing, label=args.label, roi=args.roi, repair=args.repair,
-                         check_grid=check_grid, fits=fits)
-    if not inp.stacks:
-        raise ReconstructError(f"{args.input}: no structure can be meshed (" + "; ".join(
-            f"{r['name']}: {r['reason']}" for r in inp.rois) + ")")
-    if inp.pixel_size is None:  # masks: their pixels are given
-        for name, stack in inp.stacks.items():
-            check_grid(stack.grid, len(stack), name if len(inp.stacks) > 1 else None)
+        inp = read_within(args.input, max_memory=args.max_memory, levels=args.levels,
+                          z_step=getattr(args, "z_step", None),
+                          pixel_size=args.pixel_size, z_spacing=args.z_spacing, pixel_spacing=args.pixel_spacing,
+                          label=args.label, roi=args.roi, repair=args.repair)
     if inp.pixel_size_default:
         sizes = sorted(set(inp.pixel_sizes.values()))
         what = f"{sizes[0]:g}" if len(sizes) == 1 else ", ".join(f"{n} {v:g}" for n, v in inp.pixel_sizes.items())
@@ -149,63 +103,15 @@ def _read(args, progress):
     return inp
 
 
-def _truth_of(args, inp):
-    from .analytic import shape
-
-    name = getattr(args, "truth", None) or (inp.metadata.get("truth") or {}).get("shape")
-    return shape(name) if name else None
-
-
-def _evaluated_report(args, inp, results, progress, comparison=None, stacks=None):
-    from .report import evaluate_reconstruction, pictures, report_bytes
-
-    truth = _truth_of(args, inp)
-    spacing = (inp.metadata.get("truth") or {}).get("spacing")
-    doc = {"version": __version__,
-           "input": {"path": str(args.input), "kind": inp.kind, "units": inp.units,
-                     "pixel_size": inp.pixel_size, "notes": inp.notes},
-           "settings": {"scheme": args.scheme, "levels": args.levels, "z_step": args.z_step,
-                        "smooth": args.smooth, "decimate": args.decimate,
-                        "truth": truth.name if truth else None},
-           "structures": {}}
-    images = {}
-    for name, r in results.items():
-        stack = (stacks or inp.stacks)[name.split(" / ")[0]]
-        scheme = r.report["settings"]["scheme"]
-        with progress.stage(f"evaluating {name} (leave-one-out" + (", against the truth)" if truth else ")")):
-            ev = evaluate_reconstruction(stack, r, scheme=scheme, levels=args.levels, truth=truth, spacing=spacing)
-        doc["structures"][name] = ev
-        with progress.stage(f"drawing the report's pictures for {name}"):
-            images[name] = pictures(name, stack, ev, r.mesh, truth)
-    if comparison is not None:
-        doc["comparison"] = comparison(doc)
-    return report_bytes(doc, images)
-
-
-def _outputs_for(name, path, many):
-    path = pathlib.Path(path)
-    if not many:
-        return path
-    safe = re.sub(r"[^\w.+-]+", "_", name).strip("_")  # ROI names hold spaces and slashes
-    return path.with_name(f"{path.stem}-{safe}{path.suffix}")
-
-
-def _check_outputs(paths, inputs, force):
-    for p in paths:
-        p = pathlib.Path(p)
-        if any(p.resolve() == pathlib.Path(i).resolve() for i in inputs):
-            raise ReconstructError(f"{p}: the output would overwrite the input")
-        if p.exists() and not force:
-            raise ReconstructError(f"{p}: the file exists (use --force to overwrite it)")
-        if p.exists() and p.is_dir():
-            raise ReconstructError(f"{p}: is a folder, not a file")
+def _settings(args):
+    return {"scheme": args.scheme, "levels": args.levels, "z_step": args.z_step, "smooth": args.smooth,
+            "decimate": args.decimate}
 
 
 def _cmd_mesh(args):
-    from .export import MESH_FORMATS, check_stored_mesh, mesh_bytes, write_bytes
-    from .pipeline import reconstruct
+    from .export import MESH_FORMATS
+    from .jobs import check_outputs, evaluated_report, plan_meshes, plan_sections, reconstruct_all, write_outputs
     from .report import genus_counts
-    from .slicejson import stack_to_slice_json
 
     progress = _Progress(args.quiet)
     out = pathlib.Path(args.output)
@@ -216,71 +122,30 @@ def _cmd_mesh(args):
         if value is not None and pathlib.Path(value).suffix.lower() != ".json":
             raise _Usage(f"--{opt.replace('_', '-')}: expected a .json file, got {value}")
     started = time.perf_counter()
+    reports = [pathlib.Path(args.report), pathlib.Path(args.report).with_suffix(".html")] if args.report else []
     # Refuse existing outputs before any work (and again before writing).
-    _check_outputs([p for p in (out, args.report, args.sections_out,
-                                args.report and pathlib.Path(args.report).with_suffix(".html")) if p],
-                   [args.input], args.force)
+    check_outputs([p for p in (out, *reports, args.sections_out) if p], [args.input], overwrite=args.force)
     inp = _read(args, progress)
-    many = len(inp.stacks) > 1
-    one_glb = many and out.suffix.lower() == ".glb"
-    planned = {}
-    results = {}
-    for name, stack in inp.stacks.items():
-        with progress.stage(f"refining and meshing {name} ({len(stack)} sections, {args.scheme}, "
-                            f"{args.levels} levels)"):
-            try:
-                results[name] = reconstruct(stack, scheme=args.scheme, levels=args.levels, z_step=args.z_step,
-                                            smooth=args.smooth, decimate=args.decimate, jobs=args.workers)
-            except MeshError as exc:
-                raise ReconstructError(f"{args.input}: no usable mesh from {name}: {exc}") from None
-            except ReconstructError as exc:  # the library's word on a stack that read: name the file
-                raise ReconstructError(f"{args.input}: {name}: {exc}") from None
-    if one_glb:
-        import trimesh
-
-        scene = trimesh.Scene()
-        for name, r in results.items():
-            scene.add_geometry(r.mesh, node_name=name, geom_name=name)
-        planned[out] = mesh_bytes(scene, ".glb", name=out)
-        meshes = {out}
-    else:
-        for name, r in results.items():
-            for target in [out, *getattr(args, "also", [])]:
-                target = pathlib.Path(target)
-                path = _outputs_for(name, target, many)
-                planned[path] = mesh_bytes(r.mesh, target.suffix, name=path)
-        meshes = set(planned)
+    results, _ = reconstruct_all(inp, schemes=[args.scheme], stage=progress.stage, levels=args.levels,
+                                 z_step=args.z_step, smooth=args.smooth, decimate=args.decimate, jobs=args.workers)
+    planned, labels = plan_meshes(results, out, also=getattr(args, "also", []))
     if args.report:
-        report_path = pathlib.Path(args.report)
-        json_bytes, html_bytes = _evaluated_report(args, inp, results, progress)
-        planned[report_path] = json_bytes
-        planned[report_path.with_suffix(".html")] = html_bytes
+        planned[reports[0]], planned[reports[1]] = evaluated_report(
+            inp, results, settings={**_settings(args), "truth": args.truth}, truth=args.truth,
+            stage=progress.stage)
     if args.sections_out:
-        for name, r in results.items():
-            doc = stack_to_slice_json(r.stack, units=inp.units, metadata={"refined_from": str(args.input),
-                                                                          "scheme": args.scheme,
-                                                                          "levels": args.levels})
-            planned[_outputs_for(name, args.sections_out, many)] = (json.dumps(doc) + "\n").encode()
-    _check_outputs(planned, [args.input], args.force)
-    for path, data in planned.items():
-        # A mesh file is read back as stored before it takes its name:
-        # "watertight" below is said of the file, not of the mesh in memory.
-        check = None
-        if path in meshes:
-            def check(tmp, path=path):
-                check_stored_mesh(tmp, path.suffix, name=path)
-        write_bytes(path, data, overwrite=args.force, check=check)
-    elapsed = time.perf_counter() - started
+        planned.update(plan_sections(inp, results, args.sections_out, metadata={
+            "refined_from": str(args.input), "scheme": args.scheme, "levels": args.levels}))
+    write_outputs(planned, [args.input], overwrite=args.force)
+    units = f" {inp.units}^3" if inp.units else ""
     for name, r in results.items():
         m = r.report["mesh"]
-        target = f"{out} [{name}]" if one_glb else _outputs_for(name, out, many)
-        units = f" {inp.units}^3" if inp.units else ""
-        print(f"{target}: {m['faces']} faces, watertight: {m['watertight']}, volume {m['volume']:.6g}{units}, "
+        print(f"{labels[name]}: {m['faces']} faces, watertight: {m['watertight']}, volume {m['volume']:.6g}{units}, "
               f"{m['components']} component(s): {genus_counts(m['per_component'])}")
     extra = [str(p) for p in planned if p != out]
     if extra:
         print("also wrote " + ", ".join(extra))
-    print(f"done in {elapsed:.1f} s")
+    print(f"done in {time.perf_counter() - started:.1f} s")
     return 0
 
 
@@ -296,15 +161,7 @@ def _cmd_info(args):
         print(json.dumps(info, indent=2))
         return 0
     print(f"{args.input}: {inp.kind}" + (f", units {inp.units}" if inp.units else ""))
-    if inp.rois:
-        print(f"  {len(inp.rois)} ROIs:")
-        print(f"    {'number':>6}  {'name':<20} {'type':<12} {'contours':>8} {'planes':>6}  {'z range':<21} meshable")
-        for r in inp.rois:
-            z = "" if r["z_range"] is None else f"{r['z_range'][0]:g} to {r['z_range'][1]:g}"
-            print(f"    {r['number']:>6}  {r['name']:<20} {r['type'] or '-':<12} {r['contours']:>8} "
-                  f"{r['sections']:>6}  {z:<21} " + ("yes" if r["meshable"] else f"no: {r['reason']}"))
-    elif inp.names:
-        print(f"  structures in the file: {', '.join(inp.names)}")
+    _print_rois(inp)
     if inp.pixel_size is not None:
         sizes = sorted(set(inp.pixel_sizes.values()))
         print("  rasterised at pixel size " + (f"{sizes[0]:g}" if len(sizes) == 1 else
@@ -313,55 +170,59 @@ def _cmd_info(args):
     for note in inp.notes:
         print(f"  note: {note}")
     for s in info["structures"]:
-        sp = s["z_spacing"]
-        print(f"  {s['name']}: {s['sections']} sections ({s['empty_sections']} empty, {s['runs']} run(s)), "
-              f"z from {s['z_range'][0]:g} to {s['z_range'][1]:g}"
-              + (f", spacing {sp['min']:g} to {sp['max']:g}" if sp else ""))
-        b = s["bounds"]
-        print(f"    bounds x [{b[0]:g}, {b[2]:g}], y [{b[1]:g}, {b[3]:g}]; grid {s['grid']['shape'][0]} x "
-              f"{s['grid']['shape'][1]} pixels of {max(s['grid']['spacing']):g}")
-        for k, sec in enumerate(s["per_section"]):
-            print(f"    section {k}: z = {sec['z']:g}, {sec['components']} component(s), {sec['holes']} hole(s), "
-                  f"area {sec['area']:.6g}")
+        _print_structure(s)
     return 0
 
 
-def _demo_input(progress):
-    sample = SAMPLE_DATA / "shell.json"
-    if sample.exists():
-        return str(sample)
-    # Installed without the checkout: make the same sample from the shape.
-    import tempfile
+def _print_rois(inp):
+    if not inp.rois:
+        if inp.names:
+            print(f"  structures in the file: {', '.join(inp.names)}")
+        return
+    print(f"  {len(inp.rois)} ROIs:")
+    print(f"    {'number':>6}  {'name':<20} {'type':<12} {'contours':>8} {'planes':>6}  {'z range':<21} meshable")
+    for r in inp.rois:
+        z = "" if r["z_range"] is None else f"{r['z_range'][0]:g} to {r['z_range'][1]:g}"
+        print(f"    {r['number']:>6}  {r['name']:<20} {r['type'] or '-':<12} {r['contours']:>8} "
+              f"{r['sections']:>6}  {z:<21} " + ("yes" if r["meshable"] else f"no: {r['reason']}"))
 
-    from .analytic import Shell
-    from .slicejson import geometries_to_slice_json
 
-    shell = Shell()
-    z = [0.125 * k for k in range(9)]
-    doc = geometries_to_slice_json([(v, shell.section(v)) for v in z], units="",
-                                   metadata={"truth": {"shape": "shell"}})
-    path = pathlib.Path(tempfile.mkdtemp()) / "shell.json"
-    path.write_text(json.dumps(doc))
-    progress.note(f"sample_data/ not found; wrote the shell sample to {path}")
-    return str(path)
+def _print_structure(s):
+    sp = s["z_spacing"]
+    print(f"  {s['name']}: {s['sections']} sections ({s['empty_sections']} empty, {s['runs']} run(s)), "
+          f"z from {s['z_range'][0]:g} to {s['z_range'][1]:g}"
+          + (f", spacing {sp['min']:g} to {sp['max']:g}" if sp else ""))
+    b = s["bounds"]
+    print(f"    bounds x [{b[0]:g}, {b[2]:g}], y [{b[1]:g}, {b[3]:g}]; grid {s['grid']['shape'][0]} x "
+          f"{s['grid']['shape'][1]} pixels of {max(s['grid']['spacing']):g}")
+    for k, sec in enumerate(s["per_section"]):
+        print(f"    section {k}: z = {sec['z']:g}, {sec['components']} component(s), {sec['holes']} hole(s), "
+              f"area {sec['area']:.6g}")
 
 
 def _cmd_demo(args):
+    import tempfile
+
+    from .jobs import sample_input
+
     progress = _Progress(args.quiet)
     out = pathlib.Path(args.output)
-    inp = _demo_input(progress)
+    sample, written = sample_input(tempfile.mkdtemp())
+    if written:
+        progress.note(f"sample_data/ not found; wrote the shell sample to {sample}")
     progress.note(f"the survey's shell between two quarter spheres, 9 sections, Chaikin, 3 levels -> {out}/")
-    base = argparse.Namespace(
-        input=inp, scheme="chaikin", levels=3, pixel_size=0.005, z_step=None, smooth=None, decimate=None,
-        report=str(out / "report.json"), sections_out=None, truth=None, label=None, roi=None, z_spacing=None,
-        pixel_spacing=None, repair=False, force=True, quiet=args.quiet, max_memory=_parse_memory(DEFAULT_MAX_MEMORY),
-        output=str(out / "shell.stl"), also=[str(out / "shell.glb")], workers=None)  # GLB for viewers (web, Blender)
-    return _cmd_mesh(base)
+    argv = ["mesh", str(sample), "-o", str(out / "shell.stl"), "--report", str(out / "report.json"),
+            "--pixel-size", "0.005", "--force"] + (["--quiet"] if args.quiet else [])
+    mesh = build_parser().parse_args(argv)
+    mesh.also = [str(out / "shell.glb")]  # GLB for viewers (web, Blender)
+    mesh.workers = None
+    return _cmd_mesh(mesh)
 
 
 def _cmd_sample(args):
     from .analytic import shape
     from .export import write_bytes
+    from .jobs import check_outputs
     from .slicejson import geometries_to_slice_json
 
     sh = shape(args.name)
@@ -373,7 +234,7 @@ def _cmd_sample(args):
     doc = geometries_to_slice_json(items, metadata={
         "truth": {"shape": sh.name, "spacing": args.spacing},
         "pixel_size": args.pixel_size, "description": (sh.__doc__ or "").strip().splitlines()[0]})
-    _check_outputs([args.output], [], args.force)
+    check_outputs([args.output], [], overwrite=args.force)
     write_bytes(args.output, (json.dumps(doc) + "\n").encode(), overwrite=args.force)
     print(f"{args.output}: {len(items)} sections of {sh.name}, z from {lo:g} to {hi:g} every {args.spacing:g}")
     return 0
@@ -381,13 +242,14 @@ def _cmd_sample(args):
 
 def _cmd_shape2d(args):
     from .export import write_bytes
+    from .jobs import check_outputs
     from .shape2d import draw_shape, interpolate_file, read_sections_json, shape_document
 
     out = pathlib.Path(args.output)
     suffix = out.suffix.lower()
     if suffix not in (".svg", ".png", ".json"):
         raise InputError(f"{out}: unknown output type {out.suffix!r}; use .svg, .png or .json")
-    _check_outputs([args.output], [args.input], args.force)
+    check_outputs([args.output], [args.input], overwrite=args.force)
     doc = read_sections_json(args.input)
     if args.method:
         doc["method"] = args.method
@@ -406,16 +268,19 @@ def _cmd_shape2d(args):
 
 
 def _cmd_convergence(args):
+    import base64
+
     from .analytic import shape
     from .evaluate import convergence
     from .export import write_bytes
+    from .jobs import check_outputs
     from .report import convergence_plot
 
     progress = _Progress(args.quiet)
     sh = shape(args.name)
     spacings = [float(v) for v in args.spacings.split(",")]
     out = pathlib.Path(args.output)
-    _check_outputs([out], [], args.force)
+    check_outputs([out], [], overwrite=args.force)
     with progress.stage(f"convergence of {args.scheme} on {sh.name} at spacings {args.spacings}"):
         study = convergence(sh, spacings, scheme=args.scheme, levels=args.levels, pixel_size=args.pixel_size)
     lo, hi = sh.interior(spacings[-1])
@@ -427,57 +292,30 @@ def _cmd_convergence(args):
         print(f"{r['spacing']:>10g} {r['max']:>10.4g} {r['mean']:>10.4g} {order:>7}")
     fit = "undefined" if study["fit_order"] is None else f"{study['fit_order']:.2f}"
     print(f"fitted order (log max error against log spacing): {fit}")
-    uri = convergence_plot(study)
-    import base64
-
-    write_bytes(out, base64.b64decode(uri.split(",", 1)[1]), overwrite=args.force)
+    write_bytes(out, base64.b64decode(convergence_plot(study).split(",", 1)[1]), overwrite=args.force)
     print(f"wrote {out}")
     return 0
 
 
 def _cmd_compare(args):
-    from .export import write_bytes
-    from .pipeline import reconstruct
+    from .jobs import check_outputs, evaluated_report, reconstruct_all, write_outputs
 
     progress = _Progress(args.quiet)
     schemes = [s.strip() for s in args.schemes.split(",") if s.strip()]
     report = pathlib.Path(args.report)
-    _check_outputs([report, report.with_suffix(".html")], [args.input], args.force)
-    args.scheme, args.z_step, args.smooth, args.decimate = schemes[0], None, None, None
+    paths = [report, report.with_suffix(".html")]
+    check_outputs(paths, [args.input], overwrite=args.force)
     inp = _read(args, progress)
-    results, stacks = {}, {}
-    for name, stack in inp.stacks.items():
-        for scheme in schemes:
-            key = f"{name} / {scheme}" if len(inp.stacks) > 1 else scheme
-            with progress.stage(f"reconstructing {name} with {scheme}"):
-                try:
-                    results[key] = reconstruct(stack, scheme=scheme, levels=args.levels, jobs=args.workers)
-                except MeshError as exc:
-                    raise ReconstructError(f"{args.input}: no usable mesh from {name} with {scheme}: {exc}") from None
-                except ReconstructError as exc:
-                    raise ReconstructError(f"{args.input}: {name} with {scheme}: {exc}") from None
-            stacks[key] = stack
-
-    def table(doc):
-        rows = []
-        for key, ev in doc["structures"].items():
-            t = ev.get("truth") or {}
-            rec = ev["reconstruction"]
-            rows.append({"scheme": key, "seconds": sum(rec["timings"].values()),
-                         "loo_max": ev["leave_one_out"]["max"], "loo_mean": ev["leave_one_out"]["mean"],
-                         "loo_empty": sum(r["empty"] for r in ev["leave_one_out"]["per_section"]),
-                         "truth_max_interior": t.get("sections", {}).get("max_interior"),
-                         "truth_reference_max": t.get("sections", {}).get("reference_max"),
-                         "mesh_hausdorff_interior": t.get("mesh", {}).get("interior", {}).get("hausdorff")})
-        return rows
-
-    json_bytes, html_bytes = _evaluated_report(args, inp, results, progress, comparison=table, stacks=stacks)
-    doc = json.loads(json_bytes)
-    write_bytes(report, json_bytes, overwrite=args.force)
-    write_bytes(report.with_suffix(".html"), html_bytes, overwrite=args.force)
+    results, stacks = reconstruct_all(inp, schemes=schemes, stage=progress.stage, levels=args.levels,
+                                      jobs=args.workers)
+    settings = {"scheme": schemes[0], "levels": args.levels, "z_step": None, "smooth": None, "decimate": None,
+                "truth": args.truth}
+    json_bytes, html_bytes = evaluated_report(inp, results, settings=settings, stacks=stacks, truth=args.truth,
+                                              comparison=True, stage=progress.stage)
+    write_outputs(dict(zip(paths, (json_bytes, html_bytes))), [args.input], overwrite=args.force)
     print(f"{'scheme':<16} {'seconds':>8} {'LOO max':>9} {'LOO mean':>9} {'truth max':>10} {'reference':>10} "
           f"{'mesh haus':>10}")
-    for r in doc["comparison"]:
+    for r in json.loads(json_bytes)["comparison"]:
         cells = [r["loo_max"], r["loo_mean"], r["truth_max_interior"], r["truth_reference_max"],
                  r["mesh_hausdorff_interior"]]
         # null in the JSON is an infinite distance (an empty reconstruction)
@@ -687,7 +525,8 @@ def main(argv=None):
     except _Usage as exc:
         parser.error(str(exc))
     except (ReconstructError, OSError) as exc:
-        print(f"reconstruct: error: {_one_line(exc)}", file=sys.stderr)
+        hint = HINTS.get(getattr(exc, "hint", None))
+        print(f"reconstruct: error: {_one_line(exc)}" + (f" ({hint})" if hint else ""), file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         print("reconstruct: interrupted", file=sys.stderr)

@@ -9,7 +9,21 @@ __all__ = ["ReconstructError", "InputError", "EmptySetError", "MeshError"]
 
 
 class ReconstructError(Exception):
-    """Base class of every exception raised on purpose by ``reconstruct``."""
+    """Base class of every exception raised on purpose by ``reconstruct``.
+
+    Parameters
+    ----------
+    message : str
+        What went wrong, naming the file and the place.
+    hint : str, optional
+        The library parameter that would get past it (``"overwrite"``,
+        ``"spacing"``, ``"repair"``, ``"max_memory"``), for a front end to
+        phrase in its own terms (the command line names its flag).
+    """
+
+    def __init__(self, message="", *, hint=None):
+        super().__init__(message)
+        self.hint = hint
 
 
 class InputError(ReconstructError, ValueError):
@@ -31,6 +45,6 @@ class MeshError(ReconstructError):
         The name of the manifold3d status, when the error comes from there.
     """
 
-    def __init__(self, message, status=None):
-        super().__init__(message)
+    def __init__(self, message, status=None, *, hint=None):
+        super().__init__(message, hint=hint)
         self.status = status

@@ -29,7 +29,7 @@ def write_bytes(path, data, *, overwrite=False, check=None):
     """
     path = pathlib.Path(path)
     if path.exists() and not overwrite:
-        raise InputError(f"{path}: the file exists (use --force to overwrite it)")
+        raise InputError(f"{path}: the file exists", hint="overwrite")
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".part")
     try:

@@ -438,9 +438,10 @@ def _mask_input(volume, source, kind, z, spacing, origin, units, label, notes):
 
 def _spacing_options(source, z_spacing, pixel_spacing, count):
     if z_spacing is None or pixel_spacing is None:
-        raise InputError(f"{source}: no slices.json manifest; give --z-spacing and --pixel-spacing")
+        raise InputError(f"{source}: no slices.json manifest; the section spacing and pixel size are needed",
+                         hint="spacing")
     if not (z_spacing > 0 and pixel_spacing > 0):
-        raise InputError(f"{source}: --z-spacing and --pixel-spacing must be positive")
+        raise InputError(f"{source}: the section spacing and pixel size must be positive", hint="spacing")
     return np.arange(count) * float(z_spacing), (float(pixel_spacing),) * 2, (0.0, 0.0), ""
 
 
@@ -459,15 +460,17 @@ def _manifest(folder, source, files):
         spacing = (spacing, spacing)
     try:
         spacing = tuple(float(v) for v in spacing)
-        assert len(spacing) == 2 and all(v > 0 and math.isfinite(v) for v in spacing)
-    except (TypeError, ValueError, AssertionError):
-        raise InputError(f"{path}: 'pixel_spacing' must be a positive number or [dy, dx]") from None
+    except (TypeError, ValueError):
+        spacing = ()
+    if len(spacing) != 2 or not all(v > 0 and math.isfinite(v) for v in spacing):
+        raise InputError(f"{path}: 'pixel_spacing' must be a positive number or [dy, dx]")
     origin = doc.get("origin", [0.0, 0.0])
     try:
         origin = tuple(float(v) for v in origin)
-        assert len(origin) == 2 and all(math.isfinite(v) for v in origin)
-    except (TypeError, ValueError, AssertionError):
-        raise InputError(f"{path}: 'origin' must be [y0, x0]") from None
+    except (TypeError, ValueError):
+        origin = ()
+    if len(origin) != 2 or not all(math.isfinite(v) for v in origin):
+        raise InputError(f"{path}: 'origin' must be [y0, x0]")
     entries = doc.get("files")
     if entries is None and "z" in doc:
         entries = [{"file": f.name, "z": z} for f, z in zip(files, doc["z"])] if len(doc["z"]) == len(files) else None

@@ -49,7 +49,7 @@ def polygon_geometry(exterior, holes, where, *, repair=False, notes=None):
     if not poly.is_valid:
         reason = shapely.is_valid_reason(poly)
         if not repair:
-            raise InputError(f"{where}: invalid polygon ({reason}); fix it or pass --repair")
+            raise InputError(f"{where}: invalid polygon ({reason}); fix it or repair it", hint="repair")
         poly = shapely.make_valid(poly)
         poly = shapely.union_all([g for g in shapely.get_parts(poly) if g.geom_type in ("Polygon", "MultiPolygon")])
         if notes is not None:

@@ -161,7 +161,7 @@ BAD_JSON = {
                             r"slice 2 \(z = 2.0\), polygon 0, exterior: point 1 is \[inf, 0.0\]"),
     "self-intersecting ring": (_set(["slices", 1, "polygons", 0, "exterior"], [[0, 0], [2, 2], [2, 0], [0, 2]]),
                                r"slice 1 \(z = 1.0\), polygon 0: invalid polygon \(Self-intersection\[1 1\]\); "
-                               r"fix it or pass --repair"),
+                               r"fix it or repair it \(pass --repair\)"),
     "z missing": (lambda d: d["slices"][1].pop("z"), r"slice 1 has no z"),
     "z not a number": (_set(["slices", 1, "z"], "one"), r'slice 1: z must be a number, got "one"'),
     "z duplicated": (_set(["slices", 2, "z"], 1.0), r"slice 2 \(z = 1.0\) repeats the z of slice 1"),
@@ -220,7 +220,8 @@ def test_bad_mask_folders(tmp_path, capsys):
     iio.imwrite(folder / "a2.png", np.full((12, 10), 255, np.uint8))
     check_refused(["mesh", folder, "-o", out, "--z-spacing", "1", "--pixel-spacing", "1"],
                   r"a2.png: image shape \(12, 10\) differs from a1.png's \(10, 10\)", out, capsys)
-    check_refused(["mesh", folder, "-o", out], r"masks: no slices.json manifest; give --z-spacing and --pixel-spacing",
+    check_refused(["mesh", folder, "-o", out], r"masks: no slices.json manifest; the section spacing and pixel size are needed \(give --z-spacing and "
+                  r"--pixel-spacing\)",
                   out, capsys)
     photo = tmp_path / "photo"
     photo.mkdir()

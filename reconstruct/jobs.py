@@ -1,0 +1,335 @@
+"""Jobs on input files: read within a memory limit, reconstruct every
+structure, plan and write the output files, evaluate and compare.
+
+This is what the command line runs; it parses options, calls these and
+prints. Errors name the file and the structure, and carry a ``hint``
+(the parameter that would get past them) for the front end to phrase.
+"""
+
+import contextlib
+import json
+import math
+import pathlib
+import re
+from dataclasses import dataclass
+
+from .errors import InputError, MeshError, ReconstructError
+
+__all__ = ["BYTES_PER_VOXEL", "memory_need", "read_within", "reconstruct_all", "output_path", "plan_meshes",
+           "plan_sections", "check_outputs", "write_outputs", "evaluated_report", "comparison_rows", "sample_input"]
+
+#: Peak bytes per voxel of the meshed volume (refined sections x pixels),
+#: measured by benchmarks/bench_mesh.py, with room to spare.
+BYTES_PER_VOXEL = 48
+
+
+def memory_need(grid, n_sections, *, levels, z_step=None):
+    """Peak bytes to refine and mesh ``n_sections`` on ``grid``.
+
+    Parameters
+    ----------
+    grid : Grid
+    n_sections : int
+    levels : int
+        Refinement levels.
+    z_step : float, optional
+        With a resampling step the refined count is bounded as if every
+        input section were refined (the step is checked after reading).
+
+    Returns
+    -------
+    need : int
+        Bytes, ``BYTES_PER_VOXEL`` per voxel of the padded volume.
+    refined : int
+        The refined sections counted.
+
+    Examples
+    --------
+    >>> from reconstruct import Grid
+    >>> memory_need(Grid((98, 98), (1.0, 1.0)), 3, levels=1)
+    (1920000, 5)
+    """
+    refined = (n_sections - (0 if z_step is not None else 1)) * 2 ** levels + 3
+    return BYTES_PER_VOXEL * refined * (grid.shape[0] + 2) * (grid.shape[1] + 2), refined
+
+
+def read_within(path, *, max_memory, levels=3, z_step=None, **options):
+    """:func:`reconstruct.read.read_input` within a memory limit.
+
+    A default pixel size is coarsened until each structure's volume fits
+    ``max_memory`` (structures are meshed one after another, so each may
+    use all of it); a pixel size the caller set that does not fit, and a
+    mask input too large, are refused.
+
+    Parameters
+    ----------
+    path : str or path-like
+    max_memory : float
+        Bytes.
+    levels, z_step
+        As for :func:`memory_need`.
+    **options
+        Passed to ``read_input`` (``pixel_size``, ``roi``, ...).
+
+    Returns
+    -------
+    Input
+
+    Raises
+    ------
+    InputError
+        With ``hint="max_memory"`` for a grid over the limit (the message
+        gives a pixel size that would fit), or if no structure of the
+        input can be meshed.
+    """
+    from .read import read_input
+
+    def check_grid(grid, n_sections, name):
+        need, refined = memory_need(grid, n_sections, levels=levels, z_step=z_step)
+        if need > max_memory:
+            px = max(grid.spacing)
+            fit = px * math.sqrt(need / max_memory) * 1.05
+            raise InputError(
+                f"{path}: {name + ': ' if name else ''}the grid ({grid.shape[0]} x {grid.shape[1]} pixels "
+                f"of {px:g}, about {refined} refined sections) needs about {_human(need)}, over the memory limit "
+                f"of {_human(max_memory)}; pixel size {fit:.3g} would fit", hint="max_memory")
+
+    def fits(grid, n_sections):
+        return memory_need(grid, n_sections, levels=levels, z_step=z_step)[0] <= max_memory
+
+    inp = read_input(path, check_grid=check_grid, fits=fits, **options)
+    if not inp.stacks:
+        raise InputError(f"{path}: no structure can be meshed (" + "; ".join(
+            f"{r['name']}: {r['reason']}" for r in inp.rois) + ")")
+    if inp.pixel_size is None:  # masks: their pixels are given
+        for name, stack in inp.stacks.items():
+            check_grid(stack.grid, len(stack), name if len(inp.stacks) > 1 else None)
+    return inp
+
+
+def _human(nbytes):
+    for unit, size in (("TiB", 2**40), ("GiB", 2**30), ("MiB", 2**20), ("KiB", 2**10)):
+        if nbytes >= size:
+            return f"{nbytes / size:.1f} {unit}"
+    return f"{nbytes:.0f} B"
+
+
+def reconstruct_all(inp, *, schemes=("chaikin",), stage=None, **settings):
+    """Reconstruct every structure of an Input with every scheme.
+
+    Parameters
+    ----------
+    inp : Input
+    schemes : sequence of str
+    stage : callable, optional
+        ``stage(text)`` returns a context manager around each run (for
+        progress); nothing by default.
+    **settings
+        Passed to :func:`reconstruct.reconstruct` (``levels``, ``z_step``,
+        ``smooth``, ``decimate``, ``jobs``).
+
+    Returns
+    -------
+    results : dict of str -> Reconstruction
+        Keyed by structure, or by ``"structure / scheme"`` (or the scheme
+        alone for one structure) when there are several schemes.
+    stacks : dict of str -> SliceStack
+        The input stack of each result.
+    """
+    from .pipeline import reconstruct
+
+    stage = stage or (lambda text: contextlib.nullcontext())
+    results, stacks = {}, {}
+    for name, stack in inp.stacks.items():
+        for scheme in schemes:
+            key = name if len(schemes) == 1 else (f"{name} / {scheme}" if len(inp.stacks) > 1 else scheme)
+            what = name if len(schemes) == 1 else f"{name} with {scheme}"
+            with stage(f"reconstructing {what} ({len(stack)} sections, {scheme}, {settings.get('levels')} levels)"):
+                try:
+                    results[key] = reconstruct(stack, scheme=scheme, **settings)
+                except MeshError as exc:
+                    raise ReconstructError(f"{inp.source}: no usable mesh from {what}: {exc}", hint=exc.hint) from None
+                except ReconstructError as exc:
+                    raise ReconstructError(f"{inp.source}: {what}: {exc}", hint=exc.hint) from None
+            stacks[key] = stack
+    return results, stacks
+
+
+def output_path(name, path, many):
+    """The file of one structure: ``path`` itself for one, else
+    ``stem-NAME.suffix`` with the name made safe for a file name."""
+    path = pathlib.Path(path)
+    if not many:
+        return path
+    safe = re.sub(r"[^\w.+-]+", "_", name).strip("_")  # ROI names hold spaces and slashes
+    return path.with_name(f"{path.stem}-{safe}{path.suffix}")
+
+
+@dataclass
+class Output:
+    """One planned file: its bytes (or chunks), and whether it is a mesh
+    (read back before it is kept)."""
+
+    data: object
+    mesh: bool = False
+
+
+def plan_meshes(results, output, *, also=()):
+    """The mesh files of a job, encoded, not written.
+
+    Several structures go into one GLB as named nodes, or into a file each
+    for the other formats (:func:`output_path`); ``also`` names more files
+    of each mesh.
+
+    Returns
+    -------
+    planned : dict of pathlib.Path -> Output
+    labels : dict of str -> str
+        For each structure, how to name its mesh to a reader.
+    """
+    from .export import mesh_bytes
+
+    out = pathlib.Path(output)
+    many = len(results) > 1
+    planned, labels = {}, {}
+    if many and out.suffix.lower() == ".glb":
+        import trimesh
+
+        scene = trimesh.Scene()
+        for name, r in results.items():
+            scene.add_geometry(r.mesh, node_name=name, geom_name=name)
+            labels[name] = f"{out} [{name}]"
+        planned[out] = Output(mesh_bytes(scene, ".glb", name=out), mesh=True)
+    else:
+        for name, r in results.items():
+            labels[name] = str(output_path(name, out, many))
+            for target in [out, *also]:
+                path = output_path(name, target, many)
+                planned[path] = Output(mesh_bytes(r.mesh, pathlib.Path(target).suffix, name=path), mesh=True)
+    return planned, labels
+
+
+def plan_sections(inp, results, output, *, metadata=None):
+    """The refined sections of each result as slice JSON (a file each for
+    several structures), encoded, not written: a dict path -> bytes."""
+    from .slicejson import stack_to_slice_json
+
+    planned = {}
+    for name, r in results.items():
+        doc = stack_to_slice_json(r.stack, units=inp.units, metadata=dict(metadata or {}))
+        planned[output_path(name, output, len(results) > 1)] = (json.dumps(doc) + "\n").encode()
+    return planned
+
+
+def check_outputs(paths, inputs, *, overwrite=False):
+    """Refuse outputs that would replace an input, a folder, or (without
+    ``overwrite``) an existing file."""
+    for p in paths:
+        p = pathlib.Path(p)
+        if any(p.resolve() == pathlib.Path(i).resolve() for i in inputs):
+            raise InputError(f"{p}: the output would overwrite the input")
+        if p.exists() and p.is_dir():
+            raise InputError(f"{p}: is a folder, not a file")
+        if p.exists() and not overwrite:
+            raise InputError(f"{p}: the file exists", hint="overwrite")
+
+
+def write_outputs(planned, inputs, *, overwrite=False):
+    """Write planned files (each atomically); a mesh file is read back as
+    stored and must be closed before it takes its name."""
+    from .export import check_stored_mesh, write_bytes
+
+    check_outputs(planned, inputs, overwrite=overwrite)
+    for path, item in planned.items():
+        item = item if isinstance(item, Output) else Output(item)
+        check = None
+        if item.mesh:
+            def check(tmp, path=path):
+                check_stored_mesh(tmp, path.suffix, name=path)
+        write_bytes(path, item.data, overwrite=overwrite, check=check)
+
+
+def evaluated_report(inp, results, *, settings, stacks=None, truth=None, comparison=False, stage=None):
+    """The error report of a job: leave-one-out (and the truth, where the
+    input names one or ``truth`` does) for every result, as JSON and HTML.
+
+    Parameters
+    ----------
+    inp : Input
+    results : dict of str -> Reconstruction
+    settings : dict
+        The job's settings, recorded in the report (``scheme``,
+        ``levels``, ...).
+    stacks : dict of str -> SliceStack, optional
+        The input stack of each result (default: ``inp.stacks``).
+    truth : str, optional
+        An analytic shape's name.
+    comparison : bool
+        Add the side-by-side table of :func:`comparison_rows`.
+
+    Returns
+    -------
+    json_bytes, html_bytes : bytes
+    """
+    from . import __version__
+    from .analytic import shape
+    from .report import evaluate_reconstruction, pictures, report_bytes
+
+    stage = stage or (lambda text: contextlib.nullcontext())
+    name = truth or (inp.metadata.get("truth") or {}).get("shape")
+    truth = shape(name) if name else None
+    spacing = (inp.metadata.get("truth") or {}).get("spacing")
+    doc = {"version": __version__,
+           "input": {"path": str(inp.source), "kind": inp.kind, "units": inp.units,
+                     "pixel_size": inp.pixel_size, "notes": inp.notes},
+           "settings": {**settings, "truth": truth.name if truth else None},
+           "structures": {}}
+    images = {}
+    for key, r in results.items():
+        stack = (stacks or inp.stacks)[key]
+        scheme = r.report["settings"]["scheme"]
+        with stage(f"evaluating {key} (leave-one-out" + (", against the truth)" if truth else ")")):
+            ev = evaluate_reconstruction(stack, r, scheme=scheme, levels=settings.get("levels"), truth=truth,
+                                         spacing=spacing)
+        doc["structures"][key] = ev
+        with stage(f"drawing the report's pictures for {key}"):
+            images[key] = pictures(key, stack, ev, r.mesh, truth)
+    if comparison:
+        doc["comparison"] = comparison_rows(doc)
+    return report_bytes(doc, images)
+
+
+def comparison_rows(doc):
+    """One row per result of a report document: the scheme, its time, and
+    its errors (leave-one-out, and against the truth where known; None is
+    an infinite distance, an empty reconstruction)."""
+    rows = []
+    for key, ev in doc["structures"].items():
+        t = ev.get("truth") or {}
+        rec = ev["reconstruction"]
+        rows.append({"scheme": key, "seconds": sum(rec["timings"].values()),
+                     "loo_max": ev["leave_one_out"]["max"], "loo_mean": ev["leave_one_out"]["mean"],
+                     "loo_empty": sum(r["empty"] for r in ev["leave_one_out"]["per_section"]),
+                     "truth_max_interior": t.get("sections", {}).get("max_interior"),
+                     "truth_reference_max": t.get("sections", {}).get("reference_max"),
+                     "mesh_hausdorff_interior": t.get("mesh", {}).get("interior", {}).get("hausdorff")})
+    return rows
+
+
+def sample_input(folder):
+    """The bundled shell sample's path, or, installed without the checkout,
+    the same sample written into ``folder`` (returns the path and whether
+    it was written)."""
+    sample = pathlib.Path(__file__).resolve().parents[1] / "sample_data" / "shell.json"
+    if sample.exists():
+        return sample, False
+    from .analytic import Shell
+    from .slicejson import geometries_to_slice_json
+
+    shell = Shell()
+    doc = geometries_to_slice_json([(v, shell.section(v)) for v in (0.125 * k for k in range(9))], units="",
+                                   metadata={"truth": {"shape": "shell"}})
+    path = pathlib.Path(folder) / "shell.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(doc))
+    return path, True
