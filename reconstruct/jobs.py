@@ -47,7 +47,7 @@ def memory_need(grid, n_sections, *, levels, z_step=None):
     --------
     >>> from reconstruct import Grid
     >>> memory_need(Grid((98, 98), (1.0, 1.0)), 3, levels=1)
-    (1920000, 5)
+    (3360000, 7)
     """
     refined = (n_sections - (0 if z_step is not None else 1)) * 2 ** levels + 3
     return BYTES_PER_VOXEL * refined * (grid.shape[0] + 2) * (grid.shape[1] + 2), refined
