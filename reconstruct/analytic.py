@@ -250,13 +250,13 @@ class Shape2D:
 
     def at(self, x):
         """The exact section ``F(x)`` as an IntervalSet."""
-        from .interpolation import _section_from_boundaries
+        from .interpolation import section_from_boundaries
 
         x = float(x)
         lo, hi = self.domain
         if not lo <= x <= hi:
             raise InputError(f"{self.name}: x = {x!r} is outside [{lo!r}, {hi!r}]")
-        return _section_from_boundaries(*self.bounds(x), [(g(x), h(x)) for c, d, g, h in self.holes if c < x < d])
+        return section_from_boundaries(*self.bounds(x), [(g(x), h(x)) for c, d, g, h in self.holes if c < x < d])
 
     @property
     def pcts(self):

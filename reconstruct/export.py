@@ -84,6 +84,10 @@ def mesh_bytes(mesh, suffix, *, name=None):
     return [data.encode() if isinstance(data, str) else data]
 
 
+#: One face of a binary STL file: its normal, its three corners and the
+#: attribute byte count, little-endian (50 bytes).
+_STL_RECORD = np.dtype([("normals", "<f4", (3,)), ("vertices", "<f4", (3, 3)), ("attributes", "<u2")])
+
 #: Faces per chunk of a streamed STL file (about 13 MB encoded, 50 MB
 #: while it is encoded).
 _STL_FACES_PER_CHUNK = 1 << 18
@@ -122,7 +126,7 @@ def _stl_records(vertices, faces):
     squares = crosses * crosses
     norms = np.sqrt(squares[:, 0] + squares[:, 1] + squares[:, 2])
     valid = norms > trimesh.util.TOL_ZERO
-    records = np.zeros(len(faces), dtype=trimesh.exchange.stl._stl_dtype)
+    records = np.zeros(len(faces), dtype=_STL_RECORD)
     if valid.all():
         records["normals"] = crosses * (norms ** -1)[:, None]
     else:
@@ -223,7 +227,7 @@ def check_stored_mesh(path, suffix, *, name=None):
     kind = MESH_FORMATS.get(pathlib.Path(f"x{suffix}").suffix.lower())
     where = f"{name or path}: "
     if kind == "stl":
-        records = np.fromfile(path, dtype=trimesh.exchange.stl._stl_dtype, offset=84)
+        records = np.fromfile(path, dtype=_STL_RECORD, offset=84)
         corners = np.ascontiguousarray(records["vertices"].reshape(-1, 3))
         del records
         faces = _join_positions(corners).reshape(-1, 3)

@@ -39,7 +39,7 @@ from . import _tolerances as tol
 from .errors import InputError
 from .intervals import IntervalSet
 
-__all__ = ["interpolate_sections", "SetInterpolant", "Hole"]
+__all__ = ["interpolate_sections", "SetInterpolant", "Hole", "section_from_boundaries"]
 
 METHODS = ("metric-polynomial", "spline", "holder")
 
@@ -158,7 +158,7 @@ class SetInterpolant:
         # right to rounding, which can swallow a component thinner than that.
         k = np.minimum(np.searchsorted(self.x, flat), len(self.x) - 1)
         sets = [self._samples[k[i]] if self.x[k[i]] == flat[i] else
-                _section_from_boundaries(lower[i], upper[i], [(g[i], h[i]) for inside, g, h in holes if inside[i]])
+                section_from_boundaries(lower[i], upper[i], [(g[i], h[i]) for inside, g, h in holes if inside[i]])
                 for i in range(len(flat))]
         return sets[0] if xs.ndim == 0 else sets
 
@@ -188,7 +188,7 @@ class SetInterpolant:
         return self.lower(x), self.upper(x), holes
 
 
-def _section_from_boundaries(lower, upper, cuts):
+def section_from_boundaries(lower, upper, cuts):
     """The section of a graph at one x by §2.1.1: ``[lower, upper]`` less the open holes.
 
     Parameters

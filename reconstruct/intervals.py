@@ -10,6 +10,7 @@ Each step below is a vectorised pass over sorted arrays.
 
 import numpy as np
 
+from . import _kernels
 from ._tolerances import INTERVAL_RTOL, ROUNDING_RTOL
 from .errors import InputError
 
@@ -585,3 +586,18 @@ def _check_open_weight(t):
     if not 0.0 < t < 1.0:
         raise InputError(f"weight t must lie in the open interval (0, 1), got {t!r}")
     return t
+
+
+# --- kernels: what reconstruct.average dispatches to for IntervalSets ------------
+
+
+def _on_intervals(kernel):
+    def run(A, B, *args):
+        return IntervalSet._from_canonical(kernel(A._iv, B._iv, *args))
+    return run
+
+
+_kernels.metric.register(IntervalSet, _on_intervals(_metric_average))
+_kernels.minkowski.register(IntervalSet, _on_intervals(_minkowski_average))
+_kernels.hausdorff.register(IntervalSet, lambda A, B: _hausdorff(A._iv, B._iv))
+_kernels.directed.register(IntervalSet, lambda A, B: _directed_hausdorff(A._iv, B._iv))

@@ -21,7 +21,7 @@ from skimage import measure
 
 from . import _manifold
 from .errors import InputError, MeshError
-from .volume import _far, layer_plan, padded_origin, slab_volume
+from .volume import far_distance, layer_plan, padded_origin, slab_volume
 
 __all__ = ["mesh_stack", "mesh_figures", "mesh_section", "smooth_mesh", "decimate_mesh"]
 
@@ -78,7 +78,7 @@ def mesh_stack(stack, *, jobs=None):
         work = len(plan) * grid.shape[0] * grid.shape[1]
         # One slab per task when tasks go out: results then come back one
         # slab at a time, and no worker holds more than one slab's mesh.
-        args = grid.spacing, padded_origin(grid), _far(grid)
+        args = grid.spacing, padded_origin(grid), far_distance(grid)
         if len(workers.split(len(tasks), work)) > 1:
             pieces = workers.map(_mesh_slab, tasks, *args)
         else:
@@ -514,8 +514,8 @@ def mesh_section(mesh, z):
     rings = [shapely.linearrings(c) for c in planar.discrete if len(c) >= 4]
     if not rings:
         return shapely.Polygon()
-    from .section import _nest_rings
+    from .section import nest_rings
 
-    valid = shapely.make_valid(_nest_rings(rings, tolerance=0.0))
+    valid = shapely.make_valid(nest_rings(rings, tolerance=0.0))
     parts = [g for g in shapely.get_parts(valid) if g.geom_type in ("Polygon", "MultiPolygon")]
     return shapely.union_all(parts) if parts else shapely.Polygon()

@@ -160,7 +160,7 @@ def resample(stack, z_step):
     for r, (start, stop) in enumerate(runs):
         if r:  # keep the runs apart: an empty section between them
             z_out.append(0.5 * (z_out[-1] + stack.z[start]))
-            s_out.append(stack._empty())
+            s_out.append(stack.empty_section())
         lo, hi = stack.z[start], stack.z[stop - 1]
         n = max(int(np.ceil((hi - lo) / z_step - 1e-9)), 1) if hi > lo else 0
         for zq in np.linspace(lo, hi, n + 1):

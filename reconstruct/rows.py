@@ -60,9 +60,9 @@ def refine_rows(stack, levels, *, scheme="spline-rows"):
         at_input = np.arange(len(z)) * steps
         for row in range(grid.shape[0]):
             _refine_row(masks[:, row, :], z, fine, at_input, out[:, row, :], grid, method)
-        return fine.tolist(), [Section._wrap(m, grid) for m in out]
+        return fine.tolist(), [Section(m, grid) for m in out]
 
-    return stack._map_runs(run)
+    return stack.map_runs(run)
 
 
 def _refined_z(z, steps):

@@ -12,11 +12,12 @@ import shapely
 from scipy import ndimage as ndi
 from skimage import measure
 
+from . import _average2d, _kernels
 from ._average2d import Edge
 from .errors import InputError
 from .grid import Grid
 
-__all__ = ["Section"]
+__all__ = ["Section", "nest_rings"]
 
 # Foreground is 4-connected and background 8-connected, the pairing that
 # makes components and holes of a pixel set well defined, and the one
@@ -243,7 +244,7 @@ class Section:
         for c in contours:
             x, y = self._grid.to_xy(c[:, 0] - 1.0, c[:, 1] - 1.0)
             rings.append(shapely.linearrings(np.column_stack([x, y])))
-        return _nest_rings(rings, tolerance=0.05 * min(self._grid.spacing))
+        return nest_rings(rings, tolerance=0.05 * min(self._grid.spacing))
 
     def __eq__(self, other):
         if not isinstance(other, Section):
@@ -262,7 +263,7 @@ class Section:
             raise InputError(f"{name}: sections are on different grids ({self._grid} and {other._grid})")
 
 
-def _nest_rings(rings, tolerance):
+def nest_rings(rings, tolerance):
     """Polygons from disjoint closed rings, by depth.
 
     A ring inside an even number of rings is a shell; inside an odd number,
@@ -338,3 +339,123 @@ def _polygon_edge(mask, polygon, grid):
 def _polygon_edges(items, grid):
     """``[_polygon_edge(mask, polygon, grid) for mask, polygon in items]``."""
     return [_polygon_edge(mask, polygon, grid) for mask, polygon in items]
+
+# --- kernels: what reconstruct.average dispatches to for Sections ----------------
+
+
+def _metric_average(A, B, t):
+    mask, edge = _average2d.metric_average((A.mask, A._known_edge()), (B.mask, B._known_edge()), t,
+                                           A.grid.spacing)
+    return Section._wrap(mask, A.grid, edge)
+
+
+def _minkowski_average(A, B, t):
+    return Section._wrap(_average2d.minkowski_average(A.mask, B.mask, t), A.grid)
+
+
+_kernels.compatible.register(Section, lambda A, B, name: A._check_compatible(B, name))
+_kernels.metric.register(Section, _metric_average)
+_kernels.minkowski.register(Section, _minkowski_average)
+_kernels.hausdorff.register(Section, lambda A, B: _average2d.hausdorff(A.mask, B.mask, A.grid.spacing))
+_kernels.directed.register(Section, lambda A, B: _average2d.directed_hausdorff(A.mask, B.mask, A.grid.spacing))
+
+
+#: Output sets per task of a spline step (even, so that spans start at an
+#: input set). A set at a cut has its boundary model built in both tasks;
+#: a span this long keeps that to a few per cent of the builds and still
+#: gives workers enough tasks to share.
+_SPAN = 16
+
+
+def _metric_spline_step(sets, m, workers=None):
+    """One step of the degree-m spline scheme on Sections by metric
+    averages: the linear refinement ``F_0, F_0 ⊕ F_1, F_1, ...`` and then
+    m − 1 rounds of averaging consecutive pairs, all with weight 1/2
+    (:mod:`reconstruct.subdivision`); the 2n − m sets that come out.
+
+    The step runs as tasks on ``workers`` (a
+    :class:`~reconstruct._workers.Workers`), each task every round for one
+    span of ``_SPAN`` output sets, from the input sets that span needs: the
+    sets between the rounds stay in the task, neither sent back nor waited
+    for. The spans are the same however many workers there are, so the
+    result is too. Spans start at an input set, so for Chaikin no average
+    is computed in two tasks. A set paired with itself is its own average,
+    and an input set that comes out is the same object.
+    """
+    first = sets[0]
+    for s in sets[1:]:
+        _kernels.check_same_kind(first, s, "metric_average")
+    n = len(sets)
+    count = 2 * n - m
+    if count <= 0:
+        return []
+    # Identity classes: one number for one set object repeated.
+    ids = []
+    for i, s in enumerate(sets):
+        ids.append(ids[-1] if i and s is sets[i - 1] else i)
+    # Spans of a fixed length, wherever and on however many workers they
+    # run: a set's boundary model is built on the box of its neighbours in
+    # the span, and ties between equidistant nearest points can fall the
+    # other way on another box, so cuts that followed the workers would
+    # make the result depend on them.
+    cuts = list(range(0, count, _SPAN)) + [count]
+    if workers is not None:
+        Section._measure_edges(sets, workers)
+    tasks = []
+    for p, q in zip(cuts, cuts[1:]):
+        lo, hi = p // 2, (q + m - 1) // 2 + 1  # the input sets of output positions [p, q)
+        tasks.append(([(s.mask, s._known_edge()) for s in sets[lo:hi]], p - 2 * lo, q - p, ids[lo:hi]))
+    work = n * first.grid.shape[0] * first.grid.shape[1]
+    parallel = workers is not None and len(workers.split(len(tasks), work)) > 1
+    run = workers.map if parallel else lambda fn, ts, *a: [fn(x, *a) for x in ts]
+    results = run(_metric_spline_span, tasks, m, first.grid.spacing)
+    out = []
+    for outputs in results:
+        made = {}
+        for key, value in outputs:
+            if key[0] == "in":
+                out.append(sets[key[1]])
+            else:
+                if key not in made:
+                    made[key] = Section._wrap(value[0], first.grid, value[1])
+                out.append(made[key])
+    return out
+
+
+def _metric_spline_span(task, m, spacing):
+    """Every round of one spline step for output positions ``[start,
+    start + length)`` of the task's input sets (see
+    :func:`_metric_spline_step`), as ``(key, (mask, edge) or None)``."""
+    items, start, length, ids = task
+    values = {("in", i): item for i, item in zip(ids, items)}
+    keys = [("in", i) for i in ids]
+    halves = _metric_round(values, keys, ("h",), spacing)
+    keys = [k for pair in zip(keys, halves) for k in pair] + keys[-1:]
+    keys = keys[start:start + length + m - 1]
+    for r in range(1, m):
+        keys = _metric_round(values, keys, ("r", r), spacing)
+        values = {k: values[k] for k in set(keys)}  # the sets of earlier rounds go
+    return [(k, None if k[0] == "in" else values[k]) for k in keys]
+
+
+def _metric_round(values, keys, tag, spacing):
+    """Averages of consecutive sets named by ``keys`` (a name repeated is
+    one set, its own average), added to ``values``; their names. Runs of
+    consecutive pairs go to the kernel together, which builds every set's
+    boundary model once for both of its pairs."""
+    out = [k if k == keys[j + 1] else tag + (keys[j], keys[j + 1]) for j, k in enumerate(keys[:-1])]
+    todo = [j for j, k in enumerate(out) if k not in values]
+    runs = []
+    for j in todo:
+        if runs and runs[-1][-1] == j - 1:
+            runs[-1].append(j)
+        else:
+            runs.append([j])
+    for run in runs:
+        averages = _average2d.metric_average_pairs([values[keys[j]] for j in run + [run[-1] + 1]], 0.5, spacing)
+        for j, value in zip(run, averages):
+            values[out[j]] = value
+    return out
+
+
+_kernels.metric_spline_steps[Section] = _metric_spline_step

@@ -42,7 +42,7 @@ def refine_sdf(stack, levels):
             for k in range(1, steps):
                 lam = k / steps  # weight of the upper section
                 z_out.append(float((1 - lam) * z[i] + lam * z[i + 1]))
-                s_out.append(Section._wrap((1 - lam) * da + lam * db <= 0, a.grid))
+                s_out.append(Section((1 - lam) * da + lam * db <= 0, a.grid))
         return z_out, s_out
 
-    return stack._map_runs(run)
+    return stack.map_runs(run)

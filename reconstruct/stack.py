@@ -5,8 +5,9 @@ import numbers
 
 import numpy as np
 
+from ._kernels import kind_of as _kind
 from ._workers import Workers
-from .average import _kind, hausdorff, metric_average
+from .average import hausdorff, metric_average
 from .errors import InputError
 from .section import Section
 from .subdivision import refine_run, scheme_degree
@@ -179,12 +180,22 @@ class SliceStack:
             return self._refine(m, int(levels), average, ends, workers)
 
     def _refine(self, m, levels, average, ends, workers):
-        return self._map_runs(lambda z, sets: refine_run(z, sets, m, levels, average=average, ends=ends,
+        return self.map_runs(lambda z, sets: refine_run(z, sets, m, levels, average=average, ends=ends,
                                                          workers=workers))
 
-    def _map_runs(self, refine):
-        """The stack with every run of non-empty sections replaced by
-        ``refine(z, sections) -> (z list, sections list)``; empty sections kept."""
+    def map_runs(self, refine):
+        """The stack with every run of non-empty sections replaced.
+
+        Parameters
+        ----------
+        refine : callable
+            ``refine(z, sections) -> (z list, sections list)`` for one run.
+
+        Returns
+        -------
+        SliceStack
+            Empty sections kept where they were.
+        """
         z_out, s_out = [], []
         previous = 0
         for start, stop in self.runs():
@@ -232,11 +243,13 @@ class SliceStack:
             return self._sections[i]
         a, b = self._sections[i], self._sections[i + 1]
         if _is_empty(a) or _is_empty(b):
-            return self._empty()
+            return self.empty_section()
         lam = (self._z[i + 1] - z) / (self._z[i + 1] - self._z[i])
         return metric_average(a, b, lam)
 
-    def _empty(self):
+    def empty_section(self):
+        """An empty set of the stack's kind: an empty Section on its grid,
+        or None for other kinds."""
         if self._grid is not None:
             return Section(np.zeros(self._grid.shape, bool), self._grid)
         return None

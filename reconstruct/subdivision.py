@@ -23,17 +23,15 @@ with an m-fold end control point passes through it. The result spans
 exactly [z_first, z_last] and keeps the end sets.
 
 Every level is computed from the previous one only; within a level, each
-averaging round replaces the previous round. At most two rounds are alive.
-Metric averages of Sections run a level as tasks, each task every round
-of one span of the level (``average._metric_spline_step``), so the rounds
-between do not come back to the caller.
+averaging round replaces the previous round. The sets of one step come
+from :func:`reconstruct.average.spline_step`, which lets a kind of set run
+the step as one batch (Sections: tasks of every round of a span).
 """
 
 import re
 
-from .average import _average_pairs, _metric_spline_step, metric_average
+from .average import metric_average, spline_step
 from .errors import InputError
-from .section import Section
 
 __all__ = ["scheme_degree", "refine_run"]
 
@@ -76,13 +74,7 @@ def _step(items, m, average, workers):
     z = [v for pair in zip(z, _midpoints(z)) for v in pair] + [z[-1]]
     for _ in range(m - 1):
         z = _midpoints(z)
-    if average is metric_average and isinstance(sets[0], Section):
-        return list(zip(z, _metric_spline_step(sets, m, workers)))
-    halves = _average_pairs(sets, 0.5, average)
-    sets = [f for pair in zip(sets, halves) for f in pair] + [sets[-1]]
-    for _ in range(m - 1):
-        sets = _average_pairs(sets, 0.5, average)
-    return list(zip(z, sets))
+    return list(zip(z, spline_step(sets, m, average, workers)))
 
 
 def _midpoints(z):

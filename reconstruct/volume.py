@@ -14,7 +14,7 @@ import numpy as np
 from .errors import EmptySetError, InputError, MeshError
 from .section import Section
 
-__all__ = ["signed_distance", "stack_volume", "layer_plan"]
+__all__ = ["signed_distance", "stack_volume", "layer_plan", "far_distance"]
 
 
 def signed_distance(section):
@@ -33,7 +33,7 @@ def signed_distance(section):
         outside centres. An empty section is the largest distance the grid
         can hold everywhere.
     """
-    return _signed_distance(section.mask, section.grid.spacing, _far(section.grid))
+    return _signed_distance(section.mask, section.grid.spacing, far_distance(section.grid))
 
 
 def _signed_distance(mask, spacing, far, box=None):
@@ -61,7 +61,9 @@ def _distance(mask, spacing):
                    black_border=False, parallel=1)
 
 
-def _far(grid):
+def far_distance(grid):
+    """A distance beyond any on ``grid`` (its diagonal): the value of the
+    signed distance outside where no section is."""
     (dy, dx), (ny, nx) = grid.spacing, grid.shape
     return float(np.hypot(dy * ny, dx * nx))
 
@@ -169,7 +171,7 @@ def stack_volume(stack):
     """
     plan = layer_plan(stack)
     masks = [None if i is None else stack.sections[i].mask for i, _ in plan]
-    volume = slab_volume(masks, stack.grid.spacing, _far(stack.grid))
+    volume = slab_volume(masks, stack.grid.spacing, far_distance(stack.grid))
     return volume, np.array([z for _, z in plan]), padded_origin(stack.grid)
 
 

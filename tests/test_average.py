@@ -74,15 +74,14 @@ def test_spline_step_in_spans_is_the_step_round_by_round(m, count):
     from _shapes import annulus
 
     from reconstruct import Grid, Section
-    from reconstruct.average import _average_pairs, _metric_spline_step
+    from reconstruct.average import spline_step
 
     grid = Grid.covering((-1, -1, 1, 1), 0.04)
     shapes = [Section.from_geometry(annulus(0.1 + 0.06 * k, 0.5 + 0.1 * (k % 3)), grid) for k in range(5)]
     sets = [shapes[0]] * (m - 1) + shapes + [shapes[-1]] * (m - 1)
-    reference = [f for pair in zip(sets, _average_pairs(sets, 0.5, metric_average)) for f in pair] + [sets[-1]]
-    for _ in range(m - 1):
-        reference = _average_pairs(reference, 0.5, metric_average)
-    spans = _metric_spline_step(sets, m, _SerialWorkers(count))
+    # Any average but metric_average itself runs pair by pair.
+    reference = spline_step(sets, m, lambda A, B, t: metric_average(A, B, t))
+    spans = spline_step(sets, m, metric_average, _SerialWorkers(count))
     assert len(spans) == len(reference) == 2 * len(sets) - m
     assert all(np.array_equal(a.mask, b.mask) for a, b in zip(spans, reference))
     assert [a is b for a, b in zip(spans, spans[1:])] == [a is b for a, b in zip(reference, reference[1:])]

@@ -220,9 +220,9 @@ def test_bad_mask_folders(tmp_path, capsys):
     iio.imwrite(folder / "a2.png", np.full((12, 10), 255, np.uint8))
     check_refused(["mesh", folder, "-o", out, "--z-spacing", "1", "--pixel-spacing", "1"],
                   r"a2.png: image shape \(12, 10\) differs from a1.png's \(10, 10\)", out, capsys)
-    check_refused(["mesh", folder, "-o", out], r"masks: no slices.json manifest; the section spacing and pixel size are needed \(give --z-spacing and "
-                  r"--pixel-spacing\)",
-                  out, capsys)
+    check_refused(["mesh", folder, "-o", out],
+                  r"masks: no slices.json manifest; the section spacing and pixel size are needed "
+                  r"\(give --z-spacing and --pixel-spacing\)", out, capsys)
     photo = tmp_path / "photo"
     photo.mkdir()
     rgb = np.random.default_rng(0).integers(0, 255, (10, 10, 3), dtype=np.uint8)
