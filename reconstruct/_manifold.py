@@ -74,11 +74,11 @@ def use_one_thread():
 
     manifold3d runs its larger steps on a thread pool (TBB's) sized, once,
     by the CPUs the process may use when it first runs one. Local worker
-    processes, one per core, call this first: with a pool each, two
-    workers kept four threads busy on two cores, and each waited about an
-    eighth of its time for a core. So the pool is started while the process may
-    use one CPU, and then the process gets all of them back. Where the
-    pool already runs, this changes nothing.
+    processes, one per core, call this first: with a pool each, the
+    workers would run more threads than there are cores and wait for
+    them. So the pool is started while the process may use one CPU, and
+    then the process gets all of them back. Where the pool already runs,
+    this changes nothing.
     """
     if not hasattr(os, "sched_setaffinity"):
         return

@@ -5,8 +5,7 @@ cluster's ``Client.get_executor()`` among them).
 Locally, tasks run in forked worker processes. Threads would share the
 sections without copying them, but both kinds of task hold the GIL most of
 the time: scikit-image's marching cubes, and the averages' numpy work on a
-few thousand boundary pixels at a time (on the shell, two threads ran the
-averages 1.1-1.3x faster than one, two processes 1.5-1.7x).
+few thousand boundary pixels at a time (docs/scaling.md has the figures).
 
 Every task is a pure function of plain arrays, so a task gives the same
 result wherever it runs, and the way the work is cut into tasks depends
@@ -27,7 +26,7 @@ from .errors import InputError
 __all__ = ["Workers"]
 
 #: Work (pixels times items) under which tasks run in this process: a pool
-#: of forked workers costs 25-40 ms to start, and the masks cross to it.
+#: of forked workers takes a while to start, and the masks cross to it.
 _LOCAL_WORK = 1 << 19
 
 #: Tasks per worker, so that uneven tasks still keep every worker busy.
@@ -122,10 +121,9 @@ class Workers:
 
 
 class _Bits:
-    """A bool array as it travels to and from a worker: its bits. That is
-    an eighth of the bytes to pickle, pipe and read: 100 masks of 1021²
-    took 0.5 s to come back from a local worker, 0.15 s as bits, packing
-    and unpacking included."""
+    """A bool array as it travels to and from a worker: its bits, an
+    eighth of the bytes to pickle, pipe and read (packing and unpacking
+    cost less than the bytes they save)."""
 
     __slots__ = ("shape", "bits")
 

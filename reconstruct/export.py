@@ -62,22 +62,18 @@ def mesh_bytes(mesh, suffix, *, name=None):
         To be written in turn (:func:`write_bytes` takes it). Binary STL is
         encoded as it is written, a quarter of a million faces at a time:
         trimesh's encoder needs about 150 bytes per face at once, more than
-        the rest of a large job. Every check is made here, before anything
-        is written.
+        the rest of a large job. Whether the file reads back closed is
+        :func:`check_stored_mesh`'s to say, on the written file.
 
     Raises
     ------
     InputError
-        For an unknown suffix, or if two vertices of the mesh would become
-        one in 32-bit floats (the precision of these formats): the file
-        would read back as a mesh that is no longer closed. ``name`` (the
-        file) starts the message.
+        For an unknown suffix; ``name`` (the file) starts the message.
     """
     kind = MESH_FORMATS.get(suffix.lower())
     where = f"{name}: " if name else ""
     if kind is None:
         raise InputError(f"{where}unknown mesh format {suffix!r}: use one of {', '.join(MESH_FORMATS)}")
-    _check_float32(mesh, where)
     if kind == "stl" and isinstance(mesh, trimesh.Trimesh):
         return _stl_chunks(mesh)
     data = mesh.export(file_type=kind)
@@ -93,8 +89,7 @@ _STL_RECORD = np.dtype([("normals", "<f4", (3,)), ("vertices", "<f4", (3, 3)), (
 _STL_FACES_PER_CHUNK = 1 << 18
 
 #: Threads that encode STL chunks: numpy lets go of the GIL in most of the
-#: encoding's array steps (5 M faces: 1.9-2.0 s on one thread, 1.6-1.7 s
-#: on two).
+#: encoding's array steps.
 _STL_THREADS = min(4, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
 
 
@@ -133,39 +128,6 @@ def _stl_records(vertices, faces):
         records["normals"][valid] = crosses[valid] * (norms[valid] ** -1)[:, None]
     records["vertices"] = triangles
     return records.tobytes()
-
-
-def _check_float32(mesh, where):
-    """Every format here stores vertices as 32-bit floats (OBJ as about as
-    many digits), and readers merge vertices at one position: vertices
-    that round to one point would close up the mesh wrongly."""
-    meshes = mesh.geometry.values() if isinstance(mesh, trimesh.Scene) else [mesh]
-    for m in meshes:
-        v = np.ascontiguousarray(np.asarray(m.vertices, dtype=np.float32))
-        merged = _coinciding(v)
-        if merged:
-            raise InputError(
-                f"{where}{merged} vertices of the mesh become one in 32-bit floats (coordinates up to "
-                f"{float(np.abs(m.vertices).max()):.3g}, too far from the origin for the mesh's detail); "
-                "shift or rescale the input's coordinates")
-
-
-def _coinciding(v):
-    """How many rows of ``v`` (V, 3) float32 repeat an earlier one, bit for
-    bit. Rows are sorted by a 64-bit hash of their bits, and only the few
-    that share a hash are compared whole: a unique of the 12-byte rows took
-    1.0 s for the 2.5 M vertices of a 5 M-face mesh. (A key of x and y
-    alone does not do: meshes of stacks repeat them from layer to layer.)"""
-    bits = v.view(np.uint32).astype(np.uint64)
-    mixed = (bits[:, 0] * np.uint64(0x9E3779B97F4A7C15)) ^ (bits[:, 1] * np.uint64(0xC2B2AE3D27D4EB4F)) \
-        ^ (bits[:, 2] * np.uint64(0x165667B19E3779F9))
-    order = np.argsort(mixed)
-    ties = np.flatnonzero(mixed[order[1:]] == mixed[order[:-1]])
-    if ties.size == 0:
-        return 0
-    rows = np.unique(np.concatenate([order[ties], order[ties + 1]]))
-    shared = np.ascontiguousarray(v[rows])
-    return len(rows) - len(np.unique(shared.view(np.dtype((np.void, 12))).ravel()))
 
 
 def write_mesh(mesh, path, *, overwrite=False):

@@ -9,7 +9,7 @@ from hypothesis.extra.numpy import arrays
 
 from reconstruct import export
 from reconstruct.errors import InputError
-from reconstruct.export import _coinciding, check_stored_mesh, mesh_bytes, read_mesh, write_bytes, write_mesh
+from reconstruct.export import _join_positions, check_stored_mesh, mesh_bytes, read_mesh, write_bytes, write_mesh
 
 
 @pytest.fixture(scope="module")
@@ -75,22 +75,25 @@ def test_unknown_format(mesh, tmp_path):
 
 @pytest.mark.parametrize("suffix", [".stl", ".glb", ".ply", ".obj"])
 def test_a_mesh_that_float32_would_close_up_is_refused(mesh, tmp_path, suffix):
-    """Every format keeps 32-bit floats; readers merge equal vertices, so the file would not be closed."""
+    """Every format keeps 32-bit floats; readers join equal vertices, so the file would not be closed."""
     far = mesh.copy()
     far.vertices[:, 2] += 3.5e11
     path = tmp_path / f"far{suffix}"
-    with pytest.raises(ValueError, match=f"far\\{suffix}: .* vertices of the mesh become one in 32-bit floats"):
+    with pytest.raises(ValueError, match=f"far\\{suffix}: the mesh as written in 32-bit floats reads back"):
         write_mesh(far, path)
     assert not path.exists()
 
 
 @settings(max_examples=200, deadline=None)
 @given(arrays(np.float32, st.tuples(st.integers(1, 60), st.just(3)),
-              elements=st.sampled_from([0.0, 1.0, -1.0, 0.5, 1e-30, 3.0e38])))
-def test_coinciding_vertices_match_the_brute_force_count(v):
-    # Few distinct values: many rows share x and y, some share all three.
-    brute = len(v) - len({row.tobytes() for row in v})
-    assert _coinciding(np.ascontiguousarray(v)) == brute
+              elements=st.sampled_from([0.0, 1.0, -1.0, 0.5, 1e-30, 3.0e38, -0.0])))
+def test_joined_positions_match_the_brute_force_join(v):
+    # Few distinct values: many rows share x and y, some share all three (and 0.0 is not -0.0, bit for bit).
+    first = {}
+    brute = [first.setdefault(row.tobytes(), len(first)) for row in v]
+    joined = _join_positions(np.ascontiguousarray(v))
+    assert len(set(joined.tolist())) == len(first)
+    assert all((joined[a] == joined[b]) == (brute[a] == brute[b]) for a in range(len(v)) for b in range(len(v)))
 
 
 # --- the file read back as stored ---------------------------------------------------
