@@ -171,7 +171,7 @@ def _boundary_normals(mask, ei, ej, spacing):
     # worker processes that run averages side by side.
     smooth, gy, gx, gyy, gxx, gxy = np.einsum("kj,ij->ki", kernels.reshape(len(kernels), -1).astype(np.float32),
                                               windows.reshape(len(ei), -1)).astype(np.float64)
-    slope = np.maximum(np.hypot(gy, gx), 1e-12)
+    slope = np.maximum(np.hypot(gy, gx), tol.SLOPE_FLOOR)
     curvature = -(gxx * gy**2 - 2 * gx * gy * gxy + gyy * gx**2) / slope**3
     return smooth, -gy / slope, -gx / slope, curvature
 
@@ -250,7 +250,7 @@ class _Boundary:
         else:
             ei, ej = _boundary_pixels(mask)
             smooth, ny, nx, curvature = _boundary_normals(mask, ei, ej, spacing)
-            u = np.clip(smooth, 1e-6, 1 - 1e-6)
+            u = np.clip(smooth, tol.INDICATOR_CLIP, 1 - tol.INDICATOR_CLIP)
             depth = np.clip(tol.PULL_SMOOTHING * max(spacing) * special.ndtri(u), 0.0,
                             _normal_step(ny, nx, spacing))
 
@@ -426,7 +426,7 @@ def _pulled_part(source, target, t, candidates, *, relax=1.0, feet_of=None):
         _, _, (fi, fj) = target.foot(*feet_of)
         uy, ux = (ci - fi) * dy, (cj - fj) * dx
         gap = np.hypot(uy, ux)
-        safe = np.maximum(gap, 1e-12 * max(dy, dx))
+        safe = np.maximum(gap, tol.GAP_FLOOR * max(dy, dx))
         ny, nx = uy / safe, ux / safe
     step = gap * (1.0 / t - 1.0)  # a = f + (c - f) / t: a is step beyond c
     ai = ci + step * ny / dy

@@ -1,7 +1,9 @@
 """Every numerical tolerance of the package, in one place.
 
-Each constant says what it is relative to. The 2D ones are in pixels of the
-grid at hand and are explained where they are used, in ``section``.
+Each constant says what it is relative to and where it is used. The 2D
+metric average's are in pixels of the grid at hand, used in
+``_average2d``. Parameters a caller may tune (iteration counts, the
+projection's own step and tolerance in ``surface``) stay parameters.
 """
 
 #: Relative tolerance (times the largest coordinate magnitude) under which
@@ -93,3 +95,36 @@ ROW_PIXEL_TOL = 1e-9
 #: when that spacing at its farthest point exceeds 1/this of its finest step
 #: (pixel or section gap): the stored mesh would lose its own detail.
 FLOAT32_STEPS = 16
+#: Grid.covering, in pixels: a bound within this of a pixel-size multiple
+#: is on it (rounding must not push it onto the next pixel).
+GRID_SNAP = 1e-9
+#: pipeline.resample, in steps: a z range within this of a whole number of
+#: z steps is that many steps.
+Z_STEP_SLACK = 1e-9
+#: evaluate, in physical units of z: refined z this close to an end of the
+#: interior range count as inside it.
+Z_MATCH = 1e-12
+#: mesh.mesh_section, relative to the mesh's z extent (at least 1): a plane
+#: this close to the bottom cap is moved this far inside it.
+CAP_NUDGE = 1e-6
+#: read (RTSTRUCT), in the file's millimetres: a contour whose z varies by
+#: more is not planar.
+CONTOUR_PLANARITY = 1e-3
+#: read, relative: a pixel size this close to a 1-2-5 step is that step.
+PIXEL_STEP_RTOL = 1e-9
+#: section.polygons, in pixels: the simplification that drops the collinear
+#: midpoints of marching-squares contours (far below the 0.35 pixel
+#: clearance between a contour and any pixel centre).
+RING_SIMPLIFY = 0.05
+#: 2D metric average: floors that keep divisions finite (gradient norms in
+#: smoothed-indicator units per physical unit; gaps relative to the pixel).
+SLOPE_FLOOR = 1e-12
+GAP_FLOOR = 1e-12
+#: 2D metric average: the smoothed indicator is clipped this far inside
+#: (0, 1) before its inverse normal CDF gives a depth.
+INDICATOR_CLIP = 1e-6
+#: surface.project_to_surface: the squared gradient norm's floor.
+GRADIENT_FLOOR = 1e-24
+#: surface.surface_distance, relative to the bounding box's largest side:
+#: the half-width of the shell sampled around the exact surface.
+SURFACE_BAND = 0.02

@@ -5,6 +5,7 @@ import time
 
 import numpy as np
 
+from ._tolerances import Z_MATCH
 from .average import hausdorff
 from .errors import InputError
 from .pipeline import refine
@@ -99,7 +100,7 @@ def truth_sections(refined, shape, spacing, reference_stack=None):
         if refined.z[0] <= z <= refined.z[-1]:
             ref.append({"z": float(z), "hausdorff": float(hausdorff(refined.at(z),
                                                                    Section.from_geometry(shape.section(z), grid)))})
-    inner = [r["hausdorff"] for r in rows if lo - 1e-12 <= r["z"] <= hi + 1e-12]
+    inner = [r["hausdorff"] for r in rows if lo - Z_MATCH <= r["z"] <= hi + Z_MATCH]
     return {"per_z": rows, "max": max(r["hausdorff"] for r in rows),
             "max_interior": max(inner) if inner else None, "interior": [lo, hi],
             "reference": ref, "reference_max": max((r["hausdorff"] for r in ref), default=None)}

@@ -5,6 +5,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._tolerances import GRID_SNAP
 from .errors import InputError
 
 __all__ = ["Grid"]
@@ -86,10 +87,10 @@ class Grid:
             mx = my = margin
         # Snap to the lattice of pixel-size multiples; tiny slack keeps a
         # bound that is itself a multiple from rounding onto the next pixel.
-        j0 = math.floor((xmin - mx) / dx + 1e-9)
-        j1 = math.ceil((xmax + mx) / dx - 1e-9)
-        i0 = math.floor((ymin - my) / dy + 1e-9)
-        i1 = math.ceil((ymax + my) / dy - 1e-9)
+        j0 = math.floor((xmin - mx) / dx + GRID_SNAP)
+        j1 = math.ceil((xmax + mx) / dx - GRID_SNAP)
+        i0 = math.floor((ymin - my) / dy + GRID_SNAP)
+        i1 = math.ceil((ymax + my) / dy - GRID_SNAP)
         return cls((i1 - i0 + 1, j1 - j0 + 1), (dy, dx), (i0 * dy, j0 * dx))
 
     @property

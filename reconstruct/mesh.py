@@ -20,6 +20,7 @@ from scipy.sparse.csgraph import connected_components
 from skimage import measure
 
 from . import _manifold
+from ._tolerances import CAP_NUDGE
 from .errors import InputError, MeshError
 from .volume import far_distance, layer_plan, padded_origin, slab_volume
 
@@ -498,7 +499,7 @@ def mesh_section(mesh, z):
     lo, hi = mesh.bounds[:, 2]
     # A plane on a flat cap cuts nothing cleanly: take the cap's outline
     # from just inside.
-    nudge = 1e-6 * max(hi - lo, 1.0)
+    nudge = CAP_NUDGE * max(hi - lo, 1.0)
     if abs(z - lo) <= nudge:
         z = lo + nudge
     elif abs(z - hi) <= nudge:

@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._tolerances import FLOAT32_STEPS
+from ._tolerances import FLOAT32_STEPS, Z_STEP_SLACK
 from ._workers import Workers
 from .average import metric_average
 from .errors import InputError
@@ -162,7 +162,7 @@ def resample(stack, z_step):
             z_out.append(0.5 * (z_out[-1] + stack.z[start]))
             s_out.append(stack.empty_section())
         lo, hi = stack.z[start], stack.z[stop - 1]
-        n = max(int(np.ceil((hi - lo) / z_step - 1e-9)), 1) if hi > lo else 0
+        n = max(int(np.ceil((hi - lo) / z_step - Z_STEP_SLACK)), 1) if hi > lo else 0
         for zq in np.linspace(lo, hi, n + 1):
             z_out.append(float(zq))
             s_out.append(stack.at(zq))

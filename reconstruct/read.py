@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import shapely
 
+from ._tolerances import CONTOUR_PLANARITY, PIXEL_STEP_RTOL
 from .errors import InputError
 from .grid import Grid
 from .section import Section
@@ -248,7 +249,7 @@ def _rtstruct(p, source, roi):
         for k, c in contours[by_name[name]["number"]]:
             where = f"{source}: ROI {name!r}, contour {k}"
             data = _contour_points(c, where)
-            if np.ptp(data[:, 2]) > 1e-3:
+            if np.ptp(data[:, 2]) > CONTOUR_PLANARITY:
                 raise InputError(f"{where}: the contour is not planar in z")
             z = round(float(data[0, 2]), 4)
             by_z.setdefault(z, []).append(polygon_geometry(data[:, :2], [], f"{where} (z = {z!r})"))
@@ -332,9 +333,9 @@ def default_pixel_size(bounds, cells=400):
 
 def _coarser(pixel_size):
     """The next of 1, 2, 5 x 10^k above ``pixel_size``."""
-    power = 10.0 ** math.floor(math.log10(pixel_size) + 1e-9)
+    power = 10.0 ** math.floor(math.log10(pixel_size) + PIXEL_STEP_RTOL)
     for step in (2, 5, 10):
-        if step * power > pixel_size * (1 + 1e-9):
+        if step * power > pixel_size * (1 + PIXEL_STEP_RTOL):
             return step * power
     return 10 * power
 

@@ -14,6 +14,7 @@ from skimage import measure
 
 from . import _average2d, _kernels
 from ._average2d import Edge
+from ._tolerances import RING_SIMPLIFY
 from .errors import InputError
 from .grid import Grid
 
@@ -244,7 +245,7 @@ class Section:
         for c in contours:
             x, y = self._grid.to_xy(c[:, 0] - 1.0, c[:, 1] - 1.0)
             rings.append(shapely.linearrings(np.column_stack([x, y])))
-        return nest_rings(rings, tolerance=0.05 * min(self._grid.spacing))
+        return nest_rings(rings, tolerance=RING_SIMPLIFY * min(self._grid.spacing))
 
     def __eq__(self, other):
         if not isinstance(other, Section):

@@ -4,6 +4,7 @@ import numpy as np
 import pyvista as pv
 import trimesh
 
+from ._tolerances import GRADIENT_FLOOR, SURFACE_BAND
 from .errors import InputError
 
 __all__ = ["project_to_surface", "surface_distance"]
@@ -38,7 +39,7 @@ def project_to_surface(sdf, points, *, eps=1e-6, iterations=30, tol=1e-9):
         if np.all(np.abs(f) <= tol):
             break
         g = _gradient(sdf, p, eps)
-        gg = np.maximum(np.einsum("ij,ij->i", g, g), 1e-24)
+        gg = np.maximum(np.einsum("ij,ij->i", g, g), GRADIENT_FLOOR)
         p = p - (f / gg)[:, None] * g
     p[np.abs(sdf(p)) > 1e3 * tol] = np.nan
     return p
@@ -83,7 +84,7 @@ def surface_distance(mesh, sdf, bounds, *, samples=200_000, keep=None, seed=0):
     d_mesh = d_mesh[np.isfinite(d_mesh)]
 
     # Points near the exact surface: rejection-sample a thin shell around it.
-    band = 0.02 * float(np.max(bounds[1] - bounds[0]))
+    band = SURFACE_BAND * float(np.max(bounds[1] - bounds[0]))
     near = []
     tries = 0
     while sum(len(n) for n in near) < samples and tries < 200:
