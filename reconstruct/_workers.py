@@ -14,6 +14,7 @@ on any number of cores and a cluster run agree exactly.
 """
 
 import concurrent.futures
+import contextlib
 import gc
 import math
 import multiprocessing
@@ -43,9 +44,13 @@ class Workers:
         work in this process), or an executor to submit tasks to, such as
         ``dask.distributed.Client(address).get_executor()``, which is used
         as it is and not shut down.
+    local_work : int, optional
+        Work (pixels times items) under which a batch runs in this process
+        as one task.
     """
 
-    def __init__(self, jobs=None):
+    def __init__(self, jobs=None, *, local_work=_LOCAL_WORK):
+        self.local_work = local_work
         self._given = None
         self._processes = None
         if isinstance(jobs, concurrent.futures.Executor) or hasattr(jobs, "submit"):
@@ -57,6 +62,13 @@ class Workers:
         if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
             raise InputError(f"jobs must be a positive integer or an executor, got {jobs!r}")
         self.count = jobs
+
+    @classmethod
+    def of(cls, jobs):
+        """A context manager giving the Workers for ``jobs``: ``jobs``
+        itself if it is one (its owner closes it), else new ones, closed on
+        exit."""
+        return contextlib.nullcontext(jobs) if isinstance(jobs, cls) else cls(jobs)
 
     def __enter__(self):
         return self
@@ -79,7 +91,7 @@ class Workers:
         task: one range when the work is small or there is one worker."""
         if n == 0:
             return []
-        if self.count == 1 or work < _LOCAL_WORK:
+        if self.count == 1 or work < self.local_work:
             return [(0, n)]
         tasks = min(n, self.count * _TASKS_PER_WORKER)
         bounds = [round(k * n / tasks) for k in range(tasks + 1)]

@@ -53,8 +53,19 @@ def _umask():
     return mask
 
 
-def mesh_bytes(mesh, suffix, *, name=None):
+def mesh_bytes(mesh, suffix, *, name=None, chunk_faces=None, threads=None):
     """A mesh encoded for a file suffix (``.stl``, ``.glb``, ``.ply``, ``.obj``).
+
+    Parameters
+    ----------
+    mesh : trimesh.Trimesh or trimesh.Scene
+    suffix : str
+    name : str, optional
+        The file, to start messages.
+    chunk_faces : int, optional
+        Faces per encoded chunk of a binary STL file (default 2**18).
+    threads : int, optional
+        Threads that encode STL chunks (default: the CPUs, at most 4).
 
     Returns
     -------
@@ -75,7 +86,7 @@ def mesh_bytes(mesh, suffix, *, name=None):
     if kind is None:
         raise InputError(f"{where}unknown mesh format {suffix!r}: use one of {', '.join(MESH_FORMATS)}")
     if kind == "stl" and isinstance(mesh, trimesh.Trimesh):
-        return _stl_chunks(mesh)
+        return _stl_chunks(mesh, chunk_faces or _STL_FACES_PER_CHUNK, threads or _STL_THREADS)
     data = mesh.export(file_type=kind)
     return [data.encode() if isinstance(data, str) else data]
 
@@ -93,17 +104,17 @@ _STL_FACES_PER_CHUNK = 1 << 18
 _STL_THREADS = min(4, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
 
 
-def _stl_chunks(mesh):
+def _stl_chunks(mesh, chunk_faces, threads):
     """Binary STL in chunks of faces: the header (whose face count is the
     whole mesh's) and then the faces' records, encoded by a few threads
     while earlier chunks are written, at most one chunk ahead per thread."""
     vertices, faces = np.asarray(mesh.vertices, dtype=np.float64), mesh.faces
     yield trimesh.exchange.stl.export_stl(trimesh.Trimesh())[:80] + np.array(len(faces), "<u4").tobytes()
-    with concurrent.futures.ThreadPoolExecutor(_STL_THREADS) as pool:
+    with concurrent.futures.ThreadPoolExecutor(threads) as pool:
         pending = collections.deque()
-        for start in range(0, len(faces), _STL_FACES_PER_CHUNK):
-            pending.append(pool.submit(_stl_records, vertices, faces[start:start + _STL_FACES_PER_CHUNK]))
-            if len(pending) > _STL_THREADS:
+        for start in range(0, len(faces), chunk_faces):
+            pending.append(pool.submit(_stl_records, vertices, faces[start:start + chunk_faces]))
+            if len(pending) > threads:
                 yield pending.popleft().result()
         while pending:
             yield pending.popleft().result()

@@ -43,10 +43,6 @@ __all__ = ["interpolate_sections", "SetInterpolant", "Hole", "section_from_bound
 
 METHODS = ("metric-polynomial", "spline", "holder")
 
-#: The most significant metric chains walked out of the tree; past it, a
-#: boundary without a chain is extended as in the proof of Theorem 3.3.
-_CHAIN_LIMIT = 10_000
-
 
 @dataclass(frozen=True)
 class Hole:
@@ -221,7 +217,8 @@ def section_from_boundaries(lower, upper, cuts):
     return IntervalSet(pieces)
 
 
-def interpolate_sections(x, samples, method="spline", *, domain=None, empty_at=(None, None), k=4, r=4):
+def interpolate_sections(x, samples, method="spline", *, domain=None, empty_at=(None, None), k=4, r=4,
+                         chain_limit=10_000):
     """Interpolate a set-valued function from its 1D sections.
 
     Parameters
@@ -251,6 +248,11 @@ def interpolate_sections(x, samples, method="spline", *, domain=None, empty_at=(
     r : int, optional
         ``"holder"`` only: terms past the constant in the local expansions
         ``P`` and ``Q`` in powers of ``(x - c)**(1/2)``.
+    chain_limit : int, optional
+        ``"metric-polynomial"`` only: the most significant metric chains
+        walked out of the tree; past it, a boundary without a chain is
+        extended as in the proof of Theorem 3.3 (the same chains, found
+        another way).
 
     Returns
     -------
@@ -287,7 +289,7 @@ def interpolate_sections(x, samples, method="spline", *, domain=None, empty_at=(
         raise InputError("empty_at needs the spline or holder method")
     holes = _track_holes(samples)
     if method == "metric-polynomial":
-        return _metric_polynomial(x, samples, holes, domain)
+        return _metric_polynomial(x, samples, holes, domain, chain_limit)
 
     def fit(x, hole):
         return _holder_hole(x, hole, k, r) if method == "holder" and hole.count > max(k, r) else _spline_hole(x, hole)
@@ -451,7 +453,7 @@ def _graph(samples):
     return layers, edges
 
 
-def _significant_chains(samples, layers, edges, limit=_CHAIN_LIMIT):
+def _significant_chains(samples, layers, edges, limit):
     """Every significant metric chain (3.4): the root-to-leaf paths of the tree (Algorithm 2).
 
     Returns a list of (N + 1,) arrays, at most ``limit`` of them: the tree
@@ -549,9 +551,9 @@ def _follow(s, kind, y):
     return float(ends[np.argmin(np.abs(ends - y))])
 
 
-def _metric_polynomial(x, samples, holes, domain):
+def _metric_polynomial(x, samples, holes, domain, chain_limit):
     layers, edges = _graph(samples)
-    tree = _significant_chains(samples, layers, edges)
+    tree = _significant_chains(samples, layers, edges, chain_limit)
     chains = {"lower": np.array([s.intervals[0, 0] for s in samples]),
               "upper": np.array([s.intervals[-1, 1] for s in samples])}
     fitted = []

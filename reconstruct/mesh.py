@@ -9,7 +9,6 @@ manifold3d; if any of it fails, the welded mesh goes through manifold3d
 whole, which repairs what it can or names what is wrong.
 """
 
-import contextlib
 from typing import NamedTuple
 
 import numpy as np
@@ -21,13 +20,14 @@ from skimage import measure
 
 from . import _manifold
 from ._tolerances import CAP_NUDGE
+from ._workers import Workers
 from .errors import InputError, MeshError
 from .volume import far_distance, layer_plan, padded_origin, slab_volume
 
 __all__ = ["mesh_stack", "mesh_figures", "mesh_section", "smooth_mesh", "decimate_mesh"]
 
 
-def mesh_stack(stack, *, jobs=None):
+def mesh_stack(stack, *, jobs=None, slab_voxels=1 << 23, piece_faces=1 << 18):
     """The watertight mesh of a stack of Sections.
 
     Parameters
@@ -36,6 +36,15 @@ def mesh_stack(stack, *, jobs=None):
         Of Sections, at any (uneven) z.
     jobs : int or concurrent.futures.Executor, optional
         Where the slabs are meshed (see :meth:`SliceStack.refine`).
+    slab_voxels : int, optional
+        Voxels per meshed slab (the default, 32 MB of float32 distances, is
+        small enough to share out among workers and large enough that the
+        layer two slabs share, computed by both, is a small part of each).
+    piece_faces : int, optional
+        The most faces manifold3d certifies at once (it needs 300-370
+        bytes per face): the flat caps at a run's ends make the end slabs'
+        meshes several times the others', and a worker should not hold a
+        whole one in manifold3d; larger slab meshes are certified in pieces.
 
     Returns
     -------
@@ -71,15 +80,15 @@ def mesh_stack(stack, *, jobs=None):
     """
     plan = layer_plan(stack)
     grid = stack.grid
-    layers = _SLAB_VOXELS // ((grid.shape[0] + 2) * (grid.shape[1] + 2))
+    layers = slab_voxels // ((grid.shape[0] + 2) * (grid.shape[1] + 2))
     slabs = _slabs(len(plan), max(layers, 1))
     tasks = [([None if i is None else stack.sections[i].mask for i, _ in plan[a:b]], [z for _, z in plan[a:b]])
              for a, b in slabs]
-    with _workers_of(jobs) as workers:
+    with Workers.of(jobs) as workers:
         work = len(plan) * grid.shape[0] * grid.shape[1]
         # One slab per task when tasks go out: results then come back one
         # slab at a time, and no worker holds more than one slab's mesh.
-        args = grid.spacing, padded_origin(grid), far_distance(grid)
+        args = grid.spacing, padded_origin(grid), far_distance(grid), piece_faces
         if len(workers.split(len(tasks), work)) > 1:
             pieces = workers.map(_mesh_slab, tasks, *args)
         else:
@@ -99,26 +108,12 @@ def mesh_stack(stack, *, jobs=None):
     return mesh
 
 
-#: Voxels per meshed slab (32 MB of float32 distances): small enough to
-#: share out among workers, large enough that the layer two slabs share
-#: (computed by both) is a small part of each.
-_SLAB_VOXELS = 1 << 23
-
-
 def _slabs(n, layers):
     """Ranges of layers ``[a, b)``, consecutive ones sharing one layer."""
     if n <= layers + 1:
         return [(0, n)]
     starts = list(range(0, n - 1, layers))
     return [(a, min(a + layers + 1, n)) for a in starts]
-
-
-def _workers_of(jobs):
-    from ._workers import Workers
-
-    if isinstance(jobs, Workers):
-        return contextlib.nullcontext(jobs)
-    return Workers(jobs)
 
 
 class _SlabMesh(NamedTuple):
@@ -187,7 +182,7 @@ def _opposite(edges, others, n):
                                                         np.sort(others[:, 1] * n + others[:, 0]))
 
 
-def _mesh_slab(task, spacing, origin, far):
+def _mesh_slab(task, spacing, origin, far, piece_faces):
     """The :class:`_SlabMesh` of one slab, given as ``(masks, z)`` of its
     layers, or None if no surface passes it."""
     masks, z = task
@@ -214,7 +209,7 @@ def _mesh_slab(task, spacing, origin, far):
     n = len(xyz)
     first, last = np.flatnonzero(layer == 0), np.flatnonzero(layer == len(z) - 1)
     bottom, top = _open_edges(faces, n, among=first), _open_edges(faces, n, among=last)
-    pieces = _pieces(faces, layer, verts[:, 1], _CERTIFIED_FACES)
+    pieces = _pieces(faces, layer, verts[:, 1], piece_faces)
     certified = _certified(xyz, faces, pieces, np.concatenate([bottom, top]), min(spacing) / 4)
     return _SlabMesh(xyz, faces, first, last, bottom, top, _signed_volume(xyz, faces), certified)
 
@@ -238,12 +233,6 @@ def _within(keys, among):
     among = np.sort(among)
     at = np.minimum(np.searchsorted(among, keys), len(among) - 1)
     return among[at] == keys
-
-
-#: Faces that manifold3d certifies at once (it needs 300-370 bytes per face):
-#: the flat caps at a run's ends make the end slabs' meshes several times
-#: the others', and a worker should not hold a whole one in manifold3d.
-_CERTIFIED_FACES = 1 << 18
 
 
 def _pieces(faces, layer, row, budget):

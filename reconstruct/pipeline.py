@@ -90,7 +90,7 @@ def reconstruct(stack, *, scheme="chaikin", levels=3, degree=None, z_step=None, 
         raise InputError(f"reconstruct: expected a SliceStack, got {type(stack).__name__}")
     _check_float32_detail(stack)
     timings = {}
-    with Workers(jobs) as workers:
+    with Workers.of(jobs) as workers:
         t0 = time.perf_counter()
         refined = refine(stack, scheme, levels, degree=degree, average=average, ends=ends, jobs=workers)
         if z_step is not None:

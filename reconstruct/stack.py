@@ -174,9 +174,7 @@ class SliceStack:
         m = scheme_degree(scheme, degree)
         if isinstance(levels, bool) or not isinstance(levels, numbers.Integral) or levels < 0:
             raise InputError(f"levels must be a non-negative integer, got {levels!r}")
-        if isinstance(jobs, Workers):
-            return self._refine(m, int(levels), average, ends, jobs)
-        with Workers(jobs) as workers:
+        with Workers.of(jobs) as workers:
             return self._refine(m, int(levels), average, ends, workers)
 
     def _refine(self, m, levels, average, ends, workers):

@@ -47,17 +47,11 @@ class _SerialWorkers:
     def __init__(self, count):
         from reconstruct._workers import Workers
 
-        self._cut = Workers(count)
+        self._cut = Workers(count, local_work=0)
         self.count = count
 
     def split(self, n, work):
-        from reconstruct import _workers
-
-        saved, _workers._LOCAL_WORK = _workers._LOCAL_WORK, 0
-        try:
-            return self._cut.split(n, work)
-        finally:
-            _workers._LOCAL_WORK = saved
+        return self._cut.split(n, work)
 
     def map(self, fn, tasks, *args):
         from reconstruct._workers import _from_bits, _OnBits, _to_bits

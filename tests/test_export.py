@@ -7,7 +7,6 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from reconstruct import export
 from reconstruct.errors import InputError
 from reconstruct.export import _join_positions, check_stored_mesh, mesh_bytes, read_mesh, write_bytes, write_mesh
 
@@ -29,27 +28,24 @@ def test_round_trip(mesh, tmp_path, suffix):
 
 @pytest.mark.parametrize("threads", [1, 3])
 @pytest.mark.parametrize("faces", [0, 1, 99, 100, 1280])
-def test_stl_written_in_chunks_is_trimesh_s_stl(mesh, monkeypatch, tmp_path, faces, threads):
-    monkeypatch.setattr(export, "_STL_FACES_PER_CHUNK", 100)
-    monkeypatch.setattr(export, "_STL_THREADS", threads)
+def test_stl_written_in_chunks_is_trimesh_s_stl(mesh, tmp_path, faces, threads):
     part = trimesh.Trimesh(vertices=mesh.vertices, faces=mesh.faces[:faces], process=False)
-    chunks = list(mesh_bytes(part, ".stl"))
+    chunks = list(mesh_bytes(part, ".stl", chunk_faces=100, threads=threads))
     assert len(chunks) == 1 + -(-faces // 100)
     assert b"".join(chunks) == part.export(file_type="stl")
-    assert write_bytes(tmp_path / "m.stl", mesh_bytes(part, ".stl")).read_bytes() == part.export(file_type="stl")
+    assert write_bytes(tmp_path / "m.stl", chunks).read_bytes() == part.export(file_type="stl")
     if faces < len(mesh.faces):  # a part of a closed mesh is open, and is not written
         with pytest.raises(InputError, match="reads back (open|empty)"):
             write_mesh(part, tmp_path / "open.stl")
         assert [p.name for p in tmp_path.iterdir()] == ["m.stl"]
 
 
-def test_stl_of_degenerate_faces_has_trimesh_s_zero_normals(mesh, monkeypatch):
-    monkeypatch.setattr(export, "_STL_FACES_PER_CHUNK", 7)
+def test_stl_of_degenerate_faces_has_trimesh_s_zero_normals(mesh):
     faces = mesh.faces[:20].copy()
     faces[[3, 11, 12], 2] = faces[[3, 11, 12], 0]  # zero area
     part = trimesh.Trimesh(vertices=mesh.vertices, faces=faces, process=False)
     assert not part.face_normals[[3, 11, 12]].any()
-    assert b"".join(mesh_bytes(part, ".stl")) == part.export(file_type="stl")
+    assert b"".join(mesh_bytes(part, ".stl", chunk_faces=7)) == part.export(file_type="stl")
 
 
 def test_writes_are_atomic_and_do_not_overwrite(mesh, tmp_path):

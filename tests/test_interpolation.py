@@ -124,7 +124,7 @@ def test_tree_holds_the_significant_chains_and_they_are_metric_chains():
     x = chebyshev(20)
     samples = sampled(shape, x)
     layers, edges = _graph(samples)
-    tree = _significant_chains(samples, layers, edges)
+    tree = _significant_chains(samples, layers, edges, 10_000)
     # one chain per boundary: the two of the graph and two per hole
     assert len(tree) == 2 + 2 * 3
     for chain in tree:
@@ -142,16 +142,13 @@ def test_tree_holds_the_significant_chains_and_they_are_metric_chains():
     assert np.abs(F.pcts[:, 1] - shape.pcts[:, 1]).max() < 0.05
 
 
-def test_extension_without_the_tree_gives_the_same_chains(monkeypatch):
+def test_extension_without_the_tree_gives_the_same_chains():
     """Past the chain limit the boundaries are extended as in Theorem 3.3's proof: the same chains."""
-    import reconstruct.interpolation as interpolation
-
     shape = analytic.shape2d("three-holes")
     x = chebyshev(20)
     samples = sampled(shape, x)
     walked = interpolate_sections(x, samples, "metric-polynomial", domain=shape.domain).chains
-    monkeypatch.setattr(interpolation, "_CHAIN_LIMIT", 0)
-    extended = interpolate_sections(x, samples, "metric-polynomial", domain=shape.domain).chains
+    extended = interpolate_sections(x, samples, "metric-polynomial", domain=shape.domain, chain_limit=0).chains
     for name in walked:
         np.testing.assert_array_equal(walked[name], extended[name])
 

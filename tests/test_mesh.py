@@ -186,10 +186,8 @@ def test_slabs_certified_where_they_are_meshed_give_the_whole_certified_mesh(mon
         _certified_whole(m)
         whole = mesh_stack(stack, jobs=1)
     layer = (stack.grid.shape[0] + 2) * (stack.grid.shape[1] + 2)
-    monkeypatch.setattr(mesh_module, "_SLAB_VOXELS", 2 * layer)
     monkeypatch.setattr(mesh_module, "_certified_whole", None)  # not called: every slab has its certificate
-    monkeypatch.setattr(mesh_module, "_CERTIFIED_FACES", faces_at_once)
-    slabs = mesh_stack(stack, jobs=1)
+    slabs = mesh_stack(stack, jobs=1, slab_voxels=2 * layer, piece_faces=faces_at_once)
     assert len(mesh_module._slabs(len(stack) + 2, 2)) > 5
     assert_closed(slabs)
     assert len(slabs.faces) == len(whole.faces) and len(slabs.vertices) == len(whole.vertices)
@@ -205,9 +203,8 @@ def test_a_weld_that_does_not_match_is_certified_whole(monkeypatch):
 
     stack = Ball().stack_at(SPHERE_Z[::4], 0.05)
     good = mesh_stack(stack, jobs=1)
-    monkeypatch.setattr(mesh_module, "_SLAB_VOXELS", 2 * (stack.grid.shape[0] + 2) * (stack.grid.shape[1] + 2))
     monkeypatch.setattr(mesh_module, "_opposite", lambda *args: False)
-    merged = mesh_stack(stack, jobs=1)
+    merged = mesh_stack(stack, jobs=1, slab_voxels=2 * (stack.grid.shape[0] + 2) * (stack.grid.shape[1] + 2))
     assert_closed(merged)
     assert len(merged.faces) == len(good.faces) and merged.volume == pytest.approx(good.volume, rel=1e-9)
 

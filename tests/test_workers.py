@@ -44,16 +44,16 @@ def test_bad_jobs(bad):
         Workers(bad)
 
 
-def test_local_processes_give_the_serial_result(monkeypatch):
+def test_local_processes_give_the_serial_result():
     stack = _stack()
     serial = reconstruct(stack, levels=2, jobs=1)
-    monkeypatch.setattr(_workers, "_LOCAL_WORK", 0)  # a pool even for this small stack
-    parallel = reconstruct(stack, levels=2, jobs=2)
+    with _workers.Workers(2, local_work=0) as workers:  # a pool even for this small stack
+        parallel = reconstruct(stack, levels=2, jobs=workers)
     assert parallel.report["settings"]["workers"] == 2
     _same(serial, parallel)
 
 
-def test_slabs_weld_into_the_whole_volume_mesh(monkeypatch):
+def test_slabs_weld_into_the_whole_volume_mesh():
     """Slabs share their boundary layer; the welded mesh has the same faces
     as the mesh of the whole volume, and vertices equal to float32 rounding
     of marching cubes' coordinates."""
@@ -61,45 +61,42 @@ def test_slabs_weld_into_the_whole_volume_mesh(monkeypatch):
 
     stack = _stack().refine("chaikin", 2, jobs=1)
     whole = mesh_stack(stack, jobs=1)
-    monkeypatch.setattr(mesh_module, "_SLAB_VOXELS", 3 * (GRID.shape[0] + 2) * (GRID.shape[1] + 2))
-    slabs = mesh_stack(stack, jobs=1)
+    slabs = mesh_stack(stack, jobs=1, slab_voxels=3 * (GRID.shape[0] + 2) * (GRID.shape[1] + 2))
     assert len(mesh_module._slabs(len(stack) + 2, 3)) > 5
     assert slabs.is_watertight and len(slabs.faces) == len(whole.faces)
     assert slabs.volume == pytest.approx(whole.volume, rel=1e-9)
     assert np.allclose(np.sort(slabs.vertices, axis=0), np.sort(whole.vertices, axis=0), atol=1e-6 * 0.02)
 
 
-def test_runs_and_gaps_in_slabs(monkeypatch):
-    from reconstruct import mesh as mesh_module
-
+def test_runs_and_gaps_in_slabs():
     empty = Section(np.zeros(GRID.shape, bool), GRID)
     sections = [Section.from_geometry(disk(0.5), GRID)] * 3 + [empty] + [Section.from_geometry(disk(0.3), GRID)] * 2
     stack = SliceStack(np.arange(6) * 0.1, sections)
-    monkeypatch.setattr(mesh_module, "_SLAB_VOXELS", 2 * (GRID.shape[0] + 2) * (GRID.shape[1] + 2))
-    mesh = mesh_stack(stack, jobs=1)
+    mesh = mesh_stack(stack, jobs=1, slab_voxels=2 * (GRID.shape[0] + 2) * (GRID.shape[1] + 2))
     assert mesh.is_watertight and len(mesh.split(only_watertight=False)) == 2
 
 
 @pytest.mark.slow
-def test_dask_cluster_gives_the_local_result(monkeypatch):
-    from reconstruct import mesh as mesh_module
-
+def test_dask_cluster_gives_the_local_result():
     distributed = pytest.importorskip("distributed")
     stack = _stack()
-    # cut into tasks and slabs even at this size
-    monkeypatch.setattr(mesh_module, "_SLAB_VOXELS", 4 * (GRID.shape[0] + 2) * (GRID.shape[1] + 2))
+    slab_voxels = 4 * (GRID.shape[0] + 2) * (GRID.shape[1] + 2)  # cut into slabs even at this size
     local = reconstruct(stack, levels=2, jobs=1)
-    monkeypatch.setattr(_workers, "_LOCAL_WORK", 0)
+    local_mesh = mesh_stack(local.stack, jobs=1, slab_voxels=slab_voxels)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   dashboard_address=None) as cluster, distributed.Client(cluster) as client:
         with distributed.get_task_stream(client) as stream:
-            remote = reconstruct(stack, levels=2, jobs=client.get_executor())
+            with Workers(client.get_executor(), local_work=0) as workers:  # tasks even at this size
+                remote = reconstruct(stack, levels=2, jobs=workers)
+                remote_mesh = mesh_stack(remote.stack, jobs=workers, slab_voxels=slab_voxels)
         assert remote.report["settings"]["workers"] == 2
         # the averages and the slabs ran as tasks, on both workers
         names = {t["key"].split("-")[0] for t in stream.data}
         assert {"_metric_spline_span", "_mesh_slab"} <= names
         assert len({t["worker"] for t in stream.data}) == 2
     _same(local, remote)
+    assert np.array_equal(local_mesh.vertices, remote_mesh.vertices)
+    assert np.array_equal(local_mesh.faces, remote_mesh.faces)
 
 
 def test_masks_travel_as_bits_and_come_back_the_same():
