@@ -6,23 +6,20 @@ so uneven spacing comes out at the right heights. manifold3d certifies
 every slab's mesh where it was meshed (closed off by cones over its cut
 loops) and the weld checks the cuts, so the whole mesh is never held in
 manifold3d; if any of it fails, the welded mesh goes through manifold3d
-whole, which repairs what it can or names what is wrong.
+whole, which repairs what it can or names what is wrong. The slab
+machinery is in ``_slabs``; this module holds what callers use.
 """
 
-from typing import NamedTuple
 
 import numpy as np
 import pyvista as pv
 import trimesh
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
-from skimage import measure
 
-from . import _manifold
+from . import _slabs
 from ._tolerances import CAP_NUDGE
-from ._workers import Workers
-from .errors import InputError, MeshError
-from .volume import far_distance, layer_plan, padded_origin, slab_volume
+from .errors import InputError
 
 __all__ = ["mesh_stack", "mesh_figures", "mesh_section", "smooth_mesh", "decimate_mesh"]
 
@@ -78,302 +75,7 @@ def mesh_stack(stack, *, jobs=None, slab_voxels=1 << 23, piece_faces=1 << 18):
     mesh's. Should a piece need manifold3d's repairs, or a weld not match,
     the welded mesh is certified whole instead.
     """
-    plan = layer_plan(stack)
-    grid = stack.grid
-    layers = slab_voxels // ((grid.shape[0] + 2) * (grid.shape[1] + 2))
-    slabs = _slabs(len(plan), max(layers, 1))
-    tasks = [([None if i is None else stack.sections[i].mask for i, _ in plan[a:b]], [z for _, z in plan[a:b]])
-             for a, b in slabs]
-    with Workers.of(jobs) as workers:
-        work = len(plan) * grid.shape[0] * grid.shape[1]
-        # One slab per task when tasks go out: results then come back one
-        # slab at a time, and no worker holds more than one slab's mesh.
-        args = grid.spacing, padded_origin(grid), far_distance(grid), piece_faces
-        if len(workers.split(len(tasks), work)) > 1:
-            pieces = workers.map(_mesh_slab, tasks, *args)
-        else:
-            pieces = [_mesh_slab(task, *args) for task in tasks]
-        # Meshing is the last step that needs worker processes: let their
-        # memory go before the largest step that follows.
-        workers.release_processes()
-    del tasks
-    volume = sum(p.volume for p in pieces if p is not None)
-    certified = all(p.certified for p in pieces if p is not None)
-    vertices, faces, welded = _weld(pieces)
-    if not (welded and certified):
-        return _certified_whole(vertices, faces, merge=not welded)
-    mesh = trimesh.Trimesh(vertices=vertices, faces=faces, process=False)
-    if volume < 0:
-        mesh.invert()
-    return mesh
-
-
-def _slabs(n, layers):
-    """Ranges of layers ``[a, b)``, consecutive ones sharing one layer."""
-    if n <= layers + 1:
-        return [(0, n)]
-    starts = list(range(0, n - 1, layers))
-    return [(a, min(a + layers + 1, n)) for a in starts]
-
-
-class _SlabMesh(NamedTuple):
-    """The mesh of one slab, open where the slab was cut from its neighbours."""
-
-    vertices: np.ndarray  #: (V, 3) float, physical (x, y, z)
-    faces: np.ndarray  #: (F, 3) int32 (half the bytes to send back)
-    first: np.ndarray  #: indices of the vertices on the slab's first layer
-    last: np.ndarray  #: and on its last
-    bottom: np.ndarray  #: (E, 2) int, the open edges on the first layer, as the faces run them
-    top: np.ndarray  #: (E, 2) int, and on the last
-    volume: float  #: the signed volume under its faces (the slabs' add up to the mesh's)
-    certified: bool  #: whether manifold3d certified it (see :func:`_certified`)
-
-
-def _weld(pieces):
-    """One triangle soup from the slab meshes, each vertex of a shared
-    layer taken once. Returns ``(vertices, faces, welded)``; ``welded`` is
-    False if the two sides of a shared layer did not match exactly, in
-    their vertices or in their open edges (then manifold3d merges by
-    position instead). The list of pieces is emptied as they are copied
-    into the result, so that at most one is held twice."""
-    if not any(p is not None for p in pieces):
-        raise MeshError("the surface has no faces", status="Empty")
-    remap, kept, offset, welded = [None] * len(pieces), [None] * len(pieces), 0, True
-    for k, piece in enumerate(pieces):
-        if piece is None:
-            continue
-        n = len(piece.vertices)
-        keep, index = np.ones(n, bool), np.empty(n, np.int64)
-        before = pieces[k - 1] if k else None
-        if before is not None and len(piece.first):
-            a = np.lexsort(before.vertices[before.last, :2].T)
-            b = np.lexsort(piece.vertices[piece.first, :2].T)
-            if len(a) == len(b) and np.array_equal(before.vertices[before.last[a], :2],
-                                                   piece.vertices[piece.first[b], :2]):
-                keep[piece.first] = False
-                index[piece.first[b]] = remap[k - 1][before.last[a]]
-            else:
-                welded = False
-        index[keep] = np.arange(offset, offset + np.count_nonzero(keep))
-        offset += np.count_nonzero(keep)
-        if not keep.all():
-            welded &= _opposite(remap[k - 1][before.top], index[piece.bottom], offset)
-        remap[k], kept[k] = index, keep
-    vertices = np.empty((offset, 3), np.float64)
-    faces = np.empty((sum(len(p.faces) for p in pieces if p is not None), 3), np.int64)
-    v = f = 0
-    for k in range(len(pieces)):
-        piece, pieces[k] = pieces[k], None
-        if piece is None:
-            continue
-        added = piece.vertices[kept[k]]
-        vertices[v:v + len(added)] = added
-        faces[f:f + len(piece.faces)] = remap[k][piece.faces]
-        v, f = v + len(added), f + len(piece.faces)
-        remap[k] = kept[k] = None
-    pieces.clear()
-    return vertices, faces, welded
-
-
-def _opposite(edges, others, n):
-    """Whether two sets of directed edges on vertices ``0 .. n - 1`` are the
-    same edges, run in opposite directions."""
-    return len(edges) == len(others) and np.array_equal(np.sort(edges[:, 0] * n + edges[:, 1]),
-                                                        np.sort(others[:, 1] * n + others[:, 0]))
-
-
-def _mesh_slab(task, spacing, origin, far, piece_faces):
-    """The :class:`_SlabMesh` of one slab, given as ``(masks, z)`` of its
-    layers, or None if no surface passes it."""
-    masks, z = task
-    if all(m is None for m in masks):
-        return None
-    volume = slab_volume(masks, spacing, far)
-    if not (volume.min() < 0.0 < volume.max()):
-        return None
-    # In index space, so that a vertex on a grid plane has its integer
-    # coordinate exactly; scaled below as scikit-image scales (float64).
-    verts, faces, _, _ = measure.marching_cubes(volume, level=0.0, gradient_direction="ascent",
-                                                allow_degenerate=False)
-    del volume
-    verts = verts.astype(np.float64)
-    z = np.asarray(z, dtype=np.float64)
-    layer = verts[:, 0]
-    k = np.clip(np.floor(layer).astype(np.intp), 0, len(z) - 1)
-    frac = layer - k
-    # frac == 0 gives z[k] itself: a vertex on a shared layer lands on the
-    # same point from both of its slabs.
-    zs = z[k] + frac * (z[np.minimum(k + 1, len(z) - 1)] - z[k])
-    xy = verts[:, 1:] * np.asarray(spacing, np.float64)
-    xyz = np.column_stack([origin[1] + xy[:, 1], origin[0] + xy[:, 0], zs])
-    n = len(xyz)
-    first, last = np.flatnonzero(layer == 0), np.flatnonzero(layer == len(z) - 1)
-    bottom, top = _open_edges(faces, n, among=first), _open_edges(faces, n, among=last)
-    pieces = _pieces(faces, layer, verts[:, 1], piece_faces)
-    certified = _certified(xyz, faces, pieces, np.concatenate([bottom, top]), min(spacing) / 4)
-    return _SlabMesh(xyz, faces, first, last, bottom, top, _signed_volume(xyz, faces), certified)
-
-
-def _open_edges(faces, n, *, among=None):
-    """The edges of ``faces`` (on ``n`` vertices) that no face runs the
-    other way; only those between vertices ``among``, if given."""
-    edges = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2).astype(np.int64)
-    if among is not None:
-        on = np.zeros(n, bool)
-        on[among] = True
-        edges = edges[on[edges[:, 0]] & on[edges[:, 1]]]
-    return edges[~_within(edges[:, 1] * n + edges[:, 0], edges[:, 0] * n + edges[:, 1])]
-
-
-def _within(keys, among):
-    """Which ``keys`` occur in ``among`` (int64 arrays): ``np.isin`` by a
-    sort, several times faster here than its default on millions of keys."""
-    if len(among) == 0:
-        return np.zeros(len(keys), bool)
-    among = np.sort(among)
-    at = np.minimum(np.searchsorted(among, keys), len(among) - 1)
-    return among[at] == keys
-
-
-def _pieces(faces, layer, row, budget):
-    """A piece number for every face: runs of whole layers of cubes of at
-    most ``budget`` faces, and a layer with more (a flat cap) cut into
-    bands of rows of cubes. ``layer``, ``row``: the vertices' index
-    coordinates. No face lies in a grid plane, so the lowest corner of a
-    face says which cube it is in."""
-    cube = np.floor(layer[faces].min(axis=1)).astype(np.intp)
-    cuts = _cuts(np.bincount(cube), budget)
-    piece = np.searchsorted(cuts, cube, side="right") - 1
-    count = len(cuts) - 1
-    for p in np.flatnonzero(np.bincount(piece) > budget):
-        inside = np.flatnonzero(piece == p)
-        rows = np.floor(row[faces[inside]].min(axis=1)).astype(np.intp)
-        band = np.searchsorted(_cuts(np.bincount(rows), budget), rows, side="right") - 1
-        piece[inside[band > 0]] = count + band[band > 0] - 1
-        count += int(band.max())
-    return piece
-
-
-def _cuts(counts, budget):
-    """Where to cut a run of layers with ``counts`` faces each into pieces of
-    at most ``budget`` faces (a layer with more is a piece of its own):
-    ``[0, ..., len(counts)]``, no piece empty."""
-    cuts, held = [0], 0
-    for c, k in enumerate(counts.tolist()):
-        if held and k and held + k > budget:
-            cuts.append(c)
-            held = 0
-        held += k
-    cuts.append(len(counts))
-    return cuts
-
-
-def _certified(vertices, faces, pieces, outer, rise):
-    """Whether manifold3d certifies a slab's mesh, piece by piece, as it is.
-
-    Every piece is closed by cones over the loops of its open edges (see
-    :func:`_cones`) and must be a closed, oriented 2-manifold to manifold3d
-    with no vertex merged, split or removed. The pieces' open edges, but
-    for the slab's own (``outer``), must pair up: each the same edge as
-    one of another piece, run the other way. Closed pieces glued along
-    matching edges make a slab that is closed but for ``outer``.
-    """
-    n = len(vertices)
-    order = np.argsort(pieces, kind="stable")
-    ends = np.cumsum(np.bincount(pieces))
-    opened = []
-    for start, stop in zip(np.concatenate([[0], ends[:-1]]), ends):
-        if stop == start:
-            continue
-        piece = faces[order[start:stop]]
-        edges = _open_edges(piece, n)
-        if not _closes(vertices, piece, edges, rise):
-            return False
-        opened.append(edges)
-    edges = np.concatenate(opened)
-    keys = edges[:, 0] * n + edges[:, 1]
-    ordered = np.sort(keys)
-    if np.any(ordered[1:] == ordered[:-1]):  # an edge open in two pieces
-        return False
-    inner = edges[~_within(keys, outer[:, 0] * n + outer[:, 1])]
-    return len(inner) == len(edges) - len(outer) and _opposite(inner, inner, n)
-
-
-def _closes(vertices, faces, open_edges, rise):
-    """Whether ``faces``, closed by a cone over every loop of their open
-    edges, is a closed, oriented 2-manifold that manifold3d takes as it is
-    (no vertex merged, split or removed)."""
-    used = np.flatnonzero(np.bincount(faces.ravel(), minlength=len(vertices)))
-    local = np.empty(len(vertices), np.int64)
-    local[used] = np.arange(len(used))
-    vertices, faces = vertices[used], local[faces]
-    if len(open_edges):
-        cones = _cones(vertices, local[open_edges], len(vertices), rise)
-        if cones is None:
-            return False
-        vertices, faces = np.concatenate([vertices, cones[0]]), np.concatenate([faces, cones[1]])
-    try:
-        manifold = _manifold.to_manifold(vertices, faces)
-    except MeshError:
-        return False
-    return manifold.num_vert() == len(vertices) and manifold.num_tri() == len(faces)
-
-
-def _cones(vertices, edges, first, rise):
-    """Close every loop of open edges by a cone: an apex ``rise`` above the
-    mean of the loop's vertices, and a triangle from it over
-    every edge, run the other way. Returns ``(apexes, triangles)``, the
-    apexes numbered from ``first``; None if the edges are not simple loops
-    (every vertex left and entered once).
-
-    A cone is a disc, which is all that certification asks of a cap (the
-    loops need not be flat: a band of a cap has loops on two planes). Flat
-    caps would need the loops triangulated, a third of the time of
-    certifying the slab."""
-    heads, tails = edges[:, 0], edges[:, 1]
-    on_loops, head = np.unique(heads, return_inverse=True)
-    if len(on_loops) != len(heads) or not np.array_equal(on_loops, np.sort(tails)):
-        return None
-    tail = np.searchsorted(on_loops, tails)
-    graph = coo_matrix((np.ones(len(edges)), (head, tail)), shape=(len(on_loops), len(on_loops)))
-    _, loop = connected_components(graph, directed=True, connection="weak")
-    size = np.bincount(loop)
-    apexes = np.column_stack([np.bincount(loop, vertices[on_loops, k]) / size for k in range(3)])
-    apexes[:, 2] += rise
-    return apexes, np.column_stack([first + loop[head], tails, heads])
-
-
-def _certified_whole(vertices, faces, merge=True):
-    """Pass a triangle soup through manifold3d, which certifies a closed,
-    oriented 2-manifold (or names what is wrong) and collapses degenerate
-    triangles; the result is turned outward.
-
-    ``merge``: let manifold3d first merge coincident vertices along open
-    edges (smoothing, decimation; a slab weld that did not match). manifold3d
-    goes first: a pair of coincident, opposite triangles (which decimation
-    can leave) is a fin it resolves, while deleting one of the pair
-    beforehand would open the surface.
-    """
-    if len(faces) == 0:
-        raise MeshError("the surface has no faces", status="Empty")
-    manifold = _manifold.to_manifold(vertices, faces, merge=merge)
-    del vertices, faces  # the largest step follows; the caller holds no copy
-    out = _manifold.to_trimesh(manifold)
-    if _manifold.volume(manifold) < 0:
-        out.invert()
-    return out
-
-
-def _signed_volumes(vertices, faces):
-    """The signed volume of the tetrahedron from the origin to every face
-    (their sum is the enclosed volume of a closed mesh)."""
-    (x0, y0, z0), (x1, y1, z1), (x2, y2, z2) = (vertices[faces[:, k]].T for k in range(3))
-    return (x0 * (y1 * z2 - z1 * y2) - y0 * (x1 * z2 - z1 * x2) + z0 * (x1 * y2 - y1 * x2)) / 6.0
-
-
-def _signed_volume(vertices, faces, chunk=1 << 18):
-    """The sum of :func:`_signed_volumes`, a chunk of faces at a time."""
-    return float(sum(_signed_volumes(vertices, faces[a:a + chunk]).sum() for a in range(0, len(faces), chunk)))
+    return _slabs.mesh_slabs(stack, jobs=jobs, slab_voxels=slab_voxels, piece_faces=piece_faces)
 
 
 def mesh_figures(mesh):
@@ -398,7 +100,7 @@ def mesh_figures(mesh):
     used = np.zeros(n_vertices, bool)
     used[faces.reshape(-1)] = True
     face_label = label[faces[:, 0]]
-    volume = np.bincount(face_label, _signed_volumes(mesh.vertices, mesh.faces), count)
+    volume = np.bincount(face_label, _slabs.signed_volumes(mesh.vertices, mesh.faces), count)
     n_faces = np.bincount(face_label, minlength=count)
     n_edges = np.bincount(label[edges[:, 0]], minlength=count)
     n_verts = np.bincount(label[used], minlength=count)
@@ -447,7 +149,7 @@ def smooth_mesh(mesh, *, method="taubin", iterations=10):
         vertices, faces = poly.points, poly.faces.reshape(-1, 4)[:, 1:]
     else:
         raise InputError(f"smooth: unknown method {method!r}; use 'taubin' or 'sinc'")
-    return _certified_whole(vertices, faces)
+    return _slabs.certified_whole(vertices, faces)
 
 
 def decimate_mesh(mesh, target_faces):
@@ -465,7 +167,7 @@ def decimate_mesh(mesh, target_faces):
     vertices, faces = fast_simplification.simplify(
         np.array(mesh.vertices, dtype=np.float64, order="C"), np.array(mesh.faces, dtype=np.int64, order="C"),
         target_count=int(target_faces))
-    return _certified_whole(vertices, faces)
+    return _slabs.certified_whole(vertices, faces)
 
 
 def mesh_section(mesh, z):

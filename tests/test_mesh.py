@@ -134,7 +134,7 @@ def _tube(lo=0.0, hi=1.0):
 
 
 def test_cones_close_a_slab():
-    from reconstruct.mesh import _closes, _open_edges
+    from reconstruct._slabs import _closes, _open_edges
 
     vertices, faces, bottom, top = _tube(0.25, 1.25)
     edges = _open_edges(faces, len(vertices))
@@ -147,7 +147,7 @@ def test_cones_close_a_slab():
 
 
 def test_pieces_glued_along_matching_edges_are_certified():
-    from reconstruct.mesh import _certified
+    from reconstruct._slabs import _certified
 
     sphere = trimesh.creation.icosphere(3)
     v, f = sphere.vertices, sphere.faces
@@ -162,7 +162,7 @@ def test_pieces_glued_along_matching_edges_are_certified():
 
 
 def test_cuts_keep_pieces_under_the_budget():
-    from reconstruct.mesh import _cuts
+    from reconstruct._slabs import _cuts
 
     assert _cuts(np.array([3, 3, 3, 3]), 6) == [0, 2, 4]
     assert _cuts(np.array([3, 9, 0, 2]), 6) == [0, 1, 3, 4]  # a layer over the budget is a piece alone
@@ -172,21 +172,21 @@ def test_cuts_keep_pieces_under_the_budget():
 
 def _certified_whole(monkeypatch):
     """Make every slab fail its own certificate, so that the welded mesh is certified whole."""
-    from reconstruct import mesh as mesh_module
+    from reconstruct import _slabs as mesh_module
 
     monkeypatch.setattr(mesh_module, "_certified", lambda *args: False)
 
 
 @pytest.mark.parametrize("faces_at_once", [1 << 18, 1000])  # whole slabs; slabs certified in pieces
 def test_slabs_certified_where_they_are_meshed_give_the_whole_certified_mesh(monkeypatch, faces_at_once):
-    from reconstruct import mesh as mesh_module
+    from reconstruct import _slabs as mesh_module
 
     stack = FlatTorus().stack_at(np.linspace(-0.24, 0.24, 9), 0.02).refine("chaikin", 1)  # caps with holes
     with monkeypatch.context() as m:
         _certified_whole(m)
         whole = mesh_stack(stack, jobs=1)
     layer = (stack.grid.shape[0] + 2) * (stack.grid.shape[1] + 2)
-    monkeypatch.setattr(mesh_module, "_certified_whole", None)  # not called: every slab has its certificate
+    monkeypatch.setattr(mesh_module, "certified_whole", None)  # not called: every slab has its certificate
     slabs = mesh_stack(stack, jobs=1, slab_voxels=2 * layer, piece_faces=faces_at_once)
     assert len(mesh_module._slabs(len(stack) + 2, 2)) > 5
     assert_closed(slabs)
@@ -199,7 +199,7 @@ def test_slabs_certified_where_they_are_meshed_give_the_whole_certified_mesh(mon
 
 
 def test_a_weld_that_does_not_match_is_certified_whole(monkeypatch):
-    from reconstruct import mesh as mesh_module
+    from reconstruct import _slabs as mesh_module
 
     stack = Ball().stack_at(SPHERE_Z[::4], 0.05)
     good = mesh_stack(stack, jobs=1)

@@ -57,7 +57,7 @@ def test_slabs_weld_into_the_whole_volume_mesh():
     """Slabs share their boundary layer; the welded mesh has the same faces
     as the mesh of the whole volume, and vertices equal to float32 rounding
     of marching cubes' coordinates."""
-    from reconstruct import mesh as mesh_module
+    from reconstruct import _slabs as mesh_module
 
     stack = _stack().refine("chaikin", 2, jobs=1)
     whole = mesh_stack(stack, jobs=1)
