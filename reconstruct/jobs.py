@@ -222,12 +222,22 @@ def plan_sections(inp, results, output, *, metadata=None):
 
 
 def check_outputs(paths, inputs, *, overwrite=False):
-    """Refuse outputs that would replace an input, a folder, or (without
-    ``overwrite``) an existing file."""
+    """Refuse outputs that would replace an input or a file inside an input
+    folder (whatever ``overwrite`` says), that name one file twice, that
+    are folders, or (without ``overwrite``) that exist."""
+    seen = {}
     for p in paths:
         p = pathlib.Path(p)
-        if any(p.resolve() == pathlib.Path(i).resolve() for i in inputs):
-            raise InputError(f"{p}: the output would overwrite the input")
+        real = p.resolve()
+        for i in inputs:
+            i = pathlib.Path(i).resolve()
+            if real == i:
+                raise InputError(f"{p}: the output would overwrite the input")
+            if i.is_dir() and i in real.parents:
+                raise InputError(f"{p}: the output would be written inside the input folder {i}")
+        if real in seen:
+            raise InputError(f"{p}: named for two outputs (also as {seen[real]})")
+        seen[real] = p
         if p.exists() and p.is_dir():
             raise InputError(f"{p}: is a folder, not a file")
         if p.exists() and not overwrite:

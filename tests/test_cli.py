@@ -499,3 +499,20 @@ def test_help_does_not_load_the_library():
                            "print(sorted(m for m in ('numpy', 'scipy', 'manifold3d', 'trimesh') if m in sys.modules))"],
                           capture_output=True, text=True, check=True)
     assert done.stdout.strip() == "[]"
+
+
+def test_outputs_never_replace_the_input_or_each_other(tmp_path, capsys):
+    """An output inside an input folder (its manifest, say) or named twice is refused, even with --force."""
+    import shutil
+
+    masks = tmp_path / "masks"
+    shutil.copytree(SAMPLES / "masks", masks)
+    before = {p.name: p.read_bytes() for p in masks.iterdir()}
+    out = tmp_path / "o.stl"
+    for extra in (["--sections-out", masks / "slices.json"], ["--report", masks / "r.json"],
+                  ["--report", tmp_path / "r.json", "--sections-out", tmp_path / "r.json"]):
+        err = check_refused(["mesh", masks, "-o", out, "--force", "--levels", "1", *extra],
+                            r"(inside the input folder|named for two outputs)", out, capsys)
+        assert "reconstruct: error: " in err
+    assert {p.name: p.read_bytes() for p in masks.iterdir()} == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["masks"]
