@@ -315,12 +315,15 @@ def _cmd_compare(args):
     write_outputs(dict(zip(paths, (json_bytes, html_bytes))), [args.input], overwrite=args.force)
     print(f"{'scheme':<16} {'seconds':>8} {'LOO max':>9} {'LOO mean':>9} {'truth max':>10} {'reference':>10} "
           f"{'mesh haus':>10}")
-    for r in json.loads(json_bytes)["comparison"]:
-        cells = [r["loo_max"], r["loo_mean"], r["truth_max_interior"], r["truth_reference_max"],
-                 r["mesh_hausdorff_interior"]]
-        # null in the JSON is an infinite distance (an empty reconstruction)
+    doc = json.loads(json_bytes)
+    known = doc["settings"]["truth"] is not None
+    for r in doc["comparison"]:
+        cells = [r["loo_max"], r["loo_mean"]] + ([r["truth_max_interior"], r["truth_reference_max"],
+                                                  r["mesh_hausdorff_interior"]] if known else ["-"] * 3)
+        # null in the JSON is an infinite distance (an empty reconstruction); "-": no truth to compare with
         print(f"{r['scheme']:<16} {r['seconds']:>8.2f} " + " ".join(
-            f"{'inf' if v is None else format(v, '.4g'):>{w}}" for v, w in zip(cells, (9, 9, 10, 10, 10))))
+            f"{'inf' if v is None else v if v == '-' else format(v, '.4g'):>{w}}"
+            for v, w in zip(cells, (9, 9, 10, 10, 10))))
     print(f"wrote {report} and {report.with_suffix('.html')}")
     return 0
 
