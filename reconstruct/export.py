@@ -28,7 +28,7 @@ def write_bytes(path, data, *, overwrite=False, check=None):
     before the rename; an exception from it leaves nothing behind.
     """
     path = pathlib.Path(path)
-    if path.exists() and not overwrite:
+    if (path.exists() or path.is_symlink()) and not overwrite:  # a dangling link is a name taken too
         raise InputError(f"{path}: the file exists", hint="overwrite")
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".part")

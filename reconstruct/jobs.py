@@ -238,9 +238,9 @@ def check_outputs(paths, inputs, *, overwrite=False):
         if real in seen:
             raise InputError(f"{p}: named for two outputs (also as {seen[real]})")
         seen[real] = p
-        if p.exists() and p.is_dir():
+        if p.is_dir():
             raise InputError(f"{p}: is a folder, not a file")
-        if p.exists() and not overwrite:
+        if (p.exists() or p.is_symlink()) and not overwrite:  # a dangling link is a name taken too
             raise InputError(f"{p}: the file exists", hint="overwrite")
 
 

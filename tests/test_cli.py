@@ -516,3 +516,16 @@ def test_outputs_never_replace_the_input_or_each_other(tmp_path, capsys):
         assert "reconstruct: error: " in err
     assert {p.name: p.read_bytes() for p in masks.iterdir()} == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["masks"]
+
+
+def test_a_folder_or_a_dangling_link_at_the_output_is_refused(tmp_path, capsys):
+    folder = tmp_path / "out.stl"
+    folder.mkdir()
+    err = check_refused(["mesh", SAMPLES / "shell.json", "-o", folder, "--force", "--levels", "1"],
+                        r"out.stl: is a folder, not a file$", tmp_path / "none", capsys)
+    assert "--force" not in err
+    link = tmp_path / "link.stl"
+    link.symlink_to(tmp_path / "nowhere.stl")
+    check_refused(["mesh", SAMPLES / "shell.json", "-o", link, "--levels", "1"],
+                  r"link.stl: the file exists \(use --force to overwrite it\)", tmp_path / "nowhere.stl", capsys)
+    assert link.is_symlink() and not (tmp_path / "nowhere.stl").exists()
