@@ -157,7 +157,7 @@ def _mesh_slab(task, spacing, origin, far, piece_faces):
     bottom, top = _open_edges(faces, n, among=first), _open_edges(faces, n, among=last)
     pieces = _pieces(faces, layer, verts[:, 1], piece_faces)
     certified = _certified(xyz, faces, pieces, np.concatenate([bottom, top]), min(spacing) / 4)
-    return _SlabMesh(xyz, faces, first, last, bottom, top, _signed_volume(xyz, faces), certified)
+    return _SlabMesh(xyz, faces, first, last, bottom, top, signed_volume(xyz, faces), certified)
 
 
 def _open_edges(faces, n, *, among=None):
@@ -317,6 +317,6 @@ def signed_volumes(vertices, faces):
     return (x0 * (y1 * z2 - z1 * y2) - y0 * (x1 * z2 - z1 * x2) + z0 * (x1 * y2 - y1 * x2)) / 6.0
 
 
-def _signed_volume(vertices, faces, chunk=1 << 18):
+def signed_volume(vertices, faces, chunk=1 << 18):
     """The sum of :func:`signed_volumes`, a chunk of faces at a time."""
     return float(sum(signed_volumes(vertices, faces[a:a + chunk]).sum() for a in range(0, len(faces), chunk)))

@@ -94,13 +94,18 @@ def _read(args, progress):
                           pixel_size=args.pixel_size, z_spacing=args.z_spacing, pixel_spacing=args.pixel_spacing,
                           label=args.label, roi=args.roi, repair=args.repair)
     if inp.pixel_size_default:
-        sizes = sorted(set(inp.pixel_sizes.values()))
-        what = f"{sizes[0]:g}" if len(sizes) == 1 else ", ".join(f"{n} {v:g}" for n, v in inp.pixel_sizes.items())
-        progress.note(f"pixel size {what} {inp.units}".rstrip() + " (chosen from the data and the memory limit; "
-                      "set it with --pixel-size)")
+        progress.note(f"pixel size {_pixel_sizes(inp)} {inp.units}".rstrip() + " (chosen from the data and the "
+                      "memory limit; set it with --pixel-size)")
     for note in inp.notes:
         progress.note(note)
     return inp
+
+
+def _pixel_sizes(inp):
+    """``"0.2"``, or ``"BODY 2, Heart 0.2"`` where structures differ."""
+    if len(set(inp.pixel_sizes.values())) == 1:
+        return f"{next(iter(inp.pixel_sizes.values())):g}"
+    return ", ".join(f"{n} {v:g}" for n, v in inp.pixel_sizes.items())
 
 
 def _settings(args):
@@ -163,9 +168,7 @@ def _cmd_info(args):
     print(f"{args.input}: {inp.kind}" + (f", units {inp.units}" if inp.units else ""))
     _print_rois(inp)
     if inp.pixel_size is not None:
-        sizes = sorted(set(inp.pixel_sizes.values()))
-        print("  rasterised at pixel size " + (f"{sizes[0]:g}" if len(sizes) == 1 else
-                                               ", ".join(f"{n} {v:g}" for n, v in inp.pixel_sizes.items()))
+        print(f"  rasterised at pixel size {_pixel_sizes(inp)}"
               + (" (derived from the data)" if inp.pixel_size_default else ""))
     for note in inp.notes:
         print(f"  note: {note}")

@@ -5,7 +5,7 @@ the caller's data derive from :class:`ValueError` as well, so code written
 against plain numpy-style validation keeps working.
 """
 
-__all__ = ["ReconstructError", "InputError", "EmptySetError", "MeshError"]
+__all__ = ["ReconstructError", "InputError", "EmptySetError", "MeshError", "one_line"]
 
 
 class ReconstructError(Exception):
@@ -48,3 +48,8 @@ class MeshError(ReconstructError):
     def __init__(self, message, status=None, *, hint=None):
         super().__init__(message, hint=hint)
         self.status = status
+
+
+def one_line(exc):
+    """An exception's message on one line (its type's name if it has none)."""
+    return " ".join(str(exc).split()) or type(exc).__name__

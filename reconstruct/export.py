@@ -10,9 +10,10 @@ import warnings
 import numpy as np
 import trimesh
 
+from ._slabs import signed_volume
 from .errors import InputError
 
-__all__ = ["MESH_FORMATS", "write_mesh", "write_bytes", "check_stored_mesh"]
+__all__ = ["MESH_FORMATS", "write_mesh", "write_mesh_bytes", "write_bytes", "check_stored_mesh"]
 
 #: File suffix -> trimesh export type. STL is binary.
 MESH_FORMATS = {".stl": "stl", ".glb": "glb", ".ply": "ply", ".obj": "obj"}
@@ -163,7 +164,15 @@ def write_mesh(mesh, path, *, overwrite=False):
         nothing is written then.
     """
     path = pathlib.Path(path)
-    return write_bytes(path, mesh_bytes(mesh, path.suffix, name=path), overwrite=overwrite,
+    return write_mesh_bytes(path, mesh_bytes(mesh, path.suffix, name=path), overwrite=overwrite)
+
+
+def write_mesh_bytes(path, data, *, overwrite=False):
+    """:func:`write_bytes` for an encoded mesh (:func:`mesh_bytes`): the
+    file is read back as stored (:func:`check_stored_mesh`) before it takes
+    its name, and refused unless it is closed."""
+    path = pathlib.Path(path)
+    return write_bytes(path, data, overwrite=overwrite,
                        check=lambda tmp: check_stored_mesh(tmp, path.suffix, name=path))
 
 
@@ -197,7 +206,7 @@ def check_stored_mesh(path, suffix, *, name=None):
     reader gets is still closed, whatever happened in between (rounding
     to 32-bit floats, an encoder, a library's version).
     """
-    kind = MESH_FORMATS.get(pathlib.Path(f"x{suffix}").suffix.lower())
+    kind = MESH_FORMATS.get(suffix.lower())
     where = f"{name or path}: "
     if kind == "stl":
         records = np.fromfile(path, dtype=_STL_RECORD, offset=84)
@@ -242,7 +251,7 @@ def _join_positions(v):
     bits = v.view(np.uint32).astype(np.uint64)
     mixed = (bits[:, 0] * np.uint64(0x9E3779B97F4A7C15)) ^ (bits[:, 1] * np.uint64(0xC2B2AE3D27D4EB4F)) \
         ^ (bits[:, 2] * np.uint64(0x165667B19E3779F9))
-    keys, first, inverse = np.unique(mixed, return_index=True, return_inverse=True)
+    _, first, inverse = np.unique(mixed, return_index=True, return_inverse=True)
     if np.array_equal(v[first[inverse]].view(np.uint32), v.view(np.uint32)):
         return inverse
     # A hash shared by distinct rows: join by the rows themselves.
@@ -256,9 +265,9 @@ def _open_or_inverted(vertices, corner_faces, faces):
     if len(faces) == 0:
         return "empty"
     f = faces.astype(np.int64)
-    if ((f[:, 0] == f[:, 1]) | (f[:, 1] == f[:, 2]) | (f[:, 2] == f[:, 0])).any():
-        n = int(((f[:, 0] == f[:, 1]) | (f[:, 1] == f[:, 2]) | (f[:, 2] == f[:, 0])).sum())
-        return f"with {n} faces collapsed to a line or a point"
+    collapsed = int(((f[:, 0] == f[:, 1]) | (f[:, 1] == f[:, 2]) | (f[:, 2] == f[:, 0])).sum())
+    if collapsed:
+        return f"with {collapsed} faces collapsed to a line or a point"
     n = int(f.max()) + 1
     heads, tails = f.ravel(), f[:, [1, 2, 0]].ravel()
     directed = np.sort(heads * n + tails)
@@ -270,8 +279,7 @@ def _open_or_inverted(vertices, corner_faces, faces):
     if unpaired:
         return f"open ({unpaired} edges without an opposite twin)"
     v = np.asarray(vertices, dtype=np.float64)
-    t = (v - v[0])[corner_faces]  # about a vertex of the body: far from the origin, products cancel
-    volume = np.einsum("ij,ij->i", t[:, 0], np.cross(t[:, 1], t[:, 2])).sum() / 6
+    volume = signed_volume(v - v[0], corner_faces)  # about a vertex of the body: far out, products cancel
     if not volume > 0:
         return f"inside out (volume {volume:.3g})"
     return ""

@@ -247,16 +247,12 @@ def check_outputs(paths, inputs, *, overwrite=False):
 def write_outputs(planned, inputs, *, overwrite=False):
     """Write planned files (each atomically); a mesh file is read back as
     stored and must be closed before it takes its name."""
-    from .export import check_stored_mesh, write_bytes
+    from .export import write_bytes, write_mesh_bytes
 
     check_outputs(planned, inputs, overwrite=overwrite)
     for path, item in planned.items():
         item = item if isinstance(item, Output) else Output(item)
-        check = None
-        if item.mesh:
-            def check(tmp, path=path):
-                check_stored_mesh(tmp, path.suffix, name=path)
-        write_bytes(path, item.data, overwrite=overwrite, check=check)
+        (write_mesh_bytes if item.mesh else write_bytes)(path, item.data, overwrite=overwrite)
 
 
 def evaluated_report(inp, results, *, settings, stacks=None, truth=None, comparison=False, stage=None):

@@ -27,7 +27,7 @@ import numpy as np
 import shapely
 
 from ._tolerances import CONTOUR_PLANARITY, PIXEL_STEP_RTOL
-from .errors import InputError
+from .errors import InputError, one_line
 from .grid import Grid
 from .section import Section
 from .slicejson import check_z, parse_slice_json, polygon_geometry
@@ -217,13 +217,13 @@ def _rtstruct(p, source, roi):
             notes.append("the file has no DICOM file meta header; read as a bare data set")
         modality = getattr(ds, "Modality", None)
     except Exception as exc:  # pydicom raises many kinds
-        raise InputError(f"{source}: not a readable DICOM file ({_one_line(exc)})") from None
+        raise InputError(f"{source}: not a readable DICOM file ({one_line(exc)})") from None
     if modality != "RTSTRUCT":
         raise InputError(f"{source}: DICOM modality is {modality or 'missing'!r}, not RTSTRUCT")
     try:
         catalogue, contours = _rtstruct_catalogue(ds, source)
     except (AttributeError, TypeError, ValueError, KeyError) as exc:
-        raise InputError(f"{source}: malformed RTSTRUCT ({_one_line(exc)})") from None
+        raise InputError(f"{source}: malformed RTSTRUCT ({one_line(exc)})") from None
     if not catalogue:
         raise InputError(f"{source}: the RTSTRUCT has no structures")
     by_name = {r["name"]: r for r in catalogue}
@@ -246,12 +246,10 @@ def _rtstruct(p, source, roi):
     structures = {}
     for name in picked:
         by_z = {}
-        for k, c in contours[by_name[name]["number"]]:
+        for k, z, data in contours[by_name[name]["number"]]:
             where = f"{source}: ROI {name!r}, contour {k}"
-            data = _contour_points(c, where)
             if np.ptp(data[:, 2]) > CONTOUR_PLANARITY:
                 raise InputError(f"{where}: the contour is not planar in z")
-            z = round(float(data[0, 2]), 4)
             by_z.setdefault(z, []).append(polygon_geometry(data[:, :2], [], f"{where} (z = {z!r})"))
         items = []
         for z in sorted(by_z):
@@ -262,10 +260,6 @@ def _rtstruct(p, source, roi):
         structures[name] = items
     metadata = {"roi": picked[0]} if len(picked) == 1 else {}
     return structures, "mm", metadata, notes, [r["name"] for r in catalogue], catalogue
-
-
-def _one_line(exc):
-    return " ".join(str(exc).split()) or type(exc).__name__
 
 
 def _contour_points(c, where):
@@ -280,10 +274,12 @@ def _contour_points(c, where):
 
 def _rtstruct_catalogue(ds, source):
     """Every ROI of the structure set, meshable or not, and each ROI
-    number's closed planar contours as (index in its sequence, contour)."""
+    number's non-empty closed planar contours as (index in its sequence,
+    z, (n, 3) points), each contour's points read once."""
     kinds = {int(o.ReferencedROINumber): str(getattr(o, "RTROIInterpretedType", "") or "")
              for o in getattr(ds, "RTROIObservationsSequence", [])}
-    contours, skipped, zs, counts = {}, {}, {}, {}
+    names = {int(r.ROINumber): str(r.ROIName) for r in getattr(ds, "StructureSetROISequence", [])}
+    contours, skipped, counts = {}, {}, {}
     for rc in getattr(ds, "ROIContourSequence", []):
         number = int(rc.ReferencedROINumber)
         for k, c in enumerate(getattr(rc, "ContourSequence", None) or []):
@@ -293,14 +289,12 @@ def _rtstruct_catalogue(ds, source):
                 skipped.setdefault(number, {}).setdefault(kind, 0)
                 skipped[number][kind] += 1
                 continue
-            contours.setdefault(number, []).append((k, c))
-            data = _contour_points(c, f"{source}: ROI {number}, contour {k}")
+            data = _contour_points(c, f"{source}: ROI {names.get(number, number)!r}, contour {k}")
             if len(data):
-                zs.setdefault(number, set()).add(round(float(data[0, 2]), 4))
+                contours.setdefault(number, []).append((k, round(float(data[0, 2]), 4), data))
     catalogue = []
-    for r in getattr(ds, "StructureSetROISequence", []):
-        number = int(r.ROINumber)
-        z = sorted(zs.get(number, ()))
+    for number, name in names.items():
+        z = sorted({zk for _, zk, _ in contours.get(number, ())})
         if not counts.get(number):
             reason = "no contours"
         elif not z:
@@ -309,7 +303,7 @@ def _rtstruct_catalogue(ds, source):
             reason = f"contours in one plane only (z = {z[0]:g}): a single section has no thickness"
         else:
             reason = ""
-        catalogue.append({"name": str(r.ROIName), "number": number, "type": kinds.get(number, ""),
+        catalogue.append({"name": name, "number": number, "type": kinds.get(number, ""),
                           "contours": counts.get(number, 0), "skipped": skipped.get(number, {}),
                           "sections": len(z), "z_range": [z[0], z[-1]] if z else None,
                           "meshable": not reason, "reason": reason})

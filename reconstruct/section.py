@@ -121,14 +121,10 @@ class Section:
             raise InputError(f"Section.from_geometry: expected polygons, got a {geom.geom_type}")
         if not geom.is_valid:
             raise InputError(f"Section.from_geometry: invalid polygon: {shapely.is_valid_reason(geom)}")
-        xmin, ymin, xmax, ymax = geom.bounds
-        i0, j0 = grid.to_index(xmin, ymin)
-        i1, j1 = grid.to_index(xmax, ymax)
-        rows = slice(max(0, int(np.floor(i0))), min(grid.shape[0], int(np.ceil(i1)) + 1))
-        cols = slice(max(0, int(np.floor(j0))), min(grid.shape[1], int(np.ceil(j1)) + 1))
-        if rows.start >= rows.stop or cols.start >= cols.stop:
+        window = _window(grid, geom.bounds)
+        if window is None:
             return cls._wrap(mask, grid)
-        x, y = grid.to_xy(np.arange(rows.start, rows.stop)[:, None], np.arange(cols.start, cols.stop)[None, :])
+        (rows, cols), (x, y) = window
         shapely.prepare(geom)
         mask[rows, cols] = shapely.intersects_xy(geom, x, y)
         geom = _keep_small_parts(mask, geom, grid)
@@ -285,6 +281,21 @@ def nest_rings(rings, tolerance):
     return parts[0] if len(parts) == 1 else shapely.MultiPolygon(parts)
 
 
+def _window(grid, bounds):
+    """The pixels around ``bounds`` (xmin, ymin, xmax, ymax) on ``grid``:
+    ``((rows, cols), (x, y))``, slices and their centres' coordinates, or
+    None where the box misses the grid."""
+    xmin, ymin, xmax, ymax = bounds
+    i0, j0 = grid.to_index(xmin, ymin)
+    i1, j1 = grid.to_index(xmax, ymax)
+    rows = slice(max(0, int(np.floor(i0))), min(grid.shape[0], int(np.ceil(i1)) + 1))
+    cols = slice(max(0, int(np.floor(j0))), min(grid.shape[1], int(np.ceil(j1)) + 1))
+    if rows.start >= rows.stop or cols.start >= cols.stop:
+        return None
+    centres = grid.to_xy(np.arange(rows.start, rows.stop)[:, None], np.arange(cols.start, cols.stop)[None, :])
+    return (rows, cols), centres
+
+
 def _keep_small_parts(mask, geom, grid):
     """Give every part of ``geom`` that covers no pixel centre its nearest
     pixel, in ``mask`` (in place), so that no part of a section vanishes
@@ -297,15 +308,9 @@ def _keep_small_parts(mask, geom, grid):
         return geom
     cells = []
     for part in parts:
-        x0, y0, x1, y1 = part.bounds
-        i0, j0 = grid.to_index(x0, y0)
-        i1, j1 = grid.to_index(x1, y1)
-        r0, r1 = max(0, int(np.ceil(i0))), min(grid.shape[0] - 1, int(np.floor(i1)))
-        c0, c1 = max(0, int(np.ceil(j0))), min(grid.shape[1] - 1, int(np.floor(j1)))
-        if r0 <= r1 and c0 <= c1:
-            x, y = grid.to_xy(np.arange(r0, r1 + 1)[:, None], np.arange(c0, c1 + 1)[None, :])
-            if (mask[r0:r1 + 1, c0:c1 + 1] & shapely.intersects_xy(part, x, y)).any():
-                continue
+        window = _window(grid, part.bounds)
+        if window is not None and shapely.intersects_xy(part, *window[1]).any():
+            continue
         px, py = shapely.get_coordinates(part.point_on_surface())[0]
         i, j = grid.to_index(px, py)
         i = min(max(int(round(float(i))), 0), grid.shape[0] - 1)
