@@ -103,8 +103,8 @@ def run_one(case, method, jobs):
         seconds = time.perf_counter() - t0
         timing_done()
     truth = truth_sections(refined, shape, spacing)
-    lo, hi = truth["interior"]
-    inner = [r["hausdorff"] for r in truth["per_z"] if lo - 1e-12 <= r["z"] <= hi + 1e-12]
+    lo, hi = truth.interior
+    inner = [r.hausdorff for r in truth.per_z if lo - 1e-12 <= r.z <= hi + 1e-12]
     empty = sum(1 for z, s in refined if lo - 1e-12 <= z <= hi + 1e-12 and s.is_empty)
     g = stack.grid
     print(json.dumps({"case": case, "method": method, "seconds": seconds, "faces": faces,

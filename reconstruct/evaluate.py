@@ -9,6 +9,7 @@ from ._tolerances import Z_MATCH
 from .average import hausdorff
 from .errors import InputError
 from .pipeline import refine
+from .records import Convergence, ConvergenceRow, DroppedSection, LeaveOneOut, MeshToTruth, SectionError, TruthSections
 from .rows import ROW_SCHEMES
 from .section import Section
 from .stack import SliceStack
@@ -43,35 +44,33 @@ def leave_one_out(stack, *, scheme="chaikin", levels=3, max_sections=8):
 
     Returns
     -------
-    dict
-        ``per_section``: ``[{"index", "z", "hausdorff", "dice", "empty"}]``
-        (an empty reconstruction is infinitely far: null in JSON), ``max``,
-        ``mean``, ``mean_dice``, ``sampled`` (bool), ``interior`` (how many
-        could be dropped) and ``seconds``.
+    LeaveOneOut
+        One :class:`~reconstruct.records.DroppedSection` per dropped
+        section (an empty reconstruction is infinitely far: null in JSON),
+        ``max``, ``mean``, ``mean_dice``, ``sampled``, ``interior`` (how
+        many could be dropped) and ``seconds``.
     """
     started = time.perf_counter()
-    w = _support(scheme)
     runs = stack.runs()
     candidates = [i for a, b in runs for i in range(a + 1, b - 1)]
     chosen = candidates
     if len(candidates) > max_sections:
         chosen = sorted({candidates[int(round(k))] for k in np.linspace(0, len(candidates) - 1, max_sections)})
-    rows = []
-    for i in chosen:
-        a, b = next((a, b) for a, b in runs if a <= i < b)
-        lo, hi = max(a, i - w), min(b, i + w + 1)
-        keep = [k for k in range(lo, hi) if k != i]
-        sub = SliceStack(stack.z[keep], [stack.sections[k] for k in keep])
-        F = refine(sub, scheme, levels).at(stack.z[i])
-        S = stack.sections[i]
-        empty = F is None or F.is_empty  # e.g. signed distances of sections that do not overlap
-        rows.append({"index": i, "z": float(stack.z[i]), "hausdorff": math.inf if empty else float(hausdorff(F, S)),
-                     "dice": 0.0 if empty else float(dice(F, S)), "empty": bool(empty)})
-    h = [r["hausdorff"] for r in rows]
-    return {"per_section": rows, "max": max(h) if h else None, "mean": float(np.mean(h)) if h else None,
-            "mean_dice": float(np.mean([r["dice"] for r in rows])) if rows else None,
-            "sampled": len(chosen) < len(candidates), "interior": len(candidates),
-            "seconds": time.perf_counter() - started}
+    rows = [_dropped(stack, i, runs, scheme, levels, _support(scheme)) for i in chosen]
+    return LeaveOneOut.of(rows, sampled=len(chosen) < len(candidates), interior=len(candidates),
+                          seconds=time.perf_counter() - started)
+
+
+def _dropped(stack, i, runs, scheme, levels, w):
+    """Section ``i`` against the reconstruction from its ``w`` neighbours
+    on each side within its run (farther ones do not reach its z)."""
+    a, b = next((a, b) for a, b in runs if a <= i < b)
+    keep = [k for k in range(max(a, i - w), min(b, i + w + 1)) if k != i]
+    F = refine(SliceStack(stack.z[keep], [stack.sections[k] for k in keep]), scheme, levels).at(stack.z[i])
+    S = stack.sections[i]
+    if F is None or F.is_empty:  # e.g. signed distances of sections that do not overlap
+        return DroppedSection(i, float(stack.z[i]), math.inf, 0.0, True)
+    return DroppedSection(i, float(stack.z[i]), float(hausdorff(F, S)), float(dice(F, S)), False)
 
 
 def truth_sections(refined, shape, spacing, reference_stack=None):
@@ -81,9 +80,10 @@ def truth_sections(refined, shape, spacing, reference_stack=None):
 
     Returns
     -------
-    dict
-        ``per_z``, ``max``, ``max_interior`` (over ``shape.interior(spacing)``),
-        ``interior``, ``reference`` (``[{"z", "hausdorff"}]``) and ``reference_max``.
+    TruthSections
+        ``per_z`` and ``reference`` are lists of
+        :class:`~reconstruct.records.SectionError`; ``max_interior`` is the
+        max over ``shape.interior(spacing)``.
     """
     grid = refined.grid
     lo, hi = shape.interior(spacing)
@@ -94,16 +94,15 @@ def truth_sections(refined, shape, spacing, reference_stack=None):
         T = Section.from_geometry(shape.section(z), grid)
         if (F is None or F.is_empty) and T.is_empty:
             continue
-        rows.append({"z": float(z), "hausdorff": float(hausdorff(F, T)) if not (F is None or F.is_empty) else math.inf})
+        rows.append(SectionError(float(z), float(hausdorff(F, T)) if not (F is None or F.is_empty) else math.inf))
     ref = []
     for z in shape.reference_z(spacing):
         if refined.z[0] <= z <= refined.z[-1]:
-            ref.append({"z": float(z), "hausdorff": float(hausdorff(refined.at(z),
-                                                                   Section.from_geometry(shape.section(z), grid)))})
-    inner = [r["hausdorff"] for r in rows if lo - Z_MATCH <= r["z"] <= hi + Z_MATCH]
-    return {"per_z": rows, "max": max(r["hausdorff"] for r in rows),
-            "max_interior": max(inner) if inner else None, "interior": [lo, hi],
-            "reference": ref, "reference_max": max((r["hausdorff"] for r in ref), default=None)}
+            ref.append(SectionError(float(z), float(hausdorff(refined.at(z),
+                                                              Section.from_geometry(shape.section(z), grid)))))
+    inner = [r.hausdorff for r in rows if lo - Z_MATCH <= r.z <= hi + Z_MATCH]
+    return TruthSections(rows, max(r.hausdorff for r in rows), max(inner) if inner else None, [lo, hi], ref,
+                         max((r.hausdorff for r in ref), default=None))
 
 
 def mesh_to_truth(mesh, shape, spacing, *, samples=60_000):
@@ -114,7 +113,7 @@ def mesh_to_truth(mesh, shape, spacing, *, samples=60_000):
     whole = surface_distance(mesh, shape.sdf, shape.box3d(), samples=samples)
     inner = surface_distance(mesh, shape.sdf, shape.box3d(), samples=samples,
                              keep=lambda p: (p[:, 2] >= lo) & (p[:, 2] <= hi))
-    return {"whole": whole, "interior": inner, "interior_range": [lo, hi]}
+    return MeshToTruth(whole, inner, [lo, hi])
 
 
 def convergence(shape, spacings, *, scheme="chaikin", levels=3, pixel_size=0.005):
@@ -126,29 +125,35 @@ def convergence(shape, spacings, *, scheme="chaikin", levels=3, pixel_size=0.005
 
     Returns
     -------
-    dict
-        ``rows``: ``[{"spacing", "max", "mean", "order"}]`` and ``fit_order``
-        (least squares slope of log max error against log spacing).
+    Convergence
+        One :class:`~reconstruct.records.ConvergenceRow` per spacing, and
+        ``fit_order`` (least squares slope of log max error against log
+        spacing).
     """
     grid = shape.grid(pixel_size)
     rows = []
     for h in spacings:
-        stack = shape.stack(h, grid=grid)
-        refined = refine(stack, scheme, levels)
-        lo, hi = shape.interior(h)
-        errs = [float(hausdorff(F, Section.from_geometry(shape.section(z), grid)))
-                for z, F in refined if lo <= z <= hi and not (F is None or F.is_empty)]
-        if not errs:
-            raise InputError(f"convergence: at spacing {h:g} no reconstructed section lies in the interior "
-                             f"[{lo:g}, {hi:g}] of {shape.name}; use smaller spacings")
-        rows.append({"spacing": float(h), "max": max(errs), "mean": float(np.mean(errs))})
-    rows[0]["order"] = None
-    for a, b in zip(rows, rows[1:]):
-        ok = a["max"] > 0 and b["max"] > 0 and a["spacing"] != b["spacing"]
-        b["order"] = math.log(a["max"] / b["max"]) / math.log(a["spacing"] / b["spacing"]) if ok else None
-    usable = [r for r in rows if r["max"] > 0]
+        errs = _interior_errors(shape, h, grid, scheme, levels)
+        order = None
+        if rows:
+            a = rows[-1]
+            ok = a.max > 0 and max(errs) > 0 and a.spacing != h
+            order = math.log(a.max / max(errs)) / math.log(a.spacing / h) if ok else None
+        rows.append(ConvergenceRow(float(h), max(errs), float(np.mean(errs)), order))
+    usable = [r for r in rows if r.max > 0]
     fit = None
     if len(usable) > 1:
-        fit = float(np.polyfit(np.log([r["spacing"] for r in usable]), np.log([r["max"] for r in usable]), 1)[0])
-    return {"shape": shape.name, "scheme": scheme, "levels": levels, "pixel_size": pixel_size,
-            "rows": rows, "fit_order": fit}
+        fit = float(np.polyfit(np.log([r.spacing for r in usable]), np.log([r.max for r in usable]), 1)[0])
+    return Convergence(shape.name, scheme, levels, pixel_size, rows, fit)
+
+
+def _interior_errors(shape, h, grid, scheme, levels):
+    """Every refined section's distance to the truth over the shape's interior, at spacing ``h``."""
+    refined = refine(shape.stack(h, grid=grid), scheme, levels)
+    lo, hi = shape.interior(h)
+    errs = [float(hausdorff(F, Section.from_geometry(shape.section(z), grid)))
+            for z, F in refined if lo <= z <= hi and not (F is None or F.is_empty)]
+    if not errs:
+        raise InputError(f"convergence: at spacing {h:g} no reconstructed section lies in the interior "
+                         f"[{lo:g}, {hi:g}] of {shape.name}; use smaller spacings")
+    return errs

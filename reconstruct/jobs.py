@@ -11,12 +11,14 @@ import json
 import math
 import pathlib
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from .errors import InputError, MeshError, ReconstructError
+from .records import ComparisonRow, InputDescription, ReportDocument
 
 __all__ = ["BYTES_PER_VOXEL", "memory_need", "read_within", "reconstruct_all", "output_path", "plan_meshes",
-           "plan_sections", "check_outputs", "write_outputs", "evaluated_report", "comparison_rows", "sample_input"]
+           "plan_sections", "check_outputs", "write_outputs", "evaluated_report", "report_paths", "plan_mesh_job",
+           "executor", "sample_document", "sample_input"]
 
 #: Peak bytes per voxel of the meshed volume (refined sections x pixels),
 #: measured by benchmarks/bench_mesh.py, with room to spare.
@@ -100,7 +102,7 @@ def read_within(path, *, max_memory, levels=3, z_step=None, **options):
     inp = read_input(path, check_grid=check_grid, fits=fits, **options)
     if not inp.stacks:
         raise InputError(f"{path}: no structure can be meshed (" + "; ".join(
-            f"{r['name']}: {r['reason']}" for r in inp.rois) + ")")
+            f"{r.name}: {r.reason}" for r in inp.rois) + ")")
     if inp.pixel_size is None:  # masks: their pixels are given
         for name, stack in inp.stacks.items():
             check_grid(stack.grid, len(stack), name if len(inp.stacks) > 1 else None)
@@ -263,18 +265,19 @@ def evaluated_report(inp, results, *, settings, stacks=None, truth=None, compari
     ----------
     inp : Input
     results : dict of str -> Reconstruction
-    settings : dict
-        The job's settings, recorded in the report (``scheme``,
-        ``levels``, ...).
+    settings : JobSettings
+        The job's settings, recorded in the report (its ``truth`` is
+        filled in from the input's metadata where it names one).
     stacks : dict of str -> SliceStack, optional
         The input stack of each result (default: ``inp.stacks``).
     truth : str, optional
         An analytic shape's name.
     comparison : bool
-        Add the side-by-side table of :func:`comparison_rows`.
+        Add a :class:`~reconstruct.records.ComparisonRow` per result.
 
     Returns
     -------
+    doc : ReportDocument
     json_bytes, html_bytes : bytes
     """
     from . import __version__
@@ -285,41 +288,92 @@ def evaluated_report(inp, results, *, settings, stacks=None, truth=None, compari
     name = truth or (inp.metadata.get("truth") or {}).get("shape")
     truth = shape(name) if name else None
     spacing = (inp.metadata.get("truth") or {}).get("spacing")
-    doc = {"version": __version__,
-           "input": {"path": str(inp.source), "kind": inp.kind, "units": inp.units,
-                     "pixel_size": inp.pixel_size, "notes": inp.notes},
-           "settings": {**settings, "truth": truth.name if truth else None},
-           "structures": {}}
-    images = {}
+    structures, images = {}, {}
     for key, r in results.items():
         stack = (stacks or inp.stacks)[key]
-        scheme = r.report["settings"]["scheme"]
         with stage(f"evaluating {key} (leave-one-out" + (", against the truth)" if truth else ")")):
-            ev = evaluate_reconstruction(stack, r, scheme=scheme, levels=settings.get("levels"), truth=truth,
-                                         spacing=spacing)
-        doc["structures"][key] = ev
+            structures[key] = evaluate_reconstruction(stack, r, scheme=r.report.settings.scheme,
+                                                      levels=settings.levels, truth=truth, spacing=spacing)
         with stage(f"drawing the report's pictures for {key}"):
-            images[key] = pictures(key, stack, ev, r.mesh, truth)
-    if comparison:
-        doc["comparison"] = comparison_rows(doc)
-    return report_bytes(doc, images)
+            images[key] = pictures(key, stack, structures[key], r.mesh, truth)
+    doc = ReportDocument(__version__, InputDescription(str(inp.source), inp.kind, inp.units, inp.pixel_size, inp.notes),
+                         replace(settings, truth=truth.name if truth else None), structures,
+                         [ComparisonRow.of(k, ev) for k, ev in structures.items()] if comparison else None)
+    return (doc, *report_bytes(doc, images))
 
 
-def comparison_rows(doc):
-    """One row per result of a report document: the scheme, its time, and
-    its errors (leave-one-out, and against the truth where known; None is
-    an infinite distance, an empty reconstruction)."""
-    rows = []
-    for key, ev in doc["structures"].items():
-        t = ev.get("truth") or {}
-        rec = ev["reconstruction"]
-        rows.append({"scheme": key, "seconds": sum(rec["timings"].values()),
-                     "loo_max": ev["leave_one_out"]["max"], "loo_mean": ev["leave_one_out"]["mean"],
-                     "loo_empty": sum(r["empty"] for r in ev["leave_one_out"]["per_section"]),
-                     "truth_max_interior": t.get("sections", {}).get("max_interior"),
-                     "truth_reference_max": t.get("sections", {}).get("reference_max"),
-                     "mesh_hausdorff_interior": t.get("mesh", {}).get("interior", {}).get("hausdorff")})
-    return rows
+def report_paths(report):
+    """The JSON report's path and the HTML page's beside it."""
+    report = pathlib.Path(report)
+    return [report, report.with_suffix(".html")]
+
+
+def plan_mesh_job(inp, results, output, *, settings, report=None, sections_out=None, also=(), stage=None):
+    """Every file of a mesh job, encoded, not written: the meshes
+    (:func:`plan_meshes`), the report (:func:`evaluated_report`) and the
+    refined sections (:func:`plan_sections`), as asked.
+
+    Returns
+    -------
+    planned : dict of pathlib.Path -> Output or bytes
+    labels : dict of str -> str
+    """
+    planned, labels = plan_meshes(results, output, also=also)
+    if report:
+        _, json_bytes, html_bytes = evaluated_report(inp, results, settings=settings, truth=settings.truth,
+                                                     stage=stage)
+        planned.update(zip(report_paths(report), (json_bytes, html_bytes)))
+    if sections_out:
+        planned.update(plan_sections(inp, results, sections_out, metadata={
+            "refined_from": str(inp.source), "scheme": settings.scheme, "levels": settings.levels}))
+    return planned, labels
+
+
+@contextlib.contextmanager
+def executor(jobs=None, scheduler=None):
+    """Where the work of a job runs: ``jobs`` local processes (None: one
+    per core), or the executor of the Dask cluster at ``scheduler``,
+    closed on exit."""
+    if not scheduler:
+        yield jobs
+        return
+    if jobs:
+        raise InputError("give a job count or a scheduler, not both", hint="jobs_and_scheduler")
+    try:
+        from dask.distributed import Client
+    except ImportError:
+        raise ReconstructError("a scheduler needs dask.distributed: pip install 'reconstruct[dask]'") from None
+    try:
+        client = Client(scheduler, timeout=10)
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise ReconstructError(f"scheduler {scheduler}: cannot connect ({exc})") from None
+    try:
+        yield client.get_executor()
+    finally:
+        client.close()
+
+
+def sample_document(name, *, spacing=None, pixel_size=0.005):
+    """An analytic shape's exact sections as slice JSON, with the shape
+    recorded in its metadata so that reports compare against the truth.
+
+    Returns
+    -------
+    doc : dict
+    shape : analytic shape
+    spacing : float
+    """
+    from .analytic import shape
+    from .slicejson import geometries_to_slice_json
+
+    sh = shape(name)
+    spacing = spacing or sh.spacing
+    tolerance = pixel_size / 20  # polygons far finer than the pixels they will be read at
+    items = [(float(v), sh.section(float(v)).simplify(tolerance)) for v in sh.z_samples(spacing)]
+    doc = geometries_to_slice_json(items, metadata={
+        "truth": {"shape": sh.name, "spacing": spacing},
+        "pixel_size": pixel_size, "description": (sh.__doc__ or "").strip().splitlines()[0]})
+    return doc, sh, spacing
 
 
 def sample_input(folder):

@@ -20,6 +20,7 @@ from scipy.sparse.csgraph import connected_components
 from . import _slabs
 from ._tolerances import CAP_NUDGE
 from .errors import InputError
+from .records import Component, MeshFigures
 
 __all__ = ["mesh_stack", "mesh_figures", "mesh_section", "smooth_mesh", "decimate_mesh"]
 
@@ -83,12 +84,10 @@ def mesh_figures(mesh):
 
     Returns
     -------
-    dict
-        ``vertices``, ``faces``, ``watertight``, ``winding_consistent``,
-        ``volume``, ``area``, ``bounds`` ((2, 3) list), ``components`` and
-        ``per_component`` (largest first): for each, ``faces``, ``volume``,
-        ``euler`` and ``genus`` (for a closed orientable surface,
-        genus = (2 - χ) / 2).
+    MeshFigures
+        ``bounds`` is a (2, 3) list; ``per_component`` lists the
+        :class:`~reconstruct.records.Component` records, largest volume
+        first (for a closed orientable surface, genus = (2 - χ) / 2).
     """
     faces = mesh.faces
     n_vertices = len(mesh.vertices)
@@ -109,19 +108,10 @@ def mesh_figures(mesh):
         if n_faces[k] == 0:
             continue  # an unreferenced vertex
         euler = int(n_verts[k] - n_edges[k] + n_faces[k])
-        per.append({"faces": int(n_faces[k]), "volume": float(volume[k]), "euler": euler,
-                    "genus": (2 - euler) // 2})
-    return {
-        "vertices": int(n_vertices),
-        "faces": int(len(faces)),
-        "watertight": bool(mesh.is_watertight),
-        "winding_consistent": bool(mesh.is_winding_consistent),
-        "volume": float(volume.sum()),
-        "area": float(mesh.area),
-        "bounds": mesh.bounds.tolist(),
-        "components": len(per),
-        "per_component": per,
-    }
+        per.append(Component(faces=int(n_faces[k]), volume=float(volume[k]), euler=euler, genus=(2 - euler) // 2))
+    return MeshFigures(vertices=int(n_vertices), faces=int(len(faces)), watertight=bool(mesh.is_watertight),
+                       winding_consistent=bool(mesh.is_winding_consistent), volume=float(volume.sum()),
+                       area=float(mesh.area), bounds=mesh.bounds.tolist(), components=len(per), per_component=per)
 
 
 def smooth_mesh(mesh, *, method="taubin", iterations=10):

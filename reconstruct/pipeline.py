@@ -2,7 +2,7 @@
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -11,6 +11,16 @@ from ._workers import Workers
 from .average import metric_average
 from .errors import InputError
 from .mesh import decimate_mesh, mesh_figures, mesh_stack, smooth_mesh
+from .records import (
+    Decimation,
+    Fidelity,
+    Postprocess,
+    ReconstructionReport,
+    RunSettings,
+    SectionError,
+    Smoothing,
+    StackSummary,
+)
 from .rows import ROW_SCHEMES
 from .stack import SliceStack
 
@@ -27,13 +37,14 @@ class Reconstruction:
         Watertight, manifold, outward-oriented, in physical units.
     stack : SliceStack
         The refined stack that was meshed.
-    report : dict
-        Settings, mesh figures and the time of each stage (seconds).
+    report : ReconstructionReport
+        Settings, mesh figures, the fidelity at the input sections and the
+        time of each stage (seconds).
     """
 
     mesh: object
     stack: SliceStack
-    report: dict = field(default_factory=dict)
+    report: ReconstructionReport
 
 
 def reconstruct(stack, *, scheme="chaikin", levels=3, degree=None, z_step=None, average=metric_average,
@@ -83,7 +94,7 @@ def reconstruct(stack, *, scheme="chaikin", levels=3, degree=None, z_step=None, 
     >>> grid = Grid.covering((-1, -1, 1, 1), 0.05)
     >>> disks = [Section.from_geometry(Point(0, 0).buffer(r), grid) for r in (1.0, 0.5)]
     >>> result = reconstruct(SliceStack([0.0, 1.0], disks), scheme="linear", levels=1)
-    >>> result.report["mesh"]["watertight"], result.report["mesh"]["components"]
+    >>> result.report.mesh.watertight, result.report.mesh.components
     (True, 1)
     """
     if not isinstance(stack, SliceStack):
@@ -100,36 +111,28 @@ def reconstruct(stack, *, scheme="chaikin", levels=3, degree=None, z_step=None, 
         t0 = time.perf_counter()
         mesh = mesh_stack(refined, jobs=workers)
         timings["mesh"] = time.perf_counter() - t0
-    post = {}
+    smoothing = decimation = None
     if smooth:
         t0 = time.perf_counter()
         before = mesh.volume
         mesh = smooth_mesh(mesh, method=smooth, iterations=smooth_iterations)
         timings["smooth"] = time.perf_counter() - t0
-        post["smooth"] = {"method": smooth, "iterations": smooth_iterations,
-                          "volume_change": float(mesh.volume / before - 1.0)}
+        smoothing = Smoothing(smooth, smooth_iterations, float(mesh.volume / before - 1.0))
     if decimate:
         t0 = time.perf_counter()
         faces_before, before = len(mesh.faces), mesh.volume
         mesh = decimate_mesh(mesh, int(decimate))
         timings["decimate"] = time.perf_counter() - t0
-        post["decimate"] = {"target_faces": int(decimate), "faces_before": faces_before,
-                            "faces": int(len(mesh.faces)), "volume_change": float(mesh.volume / before - 1.0)}
+        decimation = Decimation(int(decimate), faces_before, int(len(mesh.faces)), float(mesh.volume / before - 1.0))
     t0 = time.perf_counter()
     fidelity = input_fidelity(stack, mesh)
     timings["fidelity"] = time.perf_counter() - t0
-    report = {
-        "settings": {"scheme": scheme if degree is None else f"degree {degree}", "levels": levels,
-                     "z_step": z_step, "ends": ends, "average": getattr(average, "__name__", str(average)),
-                     "workers": workers.count},
-        "input": {"sections": len(stack), "runs": len(stack.runs()),
-                  "z_range": [float(stack.z[0]), float(stack.z[-1])]},
-        "refined_sections": len(refined),
-        "mesh": mesh_figures(mesh),
-        "postprocess": post,
-        "input_fidelity": fidelity,
-        "timings": timings,
-    }
+    report = ReconstructionReport(
+        settings=RunSettings(scheme if degree is None else f"degree {degree}", levels, z_step, ends,
+                             getattr(average, "__name__", str(average)), workers.count),
+        input=StackSummary(len(stack), len(stack.runs()), [float(stack.z[0]), float(stack.z[-1])]),
+        refined_sections=len(refined), mesh=mesh_figures(mesh), postprocess=Postprocess(smoothing, decimation),
+        input_fidelity=fidelity, timings=timings)
     return Reconstruction(mesh=mesh, stack=refined, report=report)
 
 
@@ -176,9 +179,9 @@ def input_fidelity(stack, mesh):
 
     Returns
     -------
-    dict
-        ``per_section``: ``[{"z", "hausdorff"}]`` (empty input sections are
-        skipped), ``max`` and ``mean``.
+    Fidelity
+        One :class:`~reconstruct.records.SectionError` per non-empty input
+        section, their max and mean.
     """
     from .average import hausdorff
     from .mesh import mesh_section
@@ -189,10 +192,8 @@ def input_fidelity(stack, mesh):
         if s is None or s.is_empty:
             continue
         cut = Section.from_geometry(mesh_section(mesh, z), s.grid)
-        rows.append({"z": float(z), "hausdorff": float(hausdorff(cut, s))})
-    values = [r["hausdorff"] for r in rows]
-    return {"per_section": rows, "max": max(values) if values else None,
-            "mean": float(np.mean(values)) if values else None}
+        rows.append(SectionError(float(z), float(hausdorff(cut, s))))
+    return Fidelity.of(rows)
 
 
 def _check_float32_detail(stack):

@@ -29,11 +29,12 @@ import shapely
 from ._tolerances import CONTOUR_PLANARITY, PIXEL_STEP_RTOL
 from .errors import InputError, one_line
 from .grid import Grid
+from .records import GridInfo, InputInfo, RoiInfo, SectionInfo, Spacing, StructureInfo
 from .section import Section
-from .slicejson import check_z, parse_slice_json, polygon_geometry
+from .slicejson import check_z, finite_number, load_json, parse_slice_json, polygon_geometry
 from .stack import SliceStack
 
-__all__ = ["Input", "read_input", "default_pixel_size"]
+__all__ = ["Input", "read_input", "default_pixel_size", "summary", "describe"]
 
 IMAGE_SUFFIXES = (".png", ".tif", ".tiff")
 
@@ -64,7 +65,7 @@ class Input:
         Every structure in the file (ROIs or labels), picked or not.
     pixel_sizes : dict of str -> float
         The pixel size of each structure's grid (polygon inputs).
-    rois : list of dict
+    rois : list of RoiInfo
         For an RTSTRUCT, every ROI: ``name``, ``number``, ``type`` (its
         interpreted type), ``contours``, ``skipped`` (counts of contours
         that are not closed planar, by type), ``sections``, ``z_range``,
@@ -166,47 +167,68 @@ def _slice_json(p, source, repair):
 
 def _geojson(p, source, repair):
     notes = []
-    try:
-        doc = json.loads(_read_text(p, source))
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{source}: malformed JSON: {exc.msg} at line {exc.lineno}, column {exc.colno}") from None
+    doc = load_json(_read_text(p, source), source)
     if not isinstance(doc, dict) or doc.get("type") != "FeatureCollection" or not isinstance(doc.get("features"), list):
         raise InputError(f"{source}: expected a GeoJSON FeatureCollection")
     by_z = {}
     for i, feat in enumerate(doc["features"]):
-        where = f"{source}: feature {i}"
-        if not isinstance(feat, dict):
-            raise InputError(f"{where}: not a GeoJSON feature")
-        z = (feat.get("properties") or {}).get("z")
-        if isinstance(z, bool) or not isinstance(z, (int, float)) or not math.isfinite(z):
-            raise InputError(f"{where}: needs a numeric, finite 'z' property, got {json.dumps(z)}")
-        geom = feat.get("geometry") or {}
-        kind, coords = geom.get("type"), geom.get("coordinates")
-        if kind == "Polygon":
-            polys = [coords]
-        elif kind == "MultiPolygon":
-            polys = coords
-        else:
-            raise InputError(f"{where} (z = {float(z)!r}): geometry must be a Polygon or MultiPolygon, got {kind!r}")
-        if not isinstance(polys, list):
-            raise InputError(f"{where} (z = {float(z)!r}): malformed coordinates")
-        for k, rings in enumerate(polys):
-            if not isinstance(rings, list) or not rings:
-                raise InputError(f"{where} (z = {float(z)!r}), polygon {k}: malformed coordinates")
-            g = polygon_geometry(rings[0], rings[1:], f"{where} (z = {float(z)!r}), polygon {k}",
-                                 repair=repair, notes=notes)
-            by_z.setdefault(float(z), []).append(g)
+        z, geoms = _feature(feat, f"{source}: feature {i}", repair, notes)
+        by_z.setdefault(z, []).extend(geoms)
     if not by_z:
         raise InputError(f"{source}: no features")
     items = [(z, shapely.union_all(by_z[z])) for z in sorted(by_z)]
     return {pathlib.Path(source).stem: items}, doc.get("units", ""), {}, notes, []
 
 
+def _feature(feat, where, repair, notes):
+    """``(z, [polygon, ...])`` of one GeoJSON feature."""
+    if not isinstance(feat, dict):
+        raise InputError(f"{where}: not a GeoJSON feature")
+    z = (feat.get("properties") or {}).get("z")
+    if not finite_number(z):
+        raise InputError(f"{where}: needs a numeric, finite 'z' property, got {json.dumps(z)}")
+    where = f"{where} (z = {float(z)!r})"
+    geom = feat.get("geometry") or {}
+    kind, coords = geom.get("type"), geom.get("coordinates")
+    if kind not in ("Polygon", "MultiPolygon"):
+        raise InputError(f"{where}: geometry must be a Polygon or MultiPolygon, got {kind!r}")
+    return float(z), _polygons_of([coords] if kind == "Polygon" else coords, where, repair, notes)
+
+
+def _polygons_of(polys, where, repair, notes):
+    """Polygons from GeoJSON coordinates (a list of ring lists)."""
+    if not isinstance(polys, list):
+        raise InputError(f"{where}: malformed coordinates")
+    geoms = []
+    for k, rings in enumerate(polys):
+        if not isinstance(rings, list) or not rings:
+            raise InputError(f"{where}, polygon {k}: malformed coordinates")
+        geoms.append(polygon_geometry(rings[0], rings[1:], f"{where}, polygon {k}", repair=repair, notes=notes))
+    return geoms
+
+
 def _rtstruct(p, source, roi):
+    notes = []
+    ds = _dicom_dataset(p, source, notes)
+    try:
+        catalogue, contours = _rtstruct_catalogue(ds, source)
+    except (AttributeError, TypeError, ValueError, KeyError) as exc:
+        raise InputError(f"{source}: malformed RTSTRUCT ({one_line(exc)})") from None
+    if not catalogue:
+        raise InputError(f"{source}: the RTSTRUCT has no structures")
+    by_name = {r.name: r for r in catalogue}
+    picked = _picked_rois(source, catalogue, by_name, roi)
+    notes.extend(_roi_notes(catalogue, listed=roi is None))
+    structures = {name: _roi_sections(source, name, contours[by_name[name].number]) for name in picked}
+    metadata = {"roi": picked[0]} if len(picked) == 1 else {}
+    return structures, "mm", metadata, notes, [r.name for r in catalogue], catalogue
+
+
+def _dicom_dataset(p, source, notes):
+    """The RTSTRUCT data set of a DICOM file."""
     import pydicom
     from pydicom.errors import InvalidDicomError
 
-    notes = []
     try:
         try:
             ds = pydicom.dcmread(str(p))
@@ -220,46 +242,48 @@ def _rtstruct(p, source, roi):
         raise InputError(f"{source}: not a readable DICOM file ({one_line(exc)})") from None
     if modality != "RTSTRUCT":
         raise InputError(f"{source}: DICOM modality is {modality or 'missing'!r}, not RTSTRUCT")
-    try:
-        catalogue, contours = _rtstruct_catalogue(ds, source)
-    except (AttributeError, TypeError, ValueError, KeyError) as exc:
-        raise InputError(f"{source}: malformed RTSTRUCT ({one_line(exc)})") from None
-    if not catalogue:
-        raise InputError(f"{source}: the RTSTRUCT has no structures")
-    by_name = {r["name"]: r for r in catalogue}
-    listing = ", ".join(r["name"] for r in catalogue)
-    if roi is None:
-        picked = [r["name"] for r in catalogue if r["meshable"]]  # may be none: the Input then lists them
-    else:
-        picked = [roi] if isinstance(roi, str) else list(dict.fromkeys(roi))
-        for name in picked:
-            if name not in by_name:
-                raise InputError(f"{source}: no ROI named {name!r} (ROIs: {listing})")
-            if not by_name[name]["meshable"]:
-                raise InputError(f"{source}: ROI {name!r} cannot be meshed: {by_name[name]['reason']}")
+    return ds
+
+
+def _roi_notes(catalogue, *, listed):
+    """What the reader skipped: contours that are not areas, and (for
+    every ROI ``listed``) the ROIs that cannot be meshed."""
     for r in catalogue:
-        if r["skipped"] and r["meshable"]:
-            kinds = ", ".join(f"{n} {t} contour(s)" for t, n in r["skipped"].items())
-            notes.append(f"ROI {r['name']!r}: skipped {kinds} (only CLOSED_PLANAR contours are areas)")
-        if roi is None and not r["meshable"]:
-            notes.append(f"ROI {r['name']!r} is not meshed: {r['reason']}")
-    structures = {}
+        if r.skipped and r.meshable:
+            kinds = ", ".join(f"{n} {t} contour(s)" for t, n in r.skipped.items())
+            yield f"ROI {r.name!r}: skipped {kinds} (only CLOSED_PLANAR contours are areas)"
+        if listed and not r.meshable:
+            yield f"ROI {r.name!r} is not meshed: {r.reason}"
+
+
+def _picked_rois(source, catalogue, by_name, roi):
+    """The ROI names to read: ``roi`` (checked), or every meshable one (maybe none)."""
+    if roi is None:
+        return [r.name for r in catalogue if r.meshable]
+    picked = [roi] if isinstance(roi, str) else list(dict.fromkeys(roi))
     for name in picked:
-        by_z = {}
-        for k, z, data in contours[by_name[name]["number"]]:
-            where = f"{source}: ROI {name!r}, contour {k}"
-            if np.ptp(data[:, 2]) > CONTOUR_PLANARITY:
-                raise InputError(f"{where}: the contour is not planar in z")
-            by_z.setdefault(z, []).append(polygon_geometry(data[:, :2], [], f"{where} (z = {z!r})"))
-        items = []
-        for z in sorted(by_z):
-            geom = shapely.Polygon()
-            for ring in by_z[z]:  # even-odd: a contour inside another is a hole
-                geom = geom.symmetric_difference(ring)
-            items.append((z, geom))
-        structures[name] = items
-    metadata = {"roi": picked[0]} if len(picked) == 1 else {}
-    return structures, "mm", metadata, notes, [r["name"] for r in catalogue], catalogue
+        if name not in by_name:
+            raise InputError(f"{source}: no ROI named {name!r} (ROIs: {', '.join(by_name)})")
+        if not by_name[name].meshable:
+            raise InputError(f"{source}: ROI {name!r} cannot be meshed: {by_name[name].reason}")
+    return picked
+
+
+def _roi_sections(source, name, contours):
+    """``[(z, geometry)]`` of one ROI's contours, grouped by z."""
+    by_z = {}
+    for k, z, data in contours:
+        where = f"{source}: ROI {name!r}, contour {k}"
+        if np.ptp(data[:, 2]) > CONTOUR_PLANARITY:
+            raise InputError(f"{where}: the contour is not planar in z")
+        by_z.setdefault(z, []).append(polygon_geometry(data[:, :2], [], f"{where} (z = {z!r})"))
+    items = []
+    for z in sorted(by_z):
+        geom = shapely.Polygon()
+        for ring in by_z[z]:  # even-odd: a contour inside another is a hole
+            geom = geom.symmetric_difference(ring)
+        items.append((z, geom))
+    return items
 
 
 def _contour_points(c, where):
@@ -273,13 +297,27 @@ def _contour_points(c, where):
 
 
 def _rtstruct_catalogue(ds, source):
-    """Every ROI of the structure set, meshable or not, and each ROI
-    number's non-empty closed planar contours as (index in its sequence,
-    z, (n, 3) points), each contour's points read once."""
+    """Every ROI of the structure set, meshable or not (a list of
+    RoiInfo), and each ROI number's non-empty closed planar contours as
+    (index in its sequence, z, (n, 3) points), each contour's points read
+    once."""
     kinds = {int(o.ReferencedROINumber): str(getattr(o, "RTROIInterpretedType", "") or "")
              for o in getattr(ds, "RTROIObservationsSequence", [])}
     names = {int(r.ROINumber): str(r.ROIName) for r in getattr(ds, "StructureSetROISequence", [])}
-    contours, skipped, counts = {}, {}, {}
+    contours, skipped, counts = _scan_contours(ds, names, source)
+    catalogue = []
+    for number, name in names.items():
+        z = sorted({zk for _, zk, _ in contours[number]})
+        reason = _unmeshable(counts.get(number, 0), z, skipped.get(number, {}))
+        catalogue.append(RoiInfo(name, number, kinds.get(number, ""), counts.get(number, 0), skipped.get(number, {}),
+                                 len(z), [z[0], z[-1]] if z else None, not reason, reason))
+    return catalogue, contours
+
+
+def _scan_contours(ds, names, source):
+    """Each ROI number's closed planar contours, the other contours it
+    has counted by type, and its count of contours of any type."""
+    contours, skipped, counts = {n: [] for n in names}, {}, {}
     for rc in getattr(ds, "ROIContourSequence", []):
         number = int(rc.ReferencedROINumber)
         for k, c in enumerate(getattr(rc, "ContourSequence", None) or []):
@@ -292,23 +330,18 @@ def _rtstruct_catalogue(ds, source):
             data = _contour_points(c, f"{source}: ROI {names.get(number, number)!r}, contour {k}")
             if len(data):
                 contours.setdefault(number, []).append((k, round(float(data[0, 2]), 4), data))
-    catalogue = []
-    for number, name in names.items():
-        z = sorted({zk for _, zk, _ in contours.get(number, ())})
-        if not counts.get(number):
-            reason = "no contours"
-        elif not z:
-            reason = "no closed planar contours (" + ", ".join(skipped.get(number, {})) + " only)"
-        elif len(z) < 2:
-            reason = f"contours in one plane only (z = {z[0]:g}): a single section has no thickness"
-        else:
-            reason = ""
-        catalogue.append({"name": name, "number": number, "type": kinds.get(number, ""),
-                          "contours": counts.get(number, 0), "skipped": skipped.get(number, {}),
-                          "sections": len(z), "z_range": [z[0], z[-1]] if z else None,
-                          "meshable": not reason, "reason": reason})
-    contours.update({n: [] for n in (r["number"] for r in catalogue) if n not in contours})
-    return catalogue, contours
+    return contours, skipped, counts
+
+
+def _unmeshable(count, z, skipped):
+    """Why an ROI with ``count`` contours, closed planar ones at ``z``, cannot be meshed ("" if it can)."""
+    if not count:
+        return "no contours"
+    if not z:
+        return "no closed planar contours (" + ", ".join(skipped) + " only)"
+    if len(z) < 2:
+        return f"contours in one plane only (z = {z[0]:g}): a single section has no thickness"
+    return ""
 
 
 def default_pixel_size(bounds, cells=400):
@@ -337,39 +370,49 @@ def _coarser(pixel_size):
 def _polygons_input(source, kind, structures, units, metadata, notes, names, catalogue=None, *, pixel_size, grid,
                     check_grid, fits):
     """Rasterise each structure's ``[(z, geometry), ...]`` on a grid of its own."""
-    stacks, sizes, coarsened = {}, {}, {}
-    for name, items in structures.items():
-        geoms = [g for _, g in items if not g.is_empty]
-        if not geoms:
-            raise InputError(f"{source}: {name}: every section is empty; there is nothing to reconstruct"
-                             if len(structures) > 1 else
-                             f"{source}: every section is empty; there is nothing to reconstruct")
-        bounds = shapely.union_all(geoms).bounds
-        if grid is not None:
-            g = grid
-        elif pixel_size is not None:
-            size = float(pixel_size)
-            if not (math.isfinite(size) and size > 0):
-                raise InputError(f"{source}: pixel size must be a positive number, got {pixel_size!r}")
-            g = Grid.covering(bounds, size)
-        else:
-            size = first = default_pixel_size(bounds)
-            g = Grid.covering(bounds, size)
-            while fits is not None and not fits(g, len(items)):
-                size = _coarser(size)
-                g = Grid.covering(bounds, size)
-            if size != first:
-                coarsened[name] = (first, size)
-        if check_grid is not None and (grid is not None or pixel_size is not None):
-            check_grid(g, len(items), name if len(structures) > 1 or catalogue else None)
-        stacks[name] = SliceStack([z for z, _ in items], [Section.from_geometry(geom, g) for _, geom in items])
-        sizes[name] = float(max(g.spacing))
-    for name, (first, size) in coarsened.items():
+    named = len(structures) > 1 or bool(catalogue)  # memory checks name the structure
+    if grid is None and pixel_size is None:
+        check_grid = None  # a default grid is coarsened until it fits instead
+    stacks = {name: _rasterised(source, name, items, many=len(structures) > 1, named=named, pixel_size=pixel_size,
+                                grid=grid, check_grid=check_grid, fits=fits, units=units, notes=notes)
+              for name, items in structures.items()}
+    sizes = {name: float(max(st.grid.spacing)) for name, st in stacks.items()}
+    return Input(stacks, units, str(source), kind, metadata, min(sizes.values(), default=None),
+                 grid is None and pixel_size is None, notes, names, sizes, catalogue or [])
+
+
+def _rasterised(source, name, items, *, many, named, pixel_size, grid, check_grid, fits, units, notes):
+    """One structure's stack, on ``grid`` or a grid of its own."""
+    geoms = [g for _, g in items if not g.is_empty]
+    if not geoms:
+        where = f"{name}: " if many else ""
+        raise InputError(f"{source}: {where}every section is empty; there is nothing to reconstruct")
+    if grid is None:
+        g = _polygon_grid(source, name, shapely.union_all(geoms).bounds, len(items), pixel_size, fits, units, notes)
+    else:
+        g = grid
+    if check_grid is not None:
+        check_grid(g, len(items), name if named else None)
+    return SliceStack([z for z, _ in items], [Section.from_geometry(geom, g) for _, geom in items])
+
+
+def _polygon_grid(source, name, bounds, n_sections, pixel_size, fits, units, notes):
+    """The grid at ``pixel_size``, or at the data's default coarsened
+    until ``fits`` says yes (the coarsening is noted)."""
+    if pixel_size is not None:
+        size = float(pixel_size)
+        if not (math.isfinite(size) and size > 0):
+            raise InputError(f"{source}: pixel size must be a positive number, got {pixel_size!r}")
+        return Grid.covering(bounds, size)
+    size = first = default_pixel_size(bounds)
+    g = Grid.covering(bounds, size)
+    while fits is not None and not fits(g, n_sections):
+        size = _coarser(size)
+        g = Grid.covering(bounds, size)
+    if size != first:
         notes.append(f"{name}: pixel size {size:g} {units}".rstrip() + f", the finest that fits the memory limit "
                      f"(the data's default {first:g} would not)")
-    chosen_default = grid is None and pixel_size is None
-    return Input(stacks, units, str(source), kind, metadata, min(sizes.values(), default=None), chosen_default,
-                 notes, names, sizes, catalogue or [])
+    return g
 
 
 # --- masks ------------------------------------------------------------------------
@@ -408,6 +451,10 @@ def _masks_from_array(volume, source, label):
         return {"mask": vol != 0}, []
     if vol.dtype.kind not in "iu":
         raise InputError(f"{source}: image values of type {vol.dtype} are not a mask")
+    return _label_masks(vol, source, label)
+
+
+def _label_masks(vol, source, label):
     labels = [int(v) for v in np.unique(vol) if v != 0]
     if label is not None:
         if label not in labels:
@@ -443,34 +490,48 @@ def _spacing_options(source, z_spacing, pixel_spacing, count):
 def _manifest(folder, source, files):
     path = folder / "slices.json"
     try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{path}: malformed JSON: {exc.msg} at line {exc.lineno}, column {exc.colno}") from None
-    except OSError as exc:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
         raise InputError(f"{path}: cannot read the manifest ({_reason(exc)})") from None
+    doc = load_json(text, path)
     if not isinstance(doc, dict):
         raise InputError(f"{path}: expected an object")
     spacing = doc.get("pixel_spacing")
-    if isinstance(spacing, (int, float)) and not isinstance(spacing, bool):
+    if finite_number(spacing):
         spacing = (spacing, spacing)
-    try:
-        spacing = tuple(float(v) for v in spacing)
-    except (TypeError, ValueError):
-        spacing = ()
-    if len(spacing) != 2 or not all(v > 0 and math.isfinite(v) for v in spacing):
+    spacing = _pair(spacing)
+    if spacing is None or not all(v > 0 for v in spacing):
         raise InputError(f"{path}: 'pixel_spacing' must be a positive number or [dy, dx]")
-    origin = doc.get("origin", [0.0, 0.0])
-    try:
-        origin = tuple(float(v) for v in origin)
-    except (TypeError, ValueError):
-        origin = ()
-    if len(origin) != 2 or not all(math.isfinite(v) for v in origin):
+    origin = _pair(doc.get("origin", [0.0, 0.0]))
+    if origin is None:
         raise InputError(f"{path}: 'origin' must be [y0, x0]")
+    order, zs = _manifest_entries(doc, files, path)
+    check_z(zs, str(path))
+    return order, np.array(zs), spacing, origin, str(doc.get("units", ""))
+
+
+def _pair(value):
+    """Two finite floats, or None."""
+    try:
+        pair = tuple(float(v) for v in value)
+    except (TypeError, ValueError):
+        return None
+    return pair if len(pair) == 2 and all(math.isfinite(v) for v in pair) else None
+
+
+def _z_entries(z, files, path):
+    """Manifest entries for a bare list of z, one per image in name order."""
+    if not isinstance(z, list) or len(z) != len(files):
+        raise InputError(f"{path}: 'z' has {len(z) if isinstance(z, list) else 'no list of'} values for "
+                         f"{len(files)} images")
+    return [{"file": f.name, "z": v} for f, v in zip(files, z)]
+
+
+def _manifest_entries(doc, files, path):
+    """The images in the manifest's order, and their z."""
     entries = doc.get("files")
     if entries is None and "z" in doc:
-        entries = [{"file": f.name, "z": z} for f, z in zip(files, doc["z"])] if len(doc["z"]) == len(files) else None
-        if entries is None:
-            raise InputError(f"{path}: 'z' has {len(doc['z'])} values for {len(files)} images")
+        entries = _z_entries(doc["z"], files, path)
     if not isinstance(entries, list):
         raise InputError(f"{path}: needs 'files' ([{{'file': name, 'z': z}}, ...]) or 'z'")
     by_name = {f.name: f for f in files}
@@ -478,13 +539,11 @@ def _manifest(folder, source, files):
     for i, e in enumerate(entries):
         if not isinstance(e, dict) or e.get("file") not in by_name:
             raise InputError(f"{path}: entry {i} names no image of the folder")
-        z = e.get("z")
-        if isinstance(z, bool) or not isinstance(z, (int, float)) or not math.isfinite(z):
+        if not finite_number(e.get("z")):
             raise InputError(f"{path}: entry {i} ({e.get('file')}): z must be a finite number")
         order.append(by_name[e["file"]])
-        zs.append(float(z))
-    check_z(zs, str(path))
-    return order, np.array(zs), spacing, origin, str(doc.get("units", ""))
+        zs.append(float(e["z"]))
+    return order, zs
 
 
 def _read_mask_folder(folder, source, z_spacing, pixel_spacing, label):
@@ -525,18 +584,7 @@ def _read_array(p, source, z_spacing, pixel_spacing, label):
         loaded = np.load(str(p), allow_pickle=False)
     except Exception as exc:
         raise InputError(f"{source}: cannot read the array ({exc})") from None
-    meta = {}
-    if isinstance(loaded, np.lib.npyio.NpzFile):
-        keys = list(loaded.keys())
-        data_key = next((k for k in ("mask", "labels", "volume") if k in keys), None)
-        if data_key is None:
-            data_key = next((k for k in keys if loaded[k].ndim == 3), None)
-        if data_key is None:
-            raise InputError(f"{source}: no (Z, Y, X) array in the archive (keys: {', '.join(keys)})")
-        vol = loaded[data_key]
-        meta = {k: loaded[k] for k in keys if k != data_key}
-    else:
-        vol = loaded
+    vol, meta = _archive(loaded, source) if isinstance(loaded, np.lib.npyio.NpzFile) else (loaded, {})
     if vol.ndim != 3:
         raise InputError(f"{source}: expected a (Z, Y, X) array, got shape {vol.shape}")
     if "z" in meta:
@@ -555,28 +603,42 @@ def _read_array(p, source, z_spacing, pixel_spacing, label):
     return _mask_input(vol, source, "array", z, spacing, origin, units, label, [])
 
 
+def _archive(loaded, source):
+    """The volume of an ``.npz`` (``mask``, ``labels``, ``volume`` or the
+    first 3D array) and its other arrays by name."""
+    keys = list(loaded.keys())
+    data_key = next((k for k in ("mask", "labels", "volume") if k in keys), None)
+    if data_key is None:
+        data_key = next((k for k in keys if loaded[k].ndim == 3), None)
+    if data_key is None:
+        raise InputError(f"{source}: no (Z, Y, X) array in the archive (keys: {', '.join(keys)})")
+    return loaded[data_key], {k: loaded[k] for k in keys if k != data_key}
+
+
 def summary(inp):
-    """What was read, for ``reconstruct info``: one dict per structure."""
-    out = []
-    for name, stack in inp.stacks.items():
-        z = stack.z
-        steps = np.diff(z)
-        sections = []
-        for (zk, s) in stack:
-            empty = s is None or s.is_empty
-            sections.append({"z": zk, "components": 0 if empty else s.n_components(),
-                             "holes": 0 if empty else int(len(s.holes())), "area": 0.0 if empty else s.area()})
-        nonempty = [s for s in stack.sections if not (s is None or s.is_empty)]
-        b = np.array([s.bounds for s in nonempty])
-        out.append({
-            "name": name,
-            "sections": len(stack),
-            "empty_sections": len(stack) - len(nonempty),
-            "runs": len(stack.runs()),
-            "z_range": [float(z[0]), float(z[-1])],
-            "z_spacing": {"min": float(steps.min()), "max": float(steps.max())} if steps.size else None,
-            "bounds": [float(b[:, 0].min()), float(b[:, 1].min()), float(b[:, 2].max()), float(b[:, 3].max())],
-            "grid": {"shape": list(stack.grid.shape), "spacing": list(stack.grid.spacing)},
-            "per_section": sections,
-        })
-    return out
+    """What was read, for ``reconstruct info``: a StructureInfo per structure."""
+    return [_structure_info(name, stack) for name, stack in inp.stacks.items()]
+
+
+def _structure_info(name, stack):
+    steps = np.diff(stack.z)
+    sections = [_section_info(zk, s) for zk, s in stack]
+    nonempty = [s for s in stack.sections if not (s is None or s.is_empty)]
+    b = np.array([s.bounds for s in nonempty])
+    return StructureInfo(
+        name, len(stack), len(stack) - len(nonempty), len(stack.runs()), [float(stack.z[0]), float(stack.z[-1])],
+        Spacing(float(steps.min()), float(steps.max())) if steps.size else None,
+        [float(b[:, 0].min()), float(b[:, 1].min()), float(b[:, 2].max()), float(b[:, 3].max())],
+        GridInfo(list(stack.grid.shape), list(stack.grid.spacing)), sections)
+
+
+def _section_info(z, s):
+    if s is None or s.is_empty:
+        return SectionInfo(z, 0, 0, 0.0)
+    return SectionInfo(z, s.n_components(), int(len(s.holes())), s.area())
+
+
+def describe(inp):
+    """What ``reconstruct info`` says of an Input: an InputInfo."""
+    return InputInfo(str(inp.source), inp.kind, inp.units, inp.pixel_size, inp.pixel_sizes, inp.names, inp.rois,
+                     inp.notes, summary(inp))

@@ -15,7 +15,10 @@ import math
 
 import numpy as np
 
-__all__ = ["evaluate_reconstruction", "report_bytes", "html_report", "convergence_plot"]
+from .records import Evaluation, TruthFigures
+
+__all__ = ["evaluate_reconstruction", "report_bytes", "html_report", "pictures", "convergence_plot",
+           "convergence_png"]
 
 
 def _png(fig):
@@ -53,25 +56,22 @@ def evaluate_reconstruction(input_stack, result, *, scheme, levels, truth=None, 
 
     Returns
     -------
-    dict
-        ``reconstruction`` (the pipeline's report), ``leave_one_out``,
-        ``truth`` and the timings of the evaluation.
+    Evaluation
+        The pipeline's report, leave-one-out, the truth and the time the
+        evaluation took.
     """
     import time
 
     from . import evaluate
 
-    out = {"reconstruction": result.report}
     t0 = time.perf_counter()
-    out["leave_one_out"] = evaluate.leave_one_out(input_stack, scheme=scheme, levels=levels,
-                                                  max_sections=max_loo) if loo else None
+    loo = evaluate.leave_one_out(input_stack, scheme=scheme, levels=levels, max_sections=max_loo) if loo else None
+    figures = None
     if truth is not None:
         spacing = spacing or float(np.min(np.diff(input_stack.z)))
-        out["truth"] = {"shape": truth.name, "spacing": spacing,
-                        "sections": evaluate.truth_sections(result.stack, truth, spacing),
-                        "mesh": evaluate.mesh_to_truth(result.mesh, truth, spacing, samples=mesh_samples)}
-    out["evaluation_seconds"] = time.perf_counter() - t0
-    return out
+        figures = TruthFigures(truth.name, spacing, evaluate.truth_sections(result.stack, truth, spacing),
+                               evaluate.mesh_to_truth(result.mesh, truth, spacing, samples=mesh_samples))
+    return Evaluation(result.report, loo, figures, time.perf_counter() - t0)
 
 
 # --- pictures -------------------------------------------------------------------------
@@ -80,18 +80,14 @@ def evaluate_reconstruction(input_stack, result, *, scheme, levels, truth=None, 
 def error_plot(name, input_stack, ev):
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7.5, 3.6))
-    fid = ev["reconstruction"]["input_fidelity"]["per_section"]
-    ax.plot([r["z"] for r in fid], [r["hausdorff"] for r in fid], "s", ms=5, color="tab:gray",
+    _points(ax, ev.reconstruction.input_fidelity.per_section, "s", ms=5, color="tab:gray",
             label="input vs mesh section")
-    if ev.get("leave_one_out") and ev["leave_one_out"]["per_section"]:
-        rows = ev["leave_one_out"]["per_section"]
-        ax.plot([r["z"] for r in rows], [r["hausdorff"] for r in rows], "o", color="tab:orange",
-                label="leave-one-out")
-    if ev.get("truth"):
-        rows = [r for r in ev["truth"]["sections"]["per_z"] if math.isfinite(r["hausdorff"])]
-        ax.plot([r["z"] for r in rows], [r["hausdorff"] for r in rows], "-", color="tab:blue",
+    if _has_loo(ev):
+        _points(ax, ev.leave_one_out.per_section, "o", color="tab:orange", label="leave-one-out")
+    if ev.truth:
+        _points(ax, [r for r in ev.truth.sections.per_z if math.isfinite(r.hausdorff)], "-", color="tab:blue",
                 label="refined section vs truth")
-        lo, hi = ev["truth"]["sections"]["interior"]
+        lo, hi = ev.truth.sections.interior
         ax.axvspan(lo, hi, color="tab:blue", alpha=0.06, label="interior range")
     for z in input_stack.z:
         ax.axvline(z, color="k", lw=0.4, alpha=0.35)
@@ -102,6 +98,14 @@ def error_plot(name, input_stack, ev):
     ax.set_ylim(bottom=0)
     ax.legend(fontsize=8)
     return _png(fig)
+
+
+def _points(ax, rows, style, **kw):
+    ax.plot([r.z for r in rows], [r.hausdorff for r in rows], style, **kw)
+
+
+def _has_loo(ev):
+    return bool(ev.leave_one_out and ev.leave_one_out.per_section)
 
 
 def overlay_plot(name, input_stack, mesh, count=4):
@@ -165,9 +169,9 @@ def mesh_render(mesh, truth=None):
 
 def loo_plot(name, ev):
     plt = _plt()
-    rows = ev["leave_one_out"]["per_section"]
+    rows = ev.leave_one_out.per_section
     fig, ax = plt.subplots(figsize=(7.5, 3.0))
-    ax.bar([str(r["index"]) for r in rows], [r["hausdorff"] for r in rows], color="tab:orange")
+    ax.bar([str(r.index) for r in rows], [r.hausdorff for r in rows], color="tab:orange")
     ax.set_xlabel("dropped input section (index)")
     ax.set_ylabel("Hausdorff distance")
     ax.set_title(f"{name}: leave-one-out error")
@@ -177,17 +181,22 @@ def loo_plot(name, ev):
 def convergence_plot(study):
     plt = _plt()
     fig, ax = plt.subplots(figsize=(5.5, 4.0))
-    h = [r["spacing"] for r in study["rows"]]
-    ax.loglog(h, [r["max"] for r in study["rows"]], "o-", label="max")
-    ax.loglog(h, [r["mean"] for r in study["rows"]], "s--", label="mean")
-    ref = study["rows"][0]["max"] * (np.array(h) / h[0])
+    h = [r.spacing for r in study.rows]
+    ax.loglog(h, [r.max for r in study.rows], "o-", label="max")
+    ax.loglog(h, [r.mean for r in study.rows], "s--", label="mean")
+    ref = study.rows[0].max * (np.array(h) / h[0])
     ax.loglog(h, ref, ":", color="gray", label="order 1")
     ax.set_xlabel("slice spacing h")
     ax.set_ylabel("Hausdorff distance to the truth")
-    fit = "undefined" if study["fit_order"] is None else f"{study['fit_order']:.2f}"
-    ax.set_title(f"{study['shape']}, {study['scheme']}: fitted order {fit}")
+    fit = "undefined" if study.fit_order is None else f"{study.fit_order:.2f}"
+    ax.set_title(f"{study.shape}, {study.scheme}: fitted order {fit}")
     ax.legend(fontsize=8)
     return _png(fig)
+
+
+def convergence_png(study):
+    """The convergence plot as PNG bytes."""
+    return base64.b64decode(convergence_plot(study).split(",", 1)[1])
 
 
 # --- the page ----------------------------------------------------------------------------
@@ -224,132 +233,114 @@ def _fmt(v):
 _LARGEST = 5
 
 
-def genus_counts(per_component):
-    """``"9 of genus 0, 1 of genus 14"``: a mesh's components counted by
-    genus (the per-component list of :func:`reconstruct.mesh.mesh_figures`,
-    which may hold hundreds)."""
-    counts = {}
-    for c in per_component:
-        counts[c["genus"]] = counts.get(c["genus"], 0) + 1
-    return ", ".join(f"{n} of genus {g}" for g, n in sorted(counts.items())) or "none"
-
-
 def _structure_html(name, ev, images):
-    rec = ev["reconstruction"]
-    m = rec["mesh"]
-    parts = [f"<h2>{html.escape(name)}</h2>"]
-    parts.append(_table([
-        ["faces", m["faces"]], ["vertices", m["vertices"]], ["watertight", m["watertight"]],
-        ["volume", m["volume"]], ["surface area", m["area"]], ["components", m["components"]],
-        ["components by genus", genus_counts(m["per_component"])],
-        [f"largest {min(len(m['per_component']), _LARGEST)} (volume, genus, Euler characteristic)",
-         "; ".join(f"{c['volume']:.4g}, genus {c['genus']}, χ {c['euler']}" for c in m["per_component"][:_LARGEST])],
-        ["bounding box", " .. ".join(", ".join(f"{v:.4g}" for v in b) for b in m["bounds"])],
-    ], ["mesh", "value"]))
-    t = dict(rec["timings"])
-    t["evaluation"] = ev.get("evaluation_seconds", 0.0)
-    parts.append(_table([[k, v] for k, v in t.items()], ["stage", "seconds"]))
-    fid = rec["input_fidelity"]
-    parts.append("<h3>Fidelity at the input</h3><p class=note>Hausdorff distance between every input section "
-                 "and the mesh's cross-section at its z. An interpolating scheme (linear) keeps every input "
-                 "section; an approximating one (Chaikin, B-splines) keeps the first and last of each run.</p>")
-    parts.append(_table([[r["z"], r["hausdorff"]] for r in fid["per_section"]] +
-                        [["max", fid["max"]], ["mean", fid["mean"]]], ["z", "Hausdorff"]))
-    loo = ev.get("leave_one_out")
-    if loo and loo["per_section"]:
-        note = (f"{len(loo['per_section'])} of the {loo['interior']} interior sections were dropped, evenly "
-                "spaced (a sample, to keep the report fast)." if loo["sampled"] else
-                f"Every one of the {loo['interior']} interior sections was dropped in turn.")
-        parts.append("<h3>Leave-one-out</h3><p class=note>Each interior input section is dropped, the object is "
-                     f"reconstructed from the others, and the dropped section is compared with the reconstruction "
-                     f"at its z: how well the method interpolates <em>this</em> data. {note}</p>")
-        empties = sum(r.get("empty", False) for r in loo["per_section"])
-        if empties:
-            parts.append(f"<p class=bad>{empties} of the dropped sections were reconstructed as empty "
-                         "(infinitely far): the neighbouring sections do not overlap enough for this scheme.</p>")
-        parts.append(_table([[r["index"], r["z"], r["hausdorff"], r["dice"]] for r in loo["per_section"]] +
-                            [["max", "", loo["max"], ""], ["mean", "", loo["mean"], loo["mean_dice"]]],
-                            ["section", "z", "Hausdorff", "Dice"]))
-        parts.append(f'<img alt="leave-one-out error" src="{images["loo"]}">')
-    tr = ev.get("truth")
-    if tr:
-        s, mt = tr["sections"], tr["mesh"]
-        lo, hi = s["interior"]
-        parts.append(f"<h3>Against the truth ({html.escape(tr['shape'])})</h3>")
-        rows = [["refined sections vs true sections, max over all z", s["max"]],
-                [f"refined sections vs true sections, max over z in [{lo:.4g}, {hi:.4g}]", s["max_interior"]],
-                ["mesh to surface, two-sided Hausdorff, whole", mt["whole"]["hausdorff"]],
-                ["mesh to surface, mean distance, whole", mt["whole"]["mean"]],
-                [f"mesh to surface, two-sided Hausdorff, z in [{lo:.4g}, {hi:.4g}]", mt["interior"]["hausdorff"]],
-                [f"mesh to surface, mean distance, z in [{lo:.4g}, {hi:.4g}]", mt["interior"]["mean"]]]
-        if s["reference"]:
-            rows.append(["reference sections (" + ", ".join(f"{r['z']:.4g}" for r in s["reference"]) + "), max",
-                         s["reference_max"]])
-        parts.append(_table(rows, ["figure", "value"]))
+    rec = ev.reconstruction
+    timings = {**rec.timings, "evaluation": ev.evaluation_seconds}
+    parts = [f"<h2>{html.escape(name)}</h2>", _mesh_table(rec.mesh),
+             _table([[k, v] for k, v in timings.items()], ["stage", "seconds"]), _fidelity_html(rec.input_fidelity)]
+    if _has_loo(ev):
+        parts.append(_loo_html(ev.leave_one_out, images["loo"]))
+    if ev.truth:
+        parts.append(_truth_html(ev.truth))
     parts.append(f'<img alt="error against z" src="{images["error"]}">')
     parts.append(f'<img alt="input sections and reconstructed contours" src="{images["overlay"]}">')
     parts.append(f'<img alt="mesh rendering" src="{images["render"]}">')
     return "".join(parts)
 
 
+def _mesh_table(m):
+    largest = m.per_component[:_LARGEST]
+    return _table([
+        ["faces", m.faces], ["vertices", m.vertices], ["watertight", m.watertight],
+        ["volume", m.volume], ["surface area", m.area], ["components", m.components],
+        ["components by genus", m.genus_counts()],
+        [f"largest {len(largest)} (volume, genus, Euler characteristic)",
+         "; ".join(f"{c.volume:.4g}, genus {c.genus}, χ {c.euler}" for c in largest)],
+        ["bounding box", " .. ".join(", ".join(f"{v:.4g}" for v in b) for b in m.bounds)],
+    ], ["mesh", "value"])
+
+
+def _fidelity_html(fid):
+    return ("<h3>Fidelity at the input</h3><p class=note>Hausdorff distance between every input section "
+            "and the mesh's cross-section at its z. An interpolating scheme (linear) keeps every input "
+            "section; an approximating one (Chaikin, B-splines) keeps the first and last of each run.</p>"
+            + _table([[r.z, r.hausdorff] for r in fid.per_section] + [["max", fid.max], ["mean", fid.mean]],
+                     ["z", "Hausdorff"]))
+
+
+def _loo_html(loo, image):
+    note = (f"{len(loo.per_section)} of the {loo.interior} interior sections were dropped, evenly "
+            "spaced (a sample, to keep the report fast)." if loo.sampled else
+            f"Every one of the {loo.interior} interior sections was dropped in turn.")
+    parts = ["<h3>Leave-one-out</h3><p class=note>Each interior input section is dropped, the object is "
+             f"reconstructed from the others, and the dropped section is compared with the reconstruction "
+             f"at its z: how well the method interpolates <em>this</em> data. {note}</p>"]
+    if loo.empties:
+        parts.append(f"<p class=bad>{loo.empties} of the dropped sections were reconstructed as empty "
+                     "(infinitely far): the neighbouring sections do not overlap enough for this scheme.</p>")
+    parts.append(_table([[r.index, r.z, r.hausdorff, r.dice] for r in loo.per_section] +
+                        [["max", "", loo.max, ""], ["mean", "", loo.mean, loo.mean_dice]],
+                        ["section", "z", "Hausdorff", "Dice"]))
+    parts.append(f'<img alt="leave-one-out error" src="{image}">')
+    return "".join(parts)
+
+
+def _truth_html(tr):
+    s, mt = tr.sections, tr.mesh
+    lo, hi = s.interior
+    inside = f"z in [{lo:.4g}, {hi:.4g}]"
+    rows = [["refined sections vs true sections, max over all z", s.max],
+            [f"refined sections vs true sections, max over {inside}", s.max_interior],
+            ["mesh to surface, two-sided Hausdorff, whole", mt.whole.hausdorff],
+            ["mesh to surface, mean distance, whole", mt.whole.mean],
+            [f"mesh to surface, two-sided Hausdorff, {inside}", mt.interior.hausdorff],
+            [f"mesh to surface, mean distance, {inside}", mt.interior.mean]]
+    if s.reference:
+        rows.append(["reference sections (" + ", ".join(f"{r.z:.4g}" for r in s.reference) + "), max",
+                     s.reference_max])
+    return f"<h3>Against the truth ({html.escape(tr.shape)})</h3>" + _table(rows, ["figure", "value"])
+
+
 def html_report(doc, images, title="reconstruct report"):
-    """The self-contained page for a report document."""
-    s = doc["settings"]
-    units = ", units " + html.escape(doc["input"]["units"]) if doc["input"]["units"] else ""
-    head = (f"<h1>{html.escape(title)}</h1><p>Input <code>{html.escape(doc['input']['path'])}</code> "
-            f"({html.escape(doc['input']['kind'])}{units}); "
-            f"scheme <b>{html.escape(str(s['scheme']))}</b>, {s['levels']} levels"
-            + (f", pixel size {doc['input']['pixel_size']:g}" if doc["input"].get("pixel_size") else "")
-            + f"; reconstruct {html.escape(doc['version'])}.</p>")
-    notes = "".join(f"<p class=note>{html.escape(n)}</p>" for n in doc["input"].get("notes", []))
-    body = "".join(_structure_html(name, ev, images[name]) for name, ev in doc["structures"].items())
-    extra = doc.get("comparison")
-    if extra:
-        body = _comparison_html(extra) + body
+    """The self-contained page of a :class:`~reconstruct.records.ReportDocument`."""
+    s, inp = doc.settings, doc.input
+    units = ", units " + html.escape(inp.units) if inp.units else ""
+    head = (f"<h1>{html.escape(title)}</h1><p>Input <code>{html.escape(inp.path)}</code> "
+            f"({html.escape(inp.kind)}{units}); "
+            f"scheme <b>{html.escape(str(s.scheme))}</b>, {s.levels} levels"
+            + (f", pixel size {inp.pixel_size:g}" if inp.pixel_size else "")
+            + f"; reconstruct {html.escape(doc.version)}.</p>")
+    notes = "".join(f"<p class=note>{html.escape(n)}</p>" for n in inp.notes)
+    body = "".join(_structure_html(name, ev, images[name]) for name, ev in doc.structures.items())
+    if doc.comparison:
+        body = _comparison_html(doc.comparison) + body
     return (f"<!doctype html><html lang=en><head><meta charset=utf-8><title>{html.escape(title)}</title>"
             f"<style>{_STYLE}</style></head><body>{head}{notes}{body}<script>{_CHECK}</script></body></html>")
 
 
-def _comparison_html(cmp):
-    rows = []
-    for r in cmp:
-        rows.append([r["scheme"], r["seconds"], math.inf if r.get("loo_max") is None else r["loo_max"],
-                     math.inf if r.get("loo_mean") is None else r["loo_mean"], r.get("truth_max_interior"),
-                     r.get("truth_reference_max"), r.get("mesh_hausdorff_interior")])
+def _comparison_html(rows):
+    def cell(v, empty):
+        return empty if v is None else v
+
+    cells = [[r.scheme, r.seconds, cell(r.loo_max, math.inf), cell(r.loo_mean, math.inf),
+              cell(r.truth_max_interior, ""), cell(r.truth_reference_max, ""), cell(r.mesh_hausdorff_interior, "")]
+             for r in rows]
     return ("<h2>Schemes side by side</h2><p class=note>sdf is signed-distance (shape-based) interpolation, the "
             "usual method; spline-rows and holder-rows interpolate every grid row along z from its 1D sections "
             "(Dyn, Levin and Muzaffar); the others are spline subdivision with metric averages.</p>"
-            + _table([[("" if v is None else v) for v in r] for r in rows],
-                     ["scheme", "seconds", "leave-one-out max", "leave-one-out mean", "truth: max section error "
-                      "(interior)", "truth: reference sections", "truth: mesh Hausdorff (interior)"]))
+            + _table(cells, ["scheme", "seconds", "leave-one-out max", "leave-one-out mean", "truth: max section "
+                             "error (interior)", "truth: reference sections", "truth: mesh Hausdorff (interior)"]))
 
 
 def pictures(name, input_stack, ev, mesh, truth):
+    """The pictures of one structure's part of the page, as data URIs."""
     images = {"error": error_plot(name, input_stack, ev), "overlay": overlay_plot(name, input_stack, mesh),
               "render": mesh_render(mesh, truth)}
-    if ev.get("leave_one_out") and ev["leave_one_out"]["per_section"]:
+    if _has_loo(ev):
         images["loo"] = loo_plot(name, ev)
     return images
 
 
-def _finite(v):
-    """The document with infinite or NaN numbers as null (strict JSON)."""
-    if isinstance(v, dict):
-        return {k: _finite(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_finite(x) for x in v]
-    if isinstance(v, float) and not math.isfinite(v):
-        return None
-    return v
-
-
 def report_bytes(doc, images):
-    """``(json bytes, html bytes)`` of a report, to be written together."""
-    return ((json.dumps(_finite(doc), indent=2, default=_jsonable) + "\n").encode(),
-            html_report(doc, images).encode())
-
-
-def _jsonable(v):
-    if isinstance(v, (np.floating, np.integer)):
-        return v.item()
-    raise TypeError(type(v).__name__)
+    """``(json bytes, html bytes)`` of a report document, to be written together."""
+    return (json.dumps(doc.to_json(), indent=2) + "\n").encode(), html_report(doc, images).encode()

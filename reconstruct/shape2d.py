@@ -19,7 +19,7 @@ from .errors import InputError
 from .interpolation import METHODS, interpolate_sections
 from .intervals import IntervalSet
 
-__all__ = ["read_sections_json", "shape_json", "shape_polygons", "shape_document", "draw_shape"]
+__all__ = ["read_sections_json", "shape_json", "shape_polygons", "shape_document", "draw_shape", "render_file"]
 
 
 def read_sections_json(path):
@@ -159,3 +159,33 @@ def draw_shape(F, samples, *, truth=None, fmt="png", lines=120):
 def interpolate_file(doc):
     """The SetInterpolant of a document read by :func:`read_sections_json`."""
     return interpolate_sections(doc["x"], doc["samples"], doc["method"], domain=doc["domain"])
+
+
+def render_file(path, fmt, *, method=None):
+    """Interpolate the 1D sections of a file and render the shape.
+
+    Parameters
+    ----------
+    path : str or path-like
+    fmt : {"svg", "png", "json"}
+        A picture, or the polygons (:func:`shape_document`) as JSON.
+    method : str, optional
+        Overrides the file's method.
+
+    Returns
+    -------
+    payload : bytes
+    interpolant : SetInterpolant
+    """
+    if fmt not in ("svg", "png", "json"):
+        raise InputError(f"unknown output type {fmt!r}; use svg, png or json")
+    doc = read_sections_json(path)
+    if method:
+        doc["method"] = method
+    try:
+        F = interpolate_file(doc)
+    except InputError as exc:
+        raise InputError(f"{path}: {exc}") from None
+    if fmt == "json":
+        return (json.dumps(shape_document(F)) + "\n").encode(), F
+    return draw_shape(F, doc["samples"], truth=doc["truth"], fmt=fmt), F

@@ -21,7 +21,8 @@ import shapely
 
 from .errors import InputError
 
-__all__ = ["parse_slice_json", "stack_to_slice_json"]
+__all__ = ["parse_slice_json", "stack_to_slice_json", "geometries_to_slice_json", "polygon_geometry", "check_z",
+           "load_json", "finite_number"]
 
 
 def _ring(points, where):
@@ -76,12 +77,22 @@ def _number(value, where):
     return value
 
 
+def load_json(text, where):
+    """A JSON document, or an error naming ``where`` and the line and column."""
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise InputError(f"{where}: malformed JSON: {exc.msg} at line {exc.lineno}, column {exc.colno}") from None
+
+
+def finite_number(value):
+    """Whether a JSON value is a finite number (a bool is not)."""
+    return not isinstance(value, bool) and isinstance(value, (int, float)) and math.isfinite(value)
+
+
 def parse_slice_json(text, source, *, repair=False, notes=None):
     """Parse slice JSON text into ``(units, metadata, [(z, geometry), ...])``."""
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{source}: malformed JSON: {exc.msg} at line {exc.lineno}, column {exc.colno}") from None
+    doc = load_json(text, source)
     if not isinstance(doc, dict) or not isinstance(doc.get("slices"), list):
         raise InputError(f"{source}: expected an object with a 'slices' list")
     units = doc.get("units", "")
@@ -90,30 +101,33 @@ def parse_slice_json(text, source, *, repair=False, notes=None):
     metadata = doc.get("metadata", {})
     if not isinstance(metadata, dict):
         raise InputError(f"{source}: 'metadata' must be an object")
-    out = []
-    for i, sl in enumerate(doc["slices"]):
-        if not isinstance(sl, dict):
-            raise InputError(f"{source}: slice {i} must be an object with 'z' and 'polygons'")
-        if "z" not in sl:
-            raise InputError(f"{source}: slice {i} has no z")
-        z = _number(sl["z"], f"{source}: slice {i}")
-        polys = sl.get("polygons", [])
-        if not isinstance(polys, list):
-            raise InputError(f"{source}: slice {i} (z = {z!r}): 'polygons' must be a list")
-        geoms = []
-        for k, p in enumerate(polys):
-            where = f"{source}: slice {i} (z = {z!r}), polygon {k}"
-            if not isinstance(p, dict) or "exterior" not in p:
-                raise InputError(f"{where}: expected an object with an 'exterior' ring")
-            holes = p.get("holes", [])
-            if not isinstance(holes, list):
-                raise InputError(f"{where}: 'holes' must be a list of rings")
-            geoms.append(polygon_geometry(p["exterior"], holes, where, repair=repair, notes=notes))
-        out.append((z, shapely.union_all(geoms) if geoms else shapely.Polygon()))
+    out = [_slice(sl, f"{source}: slice {i}", repair, notes) for i, sl in enumerate(doc["slices"])]
     if not out:
         raise InputError(f"{source}: no slices")
     check_z([z for z, _ in out], source)
     return units, metadata, out
+
+
+def _slice(sl, where, repair, notes):
+    """``(z, geometry)`` of one slice object."""
+    if not isinstance(sl, dict):
+        raise InputError(f"{where} must be an object with 'z' and 'polygons'")
+    if "z" not in sl:
+        raise InputError(f"{where} has no z")
+    z = _number(sl["z"], where)
+    polys = sl.get("polygons", [])
+    if not isinstance(polys, list):
+        raise InputError(f"{where} (z = {z!r}): 'polygons' must be a list")
+    geoms = []
+    for k, p in enumerate(polys):
+        at = f"{where} (z = {z!r}), polygon {k}"
+        if not isinstance(p, dict) or "exterior" not in p:
+            raise InputError(f"{at}: expected an object with an 'exterior' ring")
+        holes = p.get("holes", [])
+        if not isinstance(holes, list):
+            raise InputError(f"{at}: 'holes' must be a list of rings")
+        geoms.append(polygon_geometry(p["exterior"], holes, at, repair=repair, notes=notes))
+    return z, shapely.union_all(geoms) if geoms else shapely.Polygon()
 
 
 def _rings_of(geom):

@@ -6,6 +6,7 @@ import trimesh
 
 from ._tolerances import GRADIENT_FLOOR, SURFACE_BAND
 from .errors import InputError
+from .records import Distances, SurfaceDistance
 
 __all__ = ["project_to_surface", "surface_distance"]
 
@@ -69,10 +70,10 @@ def surface_distance(mesh, sdf, bounds, *, samples=200_000, keep=None, seed=0):
 
     Returns
     -------
-    dict
+    SurfaceDistance
         ``hausdorff`` (the larger directed distance), ``mean`` (of both
-        sides), ``mesh_to_surface`` and ``surface_to_mesh`` (max, mean each),
-        and the number of points measured on each side.
+        sides), ``mesh_to_surface`` and ``surface_to_mesh`` (max, mean and
+        the number of points measured on each side).
     """
     rng = np.random.default_rng(seed)
     bounds = np.asarray(bounds, dtype=np.float64)
@@ -99,10 +100,6 @@ def surface_distance(mesh, sdf, bounds, *, samples=200_000, keep=None, seed=0):
         raise InputError("surface_distance: no points to measure (check bounds and keep)")
     cloud = pv.PolyData(on_surface)
     d_surface = np.abs(cloud.compute_implicit_distance(pv.wrap(mesh))["implicit_distance"])
-    return {
-        "hausdorff": float(max(d_mesh.max(), d_surface.max())),
-        "mean": float(np.concatenate([d_mesh, d_surface]).mean()),
-        "mesh_to_surface": {"max": float(d_mesh.max()), "mean": float(d_mesh.mean()), "points": int(len(d_mesh))},
-        "surface_to_mesh": {"max": float(d_surface.max()), "mean": float(d_surface.mean()),
-                            "points": int(len(d_surface))},
-    }
+    return SurfaceDistance(float(max(d_mesh.max(), d_surface.max())), float(np.concatenate([d_mesh, d_surface]).mean()),
+                           Distances(float(d_mesh.max()), float(d_mesh.mean()), int(len(d_mesh))),
+                           Distances(float(d_surface.max()), float(d_surface.mean()), int(len(d_surface))))

@@ -357,7 +357,7 @@ def test_unreachable_scheduler_is_one_line(capsys, tmp_path):
                        capsys)
     assert code == 1 and not out.exists()
     assert len(err.strip().splitlines()) == 1
-    assert re.match(r"reconstruct: error: --scheduler tcp://127\.0\.0\.1:9: cannot connect", err)
+    assert re.match(r"reconstruct: error: scheduler tcp://127\.0\.0\.1:9: cannot connect", err)
 
 
 # --- random multi-part stacks: tiny and far-apart parts at random pixel sizes -------------

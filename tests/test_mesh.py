@@ -30,7 +30,7 @@ def sphere():
 def test_sphere_is_closed_genus_0_with_caps_at_the_ends(sphere):
     mesh = sphere.mesh
     assert_closed(mesh)
-    assert [c["genus"] for c in sphere.report["mesh"]["per_component"]] == [0]
+    assert [c.genus for c in sphere.report.mesh.per_component] == [0]
     assert mesh.bounds[0, 2] == -0.95 and mesh.bounds[1, 2] == 0.95
     # the caps are flat: every vertex at the extreme heights lies in the cap plane
     top = mesh.vertices[np.isclose(mesh.vertices[:, 2], 0.95, atol=1e-12)]
@@ -46,7 +46,7 @@ def test_flat_torus_is_genus_1():
     z = np.linspace(-0.24, 0.24, 13)
     r = reconstruct(FlatTorus().stack_at(z, 0.02))
     assert_closed(r.mesh)
-    assert [c["genus"] for c in r.report["mesh"]["per_component"]] == [1]
+    assert [c.genus for c in r.report.mesh.per_component] == [1]
 
 
 def test_objects_separated_along_z_are_separate_components():
@@ -57,7 +57,7 @@ def test_objects_separated_along_z_are_separate_components():
     stack = SliceStack([0, 1, 2, 3, 4, 5, 6], sections + [empty] + sections)
     r = reconstruct(stack, levels=2)
     assert_closed(r.mesh)
-    assert r.report["mesh"]["components"] == 2
+    assert r.report.mesh.components == 2
     bounds = sorted(tuple(np.round(p.bounds[:, 2], 9)) for p in r.mesh.split())
     assert bounds == [(0.0, 2.0), (4.0, 6.0)]
 
@@ -218,7 +218,7 @@ def test_shell_mesh_accuracy():
     lo, hi = h, 1 - 1.5 * h
     inside = lambda p: (p[:, 2] >= lo) & (p[:, 2] <= hi)  # noqa: E731
     d = surface_distance(r.mesh, shell.sdf, shell.box3d(), samples=60_000, keep=inside)
-    assert d["hausdorff"] <= 0.015
+    assert d.hausdorff <= 0.015
     errors = [hausdorff(Section.from_geometry(mesh_section(r.mesh, zq), stack.grid),
                         Section.from_geometry(shell.section(zq), stack.grid)) for zq in np.linspace(lo, hi, 25)]
     assert max(errors) <= 0.015

@@ -15,22 +15,22 @@ def stack():
 def test_report_figures(stack):
     r = reconstruct(stack, levels=2, smooth="taubin", decimate=3000)
     rep = r.report
-    assert rep["settings"]["scheme"] == "chaikin" and rep["settings"]["levels"] == 2
-    assert rep["input"] == {"sections": 7, "runs": 1, "z_range": [-0.9, 0.9]}
-    m = rep["mesh"]
-    assert m["watertight"] and m["components"] == 1 and m["per_component"][0]["genus"] == 0
-    assert m["faces"] == len(r.mesh.faces) <= 3000
-    assert abs(rep["postprocess"]["smooth"]["volume_change"]) < 0.01
-    assert rep["postprocess"]["decimate"]["faces"] <= 3000
-    assert set(rep["timings"]) == {"refine", "mesh", "smooth", "decimate", "fidelity"}
-    assert len(rep["input_fidelity"]["per_section"]) == 7
+    assert rep.settings.scheme == "chaikin" and rep.settings.levels == 2
+    assert rep.input.to_json() == {"sections": 7, "runs": 1, "z_range": [-0.9, 0.9]}
+    m = rep.mesh
+    assert m.watertight and m.components == 1 and m.per_component[0].genus == 0
+    assert m.faces == len(r.mesh.faces) <= 3000
+    assert abs(rep.postprocess.smooth.volume_change) < 0.01
+    assert rep.postprocess.decimate.faces <= 3000
+    assert set(rep.timings) == {"refine", "mesh", "smooth", "decimate", "fidelity"}
+    assert len(rep.input_fidelity.per_section) == 7
 
 
 def test_fidelity_at_the_input(stack):
-    fid = reconstruct(stack, levels=2).report["input_fidelity"]
+    fid = reconstruct(stack, levels=2).report.input_fidelity
     # Chaikin keeps the end sections exactly (about a pixel), not the others
-    assert fid["per_section"][0]["hausdorff"] <= 1.5 * 0.04 and fid["per_section"][-1]["hausdorff"] <= 1.5 * 0.04
-    assert fid["max"] >= fid["mean"] > 0
+    assert fid.per_section[0].hausdorff <= 1.5 * 0.04 and fid.per_section[-1].hausdorff <= 1.5 * 0.04
+    assert fid.max >= fid.mean > 0
 
 
 def test_z_step_resamples_the_refined_object(stack):

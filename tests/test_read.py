@@ -106,7 +106,7 @@ def test_rtstruct_by_roi_with_even_odd_nesting(tmp_path):
     with pytest.raises(ValueError, match=r"no ROI named 'Lung' \(ROIs: PTV, Cord\)"):
         read_input(path, roi="Lung")
     both = read_input(path, pixel_size=1.0)  # every meshable ROI, each on a grid of its own
-    assert list(both.stacks) == ["PTV", "Cord"] and [r["meshable"] for r in both.rois] == [True, True]
+    assert list(both.stacks) == ["PTV", "Cord"] and [r.meshable for r in both.rois] == [True, True]
     assert_same(both.stacks["PTV"], stack)
     assert list(read_input(path, roi=["Cord", "PTV"], pixel_size=1.0).stacks) == ["Cord", "PTV"]
 
@@ -118,10 +118,10 @@ def test_rtstruct_as_users_have_them(tmp_path):
     assert path.read_bytes()[128:132] != b"DICM"
     inp = read_input(path, pixel_size=1.0)
     assert list(inp.stacks) == ["PTV"]
-    table = {r["name"]: r for r in inp.rois}
-    assert table["Iso"]["meshable"] is False and "POINT" in table["Iso"]["reason"]
-    assert table["Flat"]["meshable"] is False and "one plane" in table["Flat"]["reason"]
-    assert table["PTV"]["sections"] == 3 and table["PTV"]["z_range"] == [0.0, 5.0]
+    table = {r.name: r for r in inp.rois}
+    assert table["Iso"].meshable is False and "POINT" in table["Iso"].reason
+    assert table["Flat"].meshable is False and "one plane" in table["Flat"].reason
+    assert table["PTV"].sections == 3 and table["PTV"].z_range == [0.0, 5.0]
     assert any("file meta" in n for n in inp.notes) and any("'Iso'" in n for n in inp.notes)
     with pytest.raises(ValueError, match=r"old.dcm: ROI 'Iso' cannot be meshed: no closed planar contours"):
         read_input(path, roi="Iso")
@@ -133,12 +133,12 @@ def test_real_rtstructs_list_every_roi(name):
 
     path = get_testdata_file("rtstruct.dcm") if name == "pydicom" else DATA / "rtss-anonymised-plan.dcm"
     inp = read_input(path, pixel_size=4.0)
-    names = [r["name"] for r in inp.rois]
+    names = [r.name for r in inp.rois]
     if name == "pydicom":
         assert names == ["patient", "Isocenter 1", "Isocenter 2"] and list(inp.stacks) == ["patient"]
     else:
         assert len(names) == 10 and "Areola" not in inp.stacks and len(inp.stacks) == 9
-    assert all(r["meshable"] == (r["name"] in inp.stacks) for r in inp.rois)
+    assert all(r.meshable == (r.name in inp.stacks) for r in inp.rois)
 
 
 def test_default_pixel_size_is_coarsened_to_fit(tmp_path):

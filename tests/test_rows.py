@@ -51,7 +51,7 @@ def test_a_row_ends_where_its_boundaries_meet():
     refined = refine(stack, "spline-rows", 3)
     errors = truth_sections(refined, ball, 0.125)
     # measured 0.060 over the interior (pixel 0.01); the rows' ends are located like PCTs
-    assert errors["max_interior"] < 0.08, errors["max_interior"]
+    assert errors.max_interior < 0.08, errors.max_interior
 
 
 def test_holder_rows_win_near_the_shells_singular_end():
@@ -64,11 +64,11 @@ def test_holder_rows_win_near_the_shells_singular_end():
     stack = shell.stack(0.03125, 0.005)
     holder = truth_sections(refine(stack, "holder-rows", 1), shell, 0.03125)
     chaikin = truth_sections(refine(stack, "chaikin", 1), shell, 0.03125)
-    assert holder["max"] < 0.5 * chaikin["max"], (holder["max"], chaikin["max"])
+    assert holder.max < 0.5 * chaikin.max, (holder.max, chaikin.max)
 
 
 def test_pipeline_meshes_a_row_scheme_watertight():
     stack = analytic.shape("torus").stack(0.1, 0.02)
     result = reconstruct(stack, scheme="spline-rows", levels=1)
     assert result.mesh.is_watertight
-    assert result.report["settings"]["scheme"] == "spline-rows"
+    assert result.report.settings.scheme == "spline-rows"

@@ -75,8 +75,9 @@ def test_bad_input_is_one_line_naming_the_file(content, match, tmp_path, capsys)
 
 
 def test_unknown_output_type_and_existing_output(tmp_path, capsys):
-    code, _, err = run(["shape2d", SAMPLES / "c4-hole.json", "-o", tmp_path / "shape.pdf"], capsys)
-    assert code == 1 and "unknown output type '.pdf'" in err
+    with pytest.raises(SystemExit) as exit_:  # a usage error
+        run(["shape2d", SAMPLES / "c4-hole.json", "-o", tmp_path / "shape.pdf"], capsys)
+    assert exit_.value.code == 2 and "shape.pdf': use one of .svg, .png, .json" in capsys.readouterr().err
     out = tmp_path / "shape.svg"
     out.write_text("keep")
     code, _, err = run(["shape2d", SAMPLES / "c4-hole.json", "-o", out], capsys)

@@ -49,7 +49,7 @@ def test_local_processes_give_the_serial_result():
     serial = reconstruct(stack, levels=2, jobs=1)
     with _workers.Workers(2, local_work=0) as workers:  # a pool even for this small stack
         parallel = reconstruct(stack, levels=2, jobs=workers)
-    assert parallel.report["settings"]["workers"] == 2
+    assert parallel.report.settings.workers == 2
     _same(serial, parallel)
 
 
@@ -89,7 +89,7 @@ def test_dask_cluster_gives_the_local_result():
             with Workers(client.get_executor(), local_work=0) as workers:  # tasks even at this size
                 remote = reconstruct(stack, levels=2, jobs=workers)
                 remote_mesh = mesh_stack(remote.stack, jobs=workers, slab_voxels=slab_voxels)
-        assert remote.report["settings"]["workers"] == 2
+        assert remote.report.settings.workers == 2
         # the averages and the slabs ran as tasks, on both workers
         names = {t["key"].split("-")[0] for t in stream.data}
         assert {"_metric_spline_span", "_mesh_slab"} <= names

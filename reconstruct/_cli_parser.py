@@ -1,0 +1,218 @@
+"""The command line's arguments: every command, its options and their help.
+
+:mod:`reconstruct.cli` runs the commands; this module only declares and
+parses what they take.
+"""
+
+import argparse
+import math
+import pathlib
+
+from . import __version__
+
+DEFAULT_MAX_MEMORY = "4GiB"
+
+_MEMORY_UNITS = {"": 1, "b": 1, "k": 2**10, "kb": 10**3, "kib": 2**10, "m": 2**20, "mb": 10**6, "mib": 2**20,
+                 "g": 2**30, "gb": 10**9, "gib": 2**30, "t": 2**40, "tb": 10**12, "tib": 2**40}
+
+
+def _parse_memory(text):
+    s = str(text).strip().lower().replace(" ", "")
+    num = s.rstrip("abgiktm")
+    try:
+        value = float(num) * _MEMORY_UNITS[s[len(num):]]
+    except (ValueError, KeyError):
+        raise argparse.ArgumentTypeError(f"not a memory size: {text!r} (e.g. 4GiB, 500MB)") from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"memory size must be positive: {text!r}")
+    return value
+
+
+def _positive(kind):
+    def parse(text):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+        if not (value > 0 and math.isfinite(value)):
+            raise argparse.ArgumentTypeError(f"must be positive: {text!r}")
+        return value
+    return parse
+
+
+def _levels(text):
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if not 0 <= value <= 8:
+        raise argparse.ArgumentTypeError(f"levels must be between 0 and 8, got {value}")
+    return value
+
+
+def _suffix(*allowed, what="file"):
+    def parse(text):
+        known = allowed or __import__("reconstruct.export", fromlist=["MESH_FORMATS"]).MESH_FORMATS
+        if pathlib.Path(text).suffix.lower() not in known:
+            raise argparse.ArgumentTypeError(f"{what} {text!r}: use one of {', '.join(known)}")
+        return text
+    return parse
+
+
+SCHEMES_HELP = ("linear, chaikin, bspline<m> (e.g. bspline3; metric-average subdivision), sdf (signed-distance "
+                "blend, the usual baseline), spline-rows or holder-rows (1D interpolation row by row)")
+INPUT_HELP = "slice JSON, GeoJSON, a mask folder, a multi-page TIFF, .npy/.npz, or a DICOM RTSTRUCT"
+SHAPES = "shell, ball, torus or twoballs"
+
+EPILOG = """examples:
+  reconstruct demo                                  the main job on the bundled sample
+  reconstruct mesh sample_data/shell.json -o shell.stl --report out/report.json
+  reconstruct info sample_data/masks
+  reconstruct sample twoballs -o twoballs.json && reconstruct compare twoballs.json
+  reconstruct mesh plan.dcm -o plan.glb             every structure of an RTSTRUCT, one node each
+  reconstruct convergence ball --spacings 0.5,0.25,0.125
+"""
+
+#: Each command: its help, description, examples, function, and option groups.
+COMMANDS = {
+    "mesh": ("reconstruct a mesh from slices",
+             "Refine a stack of sections by metric-average subdivision and write a watertight mesh.",
+             ["mesh sample_data/shell.json -o shell.stl",
+              "mesh sample_data/masks -o vessel.glb --scheme linear --report out/report.json",
+              "mesh plan.dcm --roi PTV -o ptv.stl --pixel-size 0.5 --smooth taubin",
+              "mesh labels.npz --pixel-spacing 0.1 --z-spacing 0.5 -o organs.glb"]),
+    "info": ("describe what is in a slice file",
+             "Read slices and say what was read: sections, z, bounds, components and holes, ROIs or labels.",
+             ["info sample_data/shell.json", "info plan.dcm", "info sample_data/masks --json"]),
+    "sample": ("write an analytic shape's sections as slice JSON",
+               "Write the exact sections of an analytic shape, with the shape recorded in the file's metadata "
+               f"so that reports compare against the truth. Shapes: {SHAPES}.",
+               ["sample shell -o shell.json --spacing 0.125", "sample twoballs -o twoballs.json --spacing 0.1"]),
+    "convergence": ("errors against the truth as the slice spacing halves",
+                    "Reconstruct an analytic shape at each slice spacing, print the errors (Hausdorff distance "
+                    "between refined and true sections over the shape's interior) with the observed order, and "
+                    "write a log-log plot.",
+                    ["convergence ball --spacings 0.5,0.25,0.125 --scheme chaikin",
+                     "convergence shell --spacings 0.25,0.125,0.0625 -o shell-convergence.png"]),
+    "compare": ("several schemes on one input, in one report",
+                "Reconstruct one input with several schemes and write one report with the errors "
+                "(leave-one-out, and against the truth where known) and times of each, side by side.",
+                ["compare shell.json --schemes chaikin,linear,sdf --report out/compare.json"]),
+    "shape2d": ("a 2D shape from its 1D sections (Dyn, Levin and Muzaffar)",
+                "Interpolate a 2D shape from parallel 1D sections (finite unions of intervals), locating the "
+                "points where holes open and close, and draw it (.svg, .png) or export its polygons (.json). "
+                "Input JSON: {\"x\": [...], \"sections\": [[[a, b], ...], ...]}, optionally \"method\", "
+                "\"domain\" and \"truth\" (docs/interpolation.md).",
+                ["shape2d sample_data/c4-hole.json -o c4-hole.svg",
+                 "shape2d sample_data/elliptic-hole.json -o hole.json --method holder"]),
+    "demo": ("run the main job on the bundled sample",
+             "Reconstruct the survey's shell from sample_data/shell.json and write the mesh (STL and GLB) "
+             "and the report.", ["demo", "demo -o /tmp/shell"]),
+}
+
+
+def _input_options(p):
+    p.add_argument("input", help=INPUT_HELP)
+    p.add_argument("--pixel-size", type=_positive(float), help="pixel size for polygon inputs (default: from the data)")
+    p.add_argument("--z-spacing", type=_positive(float), help="section spacing for masks without a manifest")
+    p.add_argument("--pixel-spacing", type=_positive(float), help="pixel size for masks without a manifest")
+    p.add_argument("--label", type=int, help="pick one label of a label image")
+    p.add_argument("--roi", action="append", metavar="NAME",
+                   help="one structure of an RTSTRUCT; give it again for more (default: every ROI with closed "
+                        "planar contours in two planes or more; list them with 'reconstruct info')")
+    p.add_argument("--repair", action="store_true", help="repair self-intersecting rings with shapely's make_valid")
+
+
+def _job_options(p, *, scheme):
+    """Workers, scheme, levels, memory: what every reconstructing command takes."""
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--jobs", type=_positive(int), help="local worker processes (default: one per core)")
+    where.add_argument("--scheduler", metavar="ADDRESS",
+                       help="run the averages and the mesh slabs on this Dask cluster (tcp://host:8786) instead")
+    if scheme:
+        p.add_argument("--scheme", default="chaikin", help=f"{SCHEMES_HELP} (default chaikin)")
+    else:
+        p.add_argument("--schemes", default="chaikin,linear,sdf",
+                       help=f"comma-separated schemes, each one of: {SCHEMES_HELP} (default chaikin,linear,sdf)")
+    p.add_argument("--levels", type=_levels, default=3,
+                   help="refinement levels: each doubles the sections between two inputs (0 to 8, default 3)")
+    p.add_argument("--truth", help="compare with this analytic shape (default: the file's metadata)")
+    p.add_argument("--max-memory", type=_parse_memory, default=_parse_memory(DEFAULT_MAX_MEMORY),
+                   help=f"memory for one structure's volume (default {DEFAULT_MAX_MEMORY}): a default pixel size is "
+                        "coarsened to fit it, and a pixel size you set that does not fit is refused")
+
+
+def _output_options(p, what, quiet=True):
+    p.add_argument("--force", action="store_true", help=f"overwrite {what}")
+    if quiet:
+        p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
+
+def build_parser():
+    parser = argparse.ArgumentParser(
+        prog="reconstruct",
+        description="Watertight 3D meshes from stacks of parallel cross-sections, by metric-average subdivision.",
+        epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--version", action="version", version=f"reconstruct {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    cmd = {}
+    for name, (short, description, examples) in COMMANDS.items():
+        cmd[name] = sub.add_parser(name, help=short, description=description,
+                                   formatter_class=argparse.RawDescriptionHelpFormatter,
+                                   epilog="examples:\n" + "\n".join(f"  reconstruct {e}" for e in examples))
+
+    mesh = cmd["mesh"]
+    _input_options(mesh)
+    _job_options(mesh, scheme=True)
+    mesh.add_argument("-o", "--output", required=True, type=_suffix(what="mesh file"),
+                      help="mesh file: .stl, .glb, .ply or .obj")
+    mesh.add_argument("--z-step", type=_positive(float), help="mesh the refined object every DZ instead")
+    mesh.add_argument("--smooth", choices=("taubin", "sinc"), help="smooth the mesh (volume kept within 1%%)")
+    mesh.add_argument("--decimate", type=_positive(int), metavar="FACES", help="reduce to about this many faces")
+    mesh.add_argument("--report", type=_suffix(".json"),
+                      help="write the error report here (JSON; report.html beside it)")
+    mesh.add_argument("--sections-out", type=_suffix(".json"), help="write the refined sections as slice JSON here")
+    _output_options(mesh, "existing output files")
+
+    _input_options(cmd["info"])
+    cmd["info"].add_argument("--json", action="store_true", help="print JSON")
+
+    sample = cmd["sample"]
+    sample.add_argument("name", help=SHAPES)
+    sample.add_argument("-o", "--output", required=True, help="slice JSON file")
+    sample.add_argument("--spacing", type=_positive(float),
+                        help="slice spacing; it must divide the shape's z range (default: 0.125, 0.0625 for the "
+                             "torus, 0.1 for twoballs)")
+    sample.add_argument("--pixel-size", type=_positive(float), default=0.005,
+                        help="the pixel size the sections are meant for (polygons are kept 20 times finer)")
+    _output_options(sample, "an existing file", quiet=False)
+
+    conv = cmd["convergence"]
+    conv.add_argument("name", help=SHAPES)
+    conv.add_argument("--spacings", default="0.5,0.25,0.125", help="comma-separated slice spacings")
+    conv.add_argument("--scheme", default="chaikin", help=f"{SCHEMES_HELP} (default chaikin)")
+    conv.add_argument("--levels", type=_levels, default=3,
+                      help="refinement levels: each doubles the sections between two inputs (0 to 8, default 3)")
+    conv.add_argument("--pixel-size", type=_positive(float), default=0.005,
+                      help="the pixel size the exact sections are rasterised at (default 0.005)")
+    conv.add_argument("-o", "--output", default="convergence.png", help="the plot (default convergence.png)")
+    _output_options(conv, "an existing plot")
+
+    compare = cmd["compare"]
+    _input_options(compare)
+    _job_options(compare, scheme=False)
+    compare.add_argument("--report", default="compare/report.json", type=_suffix(".json"),
+                         help="JSON; the HTML page goes beside it (default compare/report.json)")
+    _output_options(compare, "existing report files")
+
+    shape = cmd["shape2d"]
+    shape.add_argument("input", help="1D sections as JSON")
+    shape.add_argument("-o", "--output", required=True, type=_suffix(".svg", ".png", ".json", what="output"),
+                       help=".svg or .png (a picture) or .json (polygons)")
+    shape.add_argument("--method", choices=("spline", "metric-polynomial", "holder"),
+                       help="overrides the file's method (default spline)")
+    _output_options(shape, "an existing file", quiet=False)
+
+    cmd["demo"].add_argument("-o", "--output", default="demo-output", help="folder (default ./demo-output)")
+    cmd["demo"].add_argument("--quiet", action="store_true", help="no progress on stderr")
+    return parser

@@ -1,0 +1,429 @@
+"""The figures of a report as typed records.
+
+Every stage that measures something returns one of these frozen
+dataclasses: the pipeline a :class:`ReconstructionReport`, the mesh layer
+:class:`MeshFigures`, the evaluation :class:`LeaveOneOut`,
+:class:`TruthFigures` and :class:`Convergence`, a job the whole
+:class:`ReportDocument`. Programs read their attributes; ``to_json()``
+gives the strict JSON form written to report files (an infinite or NaN
+number becomes null), with the fields in the order they are declared.
+
+The module imports nothing of the package, so every layer may use it.
+
+Examples
+--------
+>>> SectionError(z=0.5, hausdorff=float("inf")).to_json()
+{'z': 0.5, 'hausdorff': None}
+"""
+
+import math
+from dataclasses import dataclass, field, fields
+
+__all__ = ["Record", "Component", "MeshFigures", "SectionError", "Fidelity", "RunSettings", "StackSummary",
+           "Smoothing", "Decimation", "Postprocess", "ReconstructionReport", "DroppedSection", "LeaveOneOut",
+           "TruthSections", "Distances", "SurfaceDistance", "MeshToTruth", "TruthFigures", "Evaluation",
+           "ConvergenceRow", "Convergence", "ComparisonRow", "JobSettings", "InputDescription", "ReportDocument",
+           "RoiInfo", "SectionInfo", "Spacing", "GridInfo", "StructureInfo", "InputInfo"]
+
+#: Field metadata of a field left out of the JSON when it is None.
+OMIT_NONE = {"omit_none": True}
+
+
+def _plain(value):
+    if isinstance(value, Record):
+        return value.to_json()
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if hasattr(value, "item") and not isinstance(value, (str, bytes)):  # a numpy scalar
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+@dataclass(frozen=True)
+class Record:
+    """Base of every record: ``to_json()``."""
+
+    def to_json(self):
+        """The record as plain JSON types (dicts, lists, numbers, strings,
+        None), infinite and NaN numbers as None."""
+        out = {}
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if value is None and f.metadata.get("omit_none"):
+                continue
+            out[f.name] = _plain(value)
+        return out
+
+
+# --- the mesh ------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Component(Record):
+    """One connected component of a mesh. For a closed orientable surface
+    genus = (2 - euler) / 2; a cavity has a negative volume."""
+
+    faces: int
+    volume: float
+    euler: int
+    genus: int
+
+
+@dataclass(frozen=True)
+class MeshFigures(Record):
+    """What a report says about a mesh; ``per_component`` largest volume first."""
+
+    vertices: int
+    faces: int
+    watertight: bool
+    winding_consistent: bool
+    volume: float
+    area: float
+    bounds: list
+    components: int
+    per_component: list
+
+    def genus_counts(self):
+        """``"9 of genus 0, 1 of genus 14"``: the components counted by genus."""
+        counts = {}
+        for c in self.per_component:
+            counts[c.genus] = counts.get(c.genus, 0) + 1
+        return ", ".join(f"{n} of genus {g}" for g, n in sorted(counts.items())) or "none"
+
+
+# --- one reconstruction --------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class SectionError(Record):
+    """The Hausdorff distance of one section at its z (inf: one side empty)."""
+
+    z: float
+    hausdorff: float
+
+
+def _max_mean(values):
+    import numpy as np
+
+    return (max(values) if values else None), (float(np.mean(values)) if values else None)
+
+
+@dataclass(frozen=True)
+class Fidelity(Record):
+    """Every input section against the mesh's cross-section at its z."""
+
+    per_section: list
+    max: float = None
+    mean: float = None
+
+    @classmethod
+    def of(cls, rows):
+        """The record of a list of :class:`SectionError`, with their max and mean."""
+        return cls(rows, *_max_mean([r.hausdorff for r in rows]))
+
+
+@dataclass(frozen=True)
+class RunSettings(Record):
+    """How one stack was reconstructed."""
+
+    scheme: str
+    levels: int
+    z_step: float
+    ends: str
+    average: str
+    workers: int
+
+
+@dataclass(frozen=True)
+class StackSummary(Record):
+    """The input stack of a reconstruction."""
+
+    sections: int
+    runs: int
+    z_range: list
+
+
+@dataclass(frozen=True)
+class Smoothing(Record):
+    method: str
+    iterations: int
+    volume_change: float
+
+
+@dataclass(frozen=True)
+class Decimation(Record):
+    target_faces: int
+    faces_before: int
+    faces: int
+    volume_change: float
+
+
+@dataclass(frozen=True)
+class Postprocess(Record):
+    """What was done to the mesh after meshing (each None when not done)."""
+
+    smooth: Smoothing = field(default=None, metadata=OMIT_NONE)
+    decimate: Decimation = field(default=None, metadata=OMIT_NONE)
+
+
+@dataclass(frozen=True)
+class ReconstructionReport(Record):
+    """The pipeline's report of one reconstruction; ``timings`` maps each
+    stage to its seconds."""
+
+    settings: RunSettings
+    input: StackSummary
+    refined_sections: int
+    mesh: MeshFigures
+    postprocess: Postprocess
+    input_fidelity: Fidelity
+    timings: dict
+
+
+# --- evaluation ----------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class DroppedSection(Record):
+    """One leave-one-out trial; an empty reconstruction is infinitely far."""
+
+    index: int
+    z: float
+    hausdorff: float
+    dice: float
+    empty: bool
+
+
+@dataclass(frozen=True)
+class LeaveOneOut(Record):
+    """Leave-one-out over the interior sections (``sampled``: not all of
+    the ``interior`` ones were dropped)."""
+
+    per_section: list
+    max: float
+    mean: float
+    mean_dice: float
+    sampled: bool
+    interior: int
+    seconds: float
+
+    @classmethod
+    def of(cls, rows, *, sampled, interior, seconds):
+        """The record of a list of :class:`DroppedSection`, with their max and means."""
+        return cls(rows, *_max_mean([r.hausdorff for r in rows]), _max_mean([r.dice for r in rows])[1], sampled,
+                   interior, seconds)
+
+    @property
+    def empties(self):
+        """How many dropped sections were reconstructed as empty."""
+        return sum(r.empty for r in self.per_section)
+
+
+@dataclass(frozen=True)
+class TruthSections(Record):
+    """Refined sections against the true ones, over all z and over the
+    shape's ``interior`` range, and at its reference heights."""
+
+    per_z: list
+    max: float
+    max_interior: float
+    interior: list
+    reference: list
+    reference_max: float
+
+
+@dataclass(frozen=True)
+class Distances(Record):
+    max: float
+    mean: float
+    points: int
+
+
+@dataclass(frozen=True)
+class SurfaceDistance(Record):
+    """Two-sided distances between a mesh and an exact surface."""
+
+    hausdorff: float
+    mean: float
+    mesh_to_surface: Distances
+    surface_to_mesh: Distances
+
+
+@dataclass(frozen=True)
+class MeshToTruth(Record):
+    whole: SurfaceDistance
+    interior: SurfaceDistance
+    interior_range: list
+
+
+@dataclass(frozen=True)
+class TruthFigures(Record):
+    shape: str
+    spacing: float
+    sections: TruthSections
+    mesh: MeshToTruth
+
+
+@dataclass(frozen=True)
+class Evaluation(Record):
+    """Every figure of one reconstructed structure."""
+
+    reconstruction: ReconstructionReport
+    leave_one_out: LeaveOneOut = None
+    truth: TruthFigures = field(default=None, metadata=OMIT_NONE)
+    evaluation_seconds: float = 0.0
+
+
+@dataclass(frozen=True)
+class ConvergenceRow(Record):
+    """The errors at one spacing; ``order`` against the previous row."""
+
+    spacing: float
+    max: float
+    mean: float
+    order: float = None
+
+
+@dataclass(frozen=True)
+class Convergence(Record):
+    """A convergence study; ``fit_order`` is the least-squares slope of
+    log max error against log spacing (None with fewer than two rows)."""
+
+    shape: str
+    scheme: str
+    levels: int
+    pixel_size: float
+    rows: list
+    fit_order: float = None
+
+
+# --- a job's report ------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ComparisonRow(Record):
+    """One scheme of a comparison (None: an infinite distance, or no truth)."""
+
+    scheme: str
+    seconds: float
+    loo_max: float
+    loo_mean: float
+    loo_empty: int
+    truth_max_interior: float = None
+    truth_reference_max: float = None
+    mesh_hausdorff_interior: float = None
+
+    @classmethod
+    def of(cls, key, ev):
+        """The row of one :class:`Evaluation`."""
+        t = ev.truth
+        loo = ev.leave_one_out
+        return cls(key, sum(ev.reconstruction.timings.values()), loo.max, loo.mean, loo.empties,
+                   t and t.sections.max_interior, t and t.sections.reference_max,
+                   t and t.mesh.interior.hausdorff)
+
+
+@dataclass(frozen=True)
+class JobSettings(Record):
+    """The settings of a job, as the user gave them."""
+
+    scheme: str
+    levels: int
+    z_step: float = None
+    smooth: str = None
+    decimate: int = None
+    truth: str = None
+
+
+@dataclass(frozen=True)
+class InputDescription(Record):
+    path: str
+    kind: str
+    units: str
+    pixel_size: float
+    notes: list
+
+
+@dataclass(frozen=True)
+class ReportDocument(Record):
+    """A job's report: every structure's :class:`Evaluation`, keyed by
+    name, and for a comparison one :class:`ComparisonRow` per result."""
+
+    version: str
+    input: InputDescription
+    settings: JobSettings
+    structures: dict
+    comparison: list = field(default=None, metadata=OMIT_NONE)
+
+
+# --- what an input holds -------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class RoiInfo(Record):
+    """One ROI of an RTSTRUCT, meshable or not (``reason`` says why not);
+    ``skipped`` counts its contours that are not closed planar, by type."""
+
+    name: str
+    number: int
+    type: str
+    contours: int
+    skipped: dict
+    sections: int
+    z_range: list
+    meshable: bool
+    reason: str
+
+
+@dataclass(frozen=True)
+class SectionInfo(Record):
+    z: float
+    components: int
+    holes: int
+    area: float
+
+
+@dataclass(frozen=True)
+class Spacing(Record):
+    min: float
+    max: float
+
+
+@dataclass(frozen=True)
+class GridInfo(Record):
+    shape: list
+    spacing: list
+
+
+@dataclass(frozen=True)
+class StructureInfo(Record):
+    """One structure as read: its sections, z, bounds and grid."""
+
+    name: str
+    sections: int
+    empty_sections: int
+    runs: int
+    z_range: list
+    z_spacing: Spacing
+    bounds: list
+    grid: GridInfo
+    per_section: list
+
+
+@dataclass(frozen=True)
+class InputInfo(Record):
+    """What ``reconstruct info`` says of an input."""
+
+    input: str
+    kind: str
+    units: str
+    pixel_size: float
+    pixel_sizes: dict
+    structures_in_file: list
+    rois: list
+    notes: list
+    structures: list
