@@ -21,7 +21,28 @@ from .volume import far_distance, layer_plan, padded_origin, slab_volume
 
 
 def mesh_slabs(stack, *, jobs, slab_voxels, piece_faces):
-    """:func:`reconstruct.mesh.mesh_stack`'s work (see there)."""
+    """:func:`reconstruct.mesh.mesh_stack`'s work (see there). The mesh's
+    ``metadata["certificate"]`` says what certified it: ``"slabs"``, each
+    slab's own certificate and an exact weld, or ``"manifold3d"``, the
+    whole mesh passed through manifold3d."""
+    pieces = slab_meshes(stack, jobs=jobs, slab_voxels=slab_voxels, piece_faces=piece_faces)
+    volume = sum(p.volume for p in pieces if p is not None)
+    certified = all(p.certified for p in pieces if p is not None)
+    vertices, faces, welded = _weld(pieces)
+    if not (welded and certified):
+        mesh = certified_whole(vertices, faces, merge=not welded)
+        mesh.metadata["certificate"] = "manifold3d"
+        return mesh
+    mesh = trimesh.Trimesh(vertices=vertices, faces=faces, process=False)
+    if volume < 0:
+        mesh.invert()
+    mesh.metadata["certificate"] = "slabs"
+    return mesh
+
+
+def slab_meshes(stack, *, jobs, slab_voxels, piece_faces):
+    """The :class:`_SlabMesh` of every slab of about ``slab_voxels`` voxels
+    (None where no surface passes), in z order, not yet welded."""
     plan = layer_plan(stack)
     grid = stack.grid
     layers = slab_voxels // ((grid.shape[0] + 2) * (grid.shape[1] + 2))
@@ -40,18 +61,7 @@ def mesh_slabs(stack, *, jobs, slab_voxels, piece_faces):
         # Meshing is the last step that needs worker processes: let their
         # memory go before the largest step that follows.
         workers.release_processes()
-    del tasks
-    volume = sum(p.volume for p in pieces if p is not None)
-    certified = all(p.certified for p in pieces if p is not None)
-    vertices, faces, welded = _weld(pieces)
-    if not (welded and certified):
-        return certified_whole(vertices, faces, merge=not welded)
-    mesh = trimesh.Trimesh(vertices=vertices, faces=faces, process=False)
-    if volume < 0:
-        mesh.invert()
-    return mesh
-
-
+    return list(pieces)
 
 
 def _slabs(n, layers):

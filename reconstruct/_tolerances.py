@@ -128,3 +128,8 @@ GRADIENT_FLOOR = 1e-24
 #: surface.surface_distance, relative to the bounding box's largest side:
 #: the half-width of the shell sampled around the exact surface.
 SURFACE_BAND = 0.02
+
+#: The exact sections written by ``jobs.sample_document`` are simplified
+#: to the pixel size they are meant for divided by this: far finer than
+#: the pixels they will be read at.
+SAMPLE_FINER = 20

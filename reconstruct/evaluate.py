@@ -73,7 +73,7 @@ def _dropped(stack, i, runs, scheme, levels, w):
     return DroppedSection(i, float(stack.z[i]), float(hausdorff(F, S)), float(dice(F, S)), False)
 
 
-def truth_sections(refined, shape, spacing, reference_stack=None):
+def truth_sections(refined, shape, spacing):
     """Hausdorff distance between the true and the reconstructed section at
     every refined z, and at the shape's reference heights (e.g. the survey's
     four sections, by the metric interpolant).
@@ -87,22 +87,28 @@ def truth_sections(refined, shape, spacing, reference_stack=None):
     """
     grid = refined.grid
     lo, hi = shape.interior(spacing)
-    rows = []
-    for z, F in refined:
-        if not (shape.z_range[0] <= z <= shape.z_range[1]):
-            continue
-        T = Section.from_geometry(shape.section(z), grid)
-        if (F is None or F.is_empty) and T.is_empty:
-            continue
-        rows.append(SectionError(float(z), float(hausdorff(F, T)) if not (F is None or F.is_empty) else math.inf))
-    ref = []
-    for z in shape.reference_z(spacing):
-        if refined.z[0] <= z <= refined.z[-1]:
-            ref.append(SectionError(float(z), float(hausdorff(refined.at(z),
-                                                              Section.from_geometry(shape.section(z), grid)))))
+    rows = [r for r in (_against_truth(z, F, shape, grid) for z, F in refined
+                        if shape.z_range[0] <= z <= shape.z_range[1]) if r is not None]
+    ref = _reference_errors(refined, shape, spacing)
     inner = [r.hausdorff for r in rows if lo - Z_MATCH <= r.z <= hi + Z_MATCH]
     return TruthSections(rows, max(r.hausdorff for r in rows), max(inner) if inner else None, [lo, hi], ref,
                          max((r.hausdorff for r in ref), default=None))
+
+
+def _reference_errors(refined, shape, spacing):
+    """The errors at the shape's reference heights within the stack, by the stack's interpolant."""
+    zs = [z for z in shape.reference_z(spacing) if refined.z[0] <= z <= refined.z[-1]]
+    return [SectionError(float(z), float(hausdorff(refined.at(z), Section.from_geometry(shape.section(z),
+                                                                                         refined.grid))))
+            for z in zs]
+
+
+def _against_truth(z, F, shape, grid):
+    """The error of section ``F`` at ``z`` (inf if only one side is empty; None if both are)."""
+    T = Section.from_geometry(shape.section(z), grid)
+    if F is None or F.is_empty:
+        return None if T.is_empty else SectionError(float(z), math.inf)
+    return SectionError(float(z), float(hausdorff(F, T)))
 
 
 def mesh_to_truth(mesh, shape, spacing, *, samples=60_000):
@@ -134,17 +140,20 @@ def convergence(shape, spacings, *, scheme="chaikin", levels=3, pixel_size=0.005
     rows = []
     for h in spacings:
         errs = _interior_errors(shape, h, grid, scheme, levels)
-        order = None
-        if rows:
-            a = rows[-1]
-            ok = a.max > 0 and max(errs) > 0 and a.spacing != h
-            order = math.log(a.max / max(errs)) / math.log(a.spacing / h) if ok else None
-        rows.append(ConvergenceRow(float(h), max(errs), float(np.mean(errs)), order))
+        rows.append(ConvergenceRow(float(h), max(errs), float(np.mean(errs)), _order(rows[-1] if rows else None,
+                                                                                    max(errs), h)))
     usable = [r for r in rows if r.max > 0]
     fit = None
     if len(usable) > 1:
         fit = float(np.polyfit(np.log([r.spacing for r in usable]), np.log([r.max for r in usable]), 1)[0])
     return Convergence(shape.name, scheme, levels, pixel_size, rows, fit)
+
+
+def _order(previous, error, h):
+    """The observed order from the previous row to error ``error`` at spacing ``h`` (None if undefined)."""
+    if previous is None or not (previous.max > 0 and error > 0 and previous.spacing != h):
+        return None
+    return math.log(previous.max / error) / math.log(previous.spacing / h)
 
 
 def _interior_errors(shape, h, grid, scheme, levels):

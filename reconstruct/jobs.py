@@ -13,6 +13,7 @@ import pathlib
 import re
 from dataclasses import dataclass, replace
 
+from ._tolerances import SAMPLE_FINER
 from .errors import InputError, MeshError, ReconstructError
 from .records import ComparisonRow, InputDescription, ReportDocument
 
@@ -228,15 +229,11 @@ def check_outputs(paths, inputs, *, overwrite=False):
     folder (whatever ``overwrite`` says), that name one file twice, that
     are folders, or (without ``overwrite``) that exist."""
     seen = {}
+    inputs = [pathlib.Path(i).resolve() for i in inputs]
     for p in paths:
         p = pathlib.Path(p)
         real = p.resolve()
-        for i in inputs:
-            i = pathlib.Path(i).resolve()
-            if real == i:
-                raise InputError(f"{p}: the output would overwrite the input")
-            if i.is_dir() and i in real.parents:
-                raise InputError(f"{p}: the output would be written inside the input folder {i}")
+        _check_apart(p, real, inputs)
         if real in seen:
             raise InputError(f"{p}: named for two outputs (also as {seen[real]})")
         seen[real] = p
@@ -244,6 +241,15 @@ def check_outputs(paths, inputs, *, overwrite=False):
             raise InputError(f"{p}: is a folder, not a file")
         if (p.exists() or p.is_symlink()) and not overwrite:  # a dangling link is a name taken too
             raise InputError(f"{p}: the file exists", hint="overwrite")
+
+
+def _check_apart(p, real, inputs):
+    """Refuse an output (``real`` resolved) that is an input or lies in an input folder."""
+    for i in inputs:
+        if real == i:
+            raise InputError(f"{p}: the output would overwrite the input")
+        if i.is_dir() and i in real.parents:
+            raise InputError(f"{p}: the output would be written inside the input folder {i}")
 
 
 def write_outputs(planned, inputs, *, overwrite=False):
@@ -281,17 +287,16 @@ def evaluated_report(inp, results, *, settings, stacks=None, truth=None, compari
     json_bytes, html_bytes : bytes
     """
     from . import __version__
-    from .analytic import shape
     from .report import evaluate_reconstruction, pictures, report_bytes
 
     stage = stage or (lambda text: contextlib.nullcontext())
-    name = truth or (inp.metadata.get("truth") or {}).get("shape")
-    truth = shape(name) if name else None
-    spacing = (inp.metadata.get("truth") or {}).get("spacing")
+    truth, spacing = _truth_of(inp, truth)
+    stacks = stacks or inp.stacks
+    against = ", against the truth)" if truth else ")"
     structures, images = {}, {}
     for key, r in results.items():
-        stack = (stacks or inp.stacks)[key]
-        with stage(f"evaluating {key} (leave-one-out" + (", against the truth)" if truth else ")")):
+        stack = stacks[key]
+        with stage(f"evaluating {key} (leave-one-out{against}"):
             structures[key] = evaluate_reconstruction(stack, r, scheme=r.report.settings.scheme,
                                                       levels=settings.levels, truth=truth, spacing=spacing)
         with stage(f"drawing the report's pictures for {key}"):
@@ -368,12 +373,22 @@ def sample_document(name, *, spacing=None, pixel_size=0.005):
 
     sh = shape(name)
     spacing = spacing or sh.spacing
-    tolerance = pixel_size / 20  # polygons far finer than the pixels they will be read at
+    tolerance = pixel_size / SAMPLE_FINER
     items = [(float(v), sh.section(float(v)).simplify(tolerance)) for v in sh.z_samples(spacing)]
     doc = geometries_to_slice_json(items, metadata={
         "truth": {"shape": sh.name, "spacing": spacing},
         "pixel_size": pixel_size, "description": (sh.__doc__ or "").strip().splitlines()[0]})
     return doc, sh, spacing
+
+
+def _truth_of(inp, name):
+    """The analytic shape to compare with (``name``, else the one the
+    input's metadata names, else None) and the spacing it was sampled at."""
+    from .analytic import shape
+
+    known = inp.metadata.get("truth") or {}
+    name = name or known.get("shape")
+    return (shape(name) if name else None), known.get("spacing")
 
 
 def sample_input(folder):

@@ -50,25 +50,35 @@ def read_sections_json(path):
         raise InputError(f"{path}: \"x\" must be a list of numbers") from None
     if x.ndim != 1:
         raise InputError(f"{path}: \"x\" must be a list of numbers")
-    if not isinstance(doc["sections"], list) or len(doc["sections"]) != len(x):
+    samples = _samples(doc["sections"], x, path)
+    method = doc.get("method", "spline")
+    if method not in METHODS:
+        raise InputError(f"{path}: unknown method {method!r}; use one of {', '.join(METHODS)}")
+    return {"x": x, "samples": samples, "method": method, "domain": doc.get("domain"),
+            "truth": _truth(doc.get("truth"), path)}
+
+
+def _samples(sections, x, path):
+    if not isinstance(sections, list) or len(sections) != len(x):
         raise InputError(f"{path}: {len(x)} x values but \"sections\" is not a list of {len(x)} interval lists")
     samples = []
-    for i, s in enumerate(doc["sections"]):
+    for i, s in enumerate(sections):
         try:
             samples.append(IntervalSet(s))
         except InputError as exc:
             raise InputError(f"{path}: section {i} (x = {x[i]:g}): {exc}") from None
-    method = doc.get("method", "spline")
-    if method not in METHODS:
-        raise InputError(f"{path}: unknown method {method!r}; use one of {', '.join(METHODS)}")
-    truth = doc.get("truth")
-    if truth is not None:
-        from .analytic import SHAPES_2D
+    return samples
 
-        if truth not in SHAPES_2D:
-            raise InputError(f"{path}: unknown truth {truth!r}; known: {', '.join(sorted(SHAPES_2D))}")
-        truth = SHAPES_2D[truth]()
-    return {"x": x, "samples": samples, "method": method, "domain": doc.get("domain"), "truth": truth}
+
+def _truth(name, path):
+    """The exact Shape2D a file names, or None."""
+    if name is None:
+        return None
+    from .analytic import SHAPES_2D
+
+    if name not in SHAPES_2D:
+        raise InputError(f"{path}: unknown truth {name!r}; known: {', '.join(sorted(SHAPES_2D))}")
+    return SHAPES_2D[name]()
 
 
 def shape_json(shape, x, *, method="spline", domain=None):

@@ -52,43 +52,18 @@ class SliceStack:
     __slots__ = ("_z", "_sections", "_grid")
 
     def __init__(self, z, sections):
-        try:
-            z = np.array(z, dtype=np.float64).reshape(-1)
-        except (TypeError, ValueError):
-            raise InputError("SliceStack: z must be a sequence of numbers") from None
+        z = _checked_z(z)
         sections = list(sections)
         if len(sections) != z.size:
             raise InputError(f"SliceStack: {z.size} z values but {len(sections)} sections")
         if z.size == 0:
             raise InputError("SliceStack: no sections")
-        bad = np.flatnonzero(~np.isfinite(z))
-        if bad.size:
-            i = int(bad[0])
-            raise InputError(f"SliceStack: z[{i}] is {float(z[i])!r}; z must be finite")
-        steps = np.flatnonzero(np.diff(z) <= 0)
-        if steps.size:
-            i = int(steps[0]) + 1
-            word = "repeats" if z[i] == z[i - 1] else "is below"
-            raise InputError(
-                f"SliceStack: z[{i}] = {float(z[i])!r} {word} z[{i - 1}] = {float(z[i - 1])!r}; "
-                "z must be strictly increasing"
-            )
-        kinds = {_kind(s) for s in sections if s is not None}
-        if len(kinds) > 1:
-            first = next(s for s in sections if s is not None)
-            i = next(k for k, s in enumerate(sections) if s is not None and _kind(s) != _kind(first))
-            raise InputError(f"SliceStack: sections[{i}] is a {_kind(sections[i])}, sections[0] a {_kind(first)}")
-        grid = None
-        for i, s in enumerate(sections):
-            if isinstance(s, Section):
-                if grid is None:
-                    grid = s.grid
-                elif s.grid != grid:
-                    raise InputError(f"SliceStack: sections[{i}] (z = {float(z[i])!r}) is on a different grid")
+        _check_order(z)
+        _check_kinds(sections)
         z.flags.writeable = False
         self._z = z
         self._sections = tuple(sections)
-        self._grid = grid
+        self._grid = _common_grid(z, sections)
 
     @property
     def z(self):
@@ -266,3 +241,42 @@ class SliceStack:
                 out[i] = hausdorff(a, b)
         return out
 
+
+def _checked_z(z):
+    try:
+        z = np.array(z, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        raise InputError("SliceStack: z must be a sequence of numbers") from None
+    bad = np.flatnonzero(~np.isfinite(z))
+    if bad.size:
+        i = int(bad[0])
+        raise InputError(f"SliceStack: z[{i}] is {float(z[i])!r}; z must be finite")
+    return z
+
+
+def _check_order(z):
+    steps = np.flatnonzero(np.diff(z) <= 0)
+    if steps.size:
+        i = int(steps[0]) + 1
+        word = "repeats" if z[i] == z[i - 1] else "is below"
+        raise InputError(f"SliceStack: z[{i}] = {float(z[i])!r} {word} z[{i - 1}] = {float(z[i - 1])!r}; "
+                         "z must be strictly increasing")
+
+
+def _check_kinds(sections):
+    present = [(i, _kind(s)) for i, s in enumerate(sections) if s is not None]
+    for i, kind in present:
+        if kind != present[0][1]:
+            raise InputError(f"SliceStack: sections[{i}] is a {kind}, sections[0] a {present[0][1]}")
+
+
+def _common_grid(z, sections):
+    """The grid every Section of a stack shares (None for other kinds)."""
+    grid = None
+    for i, s in enumerate(sections):
+        if isinstance(s, Section):
+            if grid is None:
+                grid = s.grid
+            elif s.grid != grid:
+                raise InputError(f"SliceStack: sections[{i}] (z = {float(z[i])!r}) is on a different grid")
+    return grid

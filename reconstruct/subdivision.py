@@ -115,9 +115,14 @@ def refine_run(z, sets, m, levels, *, average=metric_average, ends="interpolate"
         if len(items) < 2:
             break
         items = _step(items, m, average, workers)
-    # The padded copies of the end sets are one set each.
+    out = _unpadded(items)
+    return [zf[0] for zf in out], [zf[1] for zf in out]
+
+
+def _unpadded(items):
+    """The items with the padded copies of the end sets made one set each."""
     out = [items[0]] if items else []
     for zf in items[1:]:
         if not (zf[1] is out[-1][1] and zf[0] == out[-1][0]):
             out.append(zf)
-    return [zf[0] for zf in out], [zf[1] for zf in out]
+    return out

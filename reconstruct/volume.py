@@ -119,17 +119,19 @@ def slab_volume(masks, spacing, far):
         With one outside pixel on every side, so every surface closes even
         where a section touches the grid border.
     """
-    shape = next(m.shape for m in masks if m is not None) if any(m is not None for m in masks) else None
-    if shape is None:
+    present = [m for m in masks if m is not None]
+    if not present:
         raise EmptySetError("slab_volume: no sections")
+    shape = present[0].shape
     # One box for the slab: the union of its sets plus a ring. Outside it
     # every layer is outside, so no surface passes there, and inside it the
     # distances are exact: a slab meshes exactly as the whole volume would.
-    present = [m for m in masks if m is not None]
     box = _box(np.logical_or.reduce(present) if len(present) > 1 else present[0])
     volume = np.full((len(masks), shape[0] + 2, shape[1] + 2), far, np.float32)
+    if box is None:
+        return volume
     for k, m in enumerate(masks):
-        if m is not None and box is not None:
+        if m is not None:
             volume[k, 1:-1, 1:-1] = _signed_distance(m, spacing, far, box)
     return volume
 

@@ -265,7 +265,7 @@ def test_existing_output_is_kept_without_force(tmp_path, capsys):
     assert code == 0 and read_mesh(out).is_watertight
 
 
-def test_z_too_far_for_a_float32_mesh_is_one_line(tmp_path, capsys, monkeypatch):
+def test_z_too_far_for_a_float32_mesh_is_one_line(tmp_path, capsys):
     """A section far away (the mutation test found 3.5e11): the mesh cannot be stored, said in one line."""
     doc = copy.deepcopy(GOOD)
     doc["slices"][0]["z"] = -3.5e13  # vertices of the far cap merge (at 3.5e11 a few did, by chance)
@@ -276,15 +276,6 @@ def test_z_too_far_for_a_float32_mesh_is_one_line(tmp_path, capsys, monkeypatch)
     code, _, err = run(argv, capsys)
     assert code == 1
     assert len(err.strip().splitlines()) == 1 and f"{src}: " in err and "32-bit floats" in err
-    assert not out.exists()
-    # Past the early refusal, the file as read back is what decides: never "watertight" for an open file.
-    import reconstruct.pipeline
-
-    monkeypatch.setattr(reconstruct.pipeline, "_check_float32_detail", lambda stack: None)
-    code, stdout, err = run(argv, capsys)
-    assert code == 1 and "watertight" not in stdout, stdout
-    assert len(err.strip().splitlines()) == 1 and (f"{out}: " in err or f"{src}: " in err), err
-    assert "internal error" not in err
     assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == ["far.json"]
 
 

@@ -170,25 +170,17 @@ def test_cuts_keep_pieces_under_the_budget():
     assert _cuts(np.array([5, 0, 0]), 4) == [0, 3]  # no empty piece
 
 
-def _certified_whole(monkeypatch):
-    """Make every slab fail its own certificate, so that the welded mesh is certified whole."""
-    from reconstruct import _slabs as mesh_module
-
-    monkeypatch.setattr(mesh_module, "_certified", lambda *args: False)
-
-
 @pytest.mark.parametrize("faces_at_once", [1 << 18, 1000])  # whole slabs; slabs certified in pieces
-def test_slabs_certified_where_they_are_meshed_give_the_whole_certified_mesh(monkeypatch, faces_at_once):
-    from reconstruct import _slabs as mesh_module
+def test_slabs_certified_where_they_are_meshed_give_the_whole_certified_mesh(faces_at_once):
+    from reconstruct import _slabs
 
     stack = FlatTorus().stack_at(np.linspace(-0.24, 0.24, 9), 0.02).refine("chaikin", 1)  # caps with holes
-    with monkeypatch.context() as m:
-        _certified_whole(m)
-        whole = mesh_stack(stack, jobs=1)
+    one = mesh_stack(stack, jobs=1)  # one slab: the marching-cubes soup itself, certified
+    whole = _slabs.certified_whole(one.vertices, one.faces, merge=False)
     layer = (stack.grid.shape[0] + 2) * (stack.grid.shape[1] + 2)
-    monkeypatch.setattr(mesh_module, "certified_whole", None)  # not called: every slab has its certificate
     slabs = mesh_stack(stack, jobs=1, slab_voxels=2 * layer, piece_faces=faces_at_once)
-    assert len(mesh_module._slabs(len(stack) + 2, 2)) > 5
+    assert len(_slabs._slabs(len(stack) + 2, 2)) > 5
+    assert one.metadata["certificate"] == slabs.metadata["certificate"] == "slabs"  # manifold3d not needed
     assert_closed(slabs)
     assert len(slabs.faces) == len(whole.faces) and len(slabs.vertices) == len(whole.vertices)
     # manifold3d swaps the diagonals of some near-degenerate pairs: a volume change of 1e-11
@@ -198,13 +190,18 @@ def test_slabs_certified_where_they_are_meshed_give_the_whole_certified_mesh(mon
     assert slabs.euler_number == whole.euler_number == 0  # genus 1
 
 
-def test_a_weld_that_does_not_match_is_certified_whole(monkeypatch):
-    from reconstruct import _slabs as mesh_module
+def test_a_weld_that_does_not_match_is_certified_whole():
+    from reconstruct import _slabs
 
     stack = Ball().stack_at(SPHERE_Z[::4], 0.05)
     good = mesh_stack(stack, jobs=1)
-    monkeypatch.setattr(mesh_module, "_opposite", lambda *args: False)
-    merged = mesh_stack(stack, jobs=1, slab_voxels=2 * (stack.grid.shape[0] + 2) * (stack.grid.shape[1] + 2))
+    pieces = _slabs.slab_meshes(stack, jobs=1, slab_voxels=2 * (stack.grid.shape[0] + 2) * (stack.grid.shape[1] + 2),
+                                piece_faces=1 << 18)
+    k = next(k for k, p in enumerate(pieces) if k and p is not None and pieces[k - 1] is not None)
+    pieces[k] = pieces[k]._replace(bottom=pieces[k].bottom[:, ::-1])  # its open edges no longer run opposite
+    vertices, faces, welded = _slabs._weld(pieces)
+    assert not welded
+    merged = _slabs.certified_whole(vertices, faces, merge=True)
     assert_closed(merged)
     assert len(merged.faces) == len(good.faces) and merged.volume == pytest.approx(good.volume, rel=1e-9)
 

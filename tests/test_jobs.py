@@ -1,0 +1,77 @@
+"""Jobs: outputs planned, checked and written all or nothing; the report document."""
+
+import json
+
+import numpy as np
+import pytest
+import trimesh
+from conftest import SAMPLES
+
+from reconstruct.errors import InputError
+from reconstruct.export import mesh_bytes
+from reconstruct.jobs import (
+    Output,
+    check_outputs,
+    evaluated_report,
+    memory_need,
+    read_within,
+    reconstruct_all,
+    report_paths,
+    sample_document,
+    write_outputs,
+)
+from reconstruct.records import JobSettings, ReportDocument
+
+
+def _open_box():
+    box = trimesh.creation.box()
+    return trimesh.Trimesh(box.vertices, box.faces[1:], process=False)
+
+
+@pytest.mark.parametrize("suffix", [".stl", ".ply", ".obj", ".glb"])
+def test_a_mesh_file_that_reads_back_open_is_not_written(tmp_path, suffix):
+    """The file as read back decides: an open mesh never takes its name, and no temporary file stays."""
+    out = tmp_path / f"open{suffix}"
+    with pytest.raises(InputError, match=str(out)):
+        write_outputs({out: Output(mesh_bytes(_open_box(), suffix, name=out), mesh=True)}, [])
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_outputs_are_refused_before_any_work(tmp_path):
+    taken = tmp_path / "taken.stl"
+    taken.write_text("keep")
+    with pytest.raises(InputError, match="exists") as exc:
+        check_outputs([taken], [])
+    assert exc.value.hint == "overwrite"
+    with pytest.raises(InputError, match="named for two outputs"):
+        check_outputs([tmp_path / "a.json", tmp_path / "b" / ".." / "a.json"], [], overwrite=True)
+    with pytest.raises(InputError, match="inside the input folder"):
+        check_outputs([SAMPLES / "masks" / "slices.json"], [SAMPLES / "masks"], overwrite=True)
+    assert taken.read_text() == "keep"
+
+
+def test_memory_need_counts_the_padded_refined_volume():
+    from reconstruct import Grid
+
+    need, refined = memory_need(Grid((98, 98), (1.0, 1.0)), 5, levels=2)
+    assert refined == 4 * 4 + 3 and need == 48 * refined * 100 * 100
+    with pytest.raises(InputError, match="pixel size .* would fit") as exc:
+        read_within(SAMPLES / "shell.json", max_memory=1e6, pixel_size=0.001)
+    assert exc.value.hint == "max_memory"
+
+
+def test_the_report_document_is_typed_and_its_json_strict(tmp_path):
+    doc, _, _ = sample_document("ball", spacing=0.25, pixel_size=0.04)
+    src = tmp_path / "ball.json"
+    src.write_text(json.dumps(doc))
+    inp = read_within(src, max_memory=1e9, levels=1, pixel_size=0.04)
+    results, stacks = reconstruct_all(inp, schemes=["chaikin", "sdf"], levels=1, jobs=1)
+    report, json_bytes, html_bytes = evaluated_report(inp, results, settings=JobSettings("chaikin", 1),
+                                                      stacks=stacks, comparison=True)
+    assert isinstance(report, ReportDocument) and report.settings.truth == "ball"
+    assert [r.scheme for r in report.comparison] == ["chaikin", "sdf"]
+    parsed = json.loads(json_bytes, parse_constant=lambda c: pytest.fail(f"non-strict JSON constant {c}"))
+    assert parsed == json.loads(json.dumps(report.to_json()))
+    assert list(parsed["structures"]) == ["chaikin", "sdf"] and b"Schemes side by side" in html_bytes
+    assert report_paths(tmp_path / "r.json")[1] == tmp_path / "r.html"
+    assert np.isfinite(parsed["structures"]["chaikin"]["truth"]["sections"]["max"])
