@@ -10,7 +10,7 @@ import importlib
 # Names are imported on first use, so that ``import reconstruct.cli`` (and
 # ``reconstruct --help``) does not load numpy, scipy and manifold3d first.
 _HOME = {
-    "directed_hausdorff": "average", "hausdorff": "average", "metric_average": "average",
+    "directed_hausdorff": "average", "hausdorff": "average", "metric_average": "average", "linked_average": "average",
     "minkowski_average": "average", "EmptySetError": "errors", "InputError": "errors", "MeshError": "errors",
     "ReconstructError": "errors", "Grid": "grid", "IntervalSet": "intervals", "cancel": "intervals",
     "interpolate_sections": "interpolation", "Section": "section", "SliceStack": "stack",
@@ -42,6 +42,7 @@ __all__ = [
     "cancel",
     "interpolate_sections",
     "metric_average",
+    "linked_average",
     "minkowski_average",
     "hausdorff",
     "directed_hausdorff",

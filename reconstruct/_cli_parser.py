@@ -40,6 +40,16 @@ def _positive(kind):
     return parse
 
 
+def _non_negative(text):
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (value >= 0 and math.isfinite(value)):
+        raise argparse.ArgumentTypeError(f"must be zero or positive: {text!r}")
+    return value
+
+
 def _levels(text):
     try:
         value = int(text)
@@ -62,7 +72,7 @@ def _suffix(*allowed, what="file"):
 SCHEMES_HELP = ("linear, chaikin, bspline<m> (e.g. bspline3; metric-average subdivision), sdf (signed-distance "
                 "blend, the usual baseline), spline-rows or holder-rows (1D interpolation row by row)")
 INPUT_HELP = "slice JSON, GeoJSON, a mask folder, a multi-page TIFF, .npy/.npz, or a DICOM RTSTRUCT"
-SHAPES = "shell, ball, torus or twoballs"
+SHAPES = "shell, ball, torus, twoballs, beside, tube or branch"
 
 EPILOG = """examples:
   reconstruct demo                                  the main job on the bundled sample
@@ -136,6 +146,10 @@ def _job_options(p, *, scheme):
                        help=f"comma-separated schemes, each one of: {SCHEMES_HELP} (default chaikin,linear,sdf)")
     p.add_argument("--levels", type=_levels, default=3,
                    help="refinement levels: each doubles the sections between two inputs (0 to 8, default 3)")
+    p.add_argument("--link-distance", type=_non_negative, metavar="RADII",
+                   help="a part that overlaps nothing in the next section continues in the nearest part there when "
+                        "the gap is at most this many of its equivalent radii; else it ends between them (default 1.5; "
+                        "0: only overlapping parts continue; docs/correspondence.md)")
     p.add_argument("--truth", help="compare with this analytic shape (default: the file's metadata)")
     p.add_argument("--max-memory", type=_parse_memory, default=_parse_memory(DEFAULT_MAX_MEMORY),
                    help=f"memory for one structure's volume (default {DEFAULT_MAX_MEMORY}): a default pixel size is "
@@ -181,8 +195,8 @@ def build_parser():
     sample.add_argument("name", help=SHAPES)
     sample.add_argument("-o", "--output", required=True, help="slice JSON file")
     sample.add_argument("--spacing", type=_positive(float),
-                        help="slice spacing; it must divide the shape's z range (default: 0.125, 0.0625 for the "
-                             "torus, 0.1 for twoballs)")
+                        help="slice spacing; it must divide the shape's z range (default: 0.125; 0.0625 for the "
+                             "torus; 0.1 for twoballs, tube and branch)")
     sample.add_argument("--pixel-size", type=_positive(float), default=0.005,
                         help="the pixel size the sections are meant for (polygons are kept 20 times finer)")
     _output_options(sample, "an existing file", quiet=False)

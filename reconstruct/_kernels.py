@@ -48,7 +48,17 @@ minkowski = functools.singledispatch(_unsupported("minkowski_average"))
 #: ``hausdorff(A, B)``, ``directed(A, B)``: the distances.
 hausdorff = functools.singledispatch(_unsupported("hausdorff"))
 directed = functools.singledispatch(_unsupported("directed_hausdorff"))
-#: Set type -> ``step(sets, m, workers)``: one step of the degree-m spline
-#: scheme by metric averages, for a kind that runs it as one batch (see
+
+
+@functools.singledispatch
+def linked(A, B, t, link_distance):
+    """``linked(A, B, t, link_distance)``: the metric average part by part
+    (``_links``); a kind without parts has the plain metric average."""
+    return metric(A, B, t)
+
+
+#: Set type -> ``step(sets, m, workers, link_distance)``: one step of the
+#: degree-m spline scheme by metric averages (part by part, unless
+#: ``link_distance`` is None), for a kind that runs it as one batch (see
 #: ``average.spline_step``); the other kinds average pair by pair.
 metric_spline_steps = {}

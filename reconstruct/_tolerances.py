@@ -133,3 +133,18 @@ SURFACE_BAND = 0.02
 #: to the pixel size they are meant for divided by this: far finer than
 #: the pixels they will be read at.
 SAMPLE_FINER = 20
+
+#: Links between sections (``_links``): a one-to-one pair of parts that
+#: overlap on less than ALIGN_OVERLAP of the smaller part in place, and on
+#: ALIGN_MATCH of it or more once their centroids are put together (nearly
+#: translates), is averaged after moving both onto their weighted centroid.
+#: The survey's shell, whose thin arcs change radius, matches on 0.66 at
+#: most where it overlaps under 0.5, and stays in place.
+ALIGN_OVERLAP = 0.5
+ALIGN_MATCH = 0.8
+
+#: Links between sections (``_links``), in pixels: a part smaller than
+#: this is below what the grid resolves as a body (the plain metric
+#: average of thin arcs leaves specks of 2 to 12 pixels near the shell's
+#: top): it always continues in the nearest part of the other section.
+SPECK_PIXELS = 16

@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 import shapely
+import shapely.affinity
 from shapely.geometry import Point, box
 
 from .errors import InputError
@@ -17,7 +18,8 @@ from .grid import Grid
 from .section import Section
 from .stack import SliceStack
 
-__all__ = ["Shell", "Ball", "FlatTorus", "TwoBalls", "SHAPES", "shape", "Shape2D", "SHAPES_2D", "shape2d"]
+__all__ = ["Shell", "Ball", "FlatTorus", "TwoBalls", "BallBeside", "TiltedTube", "Branch", "SHAPES", "shape", "Shape2D",
+           "SHAPES_2D", "shape2d"]
 
 _QUAD = 256  # circle segments per quarter: far below a pixel of any grid here
 
@@ -215,7 +217,103 @@ class TwoBalls(_Shape):
         return (-0.5, 0.5)
 
 
-SHAPES = {cls.name: cls for cls in (Shell, Ball, FlatTorus, TwoBalls)}
+def _ellipse(cx, cy, ax, ay):
+    unit = Point(0.0, 0.0).buffer(1.0, quad_segs=_QUAD)
+    return shapely.affinity.translate(shapely.affinity.scale(unit, ax, ay, origin=(0, 0)), cx, cy)
+
+
+def _capped_cylinder(points, base, slope, radius, z0, z1):
+    """A signed distance (exact zero set) of the cylinder of ``radius``
+    about the line through ``base`` = (x, y) at z0 with dx/dz = ``slope``,
+    cut by the planes z0 and z1."""
+    p = np.asarray(points, dtype=np.float64)
+    axis = np.array([slope, 0.0, 1.0]) / math.hypot(slope, 1.0)
+    rel = p - [base[0], base[1], z0]
+    along = rel @ axis
+    radial = np.linalg.norm(rel - along[:, None] * axis, axis=1) - radius
+    return np.maximum(radial, np.maximum(z0 - p[:, 2], p[:, 2] - z1))
+
+
+class BallBeside(_Shape):
+    """A ball of radius 0.5 at x = -0.35 and, beside it, a small ball of
+    radius 0.18 at (0.5, 0, 0.1) that ends between sections: a part with
+    no counterpart in the next section (a lymph node beside an organ)."""
+
+    name = "beside"
+    big, small = (-0.35, 0.0, 0.0, 0.5), (0.5, 0.0, 0.1, 0.18)  # x, y, z, radius
+    z_range = (-0.5, 0.5)
+    bounds = (-0.9, -0.55, 0.75, 0.55)
+
+    def section(self, z):
+        self._check(z)
+        parts = []
+        for x, y, zc, r in (self.big, self.small):
+            w = math.sqrt(max(r * r - (z - zc) ** 2, 0.0))
+            if w > 0:
+                parts.append(Point(x, y).buffer(w, quad_segs=_QUAD))
+        return shapely.union_all(parts) if parts else shapely.Polygon()
+
+    def sdf(self, points):
+        p = np.asarray(points, dtype=np.float64)
+        return np.minimum(*(np.linalg.norm(p - [x, y, zc], axis=1) - r for x, y, zc, r in (self.big, self.small)))
+
+    def interior(self, spacing):
+        return (-0.4, 0.4)
+
+
+class TiltedTube(_Shape):
+    """A thin tube of radius 0.04 tilted by atan(1.5) from the z axis, from
+    x = -0.75 at z = 0 to x = 0.75 at z = 1: its sections (ellipses) at a
+    spacing of 0.1 or more do not overlap (a vessel or a nerve)."""
+
+    name = "tube"
+    radius, slope, start = 0.04, 1.5, -0.75
+    z_range = (0.0, 1.0)
+    bounds = (-0.9, -0.1, 0.9, 0.1)
+    spacing = 0.1
+
+    def section(self, z):
+        self._check(z)
+        stretch = math.hypot(self.slope, 1.0)  # 1 / cos of the tilt
+        return _ellipse(self.start + self.slope * z, 0.0, self.radius * stretch, self.radius)
+
+    def sdf(self, points):
+        return _capped_cylinder(points, (self.start, 0.0), self.slope, self.radius, *self.z_range)
+
+
+class Branch(_Shape):
+    """A vessel that branches: a vertical trunk of radius 0.08 up to z = 0.5
+    splits into two branches of radius 0.06 tilted by atan(0.6) to either
+    side, up to z = 1."""
+
+    name = "branch"
+    trunk, branch, slope, fork = 0.08, 0.06, 0.6, 0.5
+    z_range = (0.0, 1.0)
+    bounds = (-0.45, -0.15, 0.45, 0.15)
+    spacing = 0.1
+
+    def section(self, z):
+        self._check(z)
+        if z < self.fork:
+            return _disk(self.trunk)
+        stretch = math.hypot(self.slope, 1.0)
+        parts = [_ellipse(side * self.slope * (z - self.fork), 0.0, self.branch * stretch, self.branch)
+                 for side in (-1.0, 1.0)]
+        if z == self.fork:
+            parts.append(_disk(self.trunk))
+        return shapely.union_all(parts)
+
+    def sdf(self, points):
+        trunk = _capped_cylinder(points, (0.0, 0.0), 0.0, self.trunk, 0.0, self.fork)
+        arms = [_capped_cylinder(points, (0.0, 0.0), side * self.slope, self.branch, self.fork, 1.0)
+                for side in (-1.0, 1.0)]
+        return np.minimum(trunk, np.minimum(*arms))
+
+    def interior(self, spacing):
+        return (spacing, 1.0 - spacing)
+
+
+SHAPES = {cls.name: cls for cls in (Shell, Ball, FlatTorus, TwoBalls, BallBeside, TiltedTube, Branch)}
 
 
 def shape(name):

@@ -13,11 +13,15 @@ import numbers
 
 import numpy as np
 
-from . import _kernels, intervals, section  # noqa: F401  (they register their kernels)
+from . import _kernels, _links, intervals, section  # noqa: F401  (they register their kernels)
 from ._kernels import check_same_kind as _check_same_kind
 from .errors import InputError
 
-__all__ = ["metric_average", "minkowski_average", "hausdorff", "directed_hausdorff"]
+__all__ = ["metric_average", "linked_average", "minkowski_average", "hausdorff", "directed_hausdorff",
+           "LINK_DISTANCE"]
+
+#: The default ``link_distance`` of :func:`linked_average`.
+LINK_DISTANCE = _links.LINK_DISTANCE
 
 
 def metric_average(A, B, t):
@@ -71,6 +75,61 @@ def metric_average(A, B, t):
     if A is B:
         return A
     return _kernels.metric(A, B, t)
+
+
+def linked_average(A, B, t, *, link_distance=LINK_DISTANCE):
+    """The metric average part by part: which part of A continues in which
+    part of B is decided first, and each group of linked parts is averaged
+    on its own, so that no part is dragged towards another body.
+
+    Parts that overlap are linked; a part that overlaps nothing on the
+    other side is linked to the nearest part there when the gap is at most
+    ``link_distance`` times its equivalent radius sqrt(area / pi), and
+    otherwise closes inside its own footprint (towards its skeleton, which
+    it reaches at weight 1/2). A one-to-one pair of near translates that
+    barely overlap is averaged after moving both onto their weighted
+    centroid. Where the two sets are one group that needs none of this,
+    the result is :func:`metric_average`'s. ``docs/correspondence.md``
+    gives the rule with pictures.
+
+    Parameters
+    ----------
+    A, B : Section (other kinds: the metric average)
+    t : float
+        Weight of A, ``0 <= t <= 1``.
+    link_distance : float, optional
+        See above (default :data:`LINK_DISTANCE`); 0 links overlapping
+        parts only.
+
+    Returns
+    -------
+    C : Section
+
+    Examples
+    --------
+    >>> from shapely.geometry import Point
+    >>> from reconstruct import Grid, Section
+    >>> grid = Grid.covering((-2, -1, 2, 1), 0.05)
+    >>> A = Section.from_geometry(Point(-1, 0).buffer(0.5).union(Point(1, 0).buffer(0.2)), grid)
+    >>> B = Section.from_geometry(Point(-1, 0).buffer(0.5), grid)
+    >>> # the small disc (x from 0.8 to 1.2) has no counterpart in B: the
+    >>> # metric average drags it towards the large one, the linked average
+    >>> # shrinks it where it is
+    >>> [round(float(f(A, B, 0.75).bounds[2]), 1) for f in (metric_average, linked_average)]
+    [0.8, 1.2]
+    """
+    t = _check_weight(t)
+    _check_same_kind(A, B, "linked_average")
+    link_distance = float(link_distance)
+    if not link_distance >= 0:
+        raise InputError(f"link_distance must be a non-negative number, got {link_distance!r}")
+    if t == 1.0:
+        return A
+    if t == 0.0:
+        return B
+    if A is B:
+        return A
+    return _kernels.linked(A, B, t, link_distance)
 
 
 def minkowski_average(A, B, t):
@@ -175,9 +234,12 @@ def spline_step(sets, m, average=metric_average, workers=None):
     in one task on ``workers``) runs it; otherwise the rounds run pair by
     pair here.
     """
-    batch = _kernels.metric_spline_steps.get(type(sets[0])) if average is metric_average else None
+    base = getattr(average, "func", average)  # a functools.partial of linked_average
+    batch = _kernels.metric_spline_steps.get(type(sets[0])) if base in (metric_average, linked_average) else None
     if batch is not None:
-        return batch(sets, m, workers)
+        links = None if base is metric_average else getattr(average, "keywords", {}).get("link_distance",
+                                                                                          LINK_DISTANCE)
+        return batch(sets, m, workers, links)
     halves = average_pairs(sets, 0.5, average)
     sets = [f for pair in zip(sets, halves) for f in pair] + [sets[-1]]
     for _ in range(m - 1):

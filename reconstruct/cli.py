@@ -7,7 +7,6 @@ in :mod:`reconstruct.jobs`; this module parses, calls them and prints.
 
 import contextlib
 import json
-import math
 import os
 import pathlib
 import sys
@@ -67,13 +66,15 @@ def _cmd_mesh(args, workers, also=()):
 
     progress = _Progress(args.quiet)
     started = time.perf_counter()
-    settings = JobSettings(args.scheme, args.levels, args.z_step, args.smooth, args.decimate, args.truth)
+    settings = JobSettings(args.scheme, args.levels, args.z_step, args.smooth, args.decimate, args.truth,
+                           args.link_distance)
     # Refuse existing outputs before any work (and again before writing).
     reports = report_paths(args.report) if args.report else []
     check_outputs([p for p in (args.output, *reports, args.sections_out) if p], [args.input], overwrite=args.force)
     inp = _read(args, progress)
     results, _ = reconstruct_all(inp, schemes=[args.scheme], stage=progress.stage, levels=args.levels,
-                                 z_step=args.z_step, smooth=args.smooth, decimate=args.decimate, jobs=workers)
+                                 z_step=args.z_step, smooth=args.smooth, decimate=args.decimate,
+                                 link_distance=args.link_distance, jobs=workers)
     planned, labels = plan_mesh_job(inp, results, args.output, settings=settings, report=args.report,
                                     sections_out=args.sections_out, also=also, stage=progress.stage)
     write_outputs(planned, [args.input], overwrite=args.force)
@@ -213,19 +214,21 @@ def _cmd_compare(args, workers):
     paths = report_paths(args.report)
     check_outputs(paths, [args.input], overwrite=args.force)
     inp = _read(args, progress)
-    results, stacks = reconstruct_all(inp, schemes=schemes, stage=progress.stage, levels=args.levels, jobs=workers)
-    doc, *files = evaluated_report(inp, results, settings=JobSettings(schemes[0], args.levels, truth=args.truth),
+    results, stacks = reconstruct_all(inp, schemes=schemes, stage=progress.stage, levels=args.levels,
+                                      link_distance=args.link_distance, jobs=workers)
+    settings = JobSettings(schemes[0], args.levels, truth=args.truth, link_distance=args.link_distance)
+    doc, *files = evaluated_report(inp, results, settings=settings,
                                    stacks=stacks, truth=args.truth, comparison=True, stage=progress.stage)
     write_outputs(dict(zip(paths, files)), [args.input], overwrite=args.force)
     print(f"{'scheme':<16} {'seconds':>8} {'LOO max':>9} {'LOO mean':>9} {'truth max':>10} {'reference':>10} "
           f"{'mesh haus':>10}")
     known = doc.settings.truth is not None
     for r in doc.comparison:
-        # None is an infinite distance (an empty reconstruction); "-": no truth to compare with
+        # inf: an empty reconstruction; "-": nothing to compare with (no truth, no reference sections)
         cells = [r.loo_max, r.loo_mean] + ([r.truth_max_interior, r.truth_reference_max, r.mesh_hausdorff_interior]
                                            if known else ["-"] * 3)
         print(f"{r.scheme:<16} {r.seconds:>8.2f} " + " ".join(
-            f"{_number(None if isinstance(v, float) and math.isinf(v) else v, 'inf'):>{w}}"
+            f"{_number(v, '-'):>{w}}"
             for v, w in zip(cells, (9, 9, 10, 10, 10))))
     print(f"wrote {paths[0]} and {paths[1]}")
     return 0

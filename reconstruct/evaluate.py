@@ -8,7 +8,7 @@ import numpy as np
 from ._tolerances import Z_MATCH
 from .average import hausdorff
 from .errors import InputError
-from .pipeline import refine
+from .pipeline import refine, scheme_average
 from .records import Convergence, ConvergenceRow, DroppedSection, LeaveOneOut, MeshToTruth, SectionError, TruthSections
 from .rows import ROW_SCHEMES
 from .section import Section
@@ -34,13 +34,14 @@ def _support(scheme):
     return scheme_degree(scheme) + 1
 
 
-def leave_one_out(stack, *, scheme="chaikin", levels=3, max_sections=8):
+def leave_one_out(stack, *, scheme="chaikin", levels=3, max_sections=8, average=None):
     """Drop each interior section, reconstruct from the others, compare at its z.
 
     Only the sections within the scheme's support (m + 1 on each side of
     the dropped one) are refined: farther ones do not reach its z. When a
     stack has more interior sections than ``max_sections``, an evenly spaced
-    sample of them is dropped, and the result says so.
+    sample of them is dropped, and the result says so. ``average`` is the
+    scheme's, as for :func:`reconstruct.reconstruct`.
 
     Returns
     -------
@@ -56,17 +57,19 @@ def leave_one_out(stack, *, scheme="chaikin", levels=3, max_sections=8):
     chosen = candidates
     if len(candidates) > max_sections:
         chosen = sorted({candidates[int(round(k))] for k in np.linspace(0, len(candidates) - 1, max_sections)})
-    rows = [_dropped(stack, i, runs, scheme, levels, _support(scheme)) for i in chosen]
+    average = scheme_average(average)
+    rows = [_dropped(stack, i, runs, scheme, levels, _support(scheme), average) for i in chosen]
     return LeaveOneOut.of(rows, sampled=len(chosen) < len(candidates), interior=len(candidates),
                           seconds=time.perf_counter() - started)
 
 
-def _dropped(stack, i, runs, scheme, levels, w):
+def _dropped(stack, i, runs, scheme, levels, w, average):
     """Section ``i`` against the reconstruction from its ``w`` neighbours
     on each side within its run (farther ones do not reach its z)."""
     a, b = next((a, b) for a, b in runs if a <= i < b)
     keep = [k for k in range(max(a, i - w), min(b, i + w + 1)) if k != i]
-    F = refine(SliceStack(stack.z[keep], [stack.sections[k] for k in keep]), scheme, levels).at(stack.z[i])
+    sub = SliceStack(stack.z[keep], [stack.sections[k] for k in keep])
+    F = refine(sub, scheme, levels, average=average).at(stack.z[i], average=average)
     S = stack.sections[i]
     if F is None or F.is_empty:  # e.g. signed distances of sections that do not overlap
         return DroppedSection(i, float(stack.z[i]), math.inf, 0.0, True)

@@ -1,5 +1,6 @@
 """The whole job: refine a stack, mesh it, and report on what came out."""
 
+import functools
 import math
 import time
 from dataclasses import dataclass
@@ -8,7 +9,7 @@ import numpy as np
 
 from ._tolerances import FLOAT32_STEPS, Z_STEP_SLACK
 from ._workers import Workers
-from .average import metric_average
+from .average import LINK_DISTANCE, linked_average
 from .errors import InputError
 from .mesh import decimate_mesh, mesh_figures, mesh_stack, smooth_mesh
 from .records import (
@@ -47,8 +48,9 @@ class Reconstruction:
     report: ReconstructionReport
 
 
-def reconstruct(stack, *, scheme="chaikin", levels=3, degree=None, z_step=None, average=metric_average,
-                ends="interpolate", smooth=None, smooth_iterations=10, decimate=None, jobs=None):
+def reconstruct(stack, *, scheme="chaikin", levels=3, degree=None, z_step=None, average=None,
+                link_distance=None, ends="interpolate", smooth=None, smooth_iterations=10, decimate=None,
+                jobs=None):
     """Reconstruct a watertight mesh from a stack of sections.
 
     Parameters
@@ -69,7 +71,14 @@ def reconstruct(stack, *, scheme="chaikin", levels=3, degree=None, z_step=None, 
         Mesh the refined object sampled every ``z_step`` (by the metric
         interpolant ``stack.at``) instead of the refined sets themselves.
     average : callable, optional
-        The average used by the scheme (the metric average by default).
+        The average used by the scheme: by default the metric average part
+        by part (:func:`~reconstruct.linked_average`), or e.g.
+        :func:`~reconstruct.metric_average` of whole sections.
+    link_distance : float, optional
+        Of the default average: how far, in equivalent radii, a part that
+        overlaps nothing in the next section may be from a part there to
+        continue in it (default :data:`~reconstruct.average.LINK_DISTANCE`;
+        ``docs/correspondence.md``).
     ends : {"interpolate", "shrink"}, optional
         See :meth:`SliceStack.refine`.
     smooth : {None, "taubin", "sinc"}, optional
@@ -100,12 +109,13 @@ def reconstruct(stack, *, scheme="chaikin", levels=3, degree=None, z_step=None, 
     if not isinstance(stack, SliceStack):
         raise InputError(f"reconstruct: expected a SliceStack, got {type(stack).__name__}")
     _check_float32_detail(stack)
+    average = scheme_average(average, link_distance)
     timings = {}
     with Workers.of(jobs) as workers:
         t0 = time.perf_counter()
         refined = refine(stack, scheme, levels, degree=degree, average=average, ends=ends, jobs=workers)
         if z_step is not None:
-            refined = resample(refined, z_step)
+            refined = resample(refined, z_step, average=average)
         timings["refine"] = time.perf_counter() - t0
 
         t0 = time.perf_counter()
@@ -129,16 +139,45 @@ def reconstruct(stack, *, scheme="chaikin", levels=3, degree=None, z_step=None, 
     timings["fidelity"] = time.perf_counter() - t0
     report = ReconstructionReport(
         settings=RunSettings(scheme if degree is None else f"degree {degree}", levels, z_step, ends,
-                             getattr(average, "__name__", str(average)), workers.count),
+                             _average_name(average), workers.count, _link_distance(average)),
         input=StackSummary(len(stack), len(stack.runs()), [float(stack.z[0]), float(stack.z[-1])]),
         refined_sections=len(refined), mesh=mesh_figures(mesh), postprocess=Postprocess(smoothing, decimation),
         input_fidelity=fidelity, timings=timings)
     return Reconstruction(mesh=mesh, stack=refined, report=report)
 
 
-def refine(stack, scheme="chaikin", levels=3, *, degree=None, average=metric_average, ends="interpolate",
-           jobs=None):
-    """Refine a stack by any scheme the pipeline knows, ``"sdf"`` and the row schemes included."""
+def scheme_average(average=None, link_distance=None):
+    """The average a scheme uses: ``average``, or by default
+    :func:`~reconstruct.linked_average` with ``link_distance`` (None:
+    :data:`~reconstruct.average.LINK_DISTANCE`)."""
+    if average is not None:
+        return average
+    if link_distance is None:
+        link_distance = LINK_DISTANCE
+    try:
+        link_distance = float(link_distance)
+    except (TypeError, ValueError):
+        link_distance = math.nan
+    if not link_distance >= 0:
+        raise InputError(f"link_distance must be a non-negative number, got {link_distance!r}")
+    return functools.partial(linked_average, link_distance=link_distance)
+
+
+def _average_name(average):
+    return getattr(getattr(average, "func", average), "__name__", str(average))
+
+
+def _link_distance(average):
+    """The link distance of a linked average (None for other averages)."""
+    if getattr(average, "func", average) is not linked_average:
+        return None
+    return getattr(average, "keywords", {}).get("link_distance", LINK_DISTANCE)
+
+
+def refine(stack, scheme="chaikin", levels=3, *, degree=None, average=None, ends="interpolate", jobs=None):
+    """Refine a stack by any scheme the pipeline knows, ``"sdf"`` and the
+    row schemes included (``average`` as for :func:`reconstruct`)."""
+    average = scheme_average(average)
     if scheme == "sdf" and degree is None:
         from .shape_based import refine_sdf
 
@@ -150,7 +189,7 @@ def refine(stack, scheme="chaikin", levels=3, *, degree=None, average=metric_ave
     return stack.refine(scheme, levels, degree=degree, average=average, ends=ends, jobs=jobs)
 
 
-def resample(stack, z_step):
+def resample(stack, z_step, *, average=linked_average):
     """The stack sampled every ``z_step`` within each run, by ``stack.at``.
 
     Every run keeps its first and last z, so the caps stay where they were.
@@ -168,7 +207,7 @@ def resample(stack, z_step):
         n = max(int(np.ceil((hi - lo) / z_step - Z_STEP_SLACK)), 1) if hi > lo else 0
         for zq in np.linspace(lo, hi, n + 1):
             z_out.append(float(zq))
-            s_out.append(stack.at(zq))
+            s_out.append(stack.at(zq, average=average))
     return SliceStack(z_out, s_out)
 
 

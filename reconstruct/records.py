@@ -136,6 +136,7 @@ class RunSettings(Record):
     ends: str
     average: str
     workers: int
+    link_distance: float = None
 
 
 @dataclass(frozen=True)
@@ -337,6 +338,7 @@ class JobSettings(Record):
     smooth: str = None
     decimate: int = None
     truth: str = None
+    link_distance: float = None
 
 
 @dataclass(frozen=True)

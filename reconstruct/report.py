@@ -63,9 +63,14 @@ def evaluate_reconstruction(input_stack, result, *, scheme, levels, truth=None, 
     import time
 
     from . import evaluate
+    from .average import metric_average
+    from .pipeline import scheme_average
 
+    distance = result.report.settings.link_distance
+    average = metric_average if distance is None else scheme_average(None, distance)
     t0 = time.perf_counter()
-    loo = evaluate.leave_one_out(input_stack, scheme=scheme, levels=levels, max_sections=max_loo) if loo else None
+    loo = evaluate.leave_one_out(input_stack, scheme=scheme, levels=levels, max_sections=max_loo,
+                                 average=average) if loo else None
     figures = None
     if truth is not None:
         spacing = spacing or float(np.min(np.diff(input_stack.z)))
@@ -319,12 +324,9 @@ def html_report(doc, images, title="reconstruct report"):
 
 
 def _comparison_html(rows):
-    def cell(v, empty):
-        return empty if v is None else v
-
-    cells = [[r.scheme, r.seconds, cell(r.loo_max, math.inf), cell(r.loo_mean, math.inf),
-              cell(r.truth_max_interior, ""), cell(r.truth_reference_max, ""), cell(r.mesh_hausdorff_interior, "")]
-             for r in rows]
+    # inf: an empty reconstruction; blank: nothing to compare with
+    cells = [["" if v is None else v for v in (r.scheme, r.seconds, r.loo_max, r.loo_mean, r.truth_max_interior,
+                                               r.truth_reference_max, r.mesh_hausdorff_interior)] for r in rows]
     return ("<h2>Schemes side by side</h2><p class=note>sdf is signed-distance (shape-based) interpolation, the "
             "usual method; spline-rows and holder-rows interpolate every grid row along z from its 1D sections "
             "(Dyn, Levin and Muzaffar); the others are spline subdivision with metric averages.</p>"

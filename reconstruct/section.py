@@ -12,7 +12,7 @@ import shapely
 from scipy import ndimage as ndi
 from skimage import measure
 
-from . import _average2d, _kernels
+from . import _average2d, _kernels, _links
 from ._average2d import Edge
 from ._tolerances import RING_SIMPLIFY
 from .errors import InputError
@@ -355,12 +355,34 @@ def _metric_average(A, B, t):
     return Section._wrap(mask, A.grid, edge)
 
 
+def _linked_average(A, B, t, link_distance):
+    a, b = (A.mask, A._known_edge()), (B.mask, B._known_edge())
+    linked = _linked_pair(a, b, _links.parts_of(A.mask), _links.parts_of(B.mask), t, A.grid.spacing, link_distance)
+    if linked is not None:
+        return Section._wrap(linked, A.grid)
+    mask, edge = _average2d.metric_average(a, b, t, A.grid.spacing)
+    return Section._wrap(mask, A.grid, edge)
+
+
+def _linked_pair(a, b, pa, pb, t, spacing, link_distance):
+    """The average of two ``(mask, edge)`` sets part by part, or None
+    where the plain metric average of the whole sets is the answer
+    (:mod:`reconstruct._links`)."""
+    if a[0] is b[0]:
+        return None
+    found = _links.groups(pa, pb, spacing, link_distance)
+    if not _links.needs_links(pa, pb, found):
+        return None
+    return _links.linked_average(a[0], b[0], pa, pb, found, t, spacing)
+
+
 def _minkowski_average(A, B, t):
     return Section._wrap(_average2d.minkowski_average(A.mask, B.mask, t), A.grid)
 
 
 _kernels.compatible.register(Section, lambda A, B, name: A._check_compatible(B, name))
 _kernels.metric.register(Section, _metric_average)
+_kernels.linked.register(Section, _linked_average)
 _kernels.minkowski.register(Section, _minkowski_average)
 _kernels.hausdorff.register(Section, lambda A, B: _average2d.hausdorff(A.mask, B.mask, A.grid.spacing))
 _kernels.directed.register(Section, lambda A, B: _average2d.directed_hausdorff(A.mask, B.mask, A.grid.spacing))
@@ -373,11 +395,13 @@ _kernels.directed.register(Section, lambda A, B: _average2d.directed_hausdorff(A
 _SPAN = 16
 
 
-def _metric_spline_step(sets, m, workers=None):
+def _metric_spline_step(sets, m, workers=None, link_distance=None):
     """One step of the degree-m spline scheme on Sections by metric
     averages: the linear refinement ``F_0, F_0 ⊕ F_1, F_1, ...`` and then
     m − 1 rounds of averaging consecutive pairs, all with weight 1/2
-    (:mod:`reconstruct.subdivision`); the 2n − m sets that come out.
+    (:mod:`reconstruct.subdivision`); the 2n − m sets that come out. With
+    a ``link_distance`` the averages are linked ones (part by part, see
+    :mod:`reconstruct._links`); with None, plain metric averages.
 
     The step runs as tasks on ``workers`` (a
     :class:`~reconstruct._workers.Workers`), each task every round for one
@@ -414,7 +438,7 @@ def _metric_spline_step(sets, m, workers=None):
     work = n * first.grid.shape[0] * first.grid.shape[1]
     parallel = workers is not None and len(workers.split(len(tasks), work)) > 1
     run = workers.map if parallel else lambda fn, ts, *a: [fn(x, *a) for x in ts]
-    results = run(_metric_spline_span, tasks, m, first.grid.spacing)
+    results = run(_metric_spline_span, tasks, m, first.grid.spacing, link_distance)
     out = []
     for outputs in results:
         made = {}
@@ -428,29 +452,48 @@ def _metric_spline_step(sets, m, workers=None):
     return out
 
 
-def _metric_spline_span(task, m, spacing):
+def _metric_spline_span(task, m, spacing, link_distance):
     """Every round of one spline step for output positions ``[start,
     start + length)`` of the task's input sets (see
     :func:`_metric_spline_step`), as ``(key, (mask, edge) or None)``."""
     items, start, length, ids = task
     values = {("in", i): item for i, item in zip(ids, items)}
     keys = [("in", i) for i in ids]
-    halves = _metric_round(values, keys, ("h",), spacing)
+    parts = {}
+    halves = _metric_round(values, keys, ("h",), spacing, link_distance, parts)
     keys = [k for pair in zip(keys, halves) for k in pair] + keys[-1:]
     keys = keys[start:start + length + m - 1]
     for r in range(1, m):
-        keys = _metric_round(values, keys, ("r", r), spacing)
+        keys = _metric_round(values, keys, ("r", r), spacing, link_distance, parts)
         values = {k: values[k] for k in set(keys)}  # the sets of earlier rounds go
+        parts = {k: parts[k] for k in set(keys) if k in parts}
     return [(k, None if k[0] == "in" else values[k]) for k in keys]
 
 
-def _metric_round(values, keys, tag, spacing):
+def _metric_round(values, keys, tag, spacing, link_distance, parts):
     """Averages of consecutive sets named by ``keys`` (a name repeated is
-    one set, its own average), added to ``values``; their names. Runs of
+    one set, its own average), added to ``values``; their names. A pair
+    whose parts need links is averaged part by part; runs of the other
     consecutive pairs go to the kernel together, which builds every set's
-    boundary model once for both of its pairs."""
+    boundary model once for both of its pairs. ``parts`` caches each
+    set's connected parts by name."""
     out = [k if k == keys[j + 1] else tag + (keys[j], keys[j + 1]) for j, k in enumerate(keys[:-1])]
-    todo = [j for j, k in enumerate(out) if k not in values]
+    todo = []
+    for j, k in enumerate(out):
+        if k in values:
+            continue
+        if link_distance is None:  # the plain metric average
+            todo.append(j)
+            continue
+        for name in keys[j:j + 2]:
+            if name not in parts:
+                parts[name] = _links.parts_of(values[name][0])
+        linked = _linked_pair(values[keys[j]], values[keys[j + 1]], parts[keys[j]], parts[keys[j + 1]], 0.5,
+                              spacing, link_distance)
+        if linked is None:
+            todo.append(j)
+        else:
+            values[k] = (linked, None)
     runs = []
     for j in todo:
         if runs and runs[-1][-1] == j - 1:

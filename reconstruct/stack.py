@@ -7,7 +7,7 @@ import numpy as np
 
 from ._kernels import kind_of as _kind
 from ._workers import Workers
-from .average import hausdorff, metric_average
+from .average import hausdorff, linked_average
 from .errors import InputError
 from .section import Section
 from .subdivision import refine_run, scheme_degree
@@ -110,7 +110,7 @@ class SliceStack:
             out.append((start, len(self._sections)))
         return out
 
-    def refine(self, scheme="chaikin", levels=3, *, degree=None, average=metric_average, ends="interpolate",
+    def refine(self, scheme="chaikin", levels=3, *, degree=None, average=linked_average, ends="interpolate",
                jobs=None):
         """Refine the stack by a spline subdivision scheme of metric averages.
 
@@ -123,8 +123,11 @@ class SliceStack:
         degree : int, optional
             The spline degree m instead of a scheme name.
         average : callable, optional
-            ``average(A, B, t)``: :func:`~reconstruct.metric_average`
-            (default) or e.g. :func:`~reconstruct.minkowski_average`.
+            ``average(A, B, t)``: :func:`~reconstruct.linked_average`
+            (default: the metric average part by part, with the parts of
+            consecutive sections linked), :func:`~reconstruct.metric_average`
+            (the plain metric average of whole sections) or e.g.
+            :func:`~reconstruct.minkowski_average`.
         ends : {"interpolate", "shrink"}, optional
             ``"interpolate"`` (default) keeps the first and last section of
             every run, and the run spans exactly their z; ``"shrink"`` is
@@ -182,9 +185,10 @@ class SliceStack:
         s_out += list(self._sections[previous:])
         return SliceStack(z_out, s_out)
 
-    def at(self, z):
+    def at(self, z, *, average=linked_average):
         """The section at any z in range, by the metric piecewise-linear
-        interpolant between the two neighbouring sets.
+        interpolant between the two neighbouring sets (``average`` as for
+        :meth:`refine`).
 
         ``F(z) = F_i ⊕_λ F_{i+1}`` with ``λ = (z_{i+1} - z) / (z_{i+1} - z_i)``
         (the survey's F^k(t), §6). Between a set and an empty section the
@@ -218,7 +222,7 @@ class SliceStack:
         if _is_empty(a) or _is_empty(b):
             return self.empty_section()
         lam = (self._z[i + 1] - z) / (self._z[i + 1] - self._z[i])
-        return metric_average(a, b, lam)
+        return average(a, b, lam)
 
     def empty_section(self):
         """An empty set of the stack's kind: an empty Section on its grid,

@@ -30,7 +30,7 @@ the step as one batch (Sections: tasks of every round of a span).
 
 import re
 
-from .average import metric_average, spline_step
+from .average import linked_average, spline_step
 from .errors import InputError
 
 __all__ = ["scheme_degree", "refine_run"]
@@ -81,7 +81,7 @@ def _midpoints(z):
     return [0.5 * (za + zb) for za, zb in zip(z, z[1:])]
 
 
-def refine_run(z, sets, m, levels, *, average=metric_average, ends="interpolate", workers=None):
+def refine_run(z, sets, m, levels, *, average=linked_average, ends="interpolate", workers=None):
     """Refine one run of non-empty sets.
 
     Parameters
@@ -95,7 +95,8 @@ def refine_run(z, sets, m, levels, *, average=metric_average, ends="interpolate"
     levels : int
         Number of refinement steps.
     average : callable, optional
-        ``average(A, B, t)``; the metric average by default.
+        ``average(A, B, t)``; the linked metric average by default
+        (:func:`~reconstruct.linked_average`).
     ends : {"interpolate", "shrink"}
         Keep the end sets (default) or run the plain scheme.
     workers : Workers, optional

@@ -1,0 +1,273 @@
+"""Which part of one section continues in the next, and the averages that
+follow it.
+
+The metric average pairs every point of A with its nearest point of B, so
+a part of A with no counterpart in B is dragged towards whatever lies
+nearest. Here the connected parts of the two pixel sets are linked first
+(``docs/correspondence.md`` gives the rule with pictures):
+
+* parts that overlap are linked;
+* a part that overlaps nothing on the other side is linked to the nearest
+  part there that overlaps nothing either (the sections of a thin tilted
+  tube), when the gap between them is at most ``link_distance`` times its
+  own equivalent radius (sqrt(area / pi)); otherwise it ends (or starts)
+  between the two sections;
+* specks, parts below what the grid resolves as a body (``SPECK_PIXELS``),
+  join the group of the nearest part that is not one, so they go where
+  the plain metric average takes them.
+
+The linked parts form groups (the connected components of the links), so
+one to one, merges and splits are all groups. Each group is averaged on its
+own by the metric average, so a part never moves towards another group. A
+one-to-one group whose parts overlap little is averaged after translating
+both onto their weighted position (their centroids'), so that a pure
+translation is reproduced and a thin tilted tube stays round. A part with
+no counterpart closes inside its own footprint: towards its skeleton, which
+it reaches at weight 1/2 (a point for a disc, a line for an elongated
+part), after which it is gone; a part that is its own skeleton is gone at
+weight 1/2.
+
+When the two sets form one group that needs no alignment (the common case:
+one body that continues), the plain metric average of the whole sets runs,
+exactly as without links.
+"""
+
+from typing import NamedTuple
+
+import numpy as np
+from scipy import ndimage as ndi
+
+from . import _average2d
+from ._tolerances import ALIGN_MATCH, ALIGN_OVERLAP, SPECK_PIXELS
+
+_PARTS = ndi.generate_binary_structure(2, 1)
+
+#: The default of every ``link_distance`` option: a part that overlaps
+#: nothing in the next section continues in the nearest part there when
+#: the gap is at most this many times its equivalent radius.
+LINK_DISTANCE = 1.5
+
+
+class Parts(NamedTuple):
+    """The connected parts of a pixel set, labelled on its bounding box."""
+
+    label: np.ndarray  #: (h, w) int32 on the box, 0 outside, k for part k (1-based)
+    box: tuple  #: (row, col) of the box's first pixel in the grid
+    shape: tuple  #: the grid's shape
+    count: int
+    area: np.ndarray  #: (count,) pixels of each part
+    centroid: np.ndarray  #: (count, 2) float, row and column of each part's centroid in the grid
+
+    def mask(self, parts):
+        """The bool mask (on the grid) of the parts numbered ``parts`` (0-based)."""
+        out = np.zeros(self.shape, bool)
+        h, w = self.label.shape
+        out[self.box[0]:self.box[0] + h, self.box[1]:self.box[1] + w] = np.isin(self.label, np.asarray(parts) + 1)
+        return out
+
+
+def parts_of(mask):
+    """The :class:`Parts` of a bool mask."""
+    rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
+    if rows.size == 0:
+        return Parts(np.zeros((0, 0), np.int32), (0, 0), mask.shape, 0, np.zeros(0, np.int64), np.zeros((0, 2)))
+    r0, c0 = int(rows[0]), int(cols[0])
+    label, count = ndi.label(mask[r0:rows[-1] + 1, c0:cols[-1] + 1], structure=_PARTS)
+    flat = label.ravel()
+    area = np.bincount(flat, minlength=count + 1)[1:]
+    ii, jj = np.indices(label.shape)
+    centroid = np.stack([np.bincount(flat, ii.ravel(), count + 1)[1:], np.bincount(flat, jj.ravel(), count + 1)[1:]],
+                        axis=1) / area[:, None] + [r0, c0]
+    return Parts(label.astype(np.int32), (r0, c0), mask.shape, int(count), area, centroid)
+
+
+def _common(pa, pb):
+    """The labels of both sets on the intersection of their boxes (None if it is empty)."""
+    (ra, ca), (rb, cb) = pa.box, pb.box
+    r0, c0 = max(ra, rb), max(ca, cb)
+    r1 = min(ra + pa.label.shape[0], rb + pb.label.shape[0])
+    c1 = min(ca + pa.label.shape[1], cb + pb.label.shape[1])
+    if r1 <= r0 or c1 <= c0:
+        return None
+    return pa.label[r0 - ra:r1 - ra, c0 - ca:c1 - ca], pb.label[r0 - rb:r1 - rb, c0 - cb:c1 - cb]
+
+
+def groups(pa, pb, spacing, link_distance):
+    """The groups of linked parts of two sets: a list of ``(parts of A,
+    parts of B)`` (0-based part numbers; one side may be empty)."""
+    links = _overlap_links(pa, pb)
+    linked_a = {i for i, _ in links}
+    linked_b = {j for _, j in links}
+    if len(linked_a) < pa.count:
+        links |= _near_links(pa, pb, linked_a, linked_b, spacing, link_distance)
+    if len(linked_b) < pb.count:
+        links |= {(i, j) for j, i in _near_links(pb, pa, linked_b, linked_a, spacing, link_distance)}
+    if pa.count == pb.count == 1 and links:
+        return [([0], [0])]
+    # Connected components of the bipartite link graph: A parts 0..na-1, B parts na..na+nb-1.
+    na, nb = pa.count, pb.count
+    parent = list(range(na + nb))
+
+    def root(k):
+        while parent[k] != k:
+            parent[k] = parent[parent[k]]
+            k = parent[k]
+        return k
+
+    for i, j in sorted(links):
+        parent[root(i)] = root(na + j)
+    for k, other in _speck_groups(pa, pb, [root(k) for k in range(na + nb)]):
+        parent[root(k)] = root(other)
+    out = {}
+    for k in range(na + nb):
+        side = out.setdefault(root(k), ([], []))
+        (side[0] if k < na else side[1]).append(k if k < na else k - na)
+    return sorted(out.values(), key=lambda g: (min(g[0], default=na), min(g[1], default=nb)))
+
+
+def _speck_groups(pa, pb, roots):
+    """Groups of specks only (every part under ``SPECK_PIXELS``), each with
+    the part (of either set, not a speck) whose bounding box is nearest to
+    it: specks are below what the grid resolves as a body, and go where
+    the plain metric average takes them. Pairs ``(part, part to join)`` in
+    the numbering of the link graph (A's parts, then B's)."""
+    na = pa.count
+    area = np.concatenate([pa.area, pb.area])
+    centre = np.concatenate([pa.centroid, pb.centroid]) if len(area) else np.zeros((0, 2))
+    big = [k for k in range(len(area)) if area[k] >= SPECK_PIXELS]
+    if not big:
+        return []
+    boxes = {k: _part_box(pa if k < na else pb, k if k < na else k - na) for k in big}
+    small_roots = {r for r in set(roots) if all(area[k] < SPECK_PIXELS for k in range(len(area)) if roots[k] == r)}
+    out = []
+    for r in sorted(small_roots):
+        k = next(k for k in range(len(area)) if roots[k] == r)
+        gaps = [np.hypot(*np.maximum(0.0, np.maximum(boxes[b][0] - centre[k], centre[k] - boxes[b][1]))) for b in big]
+        out.append((k, big[int(np.argmin(gaps))]))
+    return out
+
+
+def _part_box(parts, i):
+    """``(low, high)`` corners (row, column) of part ``i``'s pixels in the grid."""
+    rows, cols = np.nonzero(parts.label == i + 1)
+    return (np.array([rows.min(), cols.min()]) + parts.box, np.array([rows.max(), cols.max()]) + parts.box)
+
+
+def _overlap_links(pa, pb):
+    common = _common(pa, pb)
+    if common is None:
+        return set()
+    la, lb = common
+    both = (la > 0) & (lb > 0)
+    if pa.count == pb.count == 1:
+        return {(0, 0)} if both.any() else set()
+    codes = np.unique(la[both].astype(np.int64) * (pb.count + 1) + lb[both])
+    return {(int(c // (pb.count + 1)) - 1, int(c % (pb.count + 1)) - 1) for c in codes}
+
+
+def _near_links(pa, pb, linked_a, linked_b, spacing, link_distance):
+    """Links of the parts of A that overlap nothing in B to the nearest
+    part of B that overlaps nothing in A either, where the gap is at most
+    ``link_distance`` times the part's equivalent radius."""
+    free = [i for i in range(pa.count) if i not in linked_a and pa.area[i] >= SPECK_PIXELS]
+    lonely = [j + 1 for j in range(pb.count) if j not in linked_b]
+    if not free or not lonely:
+        return set()
+    label_b = np.zeros(pb.shape, np.int32)
+    h, w = pb.label.shape
+    label_b[pb.box[0]:pb.box[0] + h, pb.box[1]:pb.box[1] + w] = pb.label
+    distance, (ri, rj) = ndi.distance_transform_edt(~np.isin(label_b, lonely), sampling=spacing, return_indices=True)
+    out = set()
+    for i in free:
+        k = np.argmin(np.where(pa.mask([i]), distance, np.inf))
+        gap = float(distance.flat[k]) - max(spacing)  # between pixel edges, not centres
+        radius = float(np.sqrt(pa.area[i] * spacing[0] * spacing[1] / np.pi))
+        if gap <= link_distance * radius:
+            out.add((i, int(label_b[ri.flat[k], rj.flat[k]]) - 1))
+    return out
+
+
+def needs_links(pa, pb, found):
+    """Whether the groups ``found`` differ from one group of the whole
+    sets that the plain metric average handles as it is."""
+    if len(found) != 1:
+        return True
+    ga, gb = found[0]
+    return len(ga) == 1 and len(gb) == 1 and _aligned(pa, pb, ga[0], gb[0])
+
+
+def _aligned(pa, pb, i, j):
+    """Whether a one-to-one pair is better averaged after moving both onto
+    their weighted centroid: the parts overlap little in place and are
+    nearly translates (``ALIGN_OVERLAP``, ``ALIGN_MATCH``), as the sections
+    of a thin tilted tube are."""
+    shift = np.rint(pa.centroid[i] - pb.centroid[j]).astype(int)
+    if not shift.any():
+        return False
+    a, b = pa.mask([i]), pb.mask([j])
+    smaller = min(pa.area[i], pb.area[j])
+    if np.count_nonzero(a & b) >= ALIGN_OVERLAP * smaller:
+        return False
+    return np.count_nonzero(a & shifted(b, *shift)) >= ALIGN_MATCH * smaller
+
+
+def linked_average(a, b, pa, pb, found, t, spacing):
+    """The average of two masks group by group (see the module notes).
+
+    Returns a bool mask; weight ``t`` is A's.
+    """
+    out = np.zeros_like(a)
+    for ga, gb in found:
+        part_a = pa.mask(ga) if ga else None
+        part_b = pb.mask(gb) if gb else None
+        if part_b is None:
+            out |= closing(part_a, t, spacing)
+        elif part_a is None:
+            out |= closing(part_b, 1.0 - t, spacing)
+        elif len(ga) == 1 and len(gb) == 1 and _aligned(pa, pb, ga[0], gb[0]):
+            out |= _aligned_average(part_a, part_b, pa.centroid[ga[0]], pb.centroid[gb[0]], t, spacing)
+        else:
+            out |= _average2d.metric_average((part_a, None), (part_b, None), t, spacing)[0]
+    if not out.any():  # only thin parts, each closing: keep them at the midpoint, not a hole in the run
+        out = a if t >= 0.5 else b
+    return out.copy() if out is a or out is b else out
+
+
+def _aligned_average(a, b, ca, cb, t, spacing):
+    """``a`` and ``b`` moved onto their weighted centroid, then averaged there."""
+    c = t * ca + (1.0 - t) * cb
+    sa, sb = np.rint(c - ca).astype(int), np.rint(c - cb).astype(int)
+    moved_a, moved_b = shifted(a, *sa), shifted(b, *sb)
+    if not (moved_a.any() and moved_b.any()):  # moved off the grid: average in place
+        return _average2d.metric_average((a, None), (b, None), t, spacing)[0]
+    # What both parts hold stays, as in every metric average (A ∩ B ⊆ C).
+    return _average2d.metric_average((moved_a, None), (moved_b, None), t, spacing)[0] | (a & b)
+
+
+def shifted(mask, di, dj):
+    """``mask`` moved by whole pixels (what leaves the grid is lost)."""
+    out = np.zeros_like(mask)
+    ny, nx = mask.shape
+    src = mask[max(-di, 0):ny - max(di, 0), max(-dj, 0):nx - max(dj, 0)]
+    out[max(di, 0):max(di, 0) + src.shape[0], max(dj, 0):max(dj, 0) + src.shape[1]] = src
+    return out
+
+
+def closing(part, s, spacing):
+    """A part with no counterpart at weight ``s`` (1: the part itself):
+    averaged with its skeleton, which it reaches at s = 1/2, and gone
+    below; a part that is its own skeleton is gone at s = 1/2."""
+    from skimage.morphology import skeletonize
+
+    if s >= 1.0:
+        return part
+    skeleton = skeletonize(part)
+    thin = np.array_equal(skeleton, part)
+    if s < 0.5 or (thin and s <= 0.5):
+        return np.zeros_like(part)
+    if thin:
+        return part
+    if s == 0.5:
+        return skeleton
+    shrunk = _average2d.metric_average((part, None), (skeleton, None), 2.0 * s - 1.0, spacing)[0]
+    return shrunk & part  # inside its own footprint

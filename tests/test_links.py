@@ -1,0 +1,164 @@
+"""Links between sections: which part continues where, and the averages
+that follow them. Tolerances are in pixels H of the grid."""
+
+import numpy as np
+import pytest
+import shapely
+from _shapes import random_blob_with_holes
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy import ndimage as ndi
+from shapely.geometry import Point
+
+from reconstruct import Grid, Section, SliceStack, _links, hausdorff, linked_average, metric_average, reconstruct
+from reconstruct.analytic import shape
+
+H = 0.01
+GRID = Grid.covering((-2.0, -1.0, 2.0, 1.0), H)
+
+
+def sec(geom, grid=GRID):
+    return Section.from_geometry(geom, grid)
+
+
+def groups_of(A, B, link_distance=1.5):
+    return _links.groups(_links.parts_of(A.mask), _links.parts_of(B.mask), A.grid.spacing, link_distance)
+
+
+# --- the rule ------------------------------------------------------------------------
+
+
+def test_overlap_links_and_a_part_without_counterpart_ends():
+    big = Point(-1, 0).buffer(0.6)
+    A = sec(big.union(Point(1.2, 0).buffer(0.2)))
+    B = sec(big.buffer(-0.05))
+    assert groups_of(A, B) == [([0], [0]), ([1], [])]  # the small disc ends
+
+
+def test_a_near_part_continues_and_a_far_one_ends():
+    A = sec(Point(0, 0).buffer(0.2))
+    near, far = sec(Point(0.55, 0).buffer(0.2)), sec(Point(0.75, 0).buffer(0.2))  # gaps 0.15 and 0.35
+    assert groups_of(A, near) == [([0], [0])]
+    assert groups_of(A, far) == [([0], []), ([], [0])]
+    assert groups_of(A, far, link_distance=2.5) == [([0], [0])]  # the one threshold
+    assert groups_of(A, near, link_distance=0.0) == [([0], []), ([], [0])]
+
+
+def test_merges_and_splits_are_one_group():
+    A = sec(Point(-0.3, 0).buffer(0.25).union(Point(0.3, 0).buffer(0.25)))
+    B = sec(Point(0, 0).buffer(0.5))
+    assert groups_of(A, B) == [([0, 1], [0])]
+    assert groups_of(B, A) == [([0], [0, 1])]
+
+
+def test_specks_follow_their_nearest_part():
+    speck = shapely.box(1.0, 0.5, 1.02, 0.52)  # 4 pixels, far from everything
+    A = sec(Point(0, 0).buffer(0.4).union(speck))
+    B = sec(Point(0, 0).buffer(0.35))
+    assert groups_of(A, B) == [([0, 1], [0])]
+
+
+# --- the averages ----------------------------------------------------------------------
+
+
+def test_one_body_that_continues_is_the_plain_metric_average():
+    A, B = sec(Point(0, 0).buffer(0.6)), sec(Point(0.1, 0).buffer(0.4))
+    for t in (0.25, 0.5, 0.75):
+        assert np.array_equal(linked_average(A, B, t).mask, metric_average(A, B, t).mask)
+
+
+def test_a_part_without_counterpart_closes_in_its_footprint():
+    small = Point(1.2, 0).buffer(0.2)
+    A = sec(Point(-1, 0).buffer(0.6).union(small))
+    B = sec(Point(-1, 0).buffer(0.6))
+    footprint = sec(small).mask
+    right = GRID.shape[1] // 2
+    sizes = []
+    for t in (1.0, 0.875, 0.75, 0.625, 0.5, 0.25):
+        C = linked_average(A, B, t).mask
+        part = C[:, right:]
+        assert not np.any(part & ~footprint[:, right:])  # never moves towards the other body
+        sizes.append(int(np.count_nonzero(part)))
+    assert sizes == sorted(sizes, reverse=True) and sizes[-1] == 0 and 0 < sizes[-2] <= 2  # a seed at 1/2
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.sampled_from([0.25, 0.5, 0.75]))
+def test_what_both_hold_stays(seed, t):
+    rng = np.random.default_rng(seed)
+    A = sec(shapely.affinity.translate(random_blob_with_holes(rng), -0.6, 0))
+    B = sec(shapely.affinity.translate(random_blob_with_holes(rng), rng.uniform(-0.2, 1.0), 0))
+    C = linked_average(A, B, t)
+    assert not np.any(A.mask & B.mask & ~C.mask)
+
+
+@settings(max_examples=15, deadline=None)
+@given(st.floats(0.05, 0.12), st.floats(2.1, 2.9), st.floats(0, 2 * np.pi))
+def test_a_stack_of_translations_is_reproduced(r, apart, angle):
+    """Discs of radius r, each the last moved by ``apart`` radii (they do
+    not overlap; the gap is within the default link distance): every
+    refined section is the moved disc, to a pixel or two."""
+    grid = Grid.covering((-1.5, -1.2, 1.5, 1.2), H)
+    step = apart * r * np.array([np.cos(angle), np.sin(angle)])
+    z = np.arange(4) * 0.1
+    stack = SliceStack(z, [sec(Point(*((k - 1.5) * step)).buffer(r), grid) for k in range(4)])
+    for zk, F in stack.refine("linear", 2):
+        truth = sec(Point(*((zk / 0.1 - 1.5) * step)).buffer(r), grid)
+        assert hausdorff(F, truth) <= 2.3 * H
+
+
+@settings(max_examples=10, deadline=None)
+@given(st.lists(st.tuples(st.floats(-1.6, 1.6), st.floats(-0.7, 0.7), st.floats(0.08, 0.25)), min_size=1, max_size=4),
+       st.lists(st.tuples(st.floats(-1.6, 1.6), st.floats(-0.7, 0.7), st.floats(0.08, 0.25)), min_size=1, max_size=4))
+def test_no_ghost_leaves_its_group(discs_a, discs_b):
+    """Every part of an average lies within the hull of one group of linked
+    parts (or, closing, in its own footprint), and the result does not
+    depend on the order of the parts."""
+    geoms = [shapely.union_all([Point(x, y).buffer(r) for x, y, r in d]) for d in (discs_a, discs_b)]
+    A, B = sec(geoms[0]), sec(geoms[1])
+    pa, pb = _links.parts_of(A.mask), _links.parts_of(B.mask)
+    hulls = []
+    for ga, gb in _links.groups(pa, pb, GRID.spacing, 1.5):
+        both = np.zeros(GRID.shape, bool)
+        if ga:
+            both |= pa.mask(ga)
+        if gb:
+            both |= pb.mask(gb)
+        hull = sec(Section(both, GRID).to_geometry().convex_hull).mask
+        hulls.append(ndi.binary_dilation(hull, iterations=2))
+    for t in (0.25, 0.5, 0.75):
+        C = linked_average(A, B, t)
+        label, n = ndi.label(C.mask)
+        for k in range(1, n + 1):
+            part = label == k
+            assert any(not np.any(part & ~h) for h in hulls), f"a part at t = {t} leaves every group's hull"
+        reordered = [shapely.union_all([Point(x, y).buffer(r) for x, y, r in reversed(d)]) for d in (discs_a, discs_b)]
+        assert np.array_equal(linked_average(sec(reordered[0]), sec(reordered[1]), t).mask, C.mask)
+
+
+# --- in the pipeline ---------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", ["beside", "tube", "branch"])
+def test_new_shapes_are_meshed_as_their_bodies(name):
+    sh = shape(name)
+    stack = sh.stack(0.125, 0.02)
+    bodies = {"beside": 2, "tube": 1, "branch": 1}[name]
+    one = reconstruct(stack, levels=2, jobs=1)
+    assert sum(c.volume > 0 for c in one.report.mesh.per_component) == bodies
+    two = reconstruct(stack, levels=2, jobs=2)
+    assert np.array_equal(one.mesh.faces, two.mesh.faces) and np.array_equal(one.mesh.vertices, two.mesh.vertices)
+
+
+def test_a_thin_tilted_tube_stays_round():
+    """Its sections do not overlap: signed distances break it apart, and the
+    metric average of whole sections pulls each towards the near side of the
+    next (half the radius, 0.02, off); the linked average keeps every
+    refined section the true ellipse to 2 pixels (pixel 0.005)."""
+    sh, pixel = shape("tube"), 0.005
+    stack = sh.stack(0.125, pixel)
+    refined = stack.refine("chaikin", 2)
+    worst = max(hausdorff(F, sec(sh.section(float(z)), stack.grid)) for z, F in refined)
+    assert worst <= 2 * pixel
+    plain = stack.refine("chaikin", 2, average=metric_average)
+    assert max(hausdorff(F, sec(sh.section(float(z)), stack.grid)) for z, F in plain) >= 2 * worst
