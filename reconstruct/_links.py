@@ -135,7 +135,7 @@ def _speck_groups(pa, pb, roots):
     area = np.concatenate([pa.area, pb.area])
     centre = np.concatenate([pa.centroid, pb.centroid]) if len(area) else np.zeros((0, 2))
     big = [k for k in range(len(area)) if area[k] >= SPECK_PIXELS]
-    if not big:
+    if not big or len(big) == len(area):
         return []
     boxes = {k: _part_box(pa if k < na else pb, k if k < na else k - na) for k in big}
     small_roots = {r for r in set(roots) if all(area[k] < SPECK_PIXELS for k in range(len(area)) if roots[k] == r)}
