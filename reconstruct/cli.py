@@ -254,6 +254,9 @@ def main(argv=None):
     try:
         with executor(getattr(args, "jobs", None), getattr(args, "scheduler", None)) as workers:
             return COMMANDS[args.command](args, workers)
+    except BrokenPipeError:  # the reader of our output stopped (| head): nothing to say, and nowhere to say it
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
     except (ReconstructError, OSError) as exc:
         hint = HINTS.get(getattr(exc, "hint", None))
         print(f"reconstruct: error: {_message(exc)}" + (f" ({hint})" if hint else ""), file=sys.stderr)
