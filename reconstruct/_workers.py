@@ -19,6 +19,8 @@ import gc
 import math
 import multiprocessing
 import os
+import signal
+import sys
 
 import numpy as np
 
@@ -73,7 +75,9 @@ class Workers:
     def __enter__(self):
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, kind, value, traceback):
+        if kind is not None and not issubclass(kind, Exception):  # Ctrl-C, SIGTERM: do not wait for tasks
+            self._stop_processes()
         self.close()
 
     def close(self):
@@ -85,6 +89,23 @@ class Workers:
         if self._processes is not None:
             self._processes.shutdown()
             self._processes = None
+
+    def _stop_processes(self):
+        """End the local worker processes now, their tasks unfinished."""
+        pool, self._processes = self._processes, None
+        if pool is None:
+            return
+        stop = getattr(pool, "terminate_workers", None)  # Python 3.14
+        if stop is not None:
+            stop()
+            return
+        # Before 3.14 the executor has no public way to stop its workers.
+        workers = list(getattr(pool, "_processes", {}).values())
+        pool.shutdown(wait=False, cancel_futures=True)
+        for process in workers:
+            process.terminate()
+        for process in workers:
+            process.join(timeout=5)
 
     def split(self, n, work):
         """Cut ``n`` consecutive items into ranges ``(start, stop)``, one per
@@ -119,7 +140,8 @@ class Workers:
             methods = multiprocessing.get_all_start_methods()
             context = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
             self._processes = concurrent.futures.ProcessPoolExecutor(self.count, mp_context=context,
-                                                                     initializer=_start_worker)
+                                                                     initializer=_start_worker,
+                                                                     initargs=(os.getpid(),))
             if context.get_start_method() == "fork":
                 # Fork the workers now, with the garbage collector's view of
                 # the heap frozen: a worker's collections would otherwise
@@ -183,11 +205,32 @@ class _OnBits:
         return _to_bits(self.fn(_from_bits(task, {}), *_from_bits(args, {})), {})
 
 
-def _start_worker():
+def _start_worker(parent):
+    # Ctrl-C reaches the whole process group: the parent handles it (and
+    # stops the workers); a worker forked from a parent that turns SIGTERM
+    # into an exception just ends on it.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    _die_with_parent(parent)
     # One thread per worker: the workers are already one per core.
     from ._manifold import use_one_thread
 
     use_one_thread()
+
+
+def _die_with_parent(parent):
+    """Linux: the kernel ends this worker when its parent (process
+    ``parent``) dies, whatever the parent's death (prctl PR_SET_PDEATHSIG)."""
+    if not sys.platform.startswith("linux"):
+        return
+    try:
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL))  # 1: PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        return
+    if os.getppid() != parent:  # the parent died before the call
+        os._exit(1)
 
 
 def _executor_size(executor):

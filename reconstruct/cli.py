@@ -1,7 +1,9 @@
 """The ``reconstruct`` command line.
 
 Exit codes: 0 success, 1 bad input (a one-line message naming the file and
-the problem, no traceback, nothing written), 2 usage errors. The jobs are
+the problem, no traceback, nothing written), 2 usage errors, 130 Ctrl-C and
+143 SIGTERM (both clean up first: no output, no temporary file, no worker
+left). The jobs are
 in :mod:`reconstruct.jobs`; this module parses, calls them and prints.
 """
 
@@ -9,6 +11,7 @@ import contextlib
 import json
 import os
 import pathlib
+import signal
 import sys
 import time
 import warnings
@@ -252,8 +255,15 @@ def main(argv=None):
         parser.print_help()
         return 2
     try:
-        with executor(getattr(args, "jobs", None), getattr(args, "scheduler", None)) as workers:
+        with _terminate_as_interrupt(), executor(getattr(args, "jobs", None),
+                                                 getattr(args, "scheduler", None)) as workers:
             return COMMANDS[args.command](args, workers)
+    except _Terminated:
+        print("reconstruct: terminated", file=sys.stderr)
+        return 143
+    except KeyboardInterrupt:
+        print("reconstruct: interrupted", file=sys.stderr)
+        return 130
     except BrokenPipeError:  # the reader of our output stopped (| head): nothing to say, and nowhere to say it
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 1
@@ -261,15 +271,33 @@ def main(argv=None):
         hint = HINTS.get(getattr(exc, "hint", None))
         print(f"reconstruct: error: {_message(exc)}" + (f" ({hint})" if hint else ""), file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
-        print("reconstruct: interrupted", file=sys.stderr)
-        return 1
     except Exception as exc:  # a bug: still one line, and nothing half-written
         if os.environ.get("RECONSTRUCT_DEBUG"):
             raise
         print(f"reconstruct: internal error ({type(exc).__name__}): {one_line(exc)} "
               "(set RECONSTRUCT_DEBUG=1 for the traceback)", file=sys.stderr)
         return 1
+
+
+class _Terminated(BaseException):
+    """SIGTERM, raised where the program is, so that it cleans up as for Ctrl-C."""
+
+
+@contextlib.contextmanager
+def _terminate_as_interrupt():
+    """SIGTERM handled like SIGINT while a command runs (main thread only)."""
+    def handler(signum, frame):
+        raise _Terminated
+
+    try:
+        previous = signal.signal(signal.SIGTERM, handler)
+    except ValueError:  # not the main thread: leave the signal as it is
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def _message(exc):

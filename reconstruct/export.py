@@ -2,8 +2,10 @@
 
 import collections
 import concurrent.futures
+import errno
 import os
 import pathlib
+import secrets
 import tempfile
 import warnings
 
@@ -13,7 +15,8 @@ import trimesh
 from ._slabs import signed_volume
 from .errors import InputError
 
-__all__ = ["MESH_FORMATS", "write_mesh", "write_mesh_bytes", "write_bytes", "check_stored_mesh"]
+__all__ = ["MESH_FORMATS", "write_mesh", "write_mesh_bytes", "write_bytes", "write_files", "mesh_check",
+           "check_stored_mesh"]
 
 #: File suffix -> trimesh export type. STL is binary.
 MESH_FORMATS = {".stl": "stl", ".glb": "glb", ".ply": "ply", ".obj": "obj"}
@@ -21,31 +24,144 @@ MESH_FORMATS = {".stl": "stl", ".glb": "glb", ".ply": "ply", ".obj": "obj"}
 
 def write_bytes(path, data, *, overwrite=False, check=None):
     """Write ``data`` (bytes, or an iterable of bytes written in turn) to
-    ``path`` atomically: a temporary file, then a rename.
+    ``path`` atomically: :func:`write_files` with one file.
 
-    A failure part-way never leaves a half-written file, and an existing
-    file is only replaced when ``overwrite`` is true. ``check``, if given,
-    is called with the temporary file's path once it is complete and
-    before the rename; an exception from it leaves nothing behind.
+    Returns
+    -------
+    pathlib.Path
     """
-    path = pathlib.Path(path)
-    if (path.exists() or path.is_symlink()) and not overwrite:  # a dangling link is a name taken too
-        raise InputError(f"{path}: the file exists", hint="overwrite")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".part")
+    return write_files([(path, data, check)], overwrite=overwrite)[0]
+
+
+def write_files(files, *, overwrite=False):
+    """Write several files all or nothing.
+
+    Every file is first written in full to a temporary file in its folder
+    and checked; only then do they take their names, one after another. A
+    failure at any point removes every temporary file and undoes the names
+    already taken (a file that was replaced gets its old content back), so
+    a run leaves all its outputs or none.
+
+    Without ``overwrite`` a name is taken without replacing: by a hard link
+    of the temporary file (or, where the file system has none, by creating
+    the name exclusively first), so a file that another process created
+    there in the meantime is refused, never clobbered.
+
+    Parameters
+    ----------
+    files : sequence of (path, data, check)
+        ``data`` is bytes or an iterable of bytes; ``check`` (or None) is
+        called with the temporary file's path once it is complete, and an
+        exception from it refuses the whole write.
+    overwrite : bool
+        Replace existing files.
+
+    Returns
+    -------
+    list of pathlib.Path
+
+    Raises
+    ------
+    InputError
+        For a name that is taken (without ``overwrite``), with
+        ``hint="overwrite"``.
+    OSError
+        For a failed write, naming the file (for example a full disk).
+    """
+    files = [(pathlib.Path(path), data, check) for path, data, check in files]
+    for path, _, _ in files:
+        if _taken(path) and not overwrite:
+            raise InputError(f"{path}: the file exists", hint="overwrite")
+    staged, published = [], []
     try:
-        with os.fdopen(fd, "wb") as f:
-            for chunk in [data] if isinstance(data, (bytes, bytearray, memoryview)) else data:
-                f.write(chunk)
+        for path, data, check in files:
+            staged.append(_stage(path, data, check))
+        for (path, _, _), tmp in zip(files, staged):
+            published.append((path, _publish(tmp, path, overwrite)))
+        for _, backup in published:
+            if backup is not None:
+                os.unlink(backup)
+    except BaseException:
+        for path, backup in reversed(published):
+            _unpublish(path, backup)
+        raise
+    finally:
+        for tmp in staged:
+            if os.path.lexists(tmp):
+                os.unlink(tmp)
+    return [path for path, _, _ in files]
+
+
+def _taken(path):
+    return path.exists() or path.is_symlink()  # a dangling link is a name taken too
+
+
+def _stage(path, data, check):
+    """``data`` written to a new temporary file beside ``path``, checked;
+    its name (short, whatever the length of ``path``'s)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".reconstruct-", suffix=".part")
+    try:
+        try:
+            with os.fdopen(fd, "wb") as f:
+                for chunk in [data] if isinstance(data, (bytes, bytearray, memoryview)) else data:
+                    f.write(chunk)
+        except OSError as exc:  # a full disk: say which file
+            raise OSError(exc.errno, exc.strerror, str(path)) from None
         if check is not None:
             check(tmp)
         os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes it private; a written file is not
+    except BaseException:
+        os.unlink(tmp)
+        raise
+    return tmp
+
+
+def _publish(tmp, path, overwrite):
+    """Give ``tmp`` the name ``path``; returns the backup of the file it
+    replaced (a hard link to it), or None."""
+    if not overwrite:
+        try:
+            os.link(tmp, path)
+        except FileExistsError:
+            raise InputError(f"{path}: the file exists (it appeared while this run was writing)",
+                             hint="overwrite") from None
+        except OSError:  # no hard links here: take the name exclusively, then move onto it
+            try:
+                os.close(os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600))
+            except FileExistsError:
+                raise InputError(f"{path}: the file exists (it appeared while this run was writing)",
+                                 hint="overwrite") from None
+            os.replace(tmp, path)
+        return None
+    backup = _backup(path) if _taken(path) and not path.is_dir() else None
+    try:
         os.replace(tmp, path)
     except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+        if backup is not None:
+            os.unlink(backup)
         raise
-    return path
+    return backup
+
+
+def _backup(path):
+    """A second name for the file at ``path`` (a hard link), to put it back."""
+    for _ in range(100):
+        name = path.parent / f".reconstruct-{secrets.token_hex(6)}.old"
+        try:
+            os.link(path, name, follow_symlinks=False)
+            return name
+        except FileExistsError:
+            continue
+    raise OSError(errno.EEXIST, "no free name for a backup", str(path))
+
+
+def _unpublish(path, backup):
+    """Undo :func:`_publish`: the old file back, or the name removed."""
+    if backup is not None:
+        os.replace(backup, path)
+    elif os.path.lexists(path):
+        os.unlink(path)
 
 
 def _umask():
@@ -171,9 +287,14 @@ def write_mesh_bytes(path, data, *, overwrite=False):
     """:func:`write_bytes` for an encoded mesh (:func:`mesh_bytes`): the
     file is read back as stored (:func:`check_stored_mesh`) before it takes
     its name, and refused unless it is closed."""
+    return write_bytes(path, data, overwrite=overwrite, check=mesh_check(path))
+
+
+def mesh_check(path):
+    """The ``check`` of :func:`write_files` for a mesh file to be called
+    ``path``: :func:`check_stored_mesh` on the written temporary file."""
     path = pathlib.Path(path)
-    return write_bytes(path, data, overwrite=overwrite,
-                       check=lambda tmp: check_stored_mesh(tmp, path.suffix, name=path))
+    return lambda tmp: check_stored_mesh(tmp, path.suffix, name=path)
 
 
 def check_stored_mesh(path, suffix, *, name=None):

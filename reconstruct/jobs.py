@@ -9,6 +9,7 @@ prints. Errors name the file and the structure, and carry a ``hint``
 import contextlib
 import json
 import math
+import os
 import pathlib
 import re
 from dataclasses import dataclass, replace
@@ -19,7 +20,7 @@ from .records import ComparisonRow, InputDescription, ReportDocument
 
 __all__ = ["BYTES_PER_VOXEL", "memory_need", "read_within", "reconstruct_all", "output_path", "plan_meshes",
            "plan_sections", "check_outputs", "write_outputs", "evaluated_report", "report_paths", "plan_mesh_job",
-           "executor", "sample_document", "sample_input"]
+           "executor", "sample_document", "sample_input", "resampled_count"]
 
 #: Peak bytes per voxel of the meshed volume (refined sections x pixels),
 #: measured by benchmarks/bench_mesh.py, with room to spare.
@@ -107,7 +108,33 @@ def read_within(path, *, max_memory, levels=3, z_step=None, **options):
     if inp.pixel_size is None:  # masks: their pixels are given
         for name, stack in inp.stacks.items():
             check_grid(stack.grid, len(stack), name if len(inp.stacks) > 1 else None)
+    if z_step is not None:
+        for name, stack in inp.stacks.items():
+            _check_resampling(path, name if len(inp.stacks) > 1 else None, stack, z_step, levels, max_memory)
     return inp
+
+
+def resampled_count(stack, z_step):
+    """How many sections resampling ``stack`` every ``z_step`` gives
+    (:func:`reconstruct.pipeline.resample`: every run from its first to its
+    last z, an empty section between runs)."""
+    runs = stack.runs()
+    spans = [float(stack.z[b - 1] - stack.z[a]) for a, b in runs]
+    return sum(math.ceil(span / z_step) + 1 if span > 0 else 1 for span in spans) + len(runs) - 1
+
+
+def _check_resampling(path, name, stack, z_step, levels, max_memory):
+    """Refuse a z step whose resampled stack, on top of the refinement, needs more than ``max_memory``."""
+    g = stack.grid
+    layer = BYTES_PER_VOXEL * (g.shape[0] + 2) * (g.shape[1] + 2)
+    count = max(resampled_count(stack, z_step), memory_need(g, len(stack), levels=levels)[1]) + 2
+    if count * layer > max_memory:
+        extent = float(stack.z[-1] - stack.z[0])
+        fit = extent / max(max_memory / layer - 2 - len(stack.runs()), 1)
+        raise InputError(
+            f"{path}: {name + ': ' if name else ''}z step {z_step:g} gives about {count} sections of "
+            f"{g.shape[0]} x {g.shape[1]} pixels, about {_human(count * layer)}, over the memory limit of "
+            f"{_human(max_memory)}; a z step of {fit * 1.05:.3g} would fit", hint="max_memory")
 
 
 def _human(nbytes):
@@ -232,6 +259,7 @@ def check_outputs(paths, inputs, *, overwrite=False):
     inputs = [pathlib.Path(i).resolve() for i in inputs]
     for p in paths:
         p = pathlib.Path(p)
+        _check_name_length(p)
         real = p.resolve()
         _check_apart(p, real, inputs)
         if real in seen:
@@ -241,6 +269,19 @@ def check_outputs(paths, inputs, *, overwrite=False):
             raise InputError(f"{p}: is a folder, not a file")
         if (p.exists() or p.is_symlink()) and not overwrite:  # a dangling link is a name taken too
             raise InputError(f"{p}: the file exists", hint="overwrite")
+
+
+def _check_name_length(p):
+    """Refuse, before any work, a file name longer than its file system allows."""
+    folder = p.parent.resolve()
+    while not folder.exists():
+        folder = folder.parent
+    try:
+        limit = os.pathconf(folder, "PC_NAME_MAX")
+    except (OSError, ValueError, AttributeError):
+        return
+    if len(os.fsencode(p.name)) > limit:
+        raise InputError(f"{p}: the file name is longer than the {limit} bytes its file system allows")
 
 
 def _check_apart(p, real, inputs):
@@ -253,14 +294,15 @@ def _check_apart(p, real, inputs):
 
 
 def write_outputs(planned, inputs, *, overwrite=False):
-    """Write planned files (each atomically); a mesh file is read back as
-    stored and must be closed before it takes its name."""
-    from .export import write_bytes, write_mesh_bytes
+    """Write planned files all or nothing (:func:`reconstruct.export.write_files`);
+    a mesh file is read back as stored and must be closed before any file
+    takes its name."""
+    from .export import mesh_check, write_files
 
     check_outputs(planned, inputs, overwrite=overwrite)
-    for path, item in planned.items():
-        item = item if isinstance(item, Output) else Output(item)
-        (write_mesh_bytes if item.mesh else write_bytes)(path, item.data, overwrite=overwrite)
+    items = [(path, item if isinstance(item, Output) else Output(item)) for path, item in planned.items()]
+    write_files([(path, item.data, mesh_check(path) if item.mesh else None) for path, item in items],
+                overwrite=overwrite)
 
 
 def evaluated_report(inp, results, *, settings, stacks=None, truth=None, comparison=False, stage=None):

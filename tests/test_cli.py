@@ -520,3 +520,69 @@ def test_a_folder_or_a_dangling_link_at_the_output_is_refused(tmp_path, capsys):
     check_refused(["mesh", SAMPLES / "shell.json", "-o", link, "--levels", "1"],
                   r"link.stl: the file exists \(use --force to overwrite it\)", tmp_path / "nowhere.stl", capsys)
     assert link.is_symlink() and not (tmp_path / "nowhere.stl").exists()
+
+
+# --- signals: clean up, stop the workers, say one line -------------------------------------
+
+
+def _signalled(tmp_path, sig, *, group, delay=4.0):
+    """A mesh job with two workers, signalled after ``delay`` seconds: its
+    exit code, its stderr, whether any process of its group is left, and the
+    files left in its output folder."""
+    import os
+    import time
+
+    out = tmp_path / "out"
+    out.mkdir()
+    job = subprocess.Popen([sys.executable, "-m", "reconstruct", "mesh", str(SAMPLES / "shell.json"), "--pixel-size",
+                            "0.0025", "-o", str(out / "s.stl"), "--report", str(out / "r.json"), "--quiet",
+                            "--jobs", "2"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                           start_new_session=True, cwd=ROOT)
+    time.sleep(delay)
+    (os.killpg if group else os.kill)(job.pid, sig)
+    _, err = job.communicate(timeout=120)
+    left = True
+    for _ in range(50):
+        try:
+            os.killpg(job.pid, 0)
+        except ProcessLookupError:
+            left = False
+            break
+        if all(_zombie(pid) for pid in _group(job.pid)):
+            left = False
+            break
+        time.sleep(0.1)
+    return job.returncode, err, left, sorted(p.name for p in out.iterdir())
+
+
+def _group(pgid):
+    import os
+
+    pids = []
+    for d in pathlib.Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                if os.getpgid(int(d.name)) == pgid:
+                    pids.append(int(d.name))
+            except ProcessLookupError:
+                pass
+    return pids
+
+
+def _zombie(pid):
+    try:
+        return (pathlib.Path("/proc") / str(pid) / "stat").read_text().split(")")[-1].split()[0] == "Z"
+    except OSError:
+        return True
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="process groups and /proc as on Linux")
+@pytest.mark.parametrize("signame, code, word, group", [("SIGTERM", 143, "terminated", False),
+                                                        ("SIGINT", 130, "interrupted", True)])
+def test_a_signal_cleans_up_and_stops_the_workers(tmp_path, signame, code, word, group):
+    import signal
+
+    rc, err, left, files = _signalled(tmp_path, getattr(signal, signame), group=group)
+    assert rc == code and err.strip() == f"reconstruct: {word}", err  # one line, no worker's traceback
+    assert not left and files == []

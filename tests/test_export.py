@@ -144,3 +144,65 @@ def test_stored_check_follows_the_brute_force_reference(mesh, tmp_path):
         except InputError:
             ok = False
         assert ok == closed
+
+
+# --- all or nothing, and no name taken twice ---------------------------------------------
+
+
+def _leftovers(folder):
+    return sorted(p.name for p in folder.iterdir() if p.name.startswith(".reconstruct-"))
+
+
+def test_a_name_taken_while_writing_is_refused_not_clobbered(tmp_path):
+    """Without overwrite the name is taken by a hard link: a file another
+    process creates there during the write stays as it is."""
+    from reconstruct.export import write_files
+
+    out = tmp_path / "m.json"
+
+    def meanwhile(tmp):
+        out.write_bytes(b"someone else's")
+
+    with pytest.raises(InputError, match="appeared while this run was writing"):
+        write_files([(out, b"ours", meanwhile)])
+    assert out.read_bytes() == b"someone else's" and _leftovers(tmp_path) == []
+
+
+def test_outputs_are_written_all_or_none(tmp_path):
+    from reconstruct.export import write_files
+
+    old = tmp_path / "b.json"
+    old.write_bytes(b"old")
+    files = [(tmp_path / "a.json", b"a", None), (old, b"new", None), (tmp_path / "c.json", b"c", None)]
+
+    def refuse(tmp):
+        raise InputError("refused")
+
+    with pytest.raises(InputError, match="refused"):  # the last file fails its check
+        write_files(files[:2] + [(tmp_path / "c.json", b"c", refuse)], overwrite=True)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["b.json"] and old.read_bytes() == b"old"
+    (tmp_path / "c.json").mkdir()  # the last name cannot be taken: the first two are undone
+    with pytest.raises(OSError):
+        write_files(files, overwrite=True)
+    assert not (tmp_path / "a.json").exists() and old.read_bytes() == b"old" and _leftovers(tmp_path) == []
+    (tmp_path / "c.json").rmdir()
+    assert write_files(files, overwrite=True) and old.read_bytes() == b"new" and _leftovers(tmp_path) == []
+
+
+def test_a_full_disk_names_the_file(tmp_path):
+    import errno
+
+    def chunks():
+        yield b"x" * 10
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    out = tmp_path / "big.stl"
+    with pytest.raises(OSError) as exc:
+        write_bytes(out, chunks())
+    assert exc.value.filename == str(out) and exc.value.errno == errno.ENOSPC
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_the_longest_legal_name_is_written(tmp_path):
+    out = tmp_path / ("n" * 250 + ".stl")  # the temporary file's name is short whatever this one's length
+    assert write_bytes(out, b"data").read_bytes() == b"data" and _leftovers(tmp_path) == []

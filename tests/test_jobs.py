@@ -75,3 +75,19 @@ def test_the_report_document_is_typed_and_its_json_strict(tmp_path):
     assert list(parsed["structures"]) == ["chaikin", "sdf"] and b"Schemes side by side" in html_bytes
     assert report_paths(tmp_path / "r.json")[1] == tmp_path / "r.html"
     assert np.isfinite(parsed["structures"]["chaikin"]["truth"]["sections"]["max"])
+
+
+def test_a_name_too_long_is_refused_before_any_work(tmp_path):
+    with pytest.raises(InputError, match="longer than the 255 bytes"):
+        check_outputs([tmp_path / ("n" * 300 + ".stl")], [])
+
+
+def test_the_memory_guard_counts_a_z_step(tmp_path):
+    """A tiny --z-step multiplies the sections: refused before any work, with a step that fits."""
+    from reconstruct.jobs import resampled_count
+
+    inp = read_within(SAMPLES / "shell.json", max_memory=5e8, levels=1, pixel_size=0.02, z_step=0.01)
+    assert resampled_count(inp.stacks["shell"], 0.01) == 101
+    with pytest.raises(InputError, match=r"z step 2e-05 gives about 50003 sections .* a z step of") as exc:
+        read_within(SAMPLES / "shell.json", max_memory=5e8, levels=1, pixel_size=0.02, z_step=2e-5)
+    assert exc.value.hint == "max_memory"
