@@ -50,6 +50,16 @@ def _non_negative(text):
     return value
 
 
+def _list_of(parse, what):
+    """A comma-separated list, none of its items empty, each parsed by ``parse``."""
+    def parse_list(text):
+        items = [v.strip() for v in str(text).split(",")]
+        if not all(items):
+            raise argparse.ArgumentTypeError(f"expected comma-separated {what}, got {text!r}")
+        return [parse(v) for v in items]
+    return parse_list
+
+
 def _levels(text):
     try:
         value = int(text)
@@ -69,8 +79,9 @@ def _suffix(*allowed, what="file"):
     return parse
 
 
-SCHEMES_HELP = ("linear, chaikin, bspline<m> (e.g. bspline3; metric-average subdivision), sdf (signed-distance "
-                "blend, the usual baseline), spline-rows or holder-rows (1D interpolation row by row)")
+SCHEMES_HELP = ("linear, chaikin, bspline<m> (m from 1 to 9, e.g. bspline3; metric-average subdivision), "
+                "sdf (signed-distance blend, the usual baseline), spline-rows or holder-rows (1D interpolation row by "
+                "row)")
 INPUT_HELP = "slice JSON, GeoJSON, a mask folder, a multi-page TIFF, .npy/.npz, or a DICOM RTSTRUCT"
 SHAPES = "shell, ball, torus, twoballs, beside, tube or branch"
 
@@ -142,7 +153,7 @@ def _job_options(p, *, scheme):
     if scheme:
         p.add_argument("--scheme", default="chaikin", help=f"{SCHEMES_HELP} (default chaikin)")
     else:
-        p.add_argument("--schemes", default="chaikin,linear,sdf",
+        p.add_argument("--schemes", default="chaikin,linear,sdf", type=_list_of(str, "scheme names"),
                        help=f"comma-separated schemes, each one of: {SCHEMES_HELP} (default chaikin,linear,sdf)")
     p.add_argument("--levels", type=_levels, default=3,
                    help="refinement levels: each doubles the sections between two inputs (0 to 8, default 3)")
@@ -203,7 +214,8 @@ def build_parser():
 
     conv = cmd["convergence"]
     conv.add_argument("name", help=SHAPES)
-    conv.add_argument("--spacings", default="0.5,0.25,0.125", help="comma-separated slice spacings")
+    conv.add_argument("--spacings", default="0.5,0.25,0.125", type=_list_of(_positive(float), "slice spacings"),
+                      help="comma-separated slice spacings")
     conv.add_argument("--scheme", default="chaikin", help=f"{SCHEMES_HELP} (default chaikin)")
     conv.add_argument("--levels", type=_levels, default=3,
                       help="refinement levels: each doubles the sections between two inputs (0 to 8, default 3)")

@@ -23,6 +23,9 @@ __all__ = ["Shell", "Ball", "FlatTorus", "TwoBalls", "BallBeside", "TiltedTube",
 
 _QUAD = 256  # circle segments per quarter: far below a pixel of any grid here
 
+#: The most sections a shape is sampled at (``z_samples``).
+MAX_SECTIONS = 10_000
+
 
 def _disk(r):
     return Point(0.0, 0.0).buffer(r, quad_segs=_QUAD) if r > 0 else shapely.Polygon()
@@ -63,6 +66,11 @@ class _Shape:
     def z_samples(self, spacing):
         """The z every ``spacing`` over the whole range, both ends included."""
         lo, hi = self.z_range
+        if not (isinstance(spacing, (int, float)) and math.isfinite(spacing) and spacing > 0):
+            raise InputError(f"{self.name}: the spacing must be a positive number, got {spacing!r}")
+        if (hi - lo) / spacing > MAX_SECTIONS:
+            raise InputError(f"{self.name}: spacing {spacing!r} gives more than {MAX_SECTIONS} sections over "
+                             f"[{lo}, {hi}]; use a spacing of {(hi - lo) / MAX_SECTIONS:g} or more")
         n = int(round((hi - lo) / spacing))
         if n < 1 or not math.isclose(lo + n * spacing, hi, rel_tol=0, abs_tol=1e-9 * (hi - lo)):
             raise InputError(f"{self.name}: spacing {spacing!r} does not divide the range [{lo}, {hi}] "

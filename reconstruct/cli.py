@@ -65,6 +65,7 @@ def _pixel_sizes(inp):
 
 def _cmd_mesh(args, workers, also=()):
     from .jobs import check_outputs, plan_mesh_job, reconstruct_all, report_paths, write_outputs
+    from .pipeline import check_scheme
     from .records import JobSettings
 
     progress = _Progress(args.quiet)
@@ -74,6 +75,7 @@ def _cmd_mesh(args, workers, also=()):
     # Refuse existing outputs before any work (and again before writing).
     reports = report_paths(args.report) if args.report else []
     check_outputs([p for p in (args.output, *reports, args.sections_out) if p], [args.input], overwrite=args.force)
+    check_scheme(args.scheme)
     inp = _read(args, progress)
     results, _ = reconstruct_all(inp, schemes=[args.scheme], stage=progress.stage, levels=args.levels,
                                  z_step=args.z_step, smooth=args.smooth, decimate=args.decimate,
@@ -188,9 +190,10 @@ def _cmd_convergence(args, workers):
     from .report import convergence_png
 
     sh = shape(args.name)
-    spacings = [float(v) for v in args.spacings.split(",")]
+    spacings = args.spacings
     check_outputs([args.output], [], overwrite=args.force)
-    with _Progress(args.quiet).stage(f"convergence of {args.scheme} on {sh.name} at spacings {args.spacings}"):
+    with _Progress(args.quiet).stage(f"convergence of {args.scheme} on {sh.name} at spacings "
+                                     + ", ".join(f"{h:g}" for h in spacings)):
         study = convergence(sh, spacings, scheme=args.scheme, levels=args.levels, pixel_size=args.pixel_size)
     lo, hi = sh.interior(spacings[-1])
     print(f"{sh.name}, {args.scheme}, {args.levels} levels, pixel {args.pixel_size:g}: "
@@ -210,12 +213,15 @@ def _number(v, none, spec=".4g"):
 
 def _cmd_compare(args, workers):
     from .jobs import check_outputs, evaluated_report, reconstruct_all, report_paths, write_outputs
+    from .pipeline import check_scheme
     from .records import JobSettings
 
     progress = _Progress(args.quiet)
-    schemes = [s.strip() for s in args.schemes.split(",") if s.strip()]
+    schemes = args.schemes
     paths = report_paths(args.report)
     check_outputs(paths, [args.input], overwrite=args.force)
+    for scheme in schemes:
+        check_scheme(scheme)
     inp = _read(args, progress)
     results, stacks = reconstruct_all(inp, schemes=schemes, stage=progress.stage, levels=args.levels,
                                       link_distance=args.link_distance, jobs=workers)

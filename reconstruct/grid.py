@@ -10,6 +10,10 @@ from .errors import InputError
 
 __all__ = ["Grid"]
 
+#: The most pixels a grid may have (a terabyte of booleans): a grid past
+#: this comes from a pixel size or coordinates far off, not from data.
+MAX_PIXELS = 2**40
+
 
 @dataclass(frozen=True)
 class Grid:
@@ -49,6 +53,9 @@ class Grid:
         origin = _pair(self.origin, "origin")
         if not all(s > 0 for s in spacing):
             raise InputError(f"Grid: spacing must be positive, got {self.spacing!r}")
+        if shape[0] * shape[1] > MAX_PIXELS:
+            raise InputError(f"Grid: {shape[0]:.3g} x {shape[1]:.3g} pixels are more than any memory holds "
+                             f"({MAX_PIXELS:.3g} at most); use a coarser pixel size")
         object.__setattr__(self, "shape", (int(shape[0]), int(shape[1])))
         object.__setattr__(self, "spacing", spacing)
         object.__setattr__(self, "origin", origin)

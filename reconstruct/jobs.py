@@ -92,7 +92,7 @@ def read_within(path, *, max_memory, levels=3, z_step=None, **options):
         need, refined = memory_need(grid, n_sections, levels=levels, z_step=z_step)
         if need > max_memory:
             px = max(grid.spacing)
-            fit = px * math.sqrt(need / max_memory) * 1.05
+            fit = px * math.exp(0.5 * (math.log(need) - math.log(max_memory))) * 1.05  # need may be a huge int
             raise InputError(
                 f"{path}: {name + ': ' if name else ''}the grid ({grid.shape[0]} x {grid.shape[1]} pixels "
                 f"of {px:g}, about {refined} refined sections) needs about {_human(need)}, over the memory limit "
@@ -138,6 +138,8 @@ def _check_resampling(path, name, stack, z_step, levels, max_memory):
 
 
 def _human(nbytes):
+    if nbytes >= 2**70:
+        return "more than 1 ZiB"
     for unit, size in (("TiB", 2**40), ("GiB", 2**30), ("MiB", 2**20), ("KiB", 2**10)):
         if nbytes >= size:
             return f"{nbytes / size:.1f} {unit}"
@@ -166,8 +168,10 @@ def reconstruct_all(inp, *, schemes=("chaikin",), stage=None, **settings):
     stacks : dict of str -> SliceStack
         The input stack of each result.
     """
-    from .pipeline import reconstruct
+    from .pipeline import check_scheme, reconstruct
 
+    for scheme in schemes:
+        check_scheme(scheme)
     stage = stage or (lambda text: contextlib.nullcontext())
     results, stacks = {}, {}
     for name, stack in inp.stacks.items():
@@ -429,8 +433,15 @@ def _truth_of(inp, name):
     from .analytic import shape
 
     known = inp.metadata.get("truth") or {}
+    if not isinstance(known, dict):
+        raise InputError(f"{inp.source}: metadata 'truth' must be an object such as {{\"shape\": \"shell\"}}")
     name = name or known.get("shape")
-    return (shape(name) if name else None), known.get("spacing")
+    if not name:
+        return None, None
+    try:
+        return shape(name), known.get("spacing")
+    except InputError as exc:
+        raise InputError(f"{inp.source}: metadata 'truth': {exc}") from None
 
 
 def sample_input(folder):

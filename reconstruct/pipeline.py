@@ -24,6 +24,7 @@ from .records import (
 )
 from .rows import ROW_SCHEMES
 from .stack import SliceStack
+from .subdivision import scheme_degree
 
 __all__ = ["Reconstruction", "reconstruct"]
 
@@ -144,6 +145,12 @@ def reconstruct(stack, *, scheme="chaikin", levels=3, degree=None, z_step=None, 
         refined_sections=len(refined), mesh=mesh_figures(mesh), postprocess=Postprocess(smoothing, decimation),
         input_fidelity=fidelity, timings=timings)
     return Reconstruction(mesh=mesh, stack=refined, report=report)
+
+
+def check_scheme(scheme):
+    """Refuse an unknown scheme name (or a degree out of range) before any work."""
+    if scheme != "sdf" and scheme not in ROW_SCHEMES:
+        scheme_degree(scheme)
 
 
 def scheme_average(average=None, link_distance=None):

@@ -124,6 +124,15 @@ def read_input(path, *, pixel_size=None, grid=None, z_spacing=None, pixel_spacin
     -------
     Input
     """
+    try:
+        return _read_any(path, pixel_size, grid, z_spacing, pixel_spacing, label, roi, repair, check_grid, fits)
+    except InputError as exc:
+        if str(exc).startswith(str(path)):
+            raise
+        raise InputError(f"{path}: {exc}", hint=exc.hint) from None  # every message names the file
+
+
+def _read_any(path, pixel_size, grid, z_spacing, pixel_spacing, label, roi, repair, check_grid, fits):
     p = pathlib.Path(path)
     if not p.exists():
         raise InputError(f"{path}: no such file or folder")
@@ -184,11 +193,16 @@ def _feature(feat, where, repair, notes):
     """``(z, [polygon, ...])`` of one GeoJSON feature."""
     if not isinstance(feat, dict):
         raise InputError(f"{where}: not a GeoJSON feature")
-    z = (feat.get("properties") or {}).get("z")
+    properties = feat.get("properties") or {}
+    if not isinstance(properties, dict):
+        raise InputError(f"{where}: 'properties' must be an object")
+    z = properties.get("z")
     if not finite_number(z):
         raise InputError(f"{where}: needs a numeric, finite 'z' property, got {json.dumps(z)}")
     where = f"{where} (z = {float(z)!r})"
     geom = feat.get("geometry") or {}
+    if not isinstance(geom, dict):
+        raise InputError(f"{where}: 'geometry' must be an object")
     kind, coords = geom.get("type"), geom.get("coordinates")
     if kind not in ("Polygon", "MultiPolygon"):
         raise InputError(f"{where}: geometry must be a Polygon or MultiPolygon, got {kind!r}")
@@ -388,7 +402,11 @@ def _rasterised(source, name, items, *, many, named, pixel_size, grid, check_gri
         where = f"{name}: " if many else ""
         raise InputError(f"{source}: {where}every section is empty; there is nothing to reconstruct")
     if grid is None:
-        g = _polygon_grid(source, name, shapely.union_all(geoms).bounds, len(items), pixel_size, fits, units, notes)
+        try:
+            g = _polygon_grid(source, name, shapely.union_all(geoms).bounds, len(items), pixel_size, fits, units,
+                              notes)
+        except InputError as exc:
+            raise InputError(f"{source}: {name + ': ' if many else ''}{exc}", hint=exc.hint) from None
     else:
         g = grid
     if check_grid is not None:
@@ -536,8 +554,10 @@ def _manifest_entries(doc, files, path):
         raise InputError(f"{path}: needs 'files' ([{{'file': name, 'z': z}}, ...]) or 'z'")
     by_name = {f.name: f for f in files}
     order, zs = [], []
+    if not entries:
+        raise InputError(f"{path}: the manifest lists no images")
     for i, e in enumerate(entries):
-        if not isinstance(e, dict) or e.get("file") not in by_name:
+        if not isinstance(e, dict) or not isinstance(e.get("file"), str) or e["file"] not in by_name:
             raise InputError(f"{path}: entry {i} names no image of the folder")
         if not finite_number(e.get("z")):
             raise InputError(f"{path}: entry {i} ({e.get('file')}): z must be a finite number")
@@ -588,19 +608,33 @@ def _read_array(p, source, z_spacing, pixel_spacing, label):
     if vol.ndim != 3:
         raise InputError(f"{source}: expected a (Z, Y, X) array, got shape {vol.shape}")
     if "z" in meta:
-        z = np.asarray(meta["z"], dtype=np.float64)
+        try:
+            z = np.asarray(meta["z"], dtype=np.float64)
+        except (TypeError, ValueError):
+            raise InputError(f"{source}: 'z' must hold numbers, got {meta['z'].dtype}") from None
         if z.shape != (vol.shape[0],):
             raise InputError(f"{source}: 'z' has {z.size} values for {vol.shape[0]} sections")
         check_z(z.tolist(), source)
-        spacing = tuple(np.broadcast_to(np.asarray(meta.get("spacing", pixel_spacing), dtype=np.float64), (2,)))
-        origin = tuple(np.asarray(meta.get("origin", (0.0, 0.0)), dtype=np.float64))
+        spacing = _array_numbers(meta.get("spacing", pixel_spacing), 2, "spacing", source)
+        origin = _array_numbers(meta.get("origin", (0.0, 0.0)), 2, "origin", source)
         units = str(meta.get("units", ""))
     elif "spacing" in meta and np.asarray(meta["spacing"]).size == 3:
-        dz, dy, dx = (float(v) for v in np.asarray(meta["spacing"]))
+        dz, dy, dx = _array_numbers(meta["spacing"], 3, "spacing", source)
         z, spacing, origin, units = np.arange(vol.shape[0]) * dz, (dy, dx), (0.0, 0.0), ""
     else:
         z, spacing, origin, units = _spacing_options(source, z_spacing, pixel_spacing, vol.shape[0])
     return _mask_input(vol, source, "array", z, spacing, origin, units, label, [])
+
+
+def _array_numbers(value, n, key, source):
+    """``n`` finite floats from an archive's array ``key`` (one number is used for all)."""
+    try:
+        values = np.broadcast_to(np.asarray(value, dtype=np.float64).reshape(-1), (n,))
+    except (TypeError, ValueError):
+        raise InputError(f"{source}: '{key}' must be {n} numbers") from None
+    if not np.isfinite(values).all():
+        raise InputError(f"{source}: '{key}' must be finite")
+    return tuple(float(v) for v in values)
 
 
 def _archive(loaded, source):
@@ -612,7 +646,14 @@ def _archive(loaded, source):
         data_key = next((k for k in keys if loaded[k].ndim == 3), None)
     if data_key is None:
         raise InputError(f"{source}: no (Z, Y, X) array in the archive (keys: {', '.join(keys)})")
-    return loaded[data_key], {k: loaded[k] for k in keys if k != data_key}
+    arrays = {}
+    for k in keys:
+        try:
+            arrays[k] = loaded[k]
+        except ValueError:  # an object array: it would need unpickling, which is never done
+            raise InputError(f"{source}: '{k}' holds Python objects, not numbers "
+                             "(only plain arrays are read)") from None
+    return arrays.pop(data_key), arrays
 
 
 def summary(inp):

@@ -18,6 +18,7 @@ from shapely.geometry import Polygon
 from .errors import InputError
 from .interpolation import METHODS, interpolate_sections
 from .intervals import IntervalSet
+from .slicejson import load_json
 
 __all__ = ["read_sections_json", "shape_json", "shape_polygons", "shape_document", "draw_shape", "render_file"]
 
@@ -39,9 +40,10 @@ def read_sections_json(path):
     """
     try:
         with open(path, encoding="utf-8") as f:
-            doc = json.load(f)
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{path}: not JSON ({exc})") from None
+            text = f.read()
+    except UnicodeDecodeError as exc:
+        raise InputError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+    doc = load_json(text, path)
     if not isinstance(doc, dict) or "x" not in doc or "sections" not in doc:
         raise InputError(f"{path}: expected an object with \"x\" and \"sections\"")
     try:

@@ -28,7 +28,7 @@ __all__ = ["parse_slice_json", "stack_to_slice_json", "geometries_to_slice_json"
 def _ring(points, where):
     try:
         arr = np.array(points, dtype=np.float64)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise InputError(f"{where}: coordinates must be [x, y] number pairs") from None
     if arr.ndim != 2 or arr.shape[1] < 2 or arr.shape[0] == 0:
         raise InputError(f"{where}: coordinates must be a list of [x, y] pairs")
@@ -71,7 +71,10 @@ def check_z(zs, where):
 def _number(value, where):
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise InputError(f"{where}: z must be a number, got {json.dumps(value)[:40]}")
-    value = float(value)
+    try:
+        value = float(value)
+    except OverflowError:
+        value = math.inf
     if not math.isfinite(value):
         raise InputError(f"{where}: z must be finite, got {value!r}")
     return value
@@ -83,6 +86,10 @@ def load_json(text, where):
         return json.loads(text)
     except json.JSONDecodeError as exc:
         raise InputError(f"{where}: malformed JSON: {exc.msg} at line {exc.lineno}, column {exc.colno}") from None
+    except RecursionError:
+        raise InputError(f"{where}: JSON nested too deeply to read") from None
+    except ValueError as exc:  # e.g. an integer of thousands of digits
+        raise InputError(f"{where}: malformed JSON: {exc}") from None
 
 
 def finite_number(value):

@@ -37,6 +37,10 @@ __all__ = ["scheme_degree", "refine_run"]
 
 _NAMES = {"linear": 1, "chaikin": 2}
 
+#: The highest spline degree: each level costs m - 1 rounds of averages
+#: over every section, and its sets smooth less with every degree above a few.
+MAX_DEGREE = 9
+
 
 def scheme_degree(scheme="chaikin", degree=None):
     """The spline degree m of a scheme name (or of an explicit degree).
@@ -54,14 +58,14 @@ def scheme_degree(scheme="chaikin", degree=None):
     int
     """
     if degree is not None:
-        if isinstance(degree, bool) or not isinstance(degree, int) or degree < 1:
-            raise InputError(f"degree must be a positive integer, got {degree!r}")
+        if isinstance(degree, bool) or not isinstance(degree, int) or not 1 <= degree <= MAX_DEGREE:
+            raise InputError(f"degree must be an integer from 1 to {MAX_DEGREE}, got {degree!r}")
         return degree
     if scheme in _NAMES:
         return _NAMES[scheme]
     match = re.fullmatch(r"bspline([1-9][0-9]*)", str(scheme))
     if match:
-        return int(match.group(1))
+        return scheme_degree(degree=int(match.group(1)))
     raise InputError(
         f"unknown scheme {scheme!r}: use 'linear', 'chaikin', 'bspline<m>' (e.g. 'bspline3') or degree=m"
     )

@@ -586,3 +586,85 @@ def test_a_signal_cleans_up_and_stops_the_workers(tmp_path, signame, code, word,
     rc, err, left, files = _signalled(tmp_path, getattr(signal, signame), group=group)
     assert rc == code and err.strip() == f"reconstruct: {word}", err  # one line, no worker's traceback
     assert not left and files == []
+
+
+# --- hostile inputs of issue 22: a named error, exit 1, nothing written -------------------
+
+
+def _hostile(tmp_path, name):
+    """Write one hostile input; return its path and the extra options."""
+    good = copy.deepcopy(GOOD)
+    src = tmp_path / name
+    if name == "deep.json":
+        src.write_text("[" * 100_000 + "]" * 100_000)
+    elif name == "bigint_z.json":
+        src.write_text(json.dumps(good).replace('"z": 0.0', '"z": 1' + "0" * 400, 1))
+    elif name == "bigint_xy.json":
+        src.write_text(json.dumps(good).replace("[1, 0]", "[1" + "0" * 400 + ", 0]", 1))
+    elif name == "truth_string.json":
+        good["metadata"] = {"truth": "shell"}
+        src.write_text(json.dumps(good))
+        return src, ["--report", str(tmp_path / "r.json")]
+    elif name in ("properties_list.geojson", "geometry_string.geojson"):
+        feature = {"type": "Feature", "properties": {"z": 0}, "geometry": {"type": "Polygon", "coordinates": [
+            [[0, 0], [1, 0], [1, 1], [0, 0]]]}}
+        if name.startswith("properties"):
+            feature["properties"] = [1]
+        else:
+            feature["geometry"] = "Polygon"
+        src.write_text(json.dumps({"type": "FeatureCollection", "features": [feature]}))
+    elif name in ("string_z.npz", "object_z.npz"):
+        z = np.array(["a", "b"]) if name.startswith("string") else np.array([{}, 1], dtype=object)
+        np.savez(src, mask=np.ones((2, 4, 4), bool), z=z)
+    elif name in ("manifest_z5", "manifest_file_list", "manifest_no_files"):
+        import imageio.v3 as iio
+
+        src.mkdir()
+        for k in range(2):
+            iio.imwrite(src / f"{k}.png", np.full((4, 4), 255, np.uint8))
+        manifest = {"manifest_z5": {"pixel_spacing": 1, "z": 5},
+                    "manifest_file_list": {"pixel_spacing": 1, "files": [{"file": ["0.png"], "z": 0}]},
+                    "manifest_no_files": {"pixel_spacing": 1, "files": []}}[name]
+        (src / "slices.json").write_text(json.dumps(manifest))
+    elif name == "truncated.dcm":
+        plan = (ROOT / "tests" / "data" / "rtss-anonymised-plan.dcm").read_bytes()
+        src.write_bytes(plan[: len(plan) // 3])
+    return src, []
+
+
+@pytest.mark.parametrize("name", ["deep.json", "bigint_z.json", "bigint_xy.json", "truth_string.json",
+                                  "properties_list.geojson", "geometry_string.geojson", "string_z.npz",
+                                  "object_z.npz", "manifest_z5", "manifest_file_list", "manifest_no_files",
+                                  "truncated.dcm"])
+def test_hostile_inputs_are_named_errors(tmp_path, capsys, name):
+    src, extra = _hostile(tmp_path, name)
+    before = sorted(p.name for p in tmp_path.rglob("*"))
+    out = tmp_path / "out.stl"
+    code, _, err = run(["mesh", src, "-o", out, "--pixel-size", "0.25", "--levels", "1", "--quiet", *extra], capsys)
+    assert code == 1 and len(err.strip().splitlines()) == 1 and str(src) in err, err
+    assert "internal error" not in err
+    assert sorted(p.name for p in tmp_path.rglob("*")) == before
+
+
+@pytest.mark.parametrize("argv", [["convergence", "ball", "--spacings", "abc"],
+                                  ["convergence", "ball", "--spacings", "0"],
+                                  ["convergence", "ball", "--spacings", ","],
+                                  ["compare", str(SAMPLES / "shell.json"), "--schemes", ","]])
+def test_bad_lists_are_usage_errors(argv, tmp_path, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(argv + ["-o" if argv[0] == "convergence" else "--report", str(tmp_path / "x.png")])
+    assert exit_.value.code == 2 and not list(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["mesh", str(SAMPLES / "shell.json"), "--scheme", "bspline99"], "degree must be an integer from 1 to 9"),
+    (["mesh", str(SAMPLES / "shell.json"), "--pixel-size", "1e-300"], "pixel"),
+    (["sample", "shell", "--spacing", "1e-7"], "more than 10000 sections")])
+def test_work_without_bound_is_refused_at_once(argv, match, tmp_path, capsys):
+    import time
+
+    t0 = time.perf_counter()
+    code, _, err = run(argv + ["-o", tmp_path / ("x.json" if argv[0] == "sample" else "x.stl"), "--quiet"]
+                       if argv[0] != "sample" else argv + ["-o", tmp_path / "x.json"], capsys)
+    assert code == 1 and re.search(match, err) and len(err.strip().splitlines()) == 1, err
+    assert time.perf_counter() - t0 < 5 and not list(tmp_path.iterdir())

@@ -1,13 +1,19 @@
 """Readers: every format gives the same stack as the equivalent slice JSON."""
 
+import copy
 import json
+import pathlib
+import tempfile
 
 import numpy as np
 import pytest
 from _shapes import annulus, disk
-from conftest import SAMPLES, make_rtstruct
+from conftest import ROOT, SAMPLES, make_rtstruct
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from shapely.geometry import box
 
+from reconstruct.errors import InputError
 from reconstruct.read import default_pixel_size, read_input
 from reconstruct.slicejson import geometries_to_slice_json, stack_to_slice_json
 
@@ -153,3 +159,135 @@ def _as_slice_json(tmp_path, items):
     path = tmp_path / "ref.json"
     path.write_text(json.dumps(geometries_to_slice_json(items)))
     return path
+
+
+# --- hostile input: a named error, never anything else ------------------------------------
+
+_JUNK = st.one_of(st.none(), st.booleans(), st.integers(-10, 10), st.integers(10**300, 10**301),
+                  st.floats(allow_nan=True, allow_infinity=True), st.sampled_from([1e300, -1e300, 1e-300]),
+                  st.text(max_size=4), st.lists(st.integers(0, 3), max_size=3), st.just({}), st.just([]),
+                  st.just([[0, 0]]), st.just({"a": [1]}), st.just([[["x"]]]))
+
+
+def _tree_paths(doc, prefix=()):
+    if isinstance(doc, dict):
+        for k, v in doc.items():
+            yield prefix + (k,)
+            yield from _tree_paths(v, prefix + (k,))
+    elif isinstance(doc, list):
+        for i, v in enumerate(doc):
+            yield prefix + (i,)
+            yield from _tree_paths(v, prefix + (i,))
+
+
+def _mutated(doc, edits):
+    for path, delete, junk in edits:
+        target = doc
+        try:
+            for key in path[:-1]:
+                target = target[key]
+            if delete:
+                del target[path[-1]]
+            else:
+                target[path[-1]] = copy.deepcopy(junk)
+        except (KeyError, IndexError, TypeError):
+            pass
+    return doc
+
+
+_SQUARE = [[0, 0], [1, 0], [1, 1], [0, 1]]
+_DOCS = {
+    "slices.json": {"units": "mm", "slices": [{"z": 0.0, "polygons": [{"exterior": _SQUARE, "holes": []}]},
+                                              {"z": 1.0, "polygons": [{"exterior": _SQUARE}]}],
+                    "metadata": {"truth": {"shape": "ball"}}},
+    "cut.geojson": {"type": "FeatureCollection", "features": [
+        {"type": "Feature", "properties": {"z": z},
+         "geometry": {"type": "Polygon", "coordinates": [_SQUARE + [[0, 0]]]}} for z in (0.0, 1.0)]},
+    "manifest": {"pixel_spacing": [0.5, 0.5], "origin": [0, 0], "units": "mm",
+                 "files": [{"file": "0.png", "z": 0.0}, {"file": "1.png", "z": 1.0}]},
+}
+
+
+def _read_cleanly(path, **options):
+    try:
+        read_input(path, pixel_size=0.25, **options)
+    except InputError as exc:
+        assert str(path) in str(exc) and "\n" not in str(exc).strip(), exc
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.sampled_from(sorted(_DOCS)), st.data())
+def test_every_json_reader_gives_a_named_error_or_an_input(kind, data):
+    """Structural mutations (wrong types, nesting, huge and tiny numbers,
+    missing keys) of slice JSON, GeoJSON and a mask folder's manifest."""
+    doc = copy.deepcopy(_DOCS[kind])
+    edits = data.draw(st.lists(st.tuples(st.sampled_from(list(_tree_paths(doc))), st.booleans(), _JUNK),
+                               min_size=1, max_size=3))
+    doc = _mutated(doc, edits)
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = pathlib.Path(tmp)
+        if kind == "manifest":
+            import imageio.v3 as iio
+
+            for k in range(2):
+                iio.imwrite(tmp / f"{k}.png", np.full((4, 4), 255, np.uint8))
+            (tmp / "slices.json").write_text(json.dumps(doc))
+            _read_cleanly(tmp)
+        else:
+            path = tmp / kind
+            path.write_text(json.dumps(doc))
+            _read_cleanly(path)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.sampled_from(["mask", "z", "spacing", "origin", "units"]),
+       st.sampled_from(["drop", "strings", "objects", "2d", "nan", "huge", "empty"]))
+def test_npz_mutations_give_a_named_error_or_an_input(key, how):
+    arrays = {"mask": np.ones((2, 4, 4), bool), "z": np.array([0.0, 1.0]), "spacing": np.array([0.5, 0.5]),
+              "origin": np.array([0.0, 0.0]), "units": np.array("mm")}
+    value = {"strings": np.array(["a", "b"]), "objects": np.array([{}, 1], dtype=object), "2d": np.ones((3, 3)),
+             "nan": np.array([np.nan, 1.0]), "huge": np.array([1e300, -1e300]), "empty": np.zeros(0)}.get(how)
+    if how == "drop":
+        arrays.pop(key)
+    else:
+        arrays[key] = value
+    with tempfile.TemporaryDirectory() as tmp:
+        path = pathlib.Path(tmp) / "v.npz"
+        np.savez(path, **arrays)
+        _read_cleanly(path, z_spacing=1.0, pixel_spacing=0.5)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.sampled_from(["ContourData", "ReferencedROINumber", "ROIName", "ROINumber", "ContourGeometricType"]),
+       st.sampled_from(["delete", "seven", "empty", "text", "huge"]))
+def test_rtstruct_mutations_give_a_named_error_or_an_input(attribute, how):
+    import pydicom
+    from shapely.geometry import Point as _Point
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = make_rtstruct(pathlib.Path(tmp) / "s.dcm", {"PTV": [(z, [_Point(0, 0).buffer(3).exterior])
+                                                                    for z in (0.0, 2.5)]})
+        ds = pydicom.dcmread(path)
+        items = [ds.StructureSetROISequence[0], ds.ROIContourSequence[0], ds.ROIContourSequence[0].ContourSequence[0]]
+        owner = next(i for i in items if attribute in i)
+        if how == "delete":
+            delattr(owner, attribute)
+        else:
+            value = {"seven": [1.0] * 7, "empty": [], "text": ["x", "y", "z"], "huge": [1e300, 1e300, 0.0]}[how]
+            try:
+                setattr(owner, attribute, value)
+            except (TypeError, ValueError, OverflowError):
+                return  # pydicom refuses the value itself
+        try:
+            ds.save_as(path)
+        except Exception:  # pydicom cannot write it: not a file a user can have
+            return
+        _read_cleanly(path)
+
+
+def test_a_truncated_dicom_file_is_a_named_error(tmp_path):
+    plan = (ROOT / "tests" / "data" / "rtss-anonymised-plan.dcm").read_bytes()
+    path = tmp_path / "cut.dcm"
+    path.write_bytes(plan[: len(plan) // 3])
+    with pytest.raises(InputError, match=str(path)):
+        read_input(path, pixel_size=4)
