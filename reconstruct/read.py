@@ -403,8 +403,8 @@ def _rasterised(source, name, items, *, many, named, pixel_size, grid, check_gri
         raise InputError(f"{source}: {where}every section is empty; there is nothing to reconstruct")
     if grid is None:
         try:
-            g = _polygon_grid(source, name, shapely.union_all(geoms).bounds, len(items), pixel_size, fits, units,
-                              notes)
+            bounds = tuple(float(v) for v in shapely.total_bounds(geoms))  # no union of every section just for these
+            g = _polygon_grid(source, name, bounds, len(items), pixel_size, fits, units, notes)
         except InputError as exc:
             raise InputError(f"{source}: {name + ': ' if many else ''}{exc}", hint=exc.hint) from None
     else:

@@ -668,3 +668,44 @@ def test_work_without_bound_is_refused_at_once(argv, match, tmp_path, capsys):
                        if argv[0] != "sample" else argv + ["-o", tmp_path / "x.json"], capsys)
     assert code == 1 and re.search(match, err) and len(err.strip().splitlines()) == 1, err
     assert time.perf_counter() - t0 < 5 and not list(tmp_path.iterdir())
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """A 512 KiB tmpfs, where root can mount one (skipped otherwise)."""
+    import os
+
+    folder = tmp_path / "disk"
+    folder.mkdir()
+    if os.geteuid() != 0 or subprocess.run(["mount", "-t", "tmpfs", "-o", "size=512k", "tmpfs", str(folder)],
+                                           capture_output=True).returncode != 0:
+        pytest.skip("cannot mount a tmpfs here")
+    try:
+        yield folder
+    finally:
+        subprocess.run(["umount", str(folder)], capture_output=True)
+
+
+def test_a_full_disk_is_one_line_and_leaves_nothing(small_disk, capsys):
+    out = small_disk / "shell.stl"  # about 2 MB of STL: the disk fills while it is written
+    code, stdout, err = run(["mesh", SAMPLES / "shell.json", "-o", out, "--report", small_disk / "r.json",
+                             "--pixel-size", "0.02", "--levels", "1", "--quiet"], capsys)
+    assert code == 1 and len(err.strip().splitlines()) == 1 and "No space left on device" in err, err
+    assert str(small_disk) in err and "watertight" not in stdout
+    assert list(small_disk.iterdir()) == []
+
+
+def test_a_full_disk_at_the_third_output_leaves_none(tmp_path):
+    """ENOSPC injected into the third of three outputs: the first two never take their names."""
+    import errno
+
+    from reconstruct.export import write_files
+
+    def full():
+        yield b"partial"
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    with pytest.raises(OSError, match="No space left"):
+        write_files([(tmp_path / "a.stl", b"a", None), (tmp_path / "b.json", b"b", None), (tmp_path / "c.html", full(),
+                                                                                           None)])
+    assert list(tmp_path.iterdir()) == []

@@ -54,7 +54,7 @@ def test_samples_match_their_truth():
 
 
 @pytest.mark.parametrize("content, match", [
-    ("not json", "not JSON"),
+    ("not json", "malformed JSON"),
     ('{"x": [0, 1]}', 'expected an object with "x" and "sections"'),
     ('{"x": [0, 1], "sections": [[[0, 1]]]}', "2 x values but"),
     ('{"x": [0, 1], "sections": [[[0, 1]], [[3, 2]]]}', "section 1 \\(x = 1\\): .*left > right"),

@@ -60,8 +60,10 @@ def test_scheme_names():
     assert scheme_degree("chaikin", degree=4) == 4
     with pytest.raises(ValueError, match="unknown scheme 'cubic'"):
         scheme_degree("cubic")
-    with pytest.raises(ValueError, match="degree must be a positive integer"):
+    with pytest.raises(ValueError, match="degree must be an integer from 1 to 9"):
         scheme_degree(degree=0)
+    with pytest.raises(ValueError, match="degree must be an integer from 1 to 9, got 10"):
+        scheme_degree("bspline10")
 
 
 # --- the survey's shell ---------------------------------------------------------
