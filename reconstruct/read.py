@@ -18,6 +18,7 @@ and z). Inputs are only read.
 """
 
 import json
+import logging
 import math
 import pathlib
 import re
@@ -587,10 +588,14 @@ def _read_mask_folder(folder, source, z_spacing, pixel_spacing, label):
 def _read_multipage_tiff(p, source, z_spacing, pixel_spacing, label):
     import tifffile
 
+    log = logging.getLogger("tifffile")  # it logs what the error below says again, on a line of its own
+    level, log.level = log.level, logging.ERROR
     try:
         vol = tifffile.imread(str(p))
     except Exception as exc:
         raise InputError(f"{source}: cannot read the TIFF ({exc})") from None
+    finally:
+        log.setLevel(level)
     if vol.ndim == 2:
         vol = vol[None]
     if vol.ndim != 3:

@@ -629,13 +629,16 @@ def _hostile(tmp_path, name):
     elif name == "truncated.dcm":
         plan = (ROOT / "tests" / "data" / "rtss-anonymised-plan.dcm").read_bytes()
         src.write_bytes(plan[: len(plan) // 3])
+    elif name == "no_pages.tif":  # tifffile also logs this on a line of its own
+        src.write_bytes(b"II*\x00" + b"\x00" * 40)
+        return src, ["--z-spacing", "1", "--pixel-spacing", "1"]
     return src, []
 
 
 @pytest.mark.parametrize("name", ["deep.json", "bigint_z.json", "bigint_xy.json", "truth_string.json",
                                   "properties_list.geojson", "geometry_string.geojson", "string_z.npz",
                                   "object_z.npz", "manifest_z5", "manifest_file_list", "manifest_no_files",
-                                  "truncated.dcm"])
+                                  "truncated.dcm", "no_pages.tif"])
 def test_hostile_inputs_are_named_errors(tmp_path, capsys, name):
     src, extra = _hostile(tmp_path, name)
     before = sorted(p.name for p in tmp_path.rglob("*"))
