@@ -22,7 +22,7 @@ from ._tolerances import CAP_NUDGE
 from .errors import InputError
 from .records import Component, MeshFigures
 
-__all__ = ["mesh_stack", "mesh_figures", "mesh_section", "smooth_mesh", "decimate_mesh"]
+__all__ = ["mesh_stack", "mesh_figures", "mesh_section", "mesh_sections", "smooth_mesh", "decimate_mesh"]
 
 
 def mesh_stack(stack, *, jobs=None, slab_voxels=1 << 23, piece_faces=1 << 18):
@@ -174,20 +174,59 @@ def mesh_section(mesh, z):
         In the section plane's (x, y); empty where the plane misses the mesh.
         At the height of a flat cap at the mesh's top or bottom, the cap.
     """
-    import shapely
+    return mesh_sections(mesh, [z])[0]
 
-    z = float(z)
+
+def mesh_sections(mesh, zs):
+    """:func:`mesh_section` at every z of ``zs``, each plane cutting only the
+    faces that reach its height (found by bisection in the faces sorted by
+    their lowest corner), so the cost grows with the faces cut, not with
+    the whole mesh per plane.
+
+    Returns
+    -------
+    list of shapely Polygon or MultiPolygon
+    """
+    corners = mesh.vertices[mesh.faces][:, :, 2]
+    low, high = corners.min(axis=1), corners.max(axis=1)
+    order = np.argsort(low, kind="stable")
+    low_sorted = low[order]
+    reach = float((high - low).max()) if len(low) else 0.0
     lo, hi = mesh.bounds[:, 2]
     # A plane on a flat cap cuts nothing cleanly: take the cap's outline
     # from just inside.
     nudge = CAP_NUDGE * max(hi - lo, 1.0)
-    if abs(z - lo) <= nudge:
-        z = lo + nudge
-    elif abs(z - hi) <= nudge:
-        z = hi - nudge
-    path = mesh.section(plane_origin=[0.0, 0.0, z], plane_normal=[0.0, 0.0, 1.0])
-    if path is None:
+    out = []
+    for z in zs:
+        z = float(z)
+        if abs(z - lo) <= nudge:
+            z = lo + nudge
+        elif abs(z - hi) <= nudge:
+            z = hi - nudge
+        # Faces within the nudge of the plane too: trimesh counts a corner that
+        # close as on the plane, and their edges there close the curves.
+        a = np.searchsorted(low_sorted, z - reach - nudge, side="left")
+        b = np.searchsorted(low_sorted, z + nudge, side="right")
+        faces = order[a:b]
+        # in the mesh's own order: where the plane holds faces, the curves
+        # trimesh joins depend on the order of the cut edges
+        out.append(_section_of(mesh, z, np.sort(faces[high[faces] >= z - nudge])))
+    return out
+
+
+def _section_of(mesh, z, faces):
+    """The polygons where the plane at ``z`` cuts ``faces`` of ``mesh``."""
+    import shapely
+
+    if len(faces) == 0:
         return shapely.Polygon()
+    # The faces on their own: trimesh would measure every vertex of the mesh against the plane.
+    used, inverse = np.unique(mesh.faces[faces], return_inverse=True)
+    part = trimesh.Trimesh(vertices=mesh.vertices[used], faces=inverse.reshape(-1, 3), process=False)
+    lines = trimesh.intersections.mesh_plane(part, plane_normal=[0.0, 0.0, 1.0], plane_origin=[0.0, 0.0, z])
+    if len(lines) == 0:
+        return shapely.Polygon()
+    path = trimesh.load_path(lines)
     to_plane = np.eye(4)
     to_plane[2, 3] = -z
     planar, _ = path.to_2D(to_2D=to_plane)

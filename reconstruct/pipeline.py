@@ -230,16 +230,13 @@ def input_fidelity(stack, mesh):
         section, their max and mean.
     """
     from .average import hausdorff
-    from .mesh import mesh_section
+    from .mesh import mesh_sections
     from .section import Section
 
-    rows = []
-    for z, s in stack:
-        if s is None or s.is_empty:
-            continue
-        cut = Section.from_geometry(mesh_section(mesh, z), s.grid)
-        rows.append(SectionError(float(z), float(hausdorff(cut, s))))
-    return Fidelity.of(rows)
+    shown = [(z, s) for z, s in stack if not (s is None or s.is_empty)]
+    cuts = mesh_sections(mesh, [z for z, _ in shown])
+    return Fidelity.of([SectionError(float(z), float(hausdorff(Section.from_geometry(cut, s.grid), s)))
+                        for (z, s), cut in zip(shown, cuts)])
 
 
 def _check_float32_detail(stack):

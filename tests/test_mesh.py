@@ -224,3 +224,44 @@ def test_shell_mesh_accuracy():
     part = trimesh.intersections.slice_mesh_plane(r.mesh, [0, 0, 1], [0, 0, lo], cap=True)
     part = trimesh.intersections.slice_mesh_plane(part, [0, 0, -1], [0, 0, hi], cap=True)
     assert abs(part.volume / Shell.volume_between(lo, hi) - 1) <= 0.02
+
+
+def _full_mesh_section(mesh, z):
+    """The brute-force reference of mesh_sections: trimesh cuts every face."""
+    import shapely
+
+    from reconstruct._tolerances import CAP_NUDGE
+    from reconstruct.section import nest_rings
+
+    lo, hi = mesh.bounds[:, 2]
+    nudge = CAP_NUDGE * max(hi - lo, 1.0)
+    z = lo + nudge if abs(z - lo) <= nudge else hi - nudge if abs(z - hi) <= nudge else z
+    path = mesh.section(plane_origin=[0.0, 0.0, z], plane_normal=[0.0, 0.0, 1.0])
+    if path is None:
+        return shapely.Polygon()
+    to_plane = np.eye(4)
+    to_plane[2, 3] = -z
+    rings = [shapely.linearrings(c) for c in path.to_2D(to_2D=to_plane)[0].discrete if len(c) >= 4]
+    if not rings:
+        return shapely.Polygon()
+    parts = [g for g in shapely.get_parts(shapely.make_valid(nest_rings(rings, tolerance=0.0)))
+             if g.geom_type in ("Polygon", "MultiPolygon")]
+    return shapely.union_all(parts) if parts else shapely.Polygon()
+
+
+@pytest.mark.parametrize("name, h, pixel", [("shell", 0.125, 0.01), ("twoballs", 0.1, 0.02), ("beside", 0.125, 0.01)])
+def test_mesh_sections_cut_like_the_whole_mesh(name, h, pixel):
+    """Cutting only the faces that reach a plane gives the sections of cutting
+    them all: at the input z (layer planes, caps), between, and at random z."""
+    from reconstruct import Section, reconstruct
+    from reconstruct.analytic import shape
+    from reconstruct.mesh import mesh_sections
+
+    stack = shape(name).stack(h, pixel)
+    mesh = reconstruct(stack, levels=2, jobs=1).mesh
+    zs = list(stack.z) + list(np.linspace(stack.z[0], stack.z[-1], 33)) + \
+        list(np.random.default_rng(1).uniform(stack.z[0], stack.z[-1], 10))
+    for z, cut in zip(zs, mesh_sections(mesh, zs)):
+        reference = _full_mesh_section(mesh, float(z))
+        assert np.array_equal(Section.from_geometry(cut, stack.grid).mask,
+                              Section.from_geometry(reference, stack.grid).mask), z
