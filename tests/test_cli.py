@@ -525,20 +525,29 @@ def test_a_folder_or_a_dangling_link_at_the_output_is_refused(tmp_path, capsys):
 # --- signals: clean up, stop the workers, say one line -------------------------------------
 
 
-def _signalled(tmp_path, sig, *, group, delay=4.0):
-    """A mesh job with two workers, signalled after ``delay`` seconds: its
-    exit code, its stderr, whether any process of its group is left, and the
-    files left in its output folder."""
+def _signalled(tmp_path, sig, *, group, delay=4.0, when_writing=False):
+    """A mesh job with two workers, signalled after ``delay`` seconds (or, with
+    ``when_writing``, as soon as its first temporary output file appears):
+    its exit code, its stderr, whether any process of its group is left, and
+    the files left in its output folder."""
     import os
     import time
 
     out = tmp_path / "out"
     out.mkdir()
-    job = subprocess.Popen([sys.executable, "-m", "reconstruct", "mesh", str(SAMPLES / "shell.json"), "--pixel-size",
-                            "0.0025", "-o", str(out / "s.stl"), "--report", str(out / "r.json"), "--quiet",
-                            "--jobs", "2"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                           start_new_session=True, cwd=ROOT)
-    time.sleep(delay)
+    # Writing: a smaller job without a report, so that the write comes soon.
+    options = ["--pixel-size", "0.005"] if when_writing else ["--pixel-size", "0.0025", "--report",
+                                                               str(out / "r.json")]
+    job = subprocess.Popen([sys.executable, "-m", "reconstruct", "mesh", str(SAMPLES / "shell.json"), *options,
+                            "-o", str(out / "s.stl"), "--quiet", "--jobs", "2"], stdout=subprocess.PIPE,
+                           stderr=subprocess.PIPE, text=True, start_new_session=True, cwd=ROOT)
+    if when_writing:
+        deadline = time.monotonic() + 120
+        while not any(p.name.endswith(".part") for p in out.iterdir()) and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert job.poll() is None, "the job ended before it wrote"
+    else:
+        time.sleep(delay)
     (os.killpg if group else os.kill)(job.pid, sig)
     _, err = job.communicate(timeout=120)
     left = True
@@ -578,12 +587,13 @@ def _zombie(pid):
 
 @pytest.mark.slow
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="process groups and /proc as on Linux")
-@pytest.mark.parametrize("signame, code, word, group", [("SIGTERM", 143, "terminated", False),
-                                                        ("SIGINT", 130, "interrupted", True)])
-def test_a_signal_cleans_up_and_stops_the_workers(tmp_path, signame, code, word, group):
+@pytest.mark.parametrize("signame, code, word", [("SIGTERM", 143, "terminated"), ("SIGINT", 130, "interrupted")])
+@pytest.mark.parametrize("group", [False, True], ids=["process", "group"])
+@pytest.mark.parametrize("when_writing", [False, True], ids=["workers", "writing"])
+def test_a_signal_cleans_up_and_stops_the_workers(tmp_path, signame, code, word, group, when_writing):
     import signal
 
-    rc, err, left, files = _signalled(tmp_path, getattr(signal, signame), group=group)
+    rc, err, left, files = _signalled(tmp_path, getattr(signal, signame), group=group, when_writing=when_writing)
     assert rc == code and err.strip() == f"reconstruct: {word}", err  # one line, no worker's traceback
     assert not left and files == []
 
