@@ -95,6 +95,25 @@ def _common(pa, pb):
 def groups(pa, pb, spacing, link_distance):
     """The groups of linked parts of two sets: a list of ``(parts of A,
     parts of B)`` (0-based part numbers; one side may be empty)."""
+    links = _all_links(pa, pb, spacing, link_distance)
+    if pa.count == pb.count == 1 and links:
+        return [([0], [0])]
+    # The link graph's nodes: A's parts 0..na-1, then B's na..na+nb-1.
+    na, nb = pa.count, pb.count
+    graph = _UnionFind(na + nb)
+    for i, j in sorted(links):
+        graph.join(i, na + j)
+    for k, other in _speck_groups(pa, pb, [graph.root(k) for k in range(na + nb)]):
+        graph.join(k, other)
+    out = {}
+    for k in range(na + nb):
+        side = out.setdefault(graph.root(k), ([], []))
+        (side[0] if k < na else side[1]).append(k if k < na else k - na)
+    return sorted(out.values(), key=lambda g: (min(g[0], default=na), min(g[1], default=nb)))
+
+
+def _all_links(pa, pb, spacing, link_distance):
+    """Every link ``(part of A, part of B)``: overlaps, then near parts."""
     links = _overlap_links(pa, pb)
     linked_a = {i for i, _ in links}
     linked_b = {j for _, j in links}
@@ -102,27 +121,24 @@ def groups(pa, pb, spacing, link_distance):
         links |= _near_links(pa, pb, linked_a, linked_b, spacing, link_distance)
     if len(linked_b) < pb.count:
         links |= {(i, j) for j, i in _near_links(pb, pa, linked_b, linked_a, spacing, link_distance)}
-    if pa.count == pb.count == 1 and links:
-        return [([0], [0])]
-    # Connected components of the bipartite link graph: A parts 0..na-1, B parts na..na+nb-1.
-    na, nb = pa.count, pb.count
-    parent = list(range(na + nb))
+    return links
 
-    def root(k):
+
+class _UnionFind:
+    """Connected components of a graph on nodes 0..n-1, edge by edge."""
+
+    def __init__(self, n):
+        self.parent = list(range(n))
+
+    def root(self, k):
+        parent = self.parent
         while parent[k] != k:
             parent[k] = parent[parent[k]]
             k = parent[k]
         return k
 
-    for i, j in sorted(links):
-        parent[root(i)] = root(na + j)
-    for k, other in _speck_groups(pa, pb, [root(k) for k in range(na + nb)]):
-        parent[root(k)] = root(other)
-    out = {}
-    for k in range(na + nb):
-        side = out.setdefault(root(k), ([], []))
-        (side[0] if k < na else side[1]).append(k if k < na else k - na)
-    return sorted(out.values(), key=lambda g: (min(g[0], default=na), min(g[1], default=nb)))
+    def join(self, a, b):
+        self.parent[self.root(a)] = self.root(b)
 
 
 def _speck_groups(pa, pb, roots):
@@ -131,19 +147,19 @@ def _speck_groups(pa, pb, roots):
     it: specks are below what the grid resolves as a body, and go where
     the plain metric average takes them. Pairs ``(part, part to join)`` in
     the numbering of the link graph (A's parts, then B's)."""
-    na = pa.count
     area = np.concatenate([pa.area, pb.area])
-    centre = np.concatenate([pa.centroid, pb.centroid]) if len(area) else np.zeros((0, 2))
-    big = [k for k in range(len(area)) if area[k] >= SPECK_PIXELS]
-    if not big or len(big) == len(area):
+    big = np.flatnonzero(area >= SPECK_PIXELS)
+    if len(big) in (0, len(area)):
         return []
-    boxes = {k: _part_box(pa if k < na else pb, k if k < na else k - na) for k in big}
-    small_roots = {r for r in set(roots) if all(area[k] < SPECK_PIXELS for k in range(len(area)) if roots[k] == r)}
+    roots = np.asarray(roots)
+    specks_only = [r for r in np.unique(roots) if not np.any(area[roots == r] >= SPECK_PIXELS)]
+    centre = np.concatenate([pa.centroid, pb.centroid])
+    boxes = [_part_box(pa, k) if k < pa.count else _part_box(pb, k - pa.count) for k in big] if specks_only else []
     out = []
-    for r in sorted(small_roots):
-        k = next(k for k in range(len(area)) if roots[k] == r)
-        gaps = [np.hypot(*np.maximum(0.0, np.maximum(boxes[b][0] - centre[k], centre[k] - boxes[b][1]))) for b in big]
-        out.append((k, big[int(np.argmin(gaps))]))
+    for r in specks_only:
+        k = int(np.flatnonzero(roots == r)[0])
+        gaps = [np.hypot(*np.maximum(0.0, np.maximum(low - centre[k], centre[k] - high))) for low, high in boxes]
+        out.append((k, int(big[int(np.argmin(gaps))])))
     return out
 
 
@@ -218,19 +234,22 @@ def linked_average(a, b, pa, pb, found, t, spacing):
     """
     out = np.zeros_like(a)
     for ga, gb in found:
-        part_a = pa.mask(ga) if ga else None
-        part_b = pb.mask(gb) if gb else None
-        if part_b is None:
-            out |= closing(part_a, t, spacing)
-        elif part_a is None:
-            out |= closing(part_b, 1.0 - t, spacing)
-        elif len(ga) == 1 and len(gb) == 1 and _aligned(pa, pb, ga[0], gb[0]):
-            out |= _aligned_average(part_a, part_b, pa.centroid[ga[0]], pb.centroid[gb[0]], t, spacing)
-        else:
-            out |= _average2d.metric_average((part_a, None), (part_b, None), t, spacing)[0]
+        out |= _group_average(pa, pb, ga, gb, t, spacing)
     if not out.any():  # only thin parts, each closing: keep them at the midpoint, not a hole in the run
         out = a if t >= 0.5 else b
     return out.copy() if out is a or out is b else out
+
+
+def _group_average(pa, pb, ga, gb, t, spacing):
+    """The average of one group: a closing where one side is empty."""
+    if not gb:
+        return closing(pa.mask(ga), t, spacing)
+    if not ga:
+        return closing(pb.mask(gb), 1.0 - t, spacing)
+    part_a, part_b = pa.mask(ga), pb.mask(gb)
+    if len(ga) == 1 and len(gb) == 1 and _aligned(pa, pb, ga[0], gb[0]):
+        return _aligned_average(part_a, part_b, pa.centroid[ga[0]], pb.centroid[gb[0]], t, spacing)
+    return _average2d.metric_average((part_a, None), (part_b, None), t, spacing)[0]
 
 
 def _aligned_average(a, b, ca, cb, t, spacing):

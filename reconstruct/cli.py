@@ -1,10 +1,9 @@
 """The ``reconstruct`` command line.
 
-Exit codes: 0 success, 1 bad input (a one-line message naming the file and
-the problem, no traceback, nothing written), 2 usage errors, 130 Ctrl-C and
-143 SIGTERM (both clean up first: no output, no temporary file, no worker
-left). The jobs are
-in :mod:`reconstruct.jobs`; this module parses, calls them and prints.
+Exit codes: 0 success, 1 bad input (one line naming the file and the
+problem, nothing written), 2 usage errors, 130 Ctrl-C and 143 SIGTERM (no
+output, temporary file or worker left). The jobs are in
+:mod:`reconstruct.jobs`; this module parses, calls them and prints.
 """
 
 import contextlib
@@ -13,6 +12,7 @@ import os
 import pathlib
 import signal
 import sys
+import threading
 import time
 import warnings
 
@@ -22,6 +22,7 @@ from .errors import ReconstructError, one_line
 #: How the command line says what would get past an error (its ``hint``).
 HINTS = {"overwrite": "use --force to overwrite it", "spacing": "give --z-spacing and --pixel-spacing",
          "repair": "pass --repair", "max_memory": "or raise --max-memory"}
+
 
 class _Progress:
     """Progress on stderr (rich), one line per stage, silent with --quiet."""
@@ -58,14 +59,14 @@ def _read(args, progress):
 
 def _pixel_sizes(inp):
     """``"0.2"``, or ``"BODY 2, Heart 0.2"`` where structures differ."""
-    if len(set(inp.pixel_sizes.values())) == 1:
-        return f"{next(iter(inp.pixel_sizes.values())):g}"
-    return ", ".join(f"{n} {v:g}" for n, v in inp.pixel_sizes.items())
+    sizes = inp.pixel_sizes
+    if len(set(sizes.values())) == 1:
+        return f"{next(iter(sizes.values())):g}"
+    return ", ".join(f"{n} {v:g}" for n, v in sizes.items())
 
 
 def _cmd_mesh(args, workers, also=()):
-    from .jobs import check_outputs, plan_mesh_job, reconstruct_all, report_paths, write_outputs
-    from .pipeline import check_scheme
+    from .jobs import check_job, plan_mesh_job, reconstruct_all, report_paths, write_outputs
     from .records import JobSettings
 
     progress = _Progress(args.quiet)
@@ -74,8 +75,8 @@ def _cmd_mesh(args, workers, also=()):
                            args.link_distance)
     # Refuse existing outputs before any work (and again before writing).
     reports = report_paths(args.report) if args.report else []
-    check_outputs([p for p in (args.output, *reports, args.sections_out) if p], [args.input], overwrite=args.force)
-    check_scheme(args.scheme)
+    check_job([p for p in (args.output, *reports, args.sections_out) if p], [args.input], schemes=[args.scheme],
+              overwrite=args.force)
     inp = _read(args, progress)
     results, _ = reconstruct_all(inp, schemes=[args.scheme], stage=progress.stage, levels=args.levels,
                                  z_step=args.z_step, smooth=args.smooth, decimate=args.decimate,
@@ -110,10 +111,8 @@ def _cmd_info(args, workers):
     elif inp.names:
         print(f"  structures in the file: {', '.join(inp.names)}")
     if inp.pixel_size is not None:
-        print(f"  rasterised at pixel size {_pixel_sizes(inp)}" + (" (derived from the data)"
-                                                                   if inp.pixel_size_default else ""))
-    for note in inp.notes:
-        print(f"  note: {note}")
+        print(f"  rasterised at pixel size {_pixel_sizes(inp)}" + " (derived from the data)" * inp.pixel_size_default)
+    print("".join(f"  note: {note}\n" for note in inp.notes), end="")
     for s in info.structures:
         _print_structure(s)
     return 0
@@ -135,9 +134,8 @@ def _print_structure(s):
     b, g = s.bounds, s.grid
     print(f"    bounds x [{b[0]:g}, {b[2]:g}], y [{b[1]:g}, {b[3]:g}]; grid {g.shape[0]} x {g.shape[1]} pixels of "
           f"{max(g.spacing):g}")
-    for k, sec in enumerate(s.per_section):
-        print(f"    section {k}: z = {sec.z:g}, {sec.components} component(s), {sec.holes} hole(s), "
-              f"area {sec.area:.6g}")
+    print("".join(f"    section {k}: z = {c.z:g}, {c.components} component(s), {c.holes} hole(s), area {c.area:.6g}\n"
+                  for k, c in enumerate(s.per_section)), end="")
 
 
 def _cmd_demo(args, workers):
@@ -153,30 +151,27 @@ def _cmd_demo(args, workers):
     progress.note(f"the survey's shell between two quarter spheres, 9 sections, Chaikin, 3 levels -> {out}/")
     mesh = build_parser().parse_args(["mesh", str(sample), "-o", str(out / "shell.stl"), "--report",
                                       str(out / "report.json"), "--pixel-size", "0.005", "--force"]
-                                     + (["--quiet"] if args.quiet else []))
+                                     + ["--quiet"] * args.quiet)
     return _cmd_mesh(mesh, workers, also=[out / "shell.glb"])  # GLB for viewers (web, Blender)
 
 
 def _cmd_sample(args, workers):
-    from .export import write_bytes
-    from .jobs import check_outputs, sample_document
+    from .jobs import sample_document, write_outputs
 
     doc, sh, spacing = sample_document(args.name, spacing=args.spacing, pixel_size=args.pixel_size)
-    check_outputs([args.output], [], overwrite=args.force)
-    write_bytes(args.output, (json.dumps(doc) + "\n").encode(), overwrite=args.force)
+    write_outputs({args.output: (json.dumps(doc) + "\n").encode()}, [], overwrite=args.force)
     lo, hi = sh.z_range
     print(f"{args.output}: {len(doc['slices'])} sections of {sh.name}, z from {lo:g} to {hi:g} every {spacing:g}")
     return 0
 
 
 def _cmd_shape2d(args, workers):
-    from .export import write_bytes
-    from .jobs import check_outputs
+    from .jobs import check_outputs, write_outputs
     from .shape2d import render_file
 
     check_outputs([args.output], [args.input], overwrite=args.force)
     payload, F = render_file(args.input, pathlib.Path(args.output).suffix.lower()[1:], method=args.method)
-    write_bytes(args.output, payload, overwrite=args.force)
+    write_outputs({args.output: payload}, [args.input], overwrite=args.force)
     print(f"{args.output}: {F.method} interpolant of {len(F.x)} sections, {len(F.holes)} holes, "
           f"{len(F.pcts)} PCTs located")
     return 0
@@ -185,12 +180,10 @@ def _cmd_shape2d(args, workers):
 def _cmd_convergence(args, workers):
     from .analytic import shape
     from .evaluate import convergence
-    from .export import write_bytes
-    from .jobs import check_outputs
+    from .jobs import check_outputs, write_outputs
     from .report import convergence_png
 
-    sh = shape(args.name)
-    spacings = args.spacings
+    sh, spacings = shape(args.name), args.spacings
     check_outputs([args.output], [], overwrite=args.force)
     with _Progress(args.quiet).stage(f"convergence of {args.scheme} on {sh.name} at spacings "
                                      + ", ".join(f"{h:g}" for h in spacings)):
@@ -202,7 +195,7 @@ def _cmd_convergence(args, workers):
     for r in study.rows:
         print(f"{r.spacing:>10g} {r.max:>10.4g} {r.mean:>10.4g} {_number(r.order, '', '.2f'):>7}")
     print(f"fitted order (log max error against log spacing): {_number(study.fit_order, 'undefined', '.2f')}")
-    write_bytes(args.output, convergence_png(study), overwrite=args.force)
+    write_outputs({args.output: convergence_png(study)}, [], overwrite=args.force)
     print(f"wrote {args.output}")
     return 0
 
@@ -212,22 +205,17 @@ def _number(v, none, spec=".4g"):
 
 
 def _cmd_compare(args, workers):
-    from .jobs import check_outputs, evaluated_report, reconstruct_all, report_paths, write_outputs
-    from .pipeline import check_scheme
+    from .jobs import check_job, evaluated_report, reconstruct_all, report_paths, write_outputs
     from .records import JobSettings
 
-    progress = _Progress(args.quiet)
-    schemes = args.schemes
-    paths = report_paths(args.report)
-    check_outputs(paths, [args.input], overwrite=args.force)
-    for scheme in schemes:
-        check_scheme(scheme)
+    progress, schemes, paths = _Progress(args.quiet), args.schemes, report_paths(args.report)
+    check_job(paths, [args.input], schemes=schemes, overwrite=args.force)
     inp = _read(args, progress)
     results, stacks = reconstruct_all(inp, schemes=schemes, stage=progress.stage, levels=args.levels,
                                       link_distance=args.link_distance, jobs=workers)
     settings = JobSettings(schemes[0], args.levels, truth=args.truth, link_distance=args.link_distance)
-    doc, *files = evaluated_report(inp, results, settings=settings,
-                                   stacks=stacks, truth=args.truth, comparison=True, stage=progress.stage)
+    doc, *files = evaluated_report(inp, results, settings=settings, stacks=stacks, truth=args.truth, comparison=True,
+                                   stage=progress.stage)
     write_outputs(dict(zip(paths, files)), [args.input], overwrite=args.force)
     print(f"{'scheme':<16} {'seconds':>8} {'LOO max':>9} {'LOO mean':>9} {'truth max':>10} {'reference':>10} "
           f"{'mesh haus':>10}")
@@ -236,9 +224,8 @@ def _cmd_compare(args, workers):
         # inf: an empty reconstruction; "-": nothing to compare with (no truth, no reference sections)
         cells = [r.loo_max, r.loo_mean] + ([r.truth_max_interior, r.truth_reference_max, r.mesh_hausdorff_interior]
                                            if known else ["-"] * 3)
-        print(f"{r.scheme:<16} {r.seconds:>8.2f} " + " ".join(
-            f"{_number(v, '-'):>{w}}"
-            for v, w in zip(cells, (9, 9, 10, 10, 10))))
+        print(f"{r.scheme:<16} {r.seconds:>8.2f} " + " ".join(f"{_number(v, '-'):>{w}}"
+                                                              for v, w in zip(cells, (9, 9, 10, 10, 10))))
     print(f"wrote {paths[0]} and {paths[1]}")
     return 0
 
@@ -253,9 +240,7 @@ def main(argv=None):
 
     parser = build_parser()
     args = parser.parse_args(argv)
-    if not os.environ.get("RECONSTRUCT_DEBUG"):
-        # Library warnings (numpy, trimesh) are not the user's business;
-        # what matters reaches them as the one-line error or the summary.
+    if not os.environ.get("RECONSTRUCT_DEBUG"):  # library warnings are not the user's business
         warnings.simplefilter("ignore")
     if args.command is None:
         parser.print_help()
@@ -291,19 +276,17 @@ class _Terminated(BaseException):
 
 @contextlib.contextmanager
 def _terminate_as_interrupt():
-    """SIGTERM handled like SIGINT while a command runs (main thread only)."""
+    """SIGTERM handled like SIGINT while a command runs (in the main thread; elsewhere left as it is)."""
     def handler(signum, frame):
         raise _Terminated
 
-    try:
-        previous = signal.signal(signal.SIGTERM, handler)
-    except ValueError:  # not the main thread: leave the signal as it is
-        yield
-        return
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, handler) if main_thread else None
     try:
         yield
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
 
 
 def _message(exc):

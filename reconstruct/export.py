@@ -72,24 +72,31 @@ def write_files(files, *, overwrite=False):
     for path, _, _ in files:
         if _taken(path) and not overwrite:
             raise InputError(f"{path}: the file exists", hint="overwrite")
-    staged, published = [], []
+    staged = []
     try:
         for path, data, check in files:
             staged.append(_stage(path, data, check))
-        for (path, _, _), tmp in zip(files, staged):
-            published.append((path, _publish(tmp, path, overwrite)))
-        for _, backup in published:
-            if backup is not None:
-                os.unlink(backup)
-    except BaseException:
-        for path, backup in reversed(published):
-            _unpublish(path, backup)
-        raise
+        _publish_all([path for path, _, _ in files], staged, overwrite)
     finally:
         for tmp in staged:
             if os.path.lexists(tmp):
                 os.unlink(tmp)
     return [path for path, _, _ in files]
+
+
+def _publish_all(paths, staged, overwrite):
+    """Every staged file under its name, or (on any failure) none."""
+    published = []
+    try:
+        for path, tmp in zip(paths, staged):
+            published.append((path, _publish(tmp, path, overwrite)))
+    except BaseException:
+        for path, backup in reversed(published):
+            _unpublish(path, backup)
+        raise
+    for _, backup in published:
+        if backup is not None:
+            os.unlink(backup)
 
 
 def _taken(path):

@@ -19,8 +19,8 @@ from .errors import InputError, MeshError, ReconstructError
 from .records import ComparisonRow, InputDescription, ReportDocument
 
 __all__ = ["BYTES_PER_VOXEL", "memory_need", "read_within", "reconstruct_all", "output_path", "plan_meshes",
-           "plan_sections", "check_outputs", "write_outputs", "evaluated_report", "report_paths", "plan_mesh_job",
-           "executor", "sample_document", "sample_input", "resampled_count"]
+           "plan_sections", "check_job", "check_outputs", "write_outputs", "evaluated_report", "report_paths",
+           "plan_mesh_job", "executor", "sample_document", "sample_input", "resampled_count"]
 
 #: Peak bytes per voxel of the meshed volume (refined sections x pixels),
 #: measured by benchmarks/bench_mesh.py, with room to spare.
@@ -253,6 +253,16 @@ def plan_sections(inp, results, output, *, metadata=None):
         doc = stack_to_slice_json(r.stack, units=inp.units, metadata=dict(metadata or {}))
         planned[output_path(name, output, len(results) > 1)] = (json.dumps(doc) + "\n").encode()
     return planned
+
+
+def check_job(paths, inputs, *, schemes=(), overwrite=False):
+    """Everything a job can refuse before any work: its outputs
+    (:func:`check_outputs`) and its schemes."""
+    from .pipeline import check_scheme
+
+    check_outputs(paths, inputs, overwrite=overwrite)
+    for scheme in schemes:
+        check_scheme(scheme)
 
 
 def check_outputs(paths, inputs, *, overwrite=False):

@@ -398,21 +398,25 @@ def _polygons_input(source, kind, structures, units, metadata, notes, names, cat
 
 def _rasterised(source, name, items, *, many, named, pixel_size, grid, check_grid, fits, units, notes):
     """One structure's stack, on ``grid`` or a grid of its own."""
+    where = f"{source}: {name}: " if many else f"{source}: "
     geoms = [g for _, g in items if not g.is_empty]
     if not geoms:
-        where = f"{name}: " if many else ""
-        raise InputError(f"{source}: {where}every section is empty; there is nothing to reconstruct")
-    if grid is None:
-        try:
-            bounds = tuple(float(v) for v in shapely.total_bounds(geoms))  # no union of every section just for these
-            g = _polygon_grid(source, name, bounds, len(items), pixel_size, fits, units, notes)
-        except InputError as exc:
-            raise InputError(f"{source}: {name + ': ' if many else ''}{exc}", hint=exc.hint) from None
-    else:
-        g = grid
+        raise InputError(f"{where}every section is empty; there is nothing to reconstruct")
+    g = grid if grid is not None else _own_grid(where, source, name, geoms, len(items), pixel_size, fits, units,
+                                                notes)
     if check_grid is not None:
         check_grid(g, len(items), name if named else None)
     return SliceStack([z for z, _ in items], [Section.from_geometry(geom, g) for _, geom in items])
+
+
+def _own_grid(where, source, name, geoms, n_sections, pixel_size, fits, units, notes):
+    """The grid of one structure, from its sections' bounds (not their
+    union, which costs far more); errors start with ``where``."""
+    bounds = tuple(float(v) for v in shapely.total_bounds(geoms))
+    try:
+        return _polygon_grid(source, name, bounds, n_sections, pixel_size, fits, units, notes)
+    except InputError as exc:
+        raise InputError(f"{where}{exc}", hint=exc.hint) from None
 
 
 def _polygon_grid(source, name, bounds, n_sections, pixel_size, fits, units, notes):
@@ -553,18 +557,20 @@ def _manifest_entries(doc, files, path):
         entries = _z_entries(doc["z"], files, path)
     if not isinstance(entries, list):
         raise InputError(f"{path}: needs 'files' ([{{'file': name, 'z': z}}, ...]) or 'z'")
-    by_name = {f.name: f for f in files}
-    order, zs = [], []
     if not entries:
         raise InputError(f"{path}: the manifest lists no images")
-    for i, e in enumerate(entries):
-        if not isinstance(e, dict) or not isinstance(e.get("file"), str) or e["file"] not in by_name:
-            raise InputError(f"{path}: entry {i} names no image of the folder")
-        if not finite_number(e.get("z")):
-            raise InputError(f"{path}: entry {i} ({e.get('file')}): z must be a finite number")
-        order.append(by_name[e["file"]])
-        zs.append(float(e["z"]))
-    return order, zs
+    by_name = {f.name: f for f in files}
+    pairs = [_entry(i, e, by_name, path) for i, e in enumerate(entries)]
+    return [f for f, _ in pairs], [z for _, z in pairs]
+
+
+def _entry(i, e, by_name, path):
+    """The image and z of manifest entry ``i``."""
+    if not isinstance(e, dict) or not isinstance(e.get("file"), str) or e["file"] not in by_name:
+        raise InputError(f"{path}: entry {i} names no image of the folder")
+    if not finite_number(e.get("z")):
+        raise InputError(f"{path}: entry {i} ({e.get('file')}): z must be a finite number")
+    return by_name[e["file"]], float(e["z"])
 
 
 def _read_mask_folder(folder, source, z_spacing, pixel_spacing, label):

@@ -466,8 +466,24 @@ def _metric_spline_span(task, m, spacing, link_distance):
     for r in range(1, m):
         keys = _metric_round(values, keys, ("r", r), spacing, link_distance, parts)
         values = {k: values[k] for k in set(keys)}  # the sets of earlier rounds go
-        parts = {k: parts[k] for k in set(keys) if k in parts}
+        parts = {k: parts[k] for k in set(keys).intersection(parts)}
     return [(k, None if k[0] == "in" else values[k]) for k in keys]
+
+
+def _linked_into(values, keys, out, j, spacing, link_distance, parts):
+    """Whether pair ``j`` of a round was averaged part by part (then its
+    average is in ``values``); False for a pair the plain metric average
+    takes, and for every pair without ``link_distance``."""
+    if link_distance is None:
+        return False
+    a, b = keys[j], keys[j + 1]
+    for name in (a, b):
+        if name not in parts:
+            parts[name] = _links.parts_of(values[name][0])
+    linked = _linked_pair(values[a], values[b], parts[a], parts[b], 0.5, spacing, link_distance)
+    if linked is not None:
+        values[out[j]] = (linked, None)
+    return linked is not None
 
 
 def _metric_round(values, keys, tag, spacing, link_distance, parts):
@@ -478,22 +494,8 @@ def _metric_round(values, keys, tag, spacing, link_distance, parts):
     boundary model once for both of its pairs. ``parts`` caches each
     set's connected parts by name."""
     out = [k if k == keys[j + 1] else tag + (keys[j], keys[j + 1]) for j, k in enumerate(keys[:-1])]
-    todo = []
-    for j, k in enumerate(out):
-        if k in values:
-            continue
-        if link_distance is None:  # the plain metric average
-            todo.append(j)
-            continue
-        for name in keys[j:j + 2]:
-            if name not in parts:
-                parts[name] = _links.parts_of(values[name][0])
-        linked = _linked_pair(values[keys[j]], values[keys[j + 1]], parts[keys[j]], parts[keys[j + 1]], 0.5,
-                              spacing, link_distance)
-        if linked is None:
-            todo.append(j)
-        else:
-            values[k] = (linked, None)
+    todo = [j for j, k in enumerate(out) if k not in values and not _linked_into(values, keys, out, j, spacing,
+                                                                                 link_distance, parts)]
     runs = []
     for j in todo:
         if runs and runs[-1][-1] == j - 1:
