@@ -722,3 +722,27 @@ def test_a_full_disk_at_the_third_output_leaves_none(tmp_path):
         write_files([(tmp_path / "a.stl", b"a", None), (tmp_path / "b.json", b"b", None), (tmp_path / "c.html", full(),
                                                                                            None)])
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="ru_maxrss in KiB as on Linux")
+def test_the_guard_refuses_in_seconds_and_little_memory(tmp_path):
+    """Inputs that would need unbounded work or memory are refused in under
+    5 s and 500 MB, measured on a fresh process for each (its own children only)."""
+    deep = tmp_path / "deep.json"
+    deep.write_text("[" * 100_000 + "]" * 100_000)
+    shell = str(SAMPLES / "shell.json")
+    out = str(tmp_path / "o.stl")
+    cases = [["mesh", str(deep), "-o", out], ["mesh", shell, "-o", out, "--pixel-size", "1e-300"],
+             ["mesh", shell, "-o", out, "--pixel-size", "0.02", "--levels", "1", "--z-step", "2e-5",
+              "--max-memory", "500MB"],
+             ["mesh", shell, "-o", out, "--scheme", "bspline99"], ["sample", "shell", "-o", str(tmp_path / "s.json"),
+                                                                  "--spacing", "1e-7"]]
+    probe = ("import resource, subprocess, sys, time; t = time.perf_counter(); "
+             "r = subprocess.run([sys.executable, '-m', 'reconstruct', *sys.argv[1:]], capture_output=True); "
+             "print(r.returncode, time.perf_counter() - t, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)")
+    for argv in cases:
+        got = subprocess.run([sys.executable, "-c", probe, *argv], capture_output=True, text=True, cwd=ROOT)
+        code, seconds, kib = got.stdout.split()
+        assert int(code) == 1 and float(seconds) < 5 and int(kib) < 500 * 1024, (argv, got.stdout)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["deep.json"]
