@@ -28,26 +28,24 @@ def _parse_memory(text):
     return value
 
 
-def _positive(kind):
+def _finite(kind, accept, what):
+    """A parser of finite numbers of ``kind`` that ``accept`` takes, else a usage error saying ``what``."""
     def parse(text):
         try:
             value = kind(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-        if not (value > 0 and math.isfinite(value)):
-            raise argparse.ArgumentTypeError(f"must be positive: {text!r}")
+        if not (accept(value) and math.isfinite(value)):
+            raise argparse.ArgumentTypeError(f"{what}: {text!r}")
         return value
     return parse
 
 
-def _non_negative(text):
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not (value >= 0 and math.isfinite(value)):
-        raise argparse.ArgumentTypeError(f"must be zero or positive: {text!r}")
-    return value
+def _positive(kind):
+    return _finite(kind, lambda v: v > 0, "must be positive")
+
+
+_non_negative = _finite(float, lambda v: v >= 0, "must be zero or positive")
 
 
 def _list_of(parse, what):

@@ -18,7 +18,7 @@ from ._kernels import check_same_kind as _check_same_kind
 from .errors import InputError
 
 __all__ = ["metric_average", "linked_average", "minkowski_average", "hausdorff", "directed_hausdorff",
-           "LINK_DISTANCE"]
+           "LINK_DISTANCE", "check_link_distance", "link_distance_of"]
 
 #: The default ``link_distance`` of :func:`linked_average`.
 LINK_DISTANCE = _links.LINK_DISTANCE
@@ -68,13 +68,8 @@ def metric_average(A, B, t):
     """
     t = _check_weight(t)
     _check_same_kind(A, B, "metric_average")
-    if t == 1.0:
-        return A
-    if t == 0.0:
-        return B
-    if A is B:
-        return A
-    return _kernels.metric(A, B, t)
+    trivial = _trivial(A, B, t)
+    return _kernels.metric(A, B, t) if trivial is None else trivial
 
 
 def linked_average(A, B, t, *, link_distance=LINK_DISTANCE):
@@ -120,16 +115,38 @@ def linked_average(A, B, t, *, link_distance=LINK_DISTANCE):
     """
     t = _check_weight(t)
     _check_same_kind(A, B, "linked_average")
-    link_distance = float(link_distance)
-    if not link_distance >= 0:
-        raise InputError(f"link_distance must be a non-negative number, got {link_distance!r}")
-    if t == 1.0:
+    link_distance = check_link_distance(link_distance)
+    trivial = _trivial(A, B, t)
+    return _kernels.linked(A, B, t, link_distance) if trivial is None else trivial
+
+
+def _trivial(A, B, t):
+    """The average where no kernel is needed (a weight of 1 or 0, or one
+    set with itself), else None."""
+    if t == 1.0 or A is B:
         return A
     if t == 0.0:
         return B
-    if A is B:
-        return A
-    return _kernels.linked(A, B, t, link_distance)
+    return None
+
+
+def check_link_distance(value):
+    """``value`` as a non-negative float, or an InputError saying why not."""
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        value = float("nan")
+    if not value >= 0:
+        raise InputError(f"link_distance must be a non-negative number, got {value!r}")
+    return value
+
+
+def link_distance_of(average):
+    """The link distance ``average`` uses: a float for :func:`linked_average`
+    (or a ``functools.partial`` of it), None for any other average."""
+    if getattr(average, "func", average) is not linked_average:
+        return None
+    return getattr(average, "keywords", {}).get("link_distance", LINK_DISTANCE)
 
 
 def minkowski_average(A, B, t):
@@ -234,11 +251,10 @@ def spline_step(sets, m, average=metric_average, workers=None):
     in one task on ``workers``) runs it; otherwise the rounds run pair by
     pair here.
     """
-    base = getattr(average, "func", average)  # a functools.partial of linked_average
-    batch = _kernels.metric_spline_steps.get(type(sets[0])) if base in (metric_average, linked_average) else None
+    links = link_distance_of(average)
+    batch = _kernels.metric_spline_steps.get(type(sets[0])) if average is metric_average or links is not None \
+        else None
     if batch is not None:
-        links = None if base is metric_average else getattr(average, "keywords", {}).get("link_distance",
-                                                                                          LINK_DISTANCE)
         return batch(sets, m, workers, links)
     halves = average_pairs(sets, 0.5, average)
     sets = [f for pair in zip(sets, halves) for f in pair] + [sets[-1]]

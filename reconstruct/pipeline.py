@@ -9,7 +9,7 @@ import numpy as np
 
 from ._tolerances import FLOAT32_STEPS, Z_STEP_SLACK
 from ._workers import Workers
-from .average import LINK_DISTANCE, linked_average
+from .average import LINK_DISTANCE, check_link_distance, link_distance_of, linked_average
 from .errors import InputError
 from .mesh import decimate_mesh, mesh_figures, mesh_stack, smooth_mesh
 from .records import (
@@ -140,7 +140,7 @@ def reconstruct(stack, *, scheme="chaikin", levels=3, degree=None, z_step=None, 
     timings["fidelity"] = time.perf_counter() - t0
     report = ReconstructionReport(
         settings=RunSettings(scheme if degree is None else f"degree {degree}", levels, z_step, ends,
-                             _average_name(average), workers.count, _link_distance(average)),
+                             _average_name(average), workers.count, link_distance_of(average)),
         input=StackSummary(len(stack), len(stack.runs()), [float(stack.z[0]), float(stack.z[-1])]),
         refined_sections=len(refined), mesh=mesh_figures(mesh), postprocess=Postprocess(smoothing, decimation),
         input_fidelity=fidelity, timings=timings)
@@ -159,26 +159,12 @@ def scheme_average(average=None, link_distance=None):
     :data:`~reconstruct.average.LINK_DISTANCE`)."""
     if average is not None:
         return average
-    if link_distance is None:
-        link_distance = LINK_DISTANCE
-    try:
-        link_distance = float(link_distance)
-    except (TypeError, ValueError):
-        link_distance = math.nan
-    if not link_distance >= 0:
-        raise InputError(f"link_distance must be a non-negative number, got {link_distance!r}")
-    return functools.partial(linked_average, link_distance=link_distance)
+    distance = LINK_DISTANCE if link_distance is None else check_link_distance(link_distance)
+    return functools.partial(linked_average, link_distance=distance)
 
 
 def _average_name(average):
     return getattr(getattr(average, "func", average), "__name__", str(average))
-
-
-def _link_distance(average):
-    """The link distance of a linked average (None for other averages)."""
-    if getattr(average, "func", average) is not linked_average:
-        return None
-    return getattr(average, "keywords", {}).get("link_distance", LINK_DISTANCE)
 
 
 def refine(stack, scheme="chaikin", levels=3, *, degree=None, average=None, ends="interpolate", jobs=None):

@@ -10,6 +10,7 @@ import sys
 
 import numpy as np
 import pytest
+from _mutate import apply_edits, tree_paths
 from conftest import ROOT, SAMPLES, make_rtstruct
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -281,17 +282,6 @@ def test_z_too_far_for_a_float32_mesh_is_one_line(tmp_path, capsys):
 
 # --- random mutations: success or a clean exit 1, never a traceback ----------------------
 
-def _paths(doc, prefix=()):
-    if isinstance(doc, dict):
-        for k, v in doc.items():
-            yield prefix + (k,)
-            yield from _paths(v, prefix + (k,))
-    elif isinstance(doc, list):
-        for i, v in enumerate(doc):
-            yield prefix + (i,)
-            yield from _paths(v, prefix + (i,))
-
-
 JUNK = st.one_of(st.none(), st.booleans(), st.integers(-10, 10), st.floats(allow_nan=True, allow_infinity=True),
                  st.text(max_size=5), st.lists(st.integers(0, 3), max_size=3), st.just({}), st.just([[0, 0]]))
 
@@ -301,20 +291,10 @@ JUNK = st.one_of(st.none(), st.booleans(), st.integers(-10, 10), st.floats(allow
 @given(data=st.data())
 def test_random_mutations_fail_cleanly(data, tmp_path_factory, capsys):
     doc = copy.deepcopy(GOOD)
-    paths = list(_paths(doc))
+    paths = list(tree_paths(doc))
     # Every draw is made up front, so that replays draw the same things.
     edits = data.draw(st.lists(st.tuples(st.sampled_from(paths), st.booleans(), JUNK), min_size=1, max_size=3))
-    for path, delete, junk in edits:
-        target = doc
-        try:
-            for key in path[:-1]:
-                target = target[key]
-            if delete:
-                del target[path[-1]]
-            else:
-                target[path[-1]] = copy.deepcopy(junk)  # st.just gives one object to every draw
-        except (KeyError, IndexError, TypeError):
-            pass
+    doc = apply_edits(doc, edits)
     folder = tmp_path_factory.mktemp("mut")
     src = folder / "m.json"
     src.write_text(json.dumps(doc))

@@ -7,6 +7,7 @@ import tempfile
 
 import numpy as np
 import pytest
+from _mutate import apply_edits, tree_paths
 from _shapes import annulus, disk
 from conftest import ROOT, SAMPLES, make_rtstruct
 from hypothesis import given, settings
@@ -169,32 +170,6 @@ _JUNK = st.one_of(st.none(), st.booleans(), st.integers(-10, 10), st.integers(10
                   st.just([[0, 0]]), st.just({"a": [1]}), st.just([[["x"]]]))
 
 
-def _tree_paths(doc, prefix=()):
-    if isinstance(doc, dict):
-        for k, v in doc.items():
-            yield prefix + (k,)
-            yield from _tree_paths(v, prefix + (k,))
-    elif isinstance(doc, list):
-        for i, v in enumerate(doc):
-            yield prefix + (i,)
-            yield from _tree_paths(v, prefix + (i,))
-
-
-def _mutated(doc, edits):
-    for path, delete, junk in edits:
-        target = doc
-        try:
-            for key in path[:-1]:
-                target = target[key]
-            if delete:
-                del target[path[-1]]
-            else:
-                target[path[-1]] = copy.deepcopy(junk)
-        except (KeyError, IndexError, TypeError):
-            pass
-    return doc
-
-
 _SQUARE = [[0, 0], [1, 0], [1, 1], [0, 1]]
 _DOCS = {
     "slices.json": {"units": "mm", "slices": [{"z": 0.0, "polygons": [{"exterior": _SQUARE, "holes": []}]},
@@ -221,9 +196,9 @@ def test_every_json_reader_gives_a_named_error_or_an_input(kind, data):
     """Structural mutations (wrong types, nesting, huge and tiny numbers,
     missing keys) of slice JSON, GeoJSON and a mask folder's manifest."""
     doc = copy.deepcopy(_DOCS[kind])
-    edits = data.draw(st.lists(st.tuples(st.sampled_from(list(_tree_paths(doc))), st.booleans(), _JUNK),
+    edits = data.draw(st.lists(st.tuples(st.sampled_from(list(tree_paths(doc))), st.booleans(), _JUNK),
                                min_size=1, max_size=3))
-    doc = _mutated(doc, edits)
+    doc = apply_edits(doc, edits)
     with tempfile.TemporaryDirectory() as tmp:
         tmp = pathlib.Path(tmp)
         if kind == "manifest":
