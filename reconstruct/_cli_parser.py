@@ -81,7 +81,7 @@ SCHEMES_HELP = ("linear, chaikin, bspline<m> (m from 1 to 9, e.g. bspline3; metr
                 "sdf (signed-distance blend, the usual baseline), spline-rows or holder-rows (1D interpolation row by "
                 "row)")
 INPUT_HELP = "slice JSON, GeoJSON, a mask folder, a multi-page TIFF, .npy/.npz, or a DICOM RTSTRUCT"
-SHAPES = "shell, ball, torus, twoballs, beside, tube or branch"
+SHAPES = "shell, ball, torus, twoballs, beside, tube, branch or ellipsoid"
 
 EPILOG = """examples:
   reconstruct demo                                  the main job on the bundled sample
@@ -159,6 +159,10 @@ def _job_options(p, *, scheme):
                    help="a part that overlaps nothing in the next section continues in the nearest part there when "
                         "the gap is at most this many of its equivalent radii; else it ends between them (default 1.5; "
                         "0: only overlapping parts continue; docs/correspondence.md)")
+    p.add_argument("--ends", choices=("close", "half", "flat"), default="close",
+                   help="where each run of sections ends: every part closes at a tip estimated from its sections' "
+                        "areas (close, the default), the end sections go on for half the spacing (half, the planning "
+                        "systems' convention) or end flat at the section (flat); docs/ends.md")
     p.add_argument("--truth", help="compare with this analytic shape (default: the file's metadata)")
     p.add_argument("--max-memory", type=_parse_memory, default=_parse_memory(DEFAULT_MAX_MEMORY),
                    help=f"memory for one structure's volume (default {DEFAULT_MAX_MEMORY}): a default pixel size is "

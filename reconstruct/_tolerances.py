@@ -148,3 +148,17 @@ ALIGN_MATCH = 0.8
 #: average of thin arcs leaves specks of 2 to 12 pixels near the shell's
 #: top): it always continues in the nearest part of the other section.
 SPECK_PIXELS = 16
+
+
+# End models (``ends``).
+#: A part is star-shaped about its centre (and closes towards it) when its
+#: homotheties towards the centre leave at most this fraction of its
+#: pixels outside it: digital rounding, not a notch.
+END_STAR_LEAK = 0.01
+#: An area law whose tip lies at most this many times the distance to the
+#: next section out is brought back before that section; farther, the
+#: sections do not say that the part ends there, and it ends flat.
+TIP_SLACK = 1.5
+#: The fraction of the distance to the next section that a cap leaves free,
+#: so the caps of two runs never meet at the empty section between them.
+TIP_MARGIN = 0.01

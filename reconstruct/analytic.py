@@ -18,7 +18,8 @@ from .grid import Grid
 from .section import Section
 from .stack import SliceStack
 
-__all__ = ["Shell", "Ball", "FlatTorus", "TwoBalls", "BallBeside", "TiltedTube", "Branch", "SHAPES", "shape", "Shape2D",
+__all__ = ["Shell", "Ball", "FlatTorus", "TwoBalls", "BallBeside", "TiltedTube", "Branch", "Ellipsoid",
+           "SHAPES", "shape", "Shape2D",
            "SHAPES_2D", "shape2d"]
 
 _QUAD = 256  # circle segments per quarter: far below a pixel of any grid here
@@ -321,7 +322,47 @@ class Branch(_Shape):
         return (spacing, 1.0 - spacing)
 
 
-SHAPES = {cls.name: cls for cls in (Shell, Ball, FlatTorus, TwoBalls, BallBeside, TiltedTube, Branch)}
+class Ellipsoid(_Shape):
+    """The solid ellipsoid (x/a)² + (y/b)² + (z/c)² <= 1, semi-axes ``axes``
+    = (a, b, c) (default (1, 0.6, 0.8)): sections are ellipses whose area
+    falls like the distance to either pole near it."""
+
+    name = "ellipsoid"
+    spacing = 0.2
+
+    def __init__(self, axes=(1.0, 0.6, 0.8)):
+        a, b, c = (float(v) for v in axes)
+        if not all(math.isfinite(v) and v > 0 for v in (a, b, c)):
+            raise InputError(f"ellipsoid: the semi-axes must be positive numbers, got {axes!r}")
+        self.axes = (a, b, c)
+        self.z_range = (-c, c)
+        self.bounds = (-a, -b, a, b)
+
+    def section(self, z):
+        self._check(z)
+        a, b, c = self.axes
+        s = math.sqrt(max(1.0 - (z / c) ** 2, 0.0))
+        return _ellipse(0.0, 0.0, a * s, b * s) if s > 0 else shapely.Polygon()
+
+    def sdf(self, points):
+        """Zero exactly on the surface (the distance along rays from the
+        centre, scaled by the shortest semi-axis)."""
+        p = np.asarray(points, dtype=np.float64)
+        return (np.linalg.norm(p / self.axes, axis=1) - 1.0) * min(self.axes)
+
+    def volume_between(self, z0, z1):
+        """Exact volume of the part with z in [z0, z1]."""
+        a, b, c = self.axes
+        f = lambda z: z - z**3 / (3.0 * c * c)  # noqa: E731
+        lo, hi = max(z0, -c), min(z1, c)
+        return math.pi * a * b * (f(hi) - f(lo)) if hi > lo else 0.0
+
+    def interior(self, spacing):
+        c = self.axes[2]
+        return (-0.8 * c, 0.8 * c)
+
+
+SHAPES = {cls.name: cls for cls in (Shell, Ball, FlatTorus, TwoBalls, BallBeside, TiltedTube, Branch, Ellipsoid)}
 
 
 def shape(name):

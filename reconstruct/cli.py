@@ -72,7 +72,7 @@ def _cmd_mesh(args, workers, also=()):
     progress = _Progress(args.quiet)
     started = time.perf_counter()
     settings = JobSettings(args.scheme, args.levels, args.z_step, args.smooth, args.decimate, args.truth,
-                           args.link_distance)
+                           args.link_distance, args.ends)
     # Refuse existing outputs before any work (and again before writing).
     reports = report_paths(args.report) if args.report else []
     check_job([p for p in (args.output, *reports, args.sections_out) if p], [args.input], schemes=[args.scheme],
@@ -80,15 +80,16 @@ def _cmd_mesh(args, workers, also=()):
     inp = _read(args, progress)
     results, _ = reconstruct_all(inp, schemes=[args.scheme], stage=progress.stage, levels=args.levels,
                                  z_step=args.z_step, smooth=args.smooth, decimate=args.decimate,
-                                 link_distance=args.link_distance, jobs=workers)
+                                 link_distance=args.link_distance, ends=args.ends, jobs=workers)
     planned, labels = plan_mesh_job(inp, results, args.output, settings=settings, report=args.report,
                                     sections_out=args.sections_out, also=also, stage=progress.stage)
     write_outputs(planned, [args.input], overwrite=args.force)
     units = f" {inp.units}^3" if inp.units else ""
     for name, r in results.items():
-        m = r.report.mesh
-        print(f"{labels[name]}: {m.faces} faces, watertight: {m.watertight}, volume {m.volume:.6g}{units}, "
-              f"{m.components} component(s): {m.genus_counts()}")
+        m, volumes = r.report.mesh, r.report.ends.volume
+        others = ", ".join(f"{k} {_number(v, '-', '.6g')}" for k, v in volumes.items() if k != args.ends)
+        print(f"{labels[name]}: {m.faces} faces, watertight: {m.watertight}, volume {m.volume:.6g}{units} "
+              f"(ends {args.ends}; {others}), {m.components} component(s): {m.genus_counts()}")
     extra = [str(p) for p in planned if str(p) != args.output]
     if extra:
         print("also wrote " + ", ".join(extra))
@@ -212,8 +213,9 @@ def _cmd_compare(args, workers):
     check_job(paths, [args.input], schemes=schemes, overwrite=args.force)
     inp = _read(args, progress)
     results, stacks = reconstruct_all(inp, schemes=schemes, stage=progress.stage, levels=args.levels,
-                                      link_distance=args.link_distance, jobs=workers)
-    settings = JobSettings(schemes[0], args.levels, truth=args.truth, link_distance=args.link_distance)
+                                      link_distance=args.link_distance, ends=args.ends, jobs=workers)
+    settings = JobSettings(schemes[0], args.levels, truth=args.truth, link_distance=args.link_distance,
+                           ends=args.ends)
     doc, *files = evaluated_report(inp, results, settings=settings, stacks=stacks, truth=args.truth, comparison=True,
                                    stage=progress.stage)
     write_outputs(dict(zip(paths, files)), [args.input], overwrite=args.force)

@@ -10,6 +10,7 @@ import numpy as np
 from ._tolerances import FLOAT32_STEPS, Z_STEP_SLACK
 from ._workers import Workers
 from .average import LINK_DISTANCE, check_link_distance, link_distance_of, linked_average
+from .ends import cap_ends, check_ends
 from .errors import InputError
 from .mesh import decimate_mesh, mesh_figures, mesh_stack, smooth_mesh
 from .records import (
@@ -50,7 +51,7 @@ class Reconstruction:
 
 
 def reconstruct(stack, *, scheme="chaikin", levels=3, degree=None, z_step=None, average=None,
-                link_distance=None, ends="interpolate", smooth=None, smooth_iterations=10, decimate=None,
+                link_distance=None, ends="close", smooth=None, smooth_iterations=10, decimate=None,
                 jobs=None):
     """Reconstruct a watertight mesh from a stack of sections.
 
@@ -80,8 +81,10 @@ def reconstruct(stack, *, scheme="chaikin", levels=3, degree=None, z_step=None, 
         overlaps nothing in the next section may be from a part there to
         continue in it (default :data:`~reconstruct.average.LINK_DISTANCE`;
         ``docs/correspondence.md``).
-    ends : {"interpolate", "shrink"}, optional
-        See :meth:`SliceStack.refine`.
+    ends : {"close", "half", "flat"}, optional
+        Where each run of sections ends (:mod:`reconstruct.ends`): every
+        part closes at a tip estimated from its sections' areas (default),
+        the end sections go on for half the spacing, or they are flat caps.
     smooth : {None, "taubin", "sinc"}, optional
         Smooth the mesh (off by default); the volume change is reported.
     smooth_iterations : int, optional
@@ -111,13 +114,18 @@ def reconstruct(stack, *, scheme="chaikin", levels=3, degree=None, z_step=None, 
         raise InputError(f"reconstruct: expected a SliceStack, got {type(stack).__name__}")
     _check_float32_detail(stack)
     average = scheme_average(average, link_distance)
+    check_ends(ends)
     timings = {}
     with Workers.of(jobs) as workers:
         t0 = time.perf_counter()
-        refined = refine(stack, scheme, levels, degree=degree, average=average, ends=ends, jobs=workers)
+        refined = refine(stack, scheme, levels, degree=degree, average=average, jobs=workers)
         if z_step is not None:
             refined = resample(refined, z_step, average=average)
         timings["refine"] = time.perf_counter() - t0
+
+        t0 = time.perf_counter()
+        refined, end_report = cap_ends(refined, stack, ends=ends)
+        timings["ends"] = time.perf_counter() - t0
 
         t0 = time.perf_counter()
         mesh = mesh_stack(refined, jobs=workers)
@@ -143,7 +151,7 @@ def reconstruct(stack, *, scheme="chaikin", levels=3, degree=None, z_step=None, 
                              _average_name(average), workers.count, link_distance_of(average)),
         input=StackSummary(len(stack), len(stack.runs()), [float(stack.z[0]), float(stack.z[-1])]),
         refined_sections=len(refined), mesh=mesh_figures(mesh), postprocess=Postprocess(smoothing, decimation),
-        input_fidelity=fidelity, timings=timings)
+        input_fidelity=fidelity, ends=end_report.with_volume(float(mesh.volume)), timings=timings)
     return Reconstruction(mesh=mesh, stack=refined, report=report)
 
 
@@ -167,7 +175,7 @@ def _average_name(average):
     return getattr(getattr(average, "func", average), "__name__", str(average))
 
 
-def refine(stack, scheme="chaikin", levels=3, *, degree=None, average=None, ends="interpolate", jobs=None):
+def refine(stack, scheme="chaikin", levels=3, *, degree=None, average=None, jobs=None):
     """Refine a stack by any scheme the pipeline knows, ``"sdf"`` and the
     row schemes included (``average`` as for :func:`reconstruct`)."""
     average = scheme_average(average)
@@ -179,7 +187,7 @@ def refine(stack, scheme="chaikin", levels=3, *, degree=None, average=None, ends
         from .rows import refine_rows
 
         return refine_rows(stack, levels, scheme=scheme)
-    return stack.refine(scheme, levels, degree=degree, average=average, ends=ends, jobs=jobs)
+    return stack.refine(scheme, levels, degree=degree, average=average, jobs=jobs)
 
 
 def resample(stack, z_step, *, average=linked_average):

@@ -20,6 +20,7 @@ import math
 from dataclasses import dataclass, field, fields
 
 __all__ = ["Record", "Component", "MeshFigures", "SectionError", "Fidelity", "RunSettings", "StackSummary",
+           "EndCap", "Ends",
            "Smoothing", "Decimation", "Postprocess", "ReconstructionReport", "DroppedSection", "LeaveOneOut",
            "TruthSections", "Distances", "SurfaceDistance", "MeshToTruth", "TruthFigures", "Evaluation",
            "ConvergenceRow", "Convergence", "ComparisonRow", "JobSettings", "InputDescription", "ReportDocument",
@@ -127,6 +128,47 @@ class Fidelity(Record):
 
 
 @dataclass(frozen=True)
+class EndCap(Record):
+    """One part of a run's end section and where the end model has it end."""
+
+    run: int  #: the run (0-based) in the input stack
+    side: str  #: "first" or "last" section of the run
+    part: int  #: the part's number (0-based) in that section
+    z: float  #: of the section
+    area: float  #: of the part
+    tip: float  #: the z where the close model has it end (z itself: a flat end)
+    rule: str  #: what gave the tip
+    volume: float  #: what the close model adds beyond the section
+    half_volume: float  #: what the half model adds (None: a stack of one section has no spacing)
+
+
+@dataclass(frozen=True)
+class Ends(Record):
+    """What the end models assume and add: the estimated tip of every part
+    at every run's end, and the volume each model adds to the flat one."""
+
+    mode: str  #: the model that was meshed
+    caps: list  #: of :class:`EndCap`
+    added: dict  #: model -> volume added beyond the end sections
+    volume: dict = field(default=None, metadata=OMIT_NONE)  #: model -> the mesh's volume under it
+
+    @classmethod
+    def of(cls, mode, caps):
+        """The record of the caps, with the volume each model adds."""
+        half = None if any(c.half_volume is None for c in caps) else float(sum(c.half_volume for c in caps))
+        return cls(mode, caps, {"close": float(sum(c.volume for c in caps)), "half": half, "flat": 0.0})
+
+    def with_volume(self, volume):
+        """The record with every model's mesh volume: ``volume`` (the
+        meshed model's) plus the difference of the volumes the models add
+        (estimated from their cap sections, not meshed)."""
+        base = volume - self.added[self.mode]
+        return Ends(self.mode, self.caps, self.added,
+                    {k: None if v is None else volume if k == self.mode else max(float(base + v), 0.0)
+                     for k, v in self.added.items()})
+
+
+@dataclass(frozen=True)
 class RunSettings(Record):
     """How one stack was reconstructed."""
 
@@ -182,6 +224,7 @@ class ReconstructionReport(Record):
     mesh: MeshFigures
     postprocess: Postprocess
     input_fidelity: Fidelity
+    ends: Ends
     timings: dict
 
 
@@ -339,6 +382,7 @@ class JobSettings(Record):
     decimate: int = None
     truth: str = None
     link_distance: float = None
+    ends: str = "close"
 
 
 @dataclass(frozen=True)

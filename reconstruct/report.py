@@ -229,6 +229,8 @@ def _table(rows, head):
 
 
 def _fmt(v):
+    if v is None:
+        return "-"
     if isinstance(v, float):
         return "inf" if math.isinf(v) else f"{v:.4g}"
     return str(v)
@@ -242,7 +244,8 @@ def _structure_html(name, ev, images):
     rec = ev.reconstruction
     timings = {**rec.timings, "evaluation": ev.evaluation_seconds}
     parts = [f"<h2>{html.escape(name)}</h2>", _mesh_table(rec.mesh),
-             _table([[k, v] for k, v in timings.items()], ["stage", "seconds"]), _fidelity_html(rec.input_fidelity)]
+             _table([[k, v] for k, v in timings.items()], ["stage", "seconds"]), _ends_html(rec.ends),
+             _fidelity_html(rec.input_fidelity)]
     if _has_loo(ev):
         parts.append(_loo_html(ev.leave_one_out, images["loo"]))
     if ev.truth:
@@ -263,6 +266,27 @@ def _mesh_table(m):
          "; ".join(f"{c.volume:.4g}, genus {c.genus}, χ {c.euler}" for c in largest)],
         ["bounding box", " .. ".join(", ".join(f"{v:.4g}" for v in b) for b in m.bounds)],
     ], ["mesh", "value"])
+
+
+#: End caps listed one by one in a report (the largest parts); the rest are counted.
+_LARGEST_ENDS = 20
+
+
+def _ends_html(ends):
+    caps = sorted(ends.caps, key=lambda c: -c.area)
+    shown = caps[:_LARGEST_ENDS]
+    more = (f" The {len(shown)} largest of {len(caps)} parts are listed; the others add "
+            f"{sum(c.volume for c in caps[_LARGEST_ENDS:]):.4g} (close)." if len(caps) > len(shown) else "")
+    volumes = _table([[m + (" (meshed)" if m == ends.mode else ""), ends.added[m], ends.volume[m]]
+                      for m in ends.volume], ["end model", "volume added beyond the end sections", "volume"])
+    rows = [[c.run, c.side, c.part, c.z, c.area, c.tip, c.rule, c.volume, c.half_volume] for c in shown]
+    return ("<h3>Ends</h3><p class=note>Where each run of sections ends (docs/ends.md). <em>close</em>: every "
+            "part of an end section closes at the tip estimated from its area over its last sections; "
+            "<em>half</em>: the end section goes on for half the spacing; <em>flat</em>: it ends at the "
+            "section. Only the meshed model's volume is measured on the mesh; the others are the mesh's "
+            f"volume plus the difference of what the models add, from their cap sections.{more}</p>"
+            + volumes + _table(rows, ["run", "end", "part", "section z", "area", "tip z (close)", "rule",
+                                      "added (close)", "added (half)"]))
 
 
 def _fidelity_html(fid):

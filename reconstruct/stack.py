@@ -110,7 +110,7 @@ class SliceStack:
             out.append((start, len(self._sections)))
         return out
 
-    def refine(self, scheme="chaikin", levels=3, *, degree=None, average=linked_average, ends="interpolate",
+    def refine(self, scheme="chaikin", levels=3, *, degree=None, average=linked_average, shrink=False,
                jobs=None):
         """Refine the stack by a spline subdivision scheme of metric averages.
 
@@ -128,10 +128,11 @@ class SliceStack:
             consecutive sections linked), :func:`~reconstruct.metric_average`
             (the plain metric average of whole sections) or e.g.
             :func:`~reconstruct.minkowski_average`.
-        ends : {"interpolate", "shrink"}, optional
-            ``"interpolate"`` (default) keeps the first and last section of
-            every run, and the run spans exactly their z; ``"shrink"`` is
-            the paper's plain scheme, whose range shrinks at each level.
+        shrink : bool, optional
+            Run the paper's plain scheme, whose range shrinks at each level.
+            By default the first and last section of every run are kept,
+            and the run spans exactly their z (what lies beyond them is
+            :mod:`reconstruct.ends`' concern).
         jobs : int or concurrent.futures.Executor, optional
             Where the independent averages of each round run: this many
             local processes (default: one per core; small stacks stay in
@@ -153,10 +154,10 @@ class SliceStack:
         if isinstance(levels, bool) or not isinstance(levels, numbers.Integral) or levels < 0:
             raise InputError(f"levels must be a non-negative integer, got {levels!r}")
         with Workers.of(jobs) as workers:
-            return self._refine(m, int(levels), average, ends, workers)
+            return self._refine(m, int(levels), average, bool(shrink), workers)
 
-    def _refine(self, m, levels, average, ends, workers):
-        return self.map_runs(lambda z, sets: refine_run(z, sets, m, levels, average=average, ends=ends,
+    def _refine(self, m, levels, average, shrink, workers):
+        return self.map_runs(lambda z, sets: refine_run(z, sets, m, levels, average=average, shrink=shrink,
                                                          workers=workers))
 
     def map_runs(self, refine):

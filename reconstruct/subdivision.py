@@ -85,7 +85,7 @@ def _midpoints(z):
     return [0.5 * (za + zb) for za, zb in zip(z, z[1:])]
 
 
-def refine_run(z, sets, m, levels, *, average=linked_average, ends="interpolate", workers=None):
+def refine_run(z, sets, m, levels, *, average=linked_average, shrink=False, workers=None):
     """Refine one run of non-empty sets.
 
     Parameters
@@ -101,8 +101,9 @@ def refine_run(z, sets, m, levels, *, average=linked_average, ends="interpolate"
     average : callable, optional
         ``average(A, B, t)``; the linked metric average by default
         (:func:`~reconstruct.linked_average`).
-    ends : {"interpolate", "shrink"}
-        Keep the end sets (default) or run the plain scheme.
+    shrink : bool, optional
+        Run the paper's plain scheme, whose range shrinks, instead of
+        keeping the end sets (default).
     workers : Workers, optional
         Where the averages of a round run (they are independent).
 
@@ -112,10 +113,8 @@ def refine_run(z, sets, m, levels, *, average=linked_average, ends="interpolate"
     sets : list
     """
     items = list(zip((float(v) for v in z), sets))
-    if ends == "interpolate":
+    if not shrink:
         items = [items[0]] * (m - 1) + items + [items[-1]] * (m - 1)
-    elif ends != "shrink":
-        raise InputError(f"ends must be 'interpolate' or 'shrink', got {ends!r}")
     for _ in range(levels):
         if len(items) < 2:
             break

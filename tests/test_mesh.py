@@ -24,7 +24,7 @@ SPHERE_Z = np.linspace(-0.95, 0.95, 21)  # z = -0.95, -0.855, ..., 0.95
 
 @pytest.fixture(scope="module")
 def sphere():
-    return reconstruct(Ball().stack_at(SPHERE_Z, 0.02))
+    return reconstruct(Ball().stack_at(SPHERE_Z, 0.02), ends="flat")
 
 
 def test_sphere_is_closed_genus_0_with_caps_at_the_ends(sphere):
@@ -55,11 +55,16 @@ def test_objects_separated_along_z_are_separate_components():
     sections = [Section.from_geometry(ball.section(v), grid) for v in (-0.6, -0.3, 0.0)]
     empty = Section(np.zeros(grid.shape, bool), grid)
     stack = SliceStack([0, 1, 2, 3, 4, 5, 6], sections + [empty] + sections)
-    r = reconstruct(stack, levels=2)
+    r = reconstruct(stack, levels=2, ends="flat")
     assert_closed(r.mesh)
     assert r.report.mesh.components == 2
     bounds = sorted(tuple(np.round(p.bounds[:, 2], 9)) for p in r.mesh.split())
     assert bounds == [(0.0, 2.0), (4.0, 6.0)]
+    # closed ends: each ball's lower cap reaches towards its pole, and stops before the empty section at z = 3
+    closed = reconstruct(stack, levels=2)
+    assert_closed(closed.mesh)
+    (lo0, hi0), (lo1, hi1) = sorted(tuple(p.bounds[:, 2]) for p in closed.mesh.split())
+    assert -1.0 < lo0 < -0.9 and hi0 == pytest.approx(2.0) and 3.0 < lo1 < 3.1 and hi1 == pytest.approx(6.0)
 
 
 @pytest.mark.parametrize("seed", [1, 2, 3])
@@ -265,3 +270,13 @@ def test_mesh_sections_cut_like_the_whole_mesh(name, h, pixel):
         reference = _full_mesh_section(mesh, float(z))
         assert np.array_equal(Section.from_geometry(cut, stack.grid).mask,
                               Section.from_geometry(reference, stack.grid).mask), z
+
+
+def test_sphere_volume_with_closed_ends():
+    """The default end model closes the ball beyond its sections at ±0.95:
+    the whole ball's volume, caps included, within 2 % (flat: the volume
+    between the end sections, above)."""
+    r = reconstruct(Ball().stack_at(SPHERE_Z, 0.02))
+    assert_closed(r.mesh)
+    assert abs(r.mesh.volume / (4 / 3 * np.pi) - 1) <= 0.02
+    assert r.mesh.bounds[0, 2] == pytest.approx(-1.0, abs=0.01) and r.mesh.bounds[1, 2] == pytest.approx(1.0, abs=0.01)

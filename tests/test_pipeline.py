@@ -22,7 +22,7 @@ def test_report_figures(stack):
     assert m.faces == len(r.mesh.faces) <= 3000
     assert abs(rep.postprocess.smooth.volume_change) < 0.01
     assert rep.postprocess.decimate.faces <= 3000
-    assert set(rep.timings) == {"refine", "mesh", "smooth", "decimate", "fidelity"}
+    assert set(rep.timings) == {"refine", "ends", "mesh", "smooth", "decimate", "fidelity"}
     assert len(rep.input_fidelity.per_section) == 7
 
 
@@ -34,9 +34,13 @@ def test_fidelity_at_the_input(stack):
 
 
 def test_z_step_resamples_the_refined_object(stack):
-    r = reconstruct(stack, levels=2, z_step=0.1)
+    r = reconstruct(stack, levels=2, z_step=0.1, ends="flat")
     np.testing.assert_allclose(np.diff(r.stack.z), 0.1)
     assert r.mesh.bounds[0, 2] == pytest.approx(-0.9) and r.mesh.bounds[1, 2] == pytest.approx(0.9)
+    closed = reconstruct(stack, levels=2, z_step=0.1)  # the caps go on beyond the resampled run
+    inside = closed.stack.z[(closed.stack.z >= -0.9) & (closed.stack.z <= 0.9)]
+    np.testing.assert_allclose(np.diff(inside), 0.1)
+    assert closed.mesh.bounds[0, 2] < -0.9 and closed.mesh.bounds[1, 2] > 0.9
 
 
 def test_bad_arguments(stack):

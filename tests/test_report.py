@@ -45,7 +45,8 @@ def test_report_against_the_truth(tmp_path):
     # the sections at z = +-0.6 are single points (empty): the mesh is cut flat
     # at +-0.5, a spacing short of the poles, and its caps count in the interior
     assert ev["truth"]["sections"]["max_interior"] < 0.05
-    assert ev["truth"]["mesh"]["whole"]["hausdorff"] == pytest.approx(0.1, abs=0.01)
+    # the whole object, ends included: the caps close where the balls do, not a spacing short of the poles
+    assert ev["truth"]["mesh"]["whole"]["hausdorff"] < 0.05
     assert len(ev["truth"]["sections"]["per_z"]) > 10
 
 

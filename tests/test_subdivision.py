@@ -23,7 +23,7 @@ def test_points_reproduce_the_classic_spline_schemes(m):
     lo, hi = knots[m] + 0.5, knots[n] - 0.5  # away from the ends
     errors = []
     for k in range(4, 11):
-        stack = SliceStack(np.arange(n, dtype=float), list(P)).refine(degree=m, levels=k, ends="shrink")
+        stack = SliceStack(np.arange(n, dtype=float), list(P)).refine(degree=m, levels=k, shrink=True)
         u = stack.z
         inner = (u >= lo) & (u <= hi)
         pts = np.array(stack.sections)[inner]
@@ -37,7 +37,7 @@ def test_points_reproduce_the_classic_spline_schemes(m):
 
 def test_chaikin_by_name_is_the_corner_cutting_rule():
     # eqs. (6)-(7): P_{2i} = 1/4 P_i + 3/4 P_{i-1}, P_{2i+1} = 3/4 P_i + 1/4 P_{i-1}
-    s = SliceStack([0.0, 1.0, 2.0], [0.0, 4.0, 0.0]).refine("chaikin", 1, ends="shrink")
+    s = SliceStack([0.0, 1.0, 2.0], [0.0, 4.0, 0.0]).refine("chaikin", 1, shrink=True)
     np.testing.assert_allclose(s.sections, [1.0, 3.0, 3.0, 1.0])
     np.testing.assert_allclose(s.z, [0.25, 0.75, 1.25, 1.75])
 
@@ -49,7 +49,7 @@ def test_endpoint_interpolating_variant_keeps_the_ends():
         assert s.sections[0] == 1.0 and s.sections[-1] == 7.0
         assert np.all(np.diff(s.z) > 0)
     # the plain scheme loses range at both ends
-    shrunk = SliceStack([0.0, 1.0, 2.0, 3.0], [0.0, 1.0, 0.0, 1.0]).refine("bspline3", 2, ends="shrink")
+    shrunk = SliceStack([0.0, 1.0, 2.0, 3.0], [0.0, 1.0, 0.0, 1.0]).refine("bspline3", 2, shrink=True)
     assert shrunk.z[0] > 0.0 and shrunk.z[-1] < 3.0
 
 

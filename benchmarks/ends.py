@@ -1,0 +1,68 @@
+"""What the end models add: balls and ellipsoids cut by a few sections at
+random offsets, reconstructed with the defaults, under every end model.
+
+    python benchmarks/ends.py [--counts 2 3 4 6 10] [--seeds 4] [--pixel-cells 400]
+
+For every shape and count N the spacing is the shape's z extent over N and
+the first section lies a uniform random fraction of a spacing above the
+bottom, so the N sections are the whole input (as an RT structure's
+contours are). The pixel is the CLI's default, 1/400 of the larger extent.
+"ends" is the error of what a model adds beyond the flat caps against the
+true volume beyond the first and last section, and "total" the error of
+the mesh's volume, both in % of the true volume: the mean of the absolute
+values over the seeds and, in brackets, the worst.
+"""
+
+import argparse
+
+import numpy as np
+
+from reconstruct import reconstruct
+from reconstruct.analytic import Ellipsoid
+from reconstruct.ends import ENDS
+from reconstruct.read import default_pixel_size
+
+SHAPES = [("ball", (1.0, 1.0, 1.0)), ("ellipsoid 1:0.6:0.8", (1.0, 0.6, 0.8)),
+          ("ellipsoid 0.7:0.7:1.4", (0.7, 0.7, 1.4)), ("ellipsoid 1:1:0.5", (1.0, 1.0, 0.5))]
+
+
+def case(axes, n, u, cells):
+    """The shape, its stack of n sections at offset u (a fraction of the spacing), and the truth."""
+    shape = Ellipsoid(axes)
+    c = axes[2]
+    h = 2.0 * c / n
+    z = -c + (u + np.arange(n)) * h
+    pixel = default_pixel_size(shape.bounds, cells)
+    stack = shape.stack_at(z, pixel)
+    total = shape.volume_between(-c, c)
+    between = shape.volume_between(z[0], z[-1])
+    return stack, total, total - between
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--counts", type=int, nargs="+", default=[2, 3, 4, 6, 10])
+    parser.add_argument("--seeds", type=int, default=4)
+    parser.add_argument("--pixel-cells", type=int, default=400)
+    args = parser.parse_args()
+    rng = np.random.default_rng(0)
+    print(f"{'shape':<24} {'N':>3}  " + "  ".join(f"{m + ' ends':>16} {m + ' total':>16}" for m in ENDS))
+    for label, axes in SHAPES:
+        for n in args.counts:
+            rows = {m: ([], []) for m in ENDS}
+            for u in rng.uniform(0.0, 1.0, args.seeds):
+                stack, total, beyond = case(axes, n, u, args.pixel_cells)
+                volumes = {m: reconstruct(stack, ends=m).mesh.volume for m in ENDS}
+                for m in ENDS:
+                    rows[m][0].append(100.0 * (volumes[m] - volumes["flat"] - beyond) / total)
+                    rows[m][1].append(100.0 * (volumes[m] - total) / total)
+            cells = []
+            for m in ENDS:
+                for values in rows[m]:
+                    a = np.abs(values)
+                    cells.append(f"{a.mean():7.2f} ({a.max():5.2f})")
+            print(f"{label:<24} {n:>3}  " + "  ".join(f"{c:>16}" for c in cells), flush=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,466 @@
+"""Where an object ends: what lies beyond the first and last section of a run.
+
+A run of sections shows an object from its first to its last section, and
+the object ends somewhere beyond each of them, before the next section
+(which is empty, or missing at the end of the stack). Three end models
+(``docs/ends.md`` states every assumption, with pictures):
+
+* ``"flat"``: the object ends at the section itself, with a flat cap.
+* ``"half"``: the end section goes on for half the distance to the next
+  section (half the stack's spacing where there is none): the convention
+  of radiotherapy planning systems.
+* ``"close"`` (default): every part of the end section closes at its own
+  estimated tip. Near a smooth end a section's area falls like the
+  distance to the tip (its size like the square root), so the tip is the
+  zero of the part's area law: the parabola through the areas of the part
+  in its last three sections. With two sections only, it is the parabola
+  through both whose two tips lie one gap apart in all, the mean of a
+  random offset; with one, a lens as high as the part is wide, at most half
+  the spacing to either side. A part whose sections do not shrink towards
+  the end, or whose law puts the tip well beyond the next section, ends
+  flat; a tip beyond the next section is brought back before it. Between
+  the section and the tip, the sections are the section shrunk towards its
+  core, with the weight w = sqrt(area law), so that near the tip they
+  follow the square-root profile: towards a point (a homothety) when the
+  part is star-shaped about its centre, towards its skeleton otherwise,
+  so a non-convex part thins inside its own footprint.
+"""
+
+from typing import NamedTuple
+
+import numpy as np
+from scipy import ndimage as ndi
+
+from ._links import LINK_DISTANCE, groups, parts_of
+from ._tolerances import END_STAR_LEAK, TIP_MARGIN, TIP_SLACK
+from .errors import InputError
+from .records import EndCap, Ends
+from .section import Section
+from .stack import SliceStack
+
+__all__ = ["ENDS", "check_ends", "cap_ends"]
+
+#: The end models, the default first.
+ENDS = ("close", "half", "flat")
+
+
+def check_ends(ends):
+    """Refuse an unknown end model; returns it."""
+    if ends not in ENDS:
+        raise InputError(f"ends must be one of {', '.join(repr(e) for e in ENDS)}; got {ends!r}")
+    return ends
+
+
+class _Law(NamedTuple):
+    """The area of a part beyond its end section, relative to the section's:
+    q(d) = 1 + c1 d + c2 d² for d (the distance out from the section) in
+    [0, depth], q(depth) = 0; depth 0 is a flat end."""
+
+    depth: float
+    c1: float
+    c2: float
+    rule: str
+
+    def weights(self, d):
+        """w(d) = sqrt(q(d)) in [0, 1], non-increasing in d."""
+        d = np.asarray(d, dtype=np.float64)
+        q = np.clip(1.0 + self.c1 * d + self.c2 * d * d, 0.0, 1.0)
+        return np.where(d >= self.depth, 0.0, np.sqrt(q))
+
+
+_FLAT = _Law(0.0, 0.0, 0.0, "flat: the sections do not shrink towards the end")
+
+
+def _smallest_root(c1, c2):
+    """The smallest positive d with 1 + c1 d + c2 d² = 0 (None if none)."""
+    if abs(c2) < 1e-300:
+        return -1.0 / c1 if c1 < 0 else None
+    disc = c1 * c1 - 4.0 * c2
+    if disc < 0:
+        return None
+    roots = [r for r in ((-c1 - s * np.sqrt(disc)) / (2.0 * c2) for s in (1.0, -1.0)) if r > 0]
+    return min(roots) if roots else None
+
+
+def _squeezed(c1, c2, root, bound, rule):
+    """The law with its tip at ``root``, brought back before ``bound`` when
+    it lies beyond (the next section is empty there)."""
+    depth = min(root, (1.0 - TIP_MARGIN) * bound)
+    k = root / depth
+    if root > bound:
+        rule += ", brought back before the next section"
+    return _Law(float(depth), c1 * k, c2 * k * k, rule)
+
+
+def trend_law(chain, bound):
+    """The law of a part from its relative areas ``chain``: ``[(d, q)]``
+    with d <= 0 the signed distances of the part's sections from its end
+    section (d = 0, q = 1 first), nearest first."""
+    if len(chain) >= 3:
+        (d1, q1), (d2, q2) = chain[1], chain[2]
+        if q1 <= 1.0:
+            return _FLAT
+        # q = 1 + c1 d + c2 d² through (d1, q1), (d2, q2)
+        c2 = ((q2 - 1.0) / d2 - (q1 - 1.0) / d1) / (d2 - d1)
+        c1 = (q1 - 1.0) / d1 - c2 * d1
+        root = _smallest_root(c1, c2)
+        if root is not None and root <= TIP_SLACK * bound:
+            return _squeezed(c1, c2, root, bound, "trend of the last three sections")
+    if len(chain) >= 2:
+        d1, q1 = chain[1]
+        if q1 <= 1.0:
+            return _FLAT
+        c1 = (q1 - 1.0) / d1
+        root = -1.0 / c1
+        if root <= TIP_SLACK * bound:
+            return _squeezed(c1, 0.0, root, bound, "trend of the last two sections")
+    return _Law(0.0, 0.0, 0.0, "flat: the trend puts no tip before the next section")
+
+
+def pair_law(q_other, gap, bound):
+    """The law of a part shown by two sections only, ``gap`` apart, the
+    other's area ``q_other`` times this one's: the parabola through both
+    whose tips lie one gap apart in all (the mean, over random offsets, of
+    how far an object goes on beyond its sections)."""
+    rho = 1.0 / q_other  # this end's area over the other's
+    if abs(1.0 - rho) < 1e-12:
+        d0 = 0.5 * gap
+    else:
+        d0 = gap * (1.0 - np.sqrt(1.0 - rho * (1.0 - rho))) / (1.0 - rho)
+    far = 2.0 * gap - d0  # the other root, behind: the gap and the other end's tip
+    c1, c2 = 1.0 / far - 1.0 / d0, -1.0 / (d0 * far)
+    return _squeezed(c1, c2, float(d0), bound, "two sections: tips one gap apart in all")
+
+
+def lens_law(radius, bound):
+    """The law of a part shown by one section: half a lens as high as the
+    part's equivalent radius, at most half the bound."""
+    height = min(radius, 0.5 * bound)
+    return _Law(float(height), 0.0, -1.0 / height ** 2, "one section: a lens as high as the part is wide")
+
+
+def _chain(stack, order, part, share_of):
+    """``[(d, q)]`` of ``part`` (a mask of the section ``order[0]``) and of
+    the parts linked to it (:func:`reconstruct._links.groups`) in the
+    sections ``order[1:]``, as far as it goes; the areas of a piece linked
+    to other parts of the end section too are split by their areas
+    (``share_of``)."""
+    z0, a0 = stack.z[order[0]], np.count_nonzero(part)
+    spacing = stack.grid.spacing
+    out, current, share = [(0.0, 1.0)], part, 1.0
+    for k, i in enumerate(order[1:]):
+        linked = _linked(parts_of(current), parts_of(stack.sections[i].mask), spacing)
+        if linked is None:
+            break
+        current = linked
+        if k == 0:
+            share = share_of(current)
+        out.append((-abs(float(stack.z[i] - z0)), share * np.count_nonzero(current) / a0))
+    return out
+
+
+def _linked(pa, pb, spacing):
+    """The mask of the parts of ``pb`` in a group with a part of ``pa``
+    (None if there are none)."""
+    found = [gb for ga, gb in groups(pa, pb, spacing, LINK_DISTANCE) if ga and gb]
+    if not found:
+        return None
+    return pb.mask(sorted({j for gb in found for j in gb}))
+
+
+class _Core(NamedTuple):
+    """What a part closes towards: a point, or its skeleton."""
+
+    point: tuple  #: (row, col) of the centre, or None for a skeleton core
+    skeleton: np.ndarray = None  #: bool mask, 4-connected
+    reach: np.ndarray = None  #: every pixel's distance to its nearest skeleton pixel
+    medial: np.ndarray = None  #: the part's half width at that skeleton pixel
+
+    @property
+    def power(self):
+        """How the area scales with the weight w: w² towards a point, w
+        towards a skeleton (the widths shrink, the length stays)."""
+        return 2 if self.point is not None else 1
+
+
+def _core(part, spacing):
+    """Its centre when the part is star-shaped about it (the homothety
+    towards it stays inside), else its skeleton."""
+    from skimage.morphology import skeletonize
+
+    rows, cols = np.nonzero(part)
+    centre = (int(round(rows.mean())), int(round(cols.mean())))
+    if not part[centre]:
+        inside = ndi.distance_transform_edt(part)
+        centre = np.unravel_index(int(np.argmax(inside)), part.shape)
+    centre = (int(centre[0]), int(centre[1]))
+    leak = max(np.count_nonzero(_homothety(part, centre, w) & ~part) for w in (0.25, 0.5, 0.75))
+    if leak <= END_STAR_LEAK * rows.size:
+        return _Core(centre)
+    skeleton = _four_connected(skeletonize(part), part)
+    reach, (ri, rj) = ndi.distance_transform_edt(~skeleton, sampling=spacing, return_indices=True)
+    half_width = ndi.distance_transform_edt(part, sampling=spacing)
+    return _Core(None, skeleton, reach, half_width[ri, rj])
+
+
+def _four_connected(skeleton, part):
+    """The skeleton with a pixel added at every step it takes only
+    diagonally (inside the part where one of the two fits): a line of
+    pixels that touch at corners only is ambiguous to marching cubes."""
+    out = skeleton.copy()
+    for a, b, c, d in (((slice(None, -1), slice(None, -1)), (slice(1, None), slice(1, None)),
+                        (slice(1, None), slice(None, -1)), (slice(None, -1), slice(1, None))),
+                       ((slice(None, -1), slice(1, None)), (slice(1, None), slice(None, -1)),
+                        (slice(None, -1), slice(None, -1)), (slice(1, None), slice(1, None)))):
+        corner = skeleton[a] & skeleton[b] & ~skeleton[c] & ~skeleton[d]
+        first = corner & part[c]
+        out[c] |= first
+        out[d] |= corner & ~first
+    return out
+
+
+def _homothety(part, centre, w):
+    """The pixels whose centres are w·a + (1 - w)·centre for some a in the part."""
+    out = np.zeros_like(part)
+    rows, cols = np.nonzero(part)
+    lo = np.floor(np.array(centre) + w * (np.array([rows.min(), cols.min()]) - centre)).astype(int)
+    hi = np.ceil(np.array(centre) + w * (np.array([rows.max(), cols.max()]) - centre)).astype(int) + 1
+    lo, hi = np.maximum(lo, 0), np.minimum(hi, part.shape)
+    if w > 0:
+        ii, jj = np.mgrid[lo[0]:hi[0], lo[1]:hi[1]]
+        si = np.rint(centre[0] + (ii - centre[0]) / w).astype(int)
+        sj = np.rint(centre[1] + (jj - centre[1]) / w).astype(int)
+        ok = (si >= 0) & (si < part.shape[0]) & (sj >= 0) & (sj < part.shape[1])
+        hit = np.zeros(ii.shape, bool)
+        hit[ok] = part[si[ok], sj[ok]]
+        out[lo[0]:hi[0], lo[1]:hi[1]] = hit
+    out[centre] = True
+    return out
+
+
+def _shrunk(part, core, w):
+    """The part averaged with its core at weight w (1: the part, 0: the
+    core). Towards a skeleton, every pixel is pulled towards its nearest
+    skeleton pixel: it stays while its distance there is at most w times
+    the part's half width there."""
+    if w >= 1.0:
+        return part
+    if core.point is not None:
+        return _homothety(part, core.point, w)
+    return core.skeleton | (part & (core.reach <= w * core.medial))
+
+
+def _depths(law, samples):
+    """Distances from the section of the cap's sections, ``samples`` steps
+    of w and ``samples`` steps of d merged: even steps of w are dense near
+    the tip, where the square-root profile is steep, and even steps of d
+    where it is flat (a lens near its middle)."""
+    d = np.linspace(0.0, law.depth, 2049)
+    w = np.minimum.accumulate(law.weights(d))
+    w[-1] = 0.0
+    by_weight = np.interp(1.0 - np.arange(1, samples + 1) / samples, w[::-1], d[::-1])
+    by_depth = law.depth * np.arange(1, samples + 1) / samples
+    out = np.unique(np.concatenate([by_weight, by_depth]))
+    keep = np.concatenate([np.diff(out) > 1e-3 * law.depth, [True]])  # the tip stays
+    return out[keep]
+
+
+class _End(NamedTuple):
+    """One end of one run of the stack: its section and where it may reach."""
+
+    run: int
+    side: str  #: "first" or "last"
+    index: int  #: of the end section in the input stack
+    order: list  #: input section indices from the end inwards, within the run
+    bound: float  #: distance to the next section beyond (or the spacing; inf for a lone section)
+    length: int  #: sections in the run
+
+
+def _ends_of(stack):
+    """Every end of every run of the input stack."""
+    z = stack.z
+    gaps = np.diff(z)
+    spacing = float(np.median(gaps)) if gaps.size else np.inf
+    out = []
+    for r, (start, stop) in enumerate(stack.runs()):
+        below = float(z[start] - z[start - 1]) if start > 0 else spacing
+        above = float(z[stop] - z[stop - 1]) if stop < len(z) else spacing
+        inward = list(range(start, stop))
+        out.append(_End(r, "first", start, inward[:3], below, stop - start))
+        out.append(_End(r, "last", stop - 1, inward[::-1][:3], above, stop - start))
+    return out
+
+
+def _law_of(stack, end, part, core, share_of):
+    """The close model's law of one part of an end section, in w² = (the
+    weight towards its core)²: its areas, squared for a skeleton core."""
+    chain = [(d, q ** (2 / core.power)) for d, q in _chain(stack, end.order, part, share_of)]
+    (dy, dx) = stack.grid.spacing
+    if len(chain) == 1:
+        return lens_law(float(np.sqrt(np.count_nonzero(part) * dy * dx / np.pi)), end.bound)
+    if end.length == 2:
+        return pair_law(chain[1][1], -chain[1][0], end.bound)
+    return trend_law(chain, end.bound)
+
+
+def cap_ends(refined, stack, *, ends="close", samples=8):
+    """The refined stack with every run's ends modelled (see the module notes).
+
+    Parameters
+    ----------
+    refined : SliceStack
+        Of Sections: the stack to be meshed, whose every run starts and ends
+        at the z of a run of ``stack`` (as every scheme here keeps them).
+    stack : SliceStack
+        The input sections, whose areas give each end's law.
+    ends : {"close", "half", "flat"}, optional
+    samples : int, optional
+        Sections of each closing cap, from the end section (excluded) to the
+        tip (included).
+
+    Returns
+    -------
+    capped : SliceStack
+        ``refined`` with the caps before and after every run; runs are kept
+        apart by an empty section.
+    report : Ends
+        Every part's estimated tip and the volume each model adds.
+
+    Examples
+    --------
+    >>> from shapely.geometry import Point
+    >>> from reconstruct import Grid, Section, SliceStack
+    >>> grid = Grid.covering((-1, -1, 1, 1), 0.02)
+    >>> z = [-0.75, -0.25, 0.25, 0.75]
+    >>> balls = SliceStack(z, [Section.from_geometry(Point(0, 0).buffer((1 - v * v) ** 0.5), grid) for v in z])
+    >>> capped, report = cap_ends(balls, balls)
+    >>> [round(c.tip, 2) for c in report.caps]  # the unit ball's poles
+    [-1.0, 1.0]
+    """
+    check_ends(ends)
+    if refined.grid is None or stack.grid is None:
+        raise InputError("cap_ends: the stacks hold no Sections")
+    if refined.grid != stack.grid:
+        raise InputError("cap_ends: the refined stack and the input are on different grids")
+    input_ends = {(float(stack.z[end.index]), end.side): end for end in _ends_of(stack)}
+    caps, pieces = [], []
+    for a, b in refined.runs():
+        for i, side in ((a, "first"), (b - 1, "last")):
+            end = input_ends.get((float(refined.z[i]), side))
+            if end is None:  # the scheme parted the run here: no section of the input ends here
+                pieces.append([])
+                continue
+            made, found = _cap(stack, end, refined.sections[i], ends, samples)
+            caps += found
+            pieces.append(made)
+    return _assemble(refined, pieces), Ends.of(ends, caps)
+
+
+def _cap(stack, end, section, ends, samples):
+    """The sections beyond one end ``[(d, mask)]`` and its EndCap records."""
+    grid = section.grid
+    pixel = float(np.prod(grid.spacing))
+    parts = parts_of(section.mask)
+    masks = [parts.mask([k]) for k in range(parts.count)]
+    sign = -1.0 if end.side == "first" else 1.0
+    z0 = float(stack.z[end.index])
+
+    def share_of(mask, own):
+        others = sum(np.count_nonzero(m) for m in masks if m is not own and (m & mask).any())
+        return np.count_nonzero(own) / (np.count_nonzero(own) + others)
+
+    records, closing = [], []
+    for k, part in enumerate(masks):
+        core = _core(part, grid.spacing)
+        law = _law_of(stack, end, part, core, lambda m, own=part: share_of(m, own))
+        area = np.count_nonzero(part) * pixel
+        layers = []
+        if law.depth > 0:
+            depths = _depths(law, samples)
+            layers = _distinct(_nested([(float(d), _shrunk(part, core, float(w)))
+                                        for d, w in zip(depths, law.weights(depths))], part), part)
+        records.append(EndCap(end.run, end.side, k, z0, float(area), z0 + sign * law.depth, law.rule,
+                              _volume(area, layers, pixel),
+                              float(area * 0.5 * end.bound) if np.isfinite(end.bound) else None))
+        closing.append((part, core, law, layers))
+    if ends == "flat" or not masks:
+        return [], records
+    if ends == "half":
+        if not np.isfinite(end.bound):
+            raise InputError("ends 'half' needs the spacing of the sections, and the stack has one section; "
+                             "use ends 'close' (a lens) or give more sections")
+        return [(0.5 * end.bound, section.mask.copy())], records
+    return _merged(closing, grid), records
+
+
+def _nested(layers, part):
+    """Each cap section within the one before (the first within the part):
+    pixel rounding can put a pixel of a thinner section outside a wider
+    one, and a section with a gap between two without it would be a
+    tunnel through the cap."""
+    out, previous = [], part
+    for d, mask in layers:
+        previous = mask & previous
+        out.append((d, previous))
+    return out
+
+
+def _distinct(layers, part):
+    """The cap's sections without repeats: of a run of equal sections only
+    the last stays (a part of a few pixels is the same at several weights),
+    and the tip always."""
+    out = []
+    for k, (d, mask) in enumerate(layers):
+        following = layers[k + 1][1] if k + 1 < len(layers) else None
+        if following is None or not np.array_equal(mask, following):
+            out.append((d, mask))
+    return out
+
+
+def _volume(area, layers, pixel):
+    """The volume of a cap by the trapezoid rule over its sections."""
+    d = np.array([0.0] + [d for d, _ in layers])
+    a = np.array([area] + [np.count_nonzero(m) * pixel for _, m in layers])
+    return float(np.sum(0.5 * (a[1:] + a[:-1]) * np.diff(d))) if layers else 0.0
+
+
+def _merged(closing, grid):
+    """One list of ``(d, mask)`` for the parts of one end: at every part's
+    sample distance, the union of every part's cap there. A part that ends
+    flat beside parts that close is gone one pixel's height out."""
+    depths = sorted({d for *_, layers in closing for d, _ in layers})
+    if not depths:
+        return []
+    if any(not layers for *_, layers in closing):
+        depths = sorted(set(depths) | {min(min(grid.spacing), 0.5 * depths[0])})
+    apart = 1e-6 * depths[-1]  # two parts' samples that coincide but for rounding are one layer
+    depths = [d for k, d in enumerate(depths) if k + 1 == len(depths) or depths[k + 1] - d > apart]
+    out = []
+    for d in depths:
+        mask = np.zeros(grid.shape, bool)
+        for part, core, law, layers in closing:
+            if layers and d <= law.depth + apart:
+                own = dict(layers)
+                mask |= own[d] if d in own else _shrunk(part, core, float(law.weights(d)))
+        out.append((d, mask))
+    return out
+
+
+def _assemble(refined, pieces):
+    """The refined runs with their caps (``pieces``: first and last of
+    every run in order), an empty section between runs."""
+    grid = refined.grid
+    empty = Section(np.zeros(grid.shape, bool), grid)
+    z_out, s_out = [], []
+    for r, (a, b) in enumerate(refined.runs()):
+        before, after = pieces[2 * r], pieces[2 * r + 1]
+        z_first, z_last = float(refined.z[a]), float(refined.z[b - 1])
+        run_z = [z_first - d for d, _ in reversed(before)] + refined.z[a:b].tolist() + [z_last + d for d, _ in after]
+        run_s = ([Section(m, grid) for _, m in reversed(before)] + list(refined.sections[a:b])
+                 + [Section(m, grid) for _, m in after])
+        if z_out:
+            z_out.append(0.5 * (z_out[-1] + run_z[0]))
+            s_out.append(empty)
+        z_out += run_z
+        s_out += run_s
+    return SliceStack(z_out, s_out)
