@@ -2,6 +2,7 @@
 random offsets, reconstructed with the defaults, under every end model.
 
     python benchmarks/ends.py [--counts 2 3 4 6 10] [--seeds 4] [--pixel-cells 400]
+    python benchmarks/ends.py --hollow [--pixel 0.005]
 
 For every shape and count N the spacing is the shape's z extent over N and
 the first section lies a uniform random fraction of a spacing above the
@@ -11,6 +12,10 @@ contours are). The pixel is the CLI's default, 1/400 of the larger extent.
 true volume beyond the first and last section, and "total" the error of
 the mesh's volume, both in % of the true volume: the mean of the absolute
 values over the seeds and, in brackets, the worst.
+
+``--hollow``: the hollow ball (cavity 0.5) cut every 0.125 with the
+cavity's poles midway between two sections; the maximal section error over
+|z| <= 0.8, every refined section, for each scheme with flat and closed ends.
 """
 
 import argparse
@@ -39,12 +44,33 @@ def case(axes, n, u, cells):
     return stack, total, total - between
 
 
+def hollow(pixel):
+    from reconstruct.analytic import shape
+    from reconstruct.average import hausdorff
+    from reconstruct.section import Section
+
+    truth = shape("hollow")
+    stack = truth.stack_at(-1 + 0.0625 + np.arange(16) * 0.125, pixel)
+    print(f"{'scheme':<10} {'flat':>8} {'close':>8}")
+    for scheme in ("chaikin", "linear", "sdf"):
+        cells = []
+        for ends in ("flat", "close"):
+            result = reconstruct(stack, scheme=scheme, ends=ends)
+            cells.append(max(float(hausdorff(F, Section.from_geometry(truth.section(z), stack.grid)))
+                             for z, F in result.stack if -0.8 <= z <= 0.8 and not F.is_empty))
+        print(f"{scheme:<10} {cells[0]:8.4f} {cells[1]:8.4f}", flush=True)
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--counts", type=int, nargs="+", default=[2, 3, 4, 6, 10])
     parser.add_argument("--seeds", type=int, default=4)
     parser.add_argument("--pixel-cells", type=int, default=400)
+    parser.add_argument("--hollow", action="store_true")
+    parser.add_argument("--pixel", type=float, default=0.005)
     args = parser.parse_args()
+    if args.hollow:
+        return hollow(args.pixel)
     rng = np.random.default_rng(0)
     print(f"{'shape':<24} {'N':>3}  " + "  ".join(f"{m + ' ends':>16} {m + ' total':>16}" for m in ENDS))
     for label, axes in SHAPES:

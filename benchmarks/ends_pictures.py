@@ -95,7 +95,8 @@ def laws(out, pixel):
     grid = Grid.covering((-1.05, -1.05, 1.05, 1.05), pixel)
     cases = [("ball (area π(1 − z²))", lambda v: math.sqrt(max(1 - v * v, 0)), -1.0 + (0.3 + np.arange(4)) * 0.5,
               1.0),
-             ("paraboloid end (area ∝ 0.4 − z)", lambda v: math.sqrt(0.8 * (0.4 - v)), 0.4 - (0.6 + np.arange(5)[::-1]) * 0.2,
+             ("paraboloid end (area ∝ 0.4 − z)", lambda v: math.sqrt(0.8 * (0.4 - v)),
+              0.4 - (0.6 + np.arange(5)[::-1]) * 0.2,
               0.4)]
     for ax, (title, radius, z, tip) in zip(axes, cases):
         stack = SliceStack(z, [Section.from_geometry(Point(0, 0).buffer(radius(v), quad_segs=64), grid) for v in z])

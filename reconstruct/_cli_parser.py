@@ -81,7 +81,7 @@ SCHEMES_HELP = ("linear, chaikin, bspline<m> (m from 1 to 9, e.g. bspline3; metr
                 "sdf (signed-distance blend, the usual baseline), spline-rows or holder-rows (1D interpolation row by "
                 "row)")
 INPUT_HELP = "slice JSON, GeoJSON, a mask folder, a multi-page TIFF, .npy/.npz, or a DICOM RTSTRUCT"
-SHAPES = "shell, ball, torus, twoballs, beside, tube, branch or ellipsoid"
+SHAPES = "shell, ball, torus, twoballs, beside, tube, branch, hollow or ellipsoid"
 
 EPILOG = """examples:
   reconstruct demo                                  the main job on the bundled sample

@@ -18,8 +18,8 @@ from .grid import Grid
 from .section import Section
 from .stack import SliceStack
 
-__all__ = ["Shell", "Ball", "FlatTorus", "TwoBalls", "BallBeside", "TiltedTube", "Branch", "Ellipsoid",
-           "SHAPES", "shape", "Shape2D",
+__all__ = ["Shell", "Ball", "FlatTorus", "TwoBalls", "BallBeside", "TiltedTube", "Branch", "HollowBall",
+           "Ellipsoid", "SHAPES", "shape", "Shape2D",
            "SHAPES_2D", "shape2d"]
 
 _QUAD = 256  # circle segments per quarter: far below a pixel of any grid here
@@ -322,6 +322,34 @@ class Branch(_Shape):
         return (spacing, 1.0 - spacing)
 
 
+class HollowBall(_Shape):
+    """The unit ball with a ball-shaped cavity of radius 0.5 at its centre:
+    sections are annuli for |z| < 0.5 and disks beyond, and the cavity
+    closes like a square root at z = ±0.5, between sections."""
+
+    name = "hollow"
+    cavity = 0.5
+    z_range = (-1.0, 1.0)
+    bounds = (-1.0, -1.0, 1.0, 1.0)
+
+    def section(self, z):
+        self._check(z)
+        outer = math.sqrt(max(1.0 - z * z, 0.0))
+        inner = math.sqrt(max(self.cavity ** 2 - z * z, 0.0))
+        return _annulus(inner, outer) if outer > 0 else shapely.Polygon()
+
+    def sdf(self, points):
+        rho = np.linalg.norm(np.asarray(points, dtype=np.float64), axis=1)
+        return np.maximum(rho - 1.0, self.cavity - rho)
+
+    def reference_z(self, spacing):
+        """Sections placed so that the cavity's poles lie midway between two."""
+        return []
+
+    def interior(self, spacing):
+        return (-0.8, 0.8)
+
+
 class Ellipsoid(_Shape):
     """The solid ellipsoid (x/a)² + (y/b)² + (z/c)² <= 1, semi-axes ``axes``
     = (a, b, c) (default (1, 0.6, 0.8)): sections are ellipses whose area
@@ -362,7 +390,8 @@ class Ellipsoid(_Shape):
         return (-0.8 * c, 0.8 * c)
 
 
-SHAPES = {cls.name: cls for cls in (Shell, Ball, FlatTorus, TwoBalls, BallBeside, TiltedTube, Branch, Ellipsoid)}
+SHAPES = {cls.name: cls for cls in (Shell, Ball, FlatTorus, TwoBalls, BallBeside, TiltedTube, Branch, HollowBall,
+                                     Ellipsoid)}
 
 
 def shape(name):

@@ -220,14 +220,14 @@ def _cmd_compare(args, workers):
                                    stage=progress.stage)
     write_outputs(dict(zip(paths, files)), [args.input], overwrite=args.force)
     print(f"{'scheme':<16} {'seconds':>8} {'LOO max':>9} {'LOO mean':>9} {'truth max':>10} {'reference':>10} "
-          f"{'mesh haus':>10}")
+          f"{'mesh haus':>10} {'with ends':>10}")
     known = doc.settings.truth is not None
     for r in doc.comparison:
         # inf: an empty reconstruction; "-": nothing to compare with (no truth, no reference sections)
-        cells = [r.loo_max, r.loo_mean] + ([r.truth_max_interior, r.truth_reference_max, r.mesh_hausdorff_interior]
-                                           if known else ["-"] * 3)
+        cells = [r.loo_max, r.loo_mean] + ([r.truth_max_interior, r.truth_reference_max, r.mesh_hausdorff_interior,
+                                            r.mesh_hausdorff_whole] if known else ["-"] * 4)
         print(f"{r.scheme:<16} {r.seconds:>8.2f} " + " ".join(f"{_number(v, '-'):>{w}}"
-                                                              for v, w in zip(cells, (9, 9, 10, 10, 10))))
+                                                              for v, w in zip(cells, (9, 9, 10, 10, 10, 10))))
     print(f"wrote {paths[0]} and {paths[1]}")
     return 0
 

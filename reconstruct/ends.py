@@ -32,7 +32,7 @@ import numpy as np
 from scipy import ndimage as ndi
 
 from ._links import LINK_DISTANCE, groups, parts_of
-from ._tolerances import END_STAR_LEAK, TIP_MARGIN, TIP_SLACK
+from ._tolerances import END_STAR_LEAK, SPECK_PIXELS, TIP_MARGIN, TIP_SLACK
 from .errors import InputError
 from .records import EndCap, Ends
 from .section import Section
@@ -353,7 +353,10 @@ def cap_ends(refined, stack, *, ends="close", samples=8):
             made, found = _cap(stack, end, refined.sections[i], ends, samples)
             caps += found
             pieces.append(made)
-    return _assemble(refined, pieces), Ends.of(ends, caps)
+    holes = []
+    if ends == "close":
+        refined, holes = close_holes(refined, stack)
+    return _assemble(refined, pieces), Ends.of(ends, caps, holes)
 
 
 def _cap(stack, end, section, ends, samples):
@@ -464,3 +467,134 @@ def _assemble(refined, pieces):
         z_out += run_z
         s_out += run_s
     return SliceStack(z_out, s_out)
+
+
+# --- holes and cavities that close between two sections of a run ---------------------------
+
+_BACKGROUND = np.ones((3, 3), bool)  # holes are 8-connected, as Section.holes counts them
+
+
+def _holes(mask):
+    """The holes of a mask (bounded components of its complement, 8-connected)
+    of ``SPECK_PIXELS`` or more, as masks."""
+    labels, n = ndi.label(~mask, structure=_BACKGROUND)
+    if n == 0:
+        return []
+    border = set(np.unique(np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]])).tolist())
+    sizes = np.bincount(labels.ravel(), minlength=n + 1)
+    return [labels == k for k in range(1, n + 1) if k not in border and sizes[k] >= SPECK_PIXELS]
+
+
+def _hole_chain(stack, order, hole, holes_of):
+    """``[(d, q)]`` of a hole along the sections ``order`` (nearest first):
+    the areas of the holes that overlap it, section by section."""
+    z0, a0 = stack.z[order[0]], np.count_nonzero(hole)
+    out, current = [(0.0, 1.0)], hole
+    for i in order[1:]:
+        touching = [h for h in holes_of(i) if (h & current).any()]
+        if not touching:
+            break
+        current = np.logical_or.reduce(touching)
+        out.append((-abs(float(stack.z[i] - z0)), np.count_nonzero(current) / a0))
+    return out
+
+
+class _HoleEnd(NamedTuple):
+    """A hole of section ``index`` that has no counterpart in the next
+    section towards ``other``: it closes between them."""
+
+    run: int
+    index: int
+    other: int
+    hole: np.ndarray
+    core: _Core
+    law: _Law
+
+
+def _hole_ends(stack):
+    """Every hole that closes (or, read the other way, opens) between two
+    consecutive sections of a run."""
+    cache = {}
+
+    def holes_of(i):
+        if i not in cache:
+            cache[i] = _holes(stack.sections[i].mask)
+        return cache[i]
+
+    out = []
+    for r, (start, stop) in enumerate(stack.runs()):
+        for i in range(start, stop - 1):
+            for here, there, inward in ((i, i + 1, range(i, max(start, i - 2) - 1, -1)),
+                                        (i + 1, i, range(i + 1, min(stop, i + 4)))):
+                for hole in holes_of(here):
+                    if any((hole & h).any() for h in holes_of(there)):
+                        continue
+                    core = _core(hole, stack.grid.spacing)
+                    chain = [(d, q ** (2 / core.power)) for d, q in _hole_chain(stack, list(inward), hole, holes_of)]
+                    gap = abs(float(stack.z[there] - stack.z[here]))
+                    if len(chain) == 1:
+                        radius = float(np.sqrt(np.count_nonzero(hole) * float(np.prod(stack.grid.spacing)) / np.pi))
+                        law = lens_law(radius, gap)
+                    else:
+                        law = trend_law(chain, gap)
+                    out.append(_HoleEnd(r, here, there, hole, core, law))
+    return out
+
+
+def close_holes(refined, stack):
+    """The refined sections between two input sections where a hole ends,
+    with the hole closing by its own law (see :func:`cap_ends`): whatever
+    hole the scheme left inside its footprint is filled, and the hole
+    shrunk towards its core carved out.
+
+    Returns
+    -------
+    refined : SliceStack
+    records : list of EndCap
+        One per hole that ends, ``side`` "hole closes" or "hole opens".
+    """
+    found = _hole_ends(stack)
+    if not found:
+        return refined, []
+    sections = list(refined.sections)
+    pixel = float(np.prod(stack.grid.spacing))
+    records = []
+    runs = stack.runs()
+    for end in found:
+        z0, z1 = float(stack.z[end.index]), float(stack.z[end.other])
+        # An approximating scheme's hole can linger past the section without
+        # it: fill up to the next section beyond, unless a hole is there again.
+        start, stop = runs[end.run]
+        beyond = end.other + (end.other - end.index)
+        reach = end.other
+        if start <= beyond < stop and not any((end.hole & h).any() for h in _holes(stack.sections[beyond].mask)):
+            reach = beyond
+        lo, hi = sorted((z0, float(stack.z[reach])))
+        samples = []
+        for j, z in enumerate(refined.z):
+            if lo < z < hi and not _is_empty(sections[j]):
+                d = abs(float(z) - z0)
+                carved = _shrunk(end.hole, end.core, float(end.law.weights(d))) if d < end.law.depth else None
+                sections[j] = _refilled(sections[j], end.hole, carved)
+                samples.append((d, np.zeros_like(end.hole) if carved is None else carved))
+        samples.sort(key=lambda x: x[0])
+        side = "hole closes" if z1 > z0 else "hole opens"
+        records.append(EndCap(end.run, side, len(records), z0, float(np.count_nonzero(end.hole) * pixel),
+                              z0 + np.sign(z1 - z0) * end.law.depth, end.law.rule,
+                              _volume(float(np.count_nonzero(end.hole) * pixel), samples, pixel), None))
+    return SliceStack(refined.z, sections), records
+
+
+def _is_empty(s):
+    return s is None or s.is_empty
+
+
+def _refilled(section, hole, carved):
+    """``section`` with its holes that meet ``hole`` filled and ``carved`` cut out."""
+    mask = section.mask.copy()
+    for h in _holes(mask):
+        if (h & hole).any():
+            mask |= h
+    if carved is not None:
+        mask &= ~carved
+    return Section(mask, section.grid)

@@ -148,22 +148,23 @@ class Ends(Record):
     at every run's end, and the volume each model adds to the flat one."""
 
     mode: str  #: the model that was meshed
-    caps: list  #: of :class:`EndCap`
+    caps: list  #: of :class:`EndCap`, one per part of every run's end section
     added: dict  #: model -> volume added beyond the end sections
+    holes: list = field(default_factory=list)  #: of :class:`EndCap`, every hole that closes in a run (close)
     volume: dict = field(default=None, metadata=OMIT_NONE)  #: model -> the mesh's volume under it
 
     @classmethod
-    def of(cls, mode, caps):
+    def of(cls, mode, caps, holes=()):
         """The record of the caps, with the volume each model adds."""
         half = None if any(c.half_volume is None for c in caps) else float(sum(c.half_volume for c in caps))
-        return cls(mode, caps, {"close": float(sum(c.volume for c in caps)), "half": half, "flat": 0.0})
+        return cls(mode, caps, {"close": float(sum(c.volume for c in caps)), "half": half, "flat": 0.0}, list(holes))
 
     def with_volume(self, volume):
         """The record with every model's mesh volume: ``volume`` (the
         meshed model's) plus the difference of the volumes the models add
         (estimated from their cap sections, not meshed)."""
         base = volume - self.added[self.mode]
-        return Ends(self.mode, self.caps, self.added,
+        return Ends(self.mode, self.caps, self.added, self.holes,
                     {k: None if v is None else volume if k == self.mode else max(float(base + v), 0.0)
                      for k, v in self.added.items()})
 
@@ -360,6 +361,7 @@ class ComparisonRow(Record):
     truth_max_interior: float = None
     truth_reference_max: float = None
     mesh_hausdorff_interior: float = None
+    mesh_hausdorff_whole: float = None  #: ends included
 
     @classmethod
     def of(cls, key, ev):
@@ -368,7 +370,7 @@ class ComparisonRow(Record):
         loo = ev.leave_one_out
         return cls(key, sum(ev.reconstruction.timings.values()), loo.max, loo.mean, loo.empties,
                    t and t.sections.max_interior, t and t.sections.reference_max,
-                   t and t.mesh.interior.hausdorff)
+                   t and t.mesh.interior.hausdorff, t and t.mesh.whole.hausdorff)
 
 
 @dataclass(frozen=True)

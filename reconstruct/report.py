@@ -279,11 +279,14 @@ def _ends_html(ends):
             f"{sum(c.volume for c in caps[_LARGEST_ENDS:]):.4g} (close)." if len(caps) > len(shown) else "")
     volumes = _table([[m + (" (meshed)" if m == ends.mode else ""), ends.added[m], ends.volume[m]]
                       for m in ends.volume], ["end model", "volume added beyond the end sections", "volume"])
-    rows = [[c.run, c.side, c.part, c.z, c.area, c.tip, c.rule, c.volume, c.half_volume] for c in shown]
+    rows = [[c.run, c.side, c.part, c.z, c.area, c.tip, c.rule, c.volume, c.half_volume]
+            for c in shown + ends.holes[:_LARGEST_ENDS]]
     return ("<h3>Ends</h3><p class=note>Where each run of sections ends (docs/ends.md). <em>close</em>: every "
             "part of an end section closes at the tip estimated from its area over its last sections; "
             "<em>half</em>: the end section goes on for half the spacing; <em>flat</em>: it ends at the "
-            "section. Only the meshed model's volume is measured on the mesh; the others are the mesh's "
+            "section. Under <em>close</em>, a hole that ends between two sections of a run closes the same way "
+            "(its row gives the hole's volume beyond its last section). "
+            "Only the meshed model's volume is measured on the mesh; the others are the mesh's "
             f"volume plus the difference of what the models add, from their cap sections.{more}</p>"
             + volumes + _table(rows, ["run", "end", "part", "section z", "area", "tip z (close)", "rule",
                                       "added (close)", "added (half)"]))
@@ -350,12 +353,14 @@ def html_report(doc, images, title="reconstruct report"):
 def _comparison_html(rows):
     # inf: an empty reconstruction; blank: nothing to compare with
     cells = [["" if v is None else v for v in (r.scheme, r.seconds, r.loo_max, r.loo_mean, r.truth_max_interior,
-                                               r.truth_reference_max, r.mesh_hausdorff_interior)] for r in rows]
+                                               r.truth_reference_max, r.mesh_hausdorff_interior,
+                                               r.mesh_hausdorff_whole)] for r in rows]
     return ("<h2>Schemes side by side</h2><p class=note>sdf is signed-distance (shape-based) interpolation, the "
             "usual method; spline-rows and holder-rows interpolate every grid row along z from its 1D sections "
             "(Dyn, Levin and Muzaffar); the others are spline subdivision with metric averages.</p>"
             + _table(cells, ["scheme", "seconds", "leave-one-out max", "leave-one-out mean", "truth: max section "
-                             "error (interior)", "truth: reference sections", "truth: mesh Hausdorff (interior)"]))
+                             "error (interior)", "truth: reference sections", "truth: mesh Hausdorff (interior)",
+                             "truth: mesh Hausdorff (whole, ends included)"]))
 
 
 def pictures(name, input_stack, ev, mesh, truth):

@@ -209,3 +209,39 @@ def test_unknown_model_is_refused():
         check_ends("round")
     with pytest.raises(InputError, match="ends must be one of"):
         reconstruct(_discs([0.0, 0.5], lambda v: 0.5), ends="interpolate")
+
+
+def _interior_error(result, truth, lo=-0.8, hi=0.8):
+    from reconstruct.average import hausdorff
+
+    return max(float(hausdorff(F, Section.from_geometry(truth.section(z), result.stack.grid)))
+               for z, F in result.stack if lo <= z <= hi and not F.is_empty)
+
+
+def test_a_cavity_closes_like_a_square_root():
+    """A hollow ball whose cavity (radius 0.5) closes midway between two
+    sections: the refined sections near its poles follow the square-root
+    law, and the maximal interior section error is at most half that of
+    signed-distance interpolation (issue 19; at pixel 0.005 in
+    docs/ends.md, here at 0.01)."""
+    hollow = shape("hollow")
+    z = -1 + 0.0625 + np.arange(16) * 0.125
+    stack = hollow.stack_at(z, 0.01)
+    closed = reconstruct(stack, jobs=1)
+    baseline = reconstruct(stack, scheme="sdf", ends="flat", jobs=1)
+    assert _interior_error(closed, hollow) <= 0.5 * _interior_error(baseline, hollow)
+    assert closed.report.mesh.components == 2  # the outer surface and the cavity's
+    holes = closed.report.ends.holes
+    assert sorted(h.side for h in holes) == ["hole closes", "hole opens"]
+    assert sorted(h.tip for h in holes) == pytest.approx([-0.5, 0.5], abs=0.125 / 4)
+
+
+def test_holes_stay_as_the_scheme_made_them_unless_close():
+    hollow = shape("hollow")
+    z = -1 + 0.0625 + np.arange(16) * 0.125
+    stack = hollow.stack_at(z, 0.02)
+    flat = reconstruct(stack, scheme="linear", levels=1, ends="flat", jobs=1)
+    plain = SliceStack(flat.stack.z, flat.stack.sections)
+    assert flat.report.ends.holes == []
+    assert [s.holes().size for s in plain.sections] == [s.holes().size for s in
+                                                       stack.refine("linear", 1).sections]
