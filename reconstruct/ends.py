@@ -303,7 +303,7 @@ def _law_of(stack, end, part, core, share_of):
     return trend_law(chain, end.bound)
 
 
-def cap_ends(refined, stack, *, ends="close", samples=8):
+def cap_ends(refined, stack, *, ends="close", link_distance=None, samples=8):
     """The refined stack with every run's ends modelled (see the module notes).
 
     Parameters
@@ -314,6 +314,11 @@ def cap_ends(refined, stack, *, ends="close", samples=8):
     stack : SliceStack
         The input sections, whose areas give each end's law.
     ends : {"close", "half", "flat"}, optional
+    link_distance : float, optional
+        The links of the average the stack was refined with
+        (:func:`reconstruct.average.link_distance_of`): under ``"close"``,
+        a part that they continue in nothing closes between two sections
+        by its own law too (:func:`close_between`); None: only holes do.
     samples : int, optional
         Sections of each closing cap, from the end section (excluded) to the
         tip (included).
@@ -353,10 +358,10 @@ def cap_ends(refined, stack, *, ends="close", samples=8):
             made, found = _cap(stack, end, refined.sections[i], ends, samples)
             caps += found
             pieces.append(made)
-    holes = []
+    inner = []
     if ends == "close":
-        refined, holes = close_holes(refined, stack)
-    return _assemble(refined, pieces), Ends.of(ends, caps, holes)
+        refined, inner = close_between(refined, stack, link_distance=link_distance)
+    return _assemble(refined, pieces), Ends.of(ends, caps, inner)
 
 
 def _cap(stack, end, section, ends, samples):
@@ -469,7 +474,7 @@ def _assemble(refined, pieces):
     return SliceStack(z_out, s_out)
 
 
-# --- holes and cavities that close between two sections of a run ---------------------------
+# --- holes and parts that end between two sections of a run --------------------------------
 
 _BACKGROUND = np.ones((3, 3), bool)  # holes are 8-connected, as Section.holes counts them
 
@@ -499,90 +504,130 @@ def _hole_chain(stack, order, hole, holes_of):
     return out
 
 
-class _HoleEnd(NamedTuple):
-    """A hole of section ``index`` that has no counterpart in the next
-    section towards ``other``: it closes between them."""
+class _Between(NamedTuple):
+    """A hole or a part of section ``index`` that has no counterpart in the
+    next section towards ``other``: it ends between them."""
 
     run: int
     index: int
     other: int
-    hole: np.ndarray
+    mask: np.ndarray
     core: _Core
     law: _Law
+    kind: str  #: "hole" or "part"
 
 
-def _hole_ends(stack):
-    """Every hole that closes (or, read the other way, opens) between two
-    consecutive sections of a run."""
-    cache = {}
+def _inner_law(stack, core, chain, mask, gap):
+    """The law of a hole or part that ends inside a run, from its ``chain``."""
+    chain = [(d, q ** (2 / core.power)) for d, q in chain]
+    if len(chain) == 1:
+        radius = float(np.sqrt(np.count_nonzero(mask) * float(np.prod(stack.grid.spacing)) / np.pi))
+        return lens_law(radius, gap)
+    return trend_law(chain, gap)
 
-    def holes_of(i):
-        if i not in cache:
-            cache[i] = _holes(stack.sections[i].mask)
-        return cache[i]
 
-    out = []
+def _pairs(stack):
+    """``(run, here, there, inward)`` for both directions of every pair of
+    consecutive sections in a run; ``inward``: from ``here`` away from
+    ``there``, three sections at most."""
     for r, (start, stop) in enumerate(stack.runs()):
         for i in range(start, stop - 1):
-            for here, there, inward in ((i, i + 1, range(i, max(start, i - 2) - 1, -1)),
-                                        (i + 1, i, range(i + 1, min(stop, i + 4)))):
-                for hole in holes_of(here):
-                    if any((hole & h).any() for h in holes_of(there)):
-                        continue
-                    core = _core(hole, stack.grid.spacing)
-                    chain = [(d, q ** (2 / core.power)) for d, q in _hole_chain(stack, list(inward), hole, holes_of)]
-                    gap = abs(float(stack.z[there] - stack.z[here]))
-                    if len(chain) == 1:
-                        radius = float(np.sqrt(np.count_nonzero(hole) * float(np.prod(stack.grid.spacing)) / np.pi))
-                        law = lens_law(radius, gap)
-                    else:
-                        law = trend_law(chain, gap)
-                    out.append(_HoleEnd(r, here, there, hole, core, law))
+            yield r, i, i + 1, list(range(i, max(start, i - 2) - 1, -1))
+            yield r, i + 1, i, list(range(i + 1, min(stop, i + 4)))
+
+
+def _ending(stack, link_distance):
+    """Every hole, and with links every part, that ends between two
+    consecutive sections of a run."""
+    holes, parts = {}, {}
+
+    def holes_of(i):
+        if i not in holes:
+            holes[i] = _holes(stack.sections[i].mask)
+        return holes[i]
+
+    def parts_at(i):
+        if i not in parts:
+            parts[i] = parts_of(stack.sections[i].mask)
+        return parts[i]
+
+    spacing = stack.grid.spacing
+    out = []
+    for r, here, there, inward in _pairs(stack):
+        gap = abs(float(stack.z[there] - stack.z[here]))
+        for hole in holes_of(here):
+            if not any((hole & h).any() for h in holes_of(there)):
+                core = _core(hole, spacing)
+                law = _inner_law(stack, core, _hole_chain(stack, inward, hole, holes_of), hole, gap)
+                out.append(_Between(r, here, there, hole, core, law, "hole"))
+        if link_distance is None:
+            continue
+        pa, pb = parts_at(here), parts_at(there)
+        for ga, gb in groups(pa, pb, spacing, link_distance):
+            if gb or not ga or pa.area[ga].max() < SPECK_PIXELS:
+                continue
+            part = pa.mask(ga)
+            core = _core(part, spacing)
+            law = _inner_law(stack, core, _chain(stack, inward, part, lambda m: 1.0), part, gap)
+            out.append(_Between(r, here, there, part, core, law, "part"))
     return out
 
 
-def close_holes(refined, stack):
-    """The refined sections between two input sections where a hole ends,
-    with the hole closing by its own law (see :func:`cap_ends`): whatever
-    hole the scheme left inside its footprint is filled, and the hole
-    shrunk towards its core carved out.
+def close_between(refined, stack, *, link_distance=None):
+    """The refined sections between two input sections where a hole, or a
+    part, ends, with it closing by its own law (see :func:`cap_ends`).
+
+    For a hole, whatever hole the scheme left inside its footprint is
+    filled and the hole shrunk towards its core carved out; for a part
+    (one that no link continues, ``link_distance`` as the average's; None:
+    parts are left as they are), whatever the scheme left of it (the pieces
+    of the section inside its footprint) is taken out and the part shrunk
+    towards its core put in. This runs from the section that shows it up
+    to the one that does not, and on to the next when that one shows
+    nothing there either (an approximating scheme's remnant can linger).
 
     Returns
     -------
     refined : SliceStack
     records : list of EndCap
-        One per hole that ends, ``side`` "hole closes" or "hole opens".
+        One per hole or part that ends; ``side`` says which and whether it
+        closes (towards larger z) or opens.
     """
-    found = _hole_ends(stack)
+    found = _ending(stack, link_distance)
     if not found:
         return refined, []
     sections = list(refined.sections)
     pixel = float(np.prod(stack.grid.spacing))
-    records = []
     runs = stack.runs()
+    records = []
     for end in found:
         z0, z1 = float(stack.z[end.index]), float(stack.z[end.other])
-        # An approximating scheme's hole can linger past the section without
-        # it: fill up to the next section beyond, unless a hole is there again.
         start, stop = runs[end.run]
         beyond = end.other + (end.other - end.index)
         reach = end.other
-        if start <= beyond < stop and not any((end.hole & h).any() for h in _holes(stack.sections[beyond].mask)):
+        if start <= beyond < stop and not _shows(stack.sections[beyond].mask, end):
             reach = beyond
         lo, hi = sorted((z0, float(stack.z[reach])))
         samples = []
         for j, z in enumerate(refined.z):
             if lo < z < hi and not _is_empty(sections[j]):
                 d = abs(float(z) - z0)
-                carved = _shrunk(end.hole, end.core, float(end.law.weights(d))) if d < end.law.depth else None
-                sections[j] = _refilled(sections[j], end.hole, carved)
-                samples.append((d, np.zeros_like(end.hole) if carved is None else carved))
+                modelled = _shrunk(end.mask, end.core, float(end.law.weights(d))) if d < end.law.depth else None
+                sections[j] = (_refilled if end.kind == "hole" else _replaced)(sections[j], end.mask, modelled)
+                samples.append((d, np.zeros_like(end.mask) if modelled is None else modelled))
         samples.sort(key=lambda x: x[0])
-        side = "hole closes" if z1 > z0 else "hole opens"
-        records.append(EndCap(end.run, side, len(records), z0, float(np.count_nonzero(end.hole) * pixel),
-                              z0 + np.sign(z1 - z0) * end.law.depth, end.law.rule,
-                              _volume(float(np.count_nonzero(end.hole) * pixel), samples, pixel), None))
+        area = float(np.count_nonzero(end.mask) * pixel)
+        side = f"{end.kind} {'closes' if z1 > z0 else 'opens'}"
+        records.append(EndCap(end.run, side, len(records), z0, area, z0 + np.sign(z1 - z0) * end.law.depth,
+                              end.law.rule, _volume(area, samples, pixel), None))
     return SliceStack(refined.z, sections), records
+
+
+def _shows(mask, end):
+    """Whether a section shows the hole or part of ``end`` again."""
+    if end.kind == "hole":
+        return any((end.mask & h).any() for h in _holes(mask))
+    return bool((end.mask & mask).any())
 
 
 def _is_empty(s):
@@ -597,4 +642,22 @@ def _refilled(section, hole, carved):
             mask |= h
     if carved is not None:
         mask &= ~carved
+    return Section(mask, section.grid)
+
+
+_FOOTPRINT_MARGIN = 2  # pixels: a remnant of a part may stray this far outside it
+
+
+def _replaced(section, part, shrunk):
+    """``section`` without its pieces that lie inside ``part``'s footprint,
+    with ``shrunk`` put in."""
+    footprint = ndi.binary_dilation(part, iterations=_FOOTPRINT_MARGIN)
+    labels, n = ndi.label(section.mask)
+    mask = section.mask.copy()
+    if n:
+        outside = np.unique(labels[~footprint])
+        inside = np.setdiff1d(np.arange(1, n + 1), outside)
+        mask &= ~np.isin(labels, inside)
+    if shrunk is not None:
+        mask |= shrunk
     return Section(mask, section.grid)

@@ -124,7 +124,7 @@ def reconstruct(stack, *, scheme="chaikin", levels=3, degree=None, z_step=None, 
         timings["refine"] = time.perf_counter() - t0
 
         t0 = time.perf_counter()
-        refined, end_report = cap_ends(refined, stack, ends=ends)
+        refined, end_report = cap_ends(refined, stack, ends=ends, link_distance=link_distance_of(average))
         timings["ends"] = time.perf_counter() - t0
 
         t0 = time.perf_counter()

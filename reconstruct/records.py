@@ -150,21 +150,21 @@ class Ends(Record):
     mode: str  #: the model that was meshed
     caps: list  #: of :class:`EndCap`, one per part of every run's end section
     added: dict  #: model -> volume added beyond the end sections
-    holes: list = field(default_factory=list)  #: of :class:`EndCap`, every hole that closes in a run (close)
+    inside: list = field(default_factory=list)  #: of :class:`EndCap`: every hole or part that ends inside a run (close)
     volume: dict = field(default=None, metadata=OMIT_NONE)  #: model -> the mesh's volume under it
 
     @classmethod
-    def of(cls, mode, caps, holes=()):
+    def of(cls, mode, caps, inside=()):
         """The record of the caps, with the volume each model adds."""
         half = None if any(c.half_volume is None for c in caps) else float(sum(c.half_volume for c in caps))
-        return cls(mode, caps, {"close": float(sum(c.volume for c in caps)), "half": half, "flat": 0.0}, list(holes))
+        return cls(mode, caps, {"close": float(sum(c.volume for c in caps)), "half": half, "flat": 0.0}, list(inside))
 
     def with_volume(self, volume):
         """The record with every model's mesh volume: ``volume`` (the
         meshed model's) plus the difference of the volumes the models add
         (estimated from their cap sections, not meshed)."""
         base = volume - self.added[self.mode]
-        return Ends(self.mode, self.caps, self.added, self.holes,
+        return Ends(self.mode, self.caps, self.added, self.inside,
                     {k: None if v is None else volume if k == self.mode else max(float(base + v), 0.0)
                      for k, v in self.added.items()})
 

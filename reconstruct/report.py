@@ -280,12 +280,13 @@ def _ends_html(ends):
     volumes = _table([[m + (" (meshed)" if m == ends.mode else ""), ends.added[m], ends.volume[m]]
                       for m in ends.volume], ["end model", "volume added beyond the end sections", "volume"])
     rows = [[c.run, c.side, c.part, c.z, c.area, c.tip, c.rule, c.volume, c.half_volume]
-            for c in shown + ends.holes[:_LARGEST_ENDS]]
+            for c in shown + ends.inside[:_LARGEST_ENDS]]
     return ("<h3>Ends</h3><p class=note>Where each run of sections ends (docs/ends.md). <em>close</em>: every "
             "part of an end section closes at the tip estimated from its area over its last sections; "
             "<em>half</em>: the end section goes on for half the spacing; <em>flat</em>: it ends at the "
-            "section. Under <em>close</em>, a hole that ends between two sections of a run closes the same way "
-            "(its row gives the hole's volume beyond its last section). "
+            "section. Under <em>close</em>, a hole or a part that ends between two sections of a run closes "
+            "the same way "
+            "(its row gives its volume beyond its last section). "
             "Only the meshed model's volume is measured on the mesh; the others are the mesh's "
             f"volume plus the difference of what the models add, from their cap sections.{more}</p>"
             + volumes + _table(rows, ["run", "end", "part", "section z", "area", "tip z (close)", "rule",

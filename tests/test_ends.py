@@ -231,7 +231,7 @@ def test_a_cavity_closes_like_a_square_root():
     baseline = reconstruct(stack, scheme="sdf", ends="flat", jobs=1)
     assert _interior_error(closed, hollow) <= 0.5 * _interior_error(baseline, hollow)
     assert closed.report.mesh.components == 2  # the outer surface and the cavity's
-    holes = closed.report.ends.holes
+    holes = [c for c in closed.report.ends.inside if c.side.startswith("hole")]
     assert sorted(h.side for h in holes) == ["hole closes", "hole opens"]
     assert sorted(h.tip for h in holes) == pytest.approx([-0.5, 0.5], abs=0.125 / 4)
 
@@ -242,6 +242,29 @@ def test_holes_stay_as_the_scheme_made_them_unless_close():
     stack = hollow.stack_at(z, 0.02)
     flat = reconstruct(stack, scheme="linear", levels=1, ends="flat", jobs=1)
     plain = SliceStack(flat.stack.z, flat.stack.sections)
-    assert flat.report.ends.holes == []
+    assert flat.report.ends.inside == []
     assert [s.holes().size for s in plain.sections] == [s.holes().size for s in
                                                        stack.refine("linear", 1).sections]
+
+
+def test_a_part_that_ends_inside_a_run_closes_at_its_own_tip():
+    """The small ball beside the big one starts at z = -0.08 and ends at
+    0.28, between sections: under close it opens and closes there by its own
+    sections' law, so no refined section shows it beyond its pole (issue
+    18's ghost test: every refined section within a few pixels of the true
+    one), where flat ends leave the links' closing at the midpoint."""
+    from reconstruct.average import directed_hausdorff
+
+    beside = shape("beside")
+    stack = beside.stack(0.125, 0.01)
+    for ends, limit in (("close", 0.04), ("flat", None)):
+        result = reconstruct(stack, scheme="linear", levels=2, ends=ends, jobs=1)
+        far = max(float(directed_hausdorff(F, Section.from_geometry(beside.section(z), stack.grid)))
+                  for z, F in result.stack if -0.4 <= z <= 0.4 and not F.is_empty)
+        if limit is None:
+            assert far > 0.1  # the closing's remnant past the pole
+        else:
+            assert far <= limit
+            parts = [c for c in result.report.ends.inside if c.side.startswith("part")]
+            assert sorted(c.side for c in parts) == ["part closes", "part opens"]
+            assert sorted(c.tip for c in parts) == pytest.approx([-0.08, 0.28], abs=0.125 / 4)
