@@ -3,6 +3,8 @@ random offsets, reconstructed with the defaults, under every end model.
 
     python benchmarks/ends.py [--counts 2 3 4 6 10] [--seeds 4] [--pixel-cells 400]
     python benchmarks/ends.py --hollow [--pixel 0.005]
+    python benchmarks/ends.py --inside [--pixel 0.005]
+    python benchmarks/ends.py --surface [--pixel 0.005]
 
 For every shape and count N the spacing is the shape's z extent over N and
 the first section lies a uniform random fraction of a spacing above the
@@ -16,6 +18,16 @@ values over the seeds and, in brackets, the worst.
 ``--hollow``: the hollow ball (cavity 0.5) cut every 0.125 with the
 cavity's poles midway between two sections; the maximal section error over
 |z| <= 0.8, every refined section, for each scheme with flat and closed ends.
+
+``--inside``: parts that end inside a run (docs/correspondence.md's
+shapes, at the spacings of its table), reconstructed with flat and closed
+ends: the maximal section error over the interior, "far" (the ghost test)
+and the bodies of the mesh, as ``benchmarks/correspondence.py`` measures
+them but through ``reconstruct``, which applies the end model.
+
+``--surface``: the two-sided mesh-to-surface Hausdorff distance over the
+whole object (ends included) and over its interior, for the ball and the
+ellipsoids cut by 6 sections at offset 0.3 of a spacing, flat and closed ends.
 """
 
 import argparse
@@ -61,22 +73,66 @@ def hollow(pixel):
         print(f"{scheme:<10} {cells[0]:8.4f} {cells[1]:8.4f}", flush=True)
 
 
+def inside(pixel):
+    from correspondence import errors  # benchmarks/ is on the path when run as a script
+
+    from reconstruct.analytic import shape
+
+    print(f"{'shape':<9} {'h':>6} {'scheme':<8} " + " ".join(f"{e + ' max':>10} {e + ' far':>10} {'bodies':>6}"
+                                                         for e in ("flat", "close")))
+    for name, h in (("beside", 0.125), ("beside", 0.1), ("tube", 0.125), ("branch", 0.125), ("twoballs", 0.1),
+                    ("shell", 0.125)):
+        truth = shape(name)
+        stack = truth.stack(h, pixel)
+        for scheme in ("chaikin", "linear", "sdf"):
+            cells = []
+            for ends in ("flat", "close"):
+                result = reconstruct(stack, scheme=scheme, ends=ends)
+                worst, far = errors(result.stack, truth, h)
+                cells.append(f"{worst:10.4f} {far:10.4f} {result.report.mesh.components:>6}")
+            print(f"{name:<9} {h:>6} {scheme:<8} " + " ".join(cells), flush=True)
+
+
+def surface(pixel):
+    from reconstruct.evaluate import mesh_to_truth
+
+    print(f"{'shape':<24} {'flat whole':>11} {'close whole':>12} {'flat inside':>12} {'close inside':>13}")
+    for label, axes in SHAPES:
+        truth = Ellipsoid(axes)
+        c = axes[2]
+        h = 2 * c / 6
+        stack = truth.stack_at(-c + (0.3 + np.arange(6)) * h, pixel)
+        figures = {e: mesh_to_truth(reconstruct(stack, ends=e).mesh, truth, h) for e in ("flat", "close")}
+        print(f"{label:<24} {figures['flat'].whole.hausdorff:11.4f} {figures['close'].whole.hausdorff:12.4f} "
+              f"{figures['flat'].interior.hausdorff:12.4f} {figures['close'].interior.hausdorff:13.4f}", flush=True)
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--counts", type=int, nargs="+", default=[2, 3, 4, 6, 10])
     parser.add_argument("--seeds", type=int, default=4)
     parser.add_argument("--pixel-cells", type=int, default=400)
+    parser.add_argument("--shapes", type=int, nargs="+", help="rows of SHAPES to run (0-based; default all)")
     parser.add_argument("--hollow", action="store_true")
+    parser.add_argument("--inside", action="store_true")
+    parser.add_argument("--surface", action="store_true")
     parser.add_argument("--pixel", type=float, default=0.005)
     args = parser.parse_args()
     if args.hollow:
         return hollow(args.pixel)
+    if args.inside:
+        return inside(args.pixel)
+    if args.surface:
+        return surface(args.pixel)
     rng = np.random.default_rng(0)
     print(f"{'shape':<24} {'N':>3}  " + "  ".join(f"{m + ' ends':>16} {m + ' total':>16}" for m in ENDS))
-    for label, axes in SHAPES:
-        for n in args.counts:
+    for k, (label, axes) in enumerate(SHAPES):
+        draws = [rng.uniform(0.0, 1.0, args.seeds) for _ in args.counts]  # the same offsets whatever is run
+        if args.shapes is not None and k not in args.shapes:
+            continue
+        for n, offsets in zip(args.counts, draws):
             rows = {m: ([], []) for m in ENDS}
-            for u in rng.uniform(0.0, 1.0, args.seeds):
+            for u in offsets:
                 stack, total, beyond = case(axes, n, u, args.pixel_cells)
                 volumes = {m: reconstruct(stack, ends=m).mesh.volume for m in ENDS}
                 for m in ENDS:

@@ -596,31 +596,73 @@ def close_between(refined, stack, *, link_distance=None):
     found = _ending(stack, link_distance)
     if not found:
         return refined, []
+    refined = _with_samples(refined, stack, found)
     sections = list(refined.sections)
     pixel = float(np.prod(stack.grid.spacing))
-    runs = stack.runs()
     records = []
     for end in found:
         z0, z1 = float(stack.z[end.index]), float(stack.z[end.other])
-        start, stop = runs[end.run]
-        beyond = end.other + (end.other - end.index)
-        reach = end.other
-        if start <= beyond < stop and not _shows(stack.sections[beyond].mask, end):
-            reach = beyond
-        lo, hi = sorted((z0, float(stack.z[reach])))
+        lo, hi = _span(stack, end)
         samples = []
         for j, z in enumerate(refined.z):
-            if lo < z < hi and not _is_empty(sections[j]):
+            if lo <= z <= hi and z != float(stack.z[_reach(stack, end)]) and not _is_empty(sections[j]):
                 d = abs(float(z) - z0)
-                modelled = _shrunk(end.mask, end.core, float(end.law.weights(d))) if d < end.law.depth else None
+                if d == 0:  # the section itself: the hole or part as drawn
+                    modelled = end.mask
+                else:
+                    modelled = _shrunk(end.mask, end.core, float(end.law.weights(d))) if d < end.law.depth else None
                 sections[j] = (_refilled if end.kind == "hole" else _replaced)(sections[j], end.mask, modelled)
-                samples.append((d, np.zeros_like(end.mask) if modelled is None else modelled))
+                if d > 0:
+                    samples.append((d, np.zeros_like(end.mask) if modelled is None else modelled))
         samples.sort(key=lambda x: x[0])
         area = float(np.count_nonzero(end.mask) * pixel)
         side = f"{end.kind} {'closes' if z1 > z0 else 'opens'}"
         records.append(EndCap(end.run, side, len(records), z0, area, z0 + np.sign(z1 - z0) * end.law.depth,
                               end.law.rule, _volume(area, samples, pixel), None))
     return SliceStack(refined.z, sections), records
+
+
+def _reach(stack, end):
+    """The input section up to which the refined sections are corrected:
+    the one without the hole or part, or the next beyond it when that one
+    shows nothing there either (an approximating scheme's remnant can
+    linger)."""
+    start, stop = stack.runs()[end.run]
+    beyond = end.other + (end.other - end.index)
+    if start <= beyond < stop and not _shows(stack.sections[beyond].mask, end):
+        return beyond
+    return end.other
+
+
+def _span(stack, end):
+    z0, z1 = float(stack.z[end.index]), float(stack.z[_reach(stack, end)])
+    return min(z0, z1), max(z0, z1)
+
+
+def _with_samples(refined, stack, found):
+    """The refined stack with a section at the input z of every hole or
+    part that ends, and at its cap's samples where fewer than four refined
+    sections lie between the section and the tip, where it has none: the
+    refined stack's interpolant there, to be corrected. An approximating
+    scheme has no section at an input z, and a tip can lie closer to it
+    than the refined spacing."""
+    z = refined.z
+    gaps = np.diff(z)
+    apart = 0.01 * float(np.min(gaps)) if gaps.size else 0.0
+    wanted = set()
+    for end in found:
+        z0, sign = float(stack.z[end.index]), np.sign(float(stack.z[end.other] - stack.z[end.index]))
+        wanted.add(z0)
+        tip = z0 + sign * end.law.depth
+        if end.law.depth > 0 and np.count_nonzero((z - min(z0, tip)) * (z - max(z0, tip)) < 0) < 4:
+            wanted |= {z0 + sign * float(d) for d in _depths(end.law, 4)}
+    extra = sorted(v for v in wanted if np.min(np.abs(z - v)) > apart)
+    if not extra:
+        return refined
+    z_out = z.tolist() + extra
+    s_out = list(refined.sections) + [refined.at(v) for v in extra]
+    order = np.argsort(z_out, kind="stable")
+    return SliceStack([z_out[k] for k in order], [s_out[k] for k in order])
 
 
 def _shows(mask, end):
@@ -634,18 +676,20 @@ def _is_empty(s):
     return s is None or s.is_empty
 
 
+_FOOTPRINT_MARGIN = 2  # pixels: what the scheme left of a hole or part may stray this far outside it
+
+
 def _refilled(section, hole, carved):
-    """``section`` with its holes that meet ``hole`` filled and ``carved`` cut out."""
+    """``section`` with its holes inside ``hole``'s footprint filled and
+    ``carved`` cut out (a hole that reaches beyond it is another's)."""
+    footprint = ndi.binary_dilation(hole, iterations=_FOOTPRINT_MARGIN)
     mask = section.mask.copy()
     for h in _holes(mask):
-        if (h & hole).any():
+        if (h & hole).any() and not (h & ~footprint).any():
             mask |= h
     if carved is not None:
         mask &= ~carved
     return Section(mask, section.grid)
-
-
-_FOOTPRINT_MARGIN = 2  # pixels: a remnant of a part may stray this far outside it
 
 
 def _replaced(section, part, shrunk):

@@ -268,3 +268,24 @@ def test_a_part_that_ends_inside_a_run_closes_at_its_own_tip():
             parts = [c for c in result.report.ends.inside if c.side.startswith("part")]
             assert sorted(c.side for c in parts) == ["part closes", "part opens"]
             assert sorted(c.tip for c in parts) == pytest.approx([-0.08, 0.28], abs=0.125 / 4)
+
+
+@pytest.mark.parametrize("scheme", ["chaikin", "linear"])
+def test_a_hole_that_ends_flat_keeps_its_last_section(scheme):
+    """A cylindrical cavity that stops at a section (its area does not
+    shrink): under close the hole is there as drawn at its last section
+    and gone beyond, so the mesh's fidelity there is no worse than the
+    scheme's own (an approximating scheme has no refined section at an
+    input z: one is put there)."""
+    grid = Grid.covering((-1, -1, 1, 1), 0.02)
+    ring = Point(0, 0).buffer(0.8).difference(Point(0.2, 0).buffer(0.35))
+    disc = Point(0, 0).buffer(0.8)
+    z = np.arange(6, dtype=float) * 0.2
+    stack = SliceStack(z, [Section.from_geometry(g, grid) for g in [ring] * 3 + [disc] * 3])
+    results = {e: reconstruct(stack, scheme=scheme, levels=2, ends=e, jobs=1) for e in ("flat", "close")}
+    fidelity = {e: {r.z: r.hausdorff for r in res.report.input_fidelity.per_section} for e, res in results.items()}
+    assert fidelity["close"][0.4] <= fidelity["flat"][0.4] + 0.02
+    hole = [c for c in results["close"].report.ends.inside if c.side == "hole closes"]
+    assert len(hole) == 1 and hole[0].tip == 0.4 and hole[0].rule.startswith("flat")
+    # beyond the section the cavity is gone: no refined section above z = 0.4 has a hole
+    assert all(s.holes().size == 0 for zz, s in results["close"].stack if zz > 0.4 + 1e-9)
