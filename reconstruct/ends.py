@@ -38,7 +38,7 @@ from .records import EndCap, Ends
 from .section import Section
 from .stack import SliceStack
 
-__all__ = ["ENDS", "check_ends", "cap_ends"]
+__all__ = ["ENDS", "check_ends", "cap_ends", "close_between"]
 
 #: The end models, the default first.
 ENDS = ("close", "half", "flat")
@@ -92,7 +92,7 @@ def _squeezed(c1, c2, root, bound, rule):
     return _Law(float(depth), c1 * k, c2 * k * k, rule)
 
 
-def trend_law(chain, bound):
+def _trend_law(chain, bound):
     """The law of a part from its relative areas ``chain``: ``[(d, q)]``
     with d <= 0 the signed distances of the part's sections from its end
     section (d = 0, q = 1 first), nearest first."""
@@ -117,7 +117,7 @@ def trend_law(chain, bound):
     return _Law(0.0, 0.0, 0.0, "flat: the trend puts no tip before the next section")
 
 
-def pair_law(q_other, gap, bound):
+def _pair_law(q_other, gap, bound):
     """The law of a part shown by two sections only, ``gap`` apart, the
     other's area ``q_other`` times this one's: the parabola through both
     whose tips lie one gap apart in all (the mean, over random offsets, of
@@ -132,7 +132,7 @@ def pair_law(q_other, gap, bound):
     return _squeezed(c1, c2, float(d0), bound, "two sections: tips one gap apart in all")
 
 
-def lens_law(radius, bound):
+def _lens_law(radius, bound):
     """The law of a part shown by one section: half a lens as high as the
     part's equivalent radius, at most half the bound."""
     height = min(radius, 0.5 * bound)
@@ -297,10 +297,10 @@ def _law_of(stack, end, part, core, share_of):
     chain = [(d, q ** (2 / core.power)) for d, q in _chain(stack, end.order, part, share_of)]
     (dy, dx) = stack.grid.spacing
     if len(chain) == 1:
-        return lens_law(float(np.sqrt(np.count_nonzero(part) * dy * dx / np.pi)), end.bound)
+        return _lens_law(float(np.sqrt(np.count_nonzero(part) * dy * dx / np.pi)), end.bound)
     if end.length == 2:
-        return pair_law(chain[1][1], -chain[1][0], end.bound)
-    return trend_law(chain, end.bound)
+        return _pair_law(chain[1][1], -chain[1][0], end.bound)
+    return _trend_law(chain, end.bound)
 
 
 def cap_ends(refined, stack, *, ends="close", link_distance=None, samples=8):
@@ -382,11 +382,7 @@ def _cap(stack, end, section, ends, samples):
         core = _core(part, grid.spacing)
         law = _law_of(stack, end, part, core, lambda m, own=part: share_of(m, own))
         area = np.count_nonzero(part) * pixel
-        layers = []
-        if law.depth > 0:
-            depths = _depths(law, samples)
-            layers = _distinct(_nested([(float(d), _shrunk(part, core, float(w)))
-                                        for d, w in zip(depths, law.weights(depths))], part), part)
+        layers = _part_cap(part, core, law, samples)
         records.append(EndCap(end.run, end.side, k, z0, float(area), z0 + sign * law.depth, law.rule,
                               _volume(area, layers, pixel),
                               float(area * 0.5 * end.bound) if np.isfinite(end.bound) else None))
@@ -399,6 +395,15 @@ def _cap(stack, end, section, ends, samples):
                              "use ends 'close' (a lens) or give more sections")
         return [(0.5 * end.bound, section.mask.copy())], records
     return _merged(closing, grid), records
+
+
+def _part_cap(part, core, law, samples):
+    """The sections of one part's cap, ``[(d, mask)]`` (none for a flat end)."""
+    if law.depth <= 0:
+        return []
+    depths = _depths(law, samples)
+    return _distinct(_nested([(float(d), _shrunk(part, core, float(w))) for d, w in zip(depths, law.weights(depths))],
+                             part), part)
 
 
 def _nested(layers, part):
@@ -443,15 +448,17 @@ def _merged(closing, grid):
         depths = sorted(set(depths) | {min(min(grid.spacing), 0.5 * depths[0])})
     apart = 1e-6 * depths[-1]  # two parts' samples that coincide but for rounding are one layer
     depths = [d for k, d in enumerate(depths) if k + 1 == len(depths) or depths[k + 1] - d > apart]
-    out = []
-    for d in depths:
-        mask = np.zeros(grid.shape, bool)
-        for part, core, law, layers in closing:
-            if layers and d <= law.depth + apart:
-                own = dict(layers)
-                mask |= own[d] if d in own else _shrunk(part, core, float(law.weights(d)))
-        out.append((d, mask))
-    return out
+    return [(d, _union_at(closing, d, apart, grid)) for d in depths]
+
+
+def _union_at(closing, d, apart, grid):
+    """Every closing part's cap at distance d, as one mask."""
+    mask = np.zeros(grid.shape, bool)
+    for part, core, law, layers in closing:
+        if layers and d <= law.depth + apart:
+            own = dict(layers)
+            mask |= own[d] if d in own else _shrunk(part, core, float(law.weights(d)))
+    return mask
 
 
 def _assemble(refined, pieces):
@@ -522,8 +529,8 @@ def _inner_law(stack, core, chain, mask, gap):
     chain = [(d, q ** (2 / core.power)) for d, q in chain]
     if len(chain) == 1:
         radius = float(np.sqrt(np.count_nonzero(mask) * float(np.prod(stack.grid.spacing)) / np.pi))
-        return lens_law(radius, gap)
-    return trend_law(chain, gap)
+        return _lens_law(radius, gap)
+    return _trend_law(chain, gap)
 
 
 def _pairs(stack):
@@ -602,24 +609,32 @@ def close_between(refined, stack, *, link_distance=None):
     records = []
     for end in found:
         z0, z1 = float(stack.z[end.index]), float(stack.z[end.other])
-        lo, hi = _span(stack, end)
-        samples = []
-        for j, z in enumerate(refined.z):
-            if lo <= z <= hi and z != float(stack.z[_reach(stack, end)]) and not _is_empty(sections[j]):
-                d = abs(float(z) - z0)
-                if d == 0:  # the section itself: the hole or part as drawn
-                    modelled = end.mask
-                else:
-                    modelled = _shrunk(end.mask, end.core, float(end.law.weights(d))) if d < end.law.depth else None
-                sections[j] = (_refilled if end.kind == "hole" else _replaced)(sections[j], end.mask, modelled)
-                if d > 0:
-                    samples.append((d, np.zeros_like(end.mask) if modelled is None else modelled))
-        samples.sort(key=lambda x: x[0])
+        samples = _correct(sections, refined.z, stack, end)
         area = float(np.count_nonzero(end.mask) * pixel)
         side = f"{end.kind} {'closes' if z1 > z0 else 'opens'}"
         records.append(EndCap(end.run, side, len(records), z0, area, z0 + np.sign(z1 - z0) * end.law.depth,
                               end.law.rule, _volume(area, samples, pixel), None))
     return SliceStack(refined.z, sections), records
+
+
+def _correct(sections, zs, stack, end):
+    """Correct ``sections`` (at ``zs``) in place for one hole or part that
+    ends; returns its modelled sections ``[(d, mask)]`` beyond its own."""
+    z0 = float(stack.z[end.index])
+    lo, hi = _span(stack, end)
+    last = float(stack.z[_reach(stack, end)])
+    samples = []
+    for j, z in enumerate(zs):
+        if not (lo <= z <= hi) or z == last or _is_empty(sections[j]):
+            continue
+        d = abs(float(z) - z0)
+        if d == 0:  # the section itself: the hole or part as drawn
+            modelled = end.mask
+        else:
+            modelled = _shrunk(end.mask, end.core, float(end.law.weights(d))) if d < end.law.depth else None
+            samples.append((d, np.zeros_like(end.mask) if modelled is None else modelled))
+        sections[j] = (_refilled if end.kind == "hole" else _replaced)(sections[j], end.mask, modelled)
+    return sorted(samples, key=lambda x: x[0])
 
 
 def _reach(stack, end):
@@ -649,13 +664,7 @@ def _with_samples(refined, stack, found):
     z = refined.z
     gaps = np.diff(z)
     apart = 0.01 * float(np.min(gaps)) if gaps.size else 0.0
-    wanted = set()
-    for end in found:
-        z0, sign = float(stack.z[end.index]), np.sign(float(stack.z[end.other] - stack.z[end.index]))
-        wanted.add(z0)
-        tip = z0 + sign * end.law.depth
-        if end.law.depth > 0 and np.count_nonzero((z - min(z0, tip)) * (z - max(z0, tip)) < 0) < 4:
-            wanted |= {z0 + sign * float(d) for d in _depths(end.law, 4)}
+    wanted = set().union(*(_wanted(stack, end, z) for end in found))
     extra = sorted(v for v in wanted if np.min(np.abs(z - v)) > apart)
     if not extra:
         return refined
@@ -663,6 +672,16 @@ def _with_samples(refined, stack, found):
     s_out = list(refined.sections) + [refined.at(v) for v in extra]
     order = np.argsort(z_out, kind="stable")
     return SliceStack([z_out[k] for k in order], [s_out[k] for k in order])
+
+
+def _wanted(stack, end, z):
+    """The z where the correction of ``end`` wants a section."""
+    z0, sign = float(stack.z[end.index]), np.sign(float(stack.z[end.other] - stack.z[end.index]))
+    tip = z0 + sign * end.law.depth
+    out = {z0}
+    if end.law.depth > 0 and np.count_nonzero((z - min(z0, tip)) * (z - max(z0, tip)) < 0) < 4:
+        out |= {z0 + sign * float(d) for d in _depths(end.law, 4)}
+    return out
 
 
 def _shows(mask, end):
