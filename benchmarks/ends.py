@@ -39,6 +39,7 @@ from reconstruct.analytic import Ellipsoid
 from reconstruct.ends import ENDS
 from reconstruct.read import default_pixel_size
 
+COUNTS = [2, 3, 4, 6, 10]
 SHAPES = [("ball", (1.0, 1.0, 1.0)), ("ellipsoid 1:0.6:0.8", (1.0, 0.6, 0.8)),
           ("ellipsoid 0.7:0.7:1.4", (0.7, 0.7, 1.4)), ("ellipsoid 1:1:0.5", (1.0, 1.0, 0.5))]
 
@@ -109,7 +110,7 @@ def surface(pixel):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--counts", type=int, nargs="+", default=[2, 3, 4, 6, 10])
+    parser.add_argument("--counts", type=int, nargs="+", default=COUNTS)
     parser.add_argument("--seeds", type=int, default=4)
     parser.add_argument("--pixel-cells", type=int, default=400)
     parser.add_argument("--shapes", type=int, nargs="+", help="rows of SHAPES to run (0-based; default all)")
@@ -127,10 +128,12 @@ def main():
     rng = np.random.default_rng(0)
     print(f"{'shape':<24} {'N':>3}  " + "  ".join(f"{m + ' ends':>16} {m + ' total':>16}" for m in ENDS))
     for k, (label, axes) in enumerate(SHAPES):
-        draws = [rng.uniform(0.0, 1.0, args.seeds) for _ in args.counts]  # the same offsets whatever is run
+        # the same offsets whatever is run: one draw per shape and default count, in order
+        draws = {n: rng.uniform(0.0, 1.0, args.seeds) for n in COUNTS}
         if args.shapes is not None and k not in args.shapes:
             continue
-        for n, offsets in zip(args.counts, draws):
+        for n in args.counts:
+            offsets = draws[n] if n in draws else rng.uniform(0.0, 1.0, args.seeds)
             rows = {m: ([], []) for m in ENDS}
             for u in offsets:
                 stack, total, beyond = case(axes, n, u, args.pixel_cells)

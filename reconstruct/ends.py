@@ -347,6 +347,9 @@ def cap_ends(refined, stack, *, ends="close", link_distance=None, samples=8):
         raise InputError("cap_ends: the stacks hold no Sections")
     if refined.grid != stack.grid:
         raise InputError("cap_ends: the refined stack and the input are on different grids")
+    inner = []
+    if ends == "close":  # first: what ends inside a run can part a run, and the caps go on the runs that are left
+        refined, inner = close_between(refined, stack, link_distance=link_distance)
     input_ends = {(float(stack.z[end.index]), end.side): end for end in _ends_of(stack)}
     caps, pieces = [], []
     for a, b in refined.runs():
@@ -358,9 +361,6 @@ def cap_ends(refined, stack, *, ends="close", link_distance=None, samples=8):
             made, found = _cap(stack, end, refined.sections[i], ends, samples)
             caps += found
             pieces.append(made)
-    inner = []
-    if ends == "close":
-        refined, inner = close_between(refined, stack, link_distance=link_distance)
     return _assemble(refined, pieces), Ends.of(ends, caps, inner)
 
 

@@ -289,3 +289,13 @@ def test_a_hole_that_ends_flat_keeps_its_last_section(scheme):
     assert len(hole) == 1 and hole[0].tip == 0.4 and hole[0].rule.startswith("flat")
     # beyond the section the cavity is gone: no refined section above z = 0.4 has a hole
     assert all(s.holes().size == 0 for zz, s in results["close"].stack if zz > 0.4 + 1e-9)
+
+
+def test_parts_that_end_inside_a_two_section_run_part_it():
+    """Two sections whose only parts are far apart: each part ends inside
+    the run, which leaves the refined run in two; both get their caps."""
+    grid = Grid.covering((-0.5, -0.5, 3.5, 0.5), 0.05)
+    stack = SliceStack([0.0, 0.7], [Section.from_geometry(Point(x, 0).buffer(0.4), grid) for x in (0.0, 3.0)])
+    result = reconstruct(stack, scheme="chaikin", levels=1, jobs=1)
+    assert result.report.mesh.watertight and result.report.mesh.components == 2
+    assert sorted(c.side for c in result.report.ends.inside) == ["part closes", "part opens"]
