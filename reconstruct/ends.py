@@ -631,7 +631,8 @@ def _correct(sections, zs, stack, end):
         if d == 0:  # the section itself: the hole or part as drawn
             modelled = end.mask
         else:
-            modelled = _shrunk(end.mask, end.core, float(end.law.weights(d))) if d <= end.law.depth else None
+            reached = d <= end.law.depth * (1 + 1e-9)  # the tip's own sample, whatever the rounding of z
+            modelled = _shrunk(end.mask, end.core, float(end.law.weights(min(d, end.law.depth)))) if reached else None
             samples.append((d, np.zeros_like(end.mask) if modelled is None else modelled))
         sections[j] = (_refilled if end.kind == "hole" else _replaced)(sections[j], end.mask, modelled)
     return sorted(samples, key=lambda x: x[0])

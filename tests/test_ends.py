@@ -253,18 +253,21 @@ def test_a_part_that_ends_inside_a_run_closes_at_its_own_tip():
     sections' law, so no refined section shows it beyond its pole (issue
     18's ghost test: every refined section within a few pixels of the true
     one), where flat ends leave the links' closing at the midpoint."""
-    from reconstruct.average import directed_hausdorff
+    from reconstruct.average import directed_hausdorff, hausdorff
 
     beside = shape("beside")
     stack = beside.stack(0.125, 0.01)
     for ends, limit in (("close", 0.04), ("flat", None)):
         result = reconstruct(stack, scheme="linear", levels=2, ends=ends, jobs=1)
-        far = max(float(directed_hausdorff(F, Section.from_geometry(beside.section(z), stack.grid)))
-                  for z, F in result.stack if -0.4 <= z <= 0.4 and not F.is_empty)
+        truths = [(F, Section.from_geometry(beside.section(z), stack.grid)) for z, F in result.stack
+                  if -0.4 <= z <= 0.4 and not F.is_empty]
+        far = max(float(directed_hausdorff(F, T)) for F, T in truths)
         if limit is None:
             assert far > 0.1  # the closing's remnant past the pole
         else:
             assert far <= limit
+            # and both ways: the tip's own section keeps the part's core
+            assert max(float(hausdorff(F, T)) for F, T in truths) <= limit
             parts = [c for c in result.report.ends.inside if c.side.startswith("part")]
             assert sorted(c.side for c in parts) == ["part closes", "part opens"]
             assert sorted(c.tip for c in parts) == pytest.approx([-0.08, 0.28], abs=0.125 / 4)
