@@ -23,7 +23,11 @@ the object ends somewhere beyond each of them, before the next section
   core, with the weight w = sqrt(area law), so that near the tip they
   follow the square-root profile: towards a point (a homothety) when the
   part is star-shaped about its centre, towards its skeleton otherwise,
-  so a non-convex part thins inside its own footprint.
+  so a non-convex part thins inside its own footprint. (A skeleton core's
+  area scales with w, a point's with w², so the law is fitted to the
+  areas squared for a skeleton core.) Under ``"close"`` a hole that ends
+  between two sections of a run, and a part that the links continue in
+  nothing, close the same way between them (:func:`close_between`).
 """
 
 from typing import NamedTuple
