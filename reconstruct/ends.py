@@ -39,7 +39,7 @@ from ._links import LINK_DISTANCE, groups, parts_of
 from ._tolerances import END_STAR_LEAK, SPECK_PIXELS, TIP_MARGIN, TIP_SLACK
 from .errors import InputError
 from .records import EndCap, Ends
-from .section import Section
+from .section import Section, hole_labels
 from .stack import SliceStack
 
 __all__ = ["ENDS", "check_ends", "cap_ends", "close_between"]
@@ -143,24 +143,37 @@ def _lens_law(radius, bound):
     return _Law(float(height), 0.0, -1.0 / height ** 2, "one section: a lens as high as the part is wide")
 
 
-def _chain(stack, order, part, share_of):
-    """``[(d, q)]`` of ``part`` (a mask of the section ``order[0]``) and of
-    the parts linked to it (:func:`reconstruct._links.groups`) in the
-    sections ``order[1:]``, as far as it goes; the areas of a piece linked
-    to other parts of the end section too are split by their areas
-    (``share_of``)."""
-    z0, a0 = stack.z[order[0]], np.count_nonzero(part)
-    spacing = stack.grid.spacing
-    out, current, share = [(0.0, 1.0)], part, 1.0
+def _chain(stack, order, mask, follow, share_of=None):
+    """``[(d, q)]`` of a part or hole (``mask``, of the section
+    ``order[0]``) and of what ``follow(i, current)`` finds it continues in
+    (a mask, or None where it stops) in the sections ``order[1:]``, as far
+    as it goes. ``share_of(piece)`` is the fraction of the first piece's
+    area that is the part's own (a piece that continues other parts of the
+    section too is split between them)."""
+    z0, a0 = stack.z[order[0]], np.count_nonzero(mask)
+    out, current, share = [(0.0, 1.0)], mask, 1.0
     for k, i in enumerate(order[1:]):
-        linked = _linked(parts_of(current), parts_of(stack.sections[i].mask), spacing)
-        if linked is None:
+        following = follow(i, current)
+        if following is None:
             break
-        current = linked
-        if k == 0:
+        current = following
+        if k == 0 and share_of is not None:
             share = share_of(current)
         out.append((-abs(float(stack.z[i] - z0)), share * np.count_nonzero(current) / a0))
     return out
+
+
+def _part_follower(stack):
+    """``follow`` for :func:`_chain` of a part: the parts its links continue it in."""
+    return lambda i, current: _linked(parts_of(current), parts_of(stack.sections[i].mask), stack.grid.spacing)
+
+
+def _hole_follower(holes_of):
+    """``follow`` for :func:`_chain` of a hole: the holes that overlap it."""
+    def follow(i, current):
+        touching = [h for h in holes_of(i) if (h & current).any()]
+        return np.logical_or.reduce(touching) if touching else None
+    return follow
 
 
 def _linked(pa, pb, spacing):
@@ -295,16 +308,16 @@ def _ends_of(stack):
     return out
 
 
-def _law_of(stack, end, part, core, share_of):
-    """The close model's law of one part of an end section, in w² = (the
-    weight towards its core)²: its areas, squared for a skeleton core."""
-    chain = [(d, q ** (2 / core.power)) for d, q in _chain(stack, end.order, part, share_of)]
-    (dy, dx) = stack.grid.spacing
+def _law(stack, core, chain, mask, bound, *, pair=False):
+    """The close model's law of a part or hole from its ``chain``, in
+    w² = (the weight towards its core)²: its areas, squared for a skeleton
+    core. ``pair``: the run has two sections only."""
+    chain = [(d, q ** (2 / core.power)) for d, q in chain]
     if len(chain) == 1:
-        return _lens_law(float(np.sqrt(np.count_nonzero(part) * dy * dx / np.pi)), end.bound)
-    if end.length == 2:
-        return _pair_law(chain[1][1], -chain[1][0], end.bound)
-    return _trend_law(chain, end.bound)
+        return _lens_law(float(np.sqrt(np.count_nonzero(mask) * float(np.prod(stack.grid.spacing)) / np.pi)), bound)
+    if pair:
+        return _pair_law(chain[1][1], -chain[1][0], bound)
+    return _trend_law(chain, bound)
 
 
 def cap_ends(refined, stack, *, ends="close", link_distance=None, samples=8):
@@ -384,7 +397,8 @@ def _cap(stack, end, section, ends, samples):
     records, closing = [], []
     for k, part in enumerate(masks):
         core = _core(part, grid.spacing)
-        law = _law_of(stack, end, part, core, lambda m, own=part: share_of(m, own))
+        chain = _chain(stack, end.order, part, _part_follower(stack), lambda m, own=part: share_of(m, own))
+        law = _law(stack, core, chain, part, end.bound, pair=end.length == 2)
         area = np.count_nonzero(part) * pixel
         layers = _part_cap(part, core, law, samples)
         records.append(EndCap(end.run, end.side, k, z0, float(area), z0 + sign * law.depth, law.rule,
@@ -407,7 +421,7 @@ def _part_cap(part, core, law, samples):
         return []
     depths = _depths(law, samples)
     return _distinct(_nested([(float(d), _shrunk(part, core, float(w))) for d, w in zip(depths, law.weights(depths))],
-                             part), part)
+                             part))
 
 
 def _nested(layers, part):
@@ -422,7 +436,7 @@ def _nested(layers, part):
     return out
 
 
-def _distinct(layers, part):
+def _distinct(layers):
     """The cap's sections without repeats: of a run of equal sections only
     the last stays (a part of a few pixels is the same at several weights),
     and the tip always."""
@@ -487,32 +501,11 @@ def _assemble(refined, pieces):
 
 # --- holes and parts that end between two sections of a run --------------------------------
 
-_BACKGROUND = np.ones((3, 3), bool)  # holes are 8-connected, as Section.holes counts them
-
-
 def _holes(mask):
-    """The holes of a mask (bounded components of its complement, 8-connected)
-    of ``SPECK_PIXELS`` or more, as masks."""
-    labels, n = ndi.label(~mask, structure=_BACKGROUND)
-    if n == 0:
-        return []
-    border = set(np.unique(np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]])).tolist())
-    sizes = np.bincount(labels.ravel(), minlength=n + 1)
-    return [labels == k for k in range(1, n + 1) if k not in border and sizes[k] >= SPECK_PIXELS]
-
-
-def _hole_chain(stack, order, hole, holes_of):
-    """``[(d, q)]`` of a hole along the sections ``order`` (nearest first):
-    the areas of the holes that overlap it, section by section."""
-    z0, a0 = stack.z[order[0]], np.count_nonzero(hole)
-    out, current = [(0.0, 1.0)], hole
-    for i in order[1:]:
-        touching = [h for h in holes_of(i) if (h & current).any()]
-        if not touching:
-            break
-        current = np.logical_or.reduce(touching)
-        out.append((-abs(float(stack.z[i] - z0)), np.count_nonzero(current) / a0))
-    return out
+    """The holes of a mask (:func:`reconstruct.section.hole_labels`) of
+    ``SPECK_PIXELS`` or more, as masks."""
+    labels, inner, sizes = hole_labels(mask)
+    return [labels == k for k in inner if sizes[k] >= SPECK_PIXELS]
 
 
 class _Between(NamedTuple):
@@ -526,15 +519,6 @@ class _Between(NamedTuple):
     core: _Core
     law: _Law
     kind: str  #: "hole" or "part"
-
-
-def _inner_law(stack, core, chain, mask, gap):
-    """The law of a hole or part that ends inside a run, from its ``chain``."""
-    chain = [(d, q ** (2 / core.power)) for d, q in chain]
-    if len(chain) == 1:
-        radius = float(np.sqrt(np.count_nonzero(mask) * float(np.prod(stack.grid.spacing)) / np.pi))
-        return _lens_law(radius, gap)
-    return _trend_law(chain, gap)
 
 
 def _pairs(stack):
@@ -569,7 +553,7 @@ def _ending(stack, link_distance):
         for hole in holes_of(here):
             if not any((hole & h).any() for h in holes_of(there)):
                 core = _core(hole, spacing)
-                law = _inner_law(stack, core, _hole_chain(stack, inward, hole, holes_of), hole, gap)
+                law = _law(stack, core, _chain(stack, inward, hole, _hole_follower(holes_of)), hole, gap)
                 out.append(_Between(r, here, there, hole, core, law, "hole"))
         if link_distance is None:
             continue
@@ -579,7 +563,7 @@ def _ending(stack, link_distance):
                 continue
             part = pa.mask(ga)
             core = _core(part, spacing)
-            law = _inner_law(stack, core, _chain(stack, inward, part, lambda m: 1.0), part, gap)
+            law = _law(stack, core, _chain(stack, inward, part, _part_follower(stack)), part, gap)
             out.append(_Between(r, here, there, part, core, law, "part"))
     return out
 
@@ -625,8 +609,8 @@ def _correct(sections, zs, stack, end):
     """Correct ``sections`` (at ``zs``) in place for one hole or part that
     ends; returns its modelled sections ``[(d, mask)]`` beyond its own."""
     z0 = float(stack.z[end.index])
-    lo, hi = _span(stack, end)
     last = float(stack.z[_reach(stack, end)])
+    lo, hi = min(z0, last), max(z0, last)
     samples = []
     for j, z in enumerate(zs):
         if not (lo <= z <= hi) or z == last or _is_empty(sections[j]):
@@ -652,11 +636,6 @@ def _reach(stack, end):
     if start <= beyond < stop and not _shows(stack.sections[beyond].mask, end):
         return beyond
     return end.other
-
-
-def _span(stack, end):
-    z0, z1 = float(stack.z[end.index]), float(stack.z[_reach(stack, end)])
-    return min(z0, z1), max(z0, z1)
 
 
 def _with_samples(refined, stack, found):

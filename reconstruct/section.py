@@ -214,12 +214,7 @@ class Section:
         sizes : (h,) int64
             Number of pixels in each hole (8-connected background).
         """
-        labels, n = ndi.label(~self._mask, structure=_BACKGROUND)
-        if n == 0:
-            return np.zeros(0, dtype=np.int64)
-        border = np.unique(np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]]))
-        sizes = np.bincount(labels.ravel(), minlength=n + 1)
-        inner = np.setdiff1d(np.arange(1, n + 1), border)
+        _, inner, sizes = hole_labels(self._mask)
         return sizes[inner]
 
     def to_geometry(self):
@@ -258,6 +253,27 @@ class Section:
     def _check_compatible(self, other, name):
         if self._grid != other._grid:
             raise InputError(f"{name}: sections are on different grids ({self._grid} and {other._grid})")
+
+
+def hole_labels(mask):
+    """The holes of a bool mask: the components of its complement
+    (8-connected) that do not touch the grid border.
+
+    Returns
+    -------
+    labels : (ny, nx) int
+        The complement's components, 1-based (0 on the mask).
+    inner : (h,) int
+        The labels of the holes.
+    sizes : (n + 1,) int64
+        Pixels of every label.
+    """
+    labels, n = ndi.label(~mask, structure=_BACKGROUND)
+    if n == 0:
+        return labels, np.zeros(0, dtype=np.int64), np.zeros(1, dtype=np.int64)
+    border = np.unique(np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]]))
+    sizes = np.bincount(labels.ravel(), minlength=n + 1)
+    return labels, np.setdiff1d(np.arange(1, n + 1), border), sizes
 
 
 def nest_rings(rings, tolerance):
