@@ -1,7 +1,7 @@
 """What the end models add: balls and ellipsoids cut by a few sections at
 random offsets, reconstructed with the defaults, under every end model.
 
-    python benchmarks/ends.py [--counts 2 3 4 6 10] [--seeds 4] [--pixel-cells 400]
+    python benchmarks/ends.py [--counts 2 3 4 6 10] [--seeds 4] [--pixel-cells 400] [--scheme chaikin]
     python benchmarks/ends.py --hollow [--pixel 0.005]
     python benchmarks/ends.py --inside [--pixel 0.005]
     python benchmarks/ends.py --surface [--pixel 0.005]
@@ -13,7 +13,8 @@ contours are). The pixel is the CLI's default, 1/400 of the larger extent.
 "ends" is the error of what a model adds beyond the flat caps against the
 true volume beyond the first and last section, and "total" the error of
 the mesh's volume, both in % of the true volume: the mean of the absolute
-values over the seeds and, in brackets, the worst.
+values over the seeds and, in brackets, the worst. ``--scheme`` picks the
+scheme (the CLI's default unless told).
 
 ``--hollow``: the hollow ball (cavity 0.5) cut every 0.125 with the
 cavity's poles midway between two sections; the maximal section error over
@@ -118,6 +119,7 @@ def main():
     parser.add_argument("--inside", action="store_true")
     parser.add_argument("--surface", action="store_true")
     parser.add_argument("--pixel", type=float, default=0.005)
+    parser.add_argument("--scheme", default="chaikin")
     args = parser.parse_args()
     if args.hollow:
         return hollow(args.pixel)
@@ -137,7 +139,7 @@ def main():
             rows = {m: ([], []) for m in ENDS}
             for u in offsets:
                 stack, total, beyond = case(axes, n, u, args.pixel_cells)
-                volumes = {m: reconstruct(stack, ends=m).mesh.volume for m in ENDS}
+                volumes = {m: reconstruct(stack, scheme=args.scheme, ends=m).mesh.volume for m in ENDS}
                 for m in ENDS:
                     rows[m][0].append(100.0 * (volumes[m] - volumes["flat"] - beyond) / total)
                     rows[m][1].append(100.0 * (volumes[m] - total) / total)

@@ -215,6 +215,27 @@ class Edge(NamedTuple):
                 self.normal_y[keep], self.normal_x[keep], self.curvature[keep])
 
 
+def boundary_points(mask, edge, spacing):
+    """The boundary of a pixel set to sub-pixel accuracy: every boundary
+    centre moved out along its normal by its depth (the known ones of an
+    :class:`Edge`, else the boundary model's estimate).
+
+    Returns ``(ei, ej, i, j, ny, nx)``: the boundary pixels, the fractional
+    pixel indices of their points and the outward unit normals.
+    """
+    if edge is not None:
+        ei, ej = np.unravel_index(edge.flat, mask.shape)
+        depth, ny, nx = edge.depth.astype(np.float64), edge.normal_y.astype(np.float64), edge.normal_x.astype(
+            np.float64)
+    else:
+        ei, ej = _boundary_pixels(mask)
+        smooth, ny, nx, _ = _boundary_normals(mask, ei, ej, spacing)
+        u = np.clip(smooth, tol.INDICATOR_CLIP, 1 - tol.INDICATOR_CLIP)
+        depth = tol.PULL_SMOOTHING * max(spacing) * special.ndtri(u)
+    depth = np.clip(depth, 0.0, _normal_step(ny, nx, spacing))
+    return ei, ej, ei + depth * ny / spacing[0], ej + depth * nx / spacing[1], ny, nx
+
+
 class _Boundary:
     """The boundary model of one set (see the module notes), on a box.
 

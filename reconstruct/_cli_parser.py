@@ -78,6 +78,7 @@ def _suffix(*allowed, what="file"):
 
 
 SCHEMES_HELP = ("linear, chaikin, bspline<m> (m from 1 to 9, e.g. bspline3; metric-average subdivision), "
+                "cubic (smooth and interpolating: cubic curves along metric chains), "
                 "sdf (signed-distance blend, the usual baseline), spline-rows or holder-rows (1D interpolation row by "
                 "row)")
 INPUT_HELP = "slice JSON, GeoJSON, a mask folder, a multi-page TIFF, .npy/.npz, or a DICOM RTSTRUCT"

@@ -209,10 +209,10 @@ def needs_links(pa, pb, found):
     if len(found) != 1:
         return True
     ga, gb = found[0]
-    return len(ga) == 1 and len(gb) == 1 and _aligned(pa, pb, ga[0], gb[0])
+    return len(ga) == 1 and len(gb) == 1 and is_aligned(pa, pb, ga[0], gb[0])
 
 
-def _aligned(pa, pb, i, j):
+def is_aligned(pa, pb, i, j):
     """Whether a one-to-one pair is better averaged after moving both onto
     their weighted centroid: the parts overlap little in place and are
     nearly translates (``ALIGN_OVERLAP``, ``ALIGN_MATCH``), as the sections
@@ -247,7 +247,7 @@ def _group_average(pa, pb, ga, gb, t, spacing):
     if not ga:
         return closing(pb.mask(gb), 1.0 - t, spacing)
     part_a, part_b = pa.mask(ga), pb.mask(gb)
-    if len(ga) == 1 and len(gb) == 1 and _aligned(pa, pb, ga[0], gb[0]):
+    if len(ga) == 1 and len(gb) == 1 and is_aligned(pa, pb, ga[0], gb[0]):
         return _aligned_average(part_a, part_b, pa.centroid[ga[0]], pb.centroid[gb[0]], t, spacing)
     return _average2d.metric_average((part_a, None), (part_b, None), t, spacing)[0]
 

@@ -162,3 +162,16 @@ TIP_SLACK = 1.5
 #: The fraction of the distance to the next section that a cap leaves free,
 #: so the caps of two runs never meet at the empty section between them.
 TIP_MARGIN = 0.01
+
+#: cubic scheme, in pixels and relative to the pair's length: a vertex of
+#: the linear average is explained by the pair of its nearest boundary
+#: points in the two sections when their chord passes this close to it.
+CUBIC_CHORD = 1.5
+CUBIC_CHORD_RELATIVE = 0.1
+#: cubic scheme, in pixels: a chain step from x to its nearest point y in
+#: the next section holds when y's nearest point back lies this close to
+#: x (or within half the step).
+CUBIC_MUTUAL = 1.5
+#: cubic scheme, in pixels: a point this close to a section's boundary
+#: lies on it (a boundary that two sections share stays where it is).
+CUBIC_SAME = 0.5

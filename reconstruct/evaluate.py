@@ -29,6 +29,8 @@ def dice(a, b):
 def _support(scheme):
     if scheme == "sdf":
         return 1
+    if scheme == "cubic":
+        return 3  # a gap's tangents reach two sections beyond it
     if scheme in ROW_SCHEMES:
         return 3  # the cubics that locate a PCT need four sections
     return scheme_degree(scheme) + 1

@@ -157,7 +157,7 @@ def reconstruct(stack, *, scheme="chaikin", levels=3, degree=None, z_step=None, 
 
 def check_scheme(scheme):
     """Refuse an unknown scheme name (or a degree out of range) before any work."""
-    if scheme != "sdf" and scheme not in ROW_SCHEMES:
+    if scheme not in ("sdf", "cubic") and scheme not in ROW_SCHEMES:
         scheme_degree(scheme)
 
 
@@ -183,6 +183,10 @@ def refine(stack, scheme="chaikin", levels=3, *, degree=None, average=None, jobs
         from .shape_based import refine_sdf
 
         return refine_sdf(stack, levels)
+    if scheme == "cubic" and degree is None:
+        from .cubic import refine_cubic
+
+        return refine_cubic(stack, levels, average=average, jobs=jobs)
     if scheme in ROW_SCHEMES and degree is None:
         from .rows import refine_rows
 

@@ -276,6 +276,48 @@ def hole_labels(mask):
     return labels, np.setdiff1d(np.arange(1, n + 1), border), sizes
 
 
+def from_geometry_near(geom, grid, mask, band):
+    """``Section.from_geometry(geom, grid)`` for polygons known to sample
+    like ``mask`` outside ``band`` (both bool masks on the grid): only the
+    band's pixel centres are tested. For a contour moved by a few pixels,
+    the band along it is a small part of the window the polygon spans.
+
+    Parts of ``geom`` that cover no pixel centre are not given one, as
+    :meth:`Section.from_geometry` gives them: the caller keeps what it
+    needs from ``mask``.
+    """
+    if not geom.is_valid:
+        raise InputError(f"from_geometry_near: invalid polygon: {shapely.is_valid_reason(geom)}")
+    out = mask & ~band
+    rows, cols = np.nonzero(band)
+    if rows.size and not geom.is_empty:
+        shapely.prepare(geom)
+        out[rows, cols] = shapely.intersects_xy(geom, *grid.to_xy(rows, cols))
+    section = Section._wrap(out, grid)
+    if not geom.is_empty:
+        section._polygon = geom
+    return section
+
+
+def boundary_points(section):
+    """The boundary of a Section to sub-pixel accuracy, one point per
+    boundary pixel: exact for a section made from polygons (and averages
+    of such sections), else estimated from the pixels.
+
+    Returns
+    -------
+    points : (n, 2) float
+        Physical ``(x, y)``.
+    normals : (n, 2) float
+        Outward unit normals, ``(x, y)``.
+    pixels : (n, 2) int
+        Row and column of the boundary pixel each point belongs to.
+    """
+    ei, ej, i, j, ny, nx = _average2d.boundary_points(section.mask, section._known_edge(), section.grid.spacing)
+    x, y = section.grid.to_xy(i, j)
+    return np.column_stack([x, y]), np.column_stack([nx, ny]), np.column_stack([ei, ej])
+
+
 def nest_rings(rings, tolerance):
     """Polygons from disjoint closed rings, by depth.
 

@@ -1,0 +1,422 @@
+"""A smooth interpolating scheme: cubic Hermite curves along metric chains.
+
+The metric average moves every boundary point of one section along a
+straight segment to its nearest point in the next one, so the linear
+scheme is a union of polygonal chains in z: it passes through every
+section but bends at each. Here the chains are curves. A boundary point
+x of section k has a chain, its nearest boundary points in the
+neighbouring sections in turn (``x_{k+1}`` nearest to x, ``x_{k+2}``
+nearest to ``x_{k+1}``, and the same backwards), and its tangent T_k(x)
+is the derivative at z_k of the polynomial through the chain's points,
+up to two sections on each side (Dyn, Levin and Muzaffar's metric chains,
+taken from 1D sections to 2D ones along the nearest-point pairs rather
+than row by row). One tangent per point of a section, used by both of
+its gaps, is what makes the surface C¹ across the section.
+
+Between z_k and z_{k+1} at weight t of section k, the section starts as
+the linked metric average L = F_k ⊕_t F_{k+1}, which decides the topology
+and which part continues where (:mod:`reconstruct._links`). Each vertex c
+of L's boundary is explained by the pair a, f of its nearest boundary
+points in the two sections. Where the pair is linked and its chord
+``t a + (1 - t) f`` passes through c, c moves along L's normal to the
+cubic Hermite point of the pair,
+
+    H = h00 a + h10 h T_k(a) + h01 f + h11 h T_{k+1}(f),
+
+with h the gap and h00...h11 the Hermite basis at the gap's parameter;
+elsewhere (a part that closes, a hole with no counterpart, the far side
+of a thin tube that the linked average translates) c stays where the
+linear scheme puts it. At t = 1 and t = 0 the section is the input
+section itself, so the scheme interpolates.
+
+On smooth families the chain's points lie on the true surface, the
+tangents are exact for quartic chains, and the Hermite curve is of
+fourth order: the sections are of order four in the interior, where the
+linear scheme is of order two.
+"""
+
+import numpy as np
+import shapely
+from scipy import ndimage as ndi
+from scipy.spatial import cKDTree
+from skimage import measure
+
+from ._links import LINK_DISTANCE, groups, is_aligned, parts_of
+from ._tolerances import CUBIC_CHORD, CUBIC_CHORD_RELATIVE, CUBIC_MUTUAL, CUBIC_SAME
+from .average import link_distance_of, linked_average
+from .errors import InputError
+from .section import Section, boundary_points, from_geometry_near, nest_rings
+from .stack import SliceStack
+
+__all__ = ["refine_cubic"]
+
+#: The binomial smoothing of marching-squares vertices along a ring (two
+#: passes of 1-4-6-4-1): a staircase's steps average out, a curve of radius
+#: R pixels moves inwards by about 1 / R of a vertex spacing squared.
+_RING_PASSES = 2
+
+#: In pixels: how close to a section's boundary a point is placed by the
+#: side of the nearest boundary point's tangent rather than by its pixel.
+_TANGENT_REACH = 2.0
+
+#: How many nearest boundary points are looked at for one whose normal
+#: agrees (see ``_Chains.partner``).
+_CANDIDATES = 16
+
+
+def refine_cubic(stack, levels=3, *, average=linked_average, jobs=None):
+    """The stack refined by cubic curves along metric chains.
+
+    Parameters
+    ----------
+    stack : SliceStack
+        Of Sections.
+    levels : int, optional
+        ``2**levels`` sections per input interval, at the z of the linear
+        scheme.
+    average : callable, optional
+        The average of the linear scheme whose sections are corrected
+        (default :func:`~reconstruct.linked_average`); the chains link parts
+        with its ``link_distance``.
+    jobs : int or concurrent.futures.Executor, optional
+        Where the linear scheme's averages run (see
+        :meth:`~reconstruct.SliceStack.refine`).
+
+    Returns
+    -------
+    SliceStack
+        Every run refined on its own; the input sections are kept as they
+        are, and empty sections stay where they were.
+
+    Examples
+    --------
+    >>> from shapely.geometry import Point
+    >>> from reconstruct import Grid, Section, SliceStack
+    >>> grid = Grid.covering((-1.2, -1.2, 1.2, 1.2), 0.02)
+    >>> z = [-0.6, -0.2, 0.2, 0.6]
+    >>> stack = SliceStack(z, [Section.from_geometry(Point(0, 0).buffer((1 - v * v) ** 0.5), grid) for v in z])
+    >>> mid = refine_cubic(stack, levels=1).sections[3]  # at z = 0
+    >>> round(float(np.sqrt(mid.area() / np.pi)), 2)  # the unit ball's equator
+    1.0
+    """
+    first = next((s for s in stack.sections if s is not None), None)
+    if not isinstance(first, Section):
+        raise InputError("the cubic scheme refines Sections only")
+    base = stack.refine("linear", levels, average=average, jobs=jobs)
+    link_distance = link_distance_of(average) or LINK_DISTANCE
+    out = list(base.sections)
+    for (a, b), (p, q) in zip(stack.runs(), base.runs()):
+        if b - a < 2:
+            continue
+        z = np.asarray(stack.z[a:b])
+        chains = _Chains(z, list(stack.sections[a:b]), link_distance)
+        for i in range(p, q):
+            k = min(int(np.searchsorted(z, base.z[i], side="right")) - 1, len(z) - 2)
+            tau = (base.z[i] - z[k]) / (z[k + 1] - z[k])
+            if 0.0 < tau < 1.0:
+                out[i] = chains.corrected(out[i], k, float(tau))
+    return SliceStack(base.z, out)
+
+
+class _Boundary:
+    """The boundary of one section to sub-pixel accuracy: points (x, y),
+    outward normals, the part each lies on (1-based labels of
+    :func:`~reconstruct._links.parts_of`), and trees for nearest points."""
+
+    def __init__(self, section):
+        self.section = section
+        self.parts = parts_of(section.mask)
+        self.points, self.normals, pixels = boundary_points(section)
+        self.part = self.parts.label[pixels[:, 0] - self.parts.box[0], pixels[:, 1] - self.parts.box[1]]
+        self.tree = cKDTree(self.points)
+        self._outside = {}
+
+    def inside(self, x):
+        """Whether the points ``x`` (n, 2) lie in the section: near the
+        boundary, on the inner side of the nearest boundary point's
+        tangent (a pixel's centre can fall either side of a boundary that
+        passes within the pixel); farther, on one of its pixels."""
+        grid = self.section.grid
+        i, j = grid.to_index(x[:, 0], x[:, 1])
+        i = np.clip(np.rint(i).astype(int), 0, grid.shape[0] - 1)
+        j = np.clip(np.rint(j).astype(int), 0, grid.shape[1] - 1)
+        out = self.section.mask[i, j]
+        d, near = self.tree.query(x)
+        close = d < _TANGENT_REACH * max(grid.spacing)
+        out[close] = np.einsum("ij,ij->i", x[close] - self.points[near[close]], self.normals[near[close]]) < 0.0
+        return out
+
+    def outside(self, key, other):
+        """The points not inside ``other`` (a :class:`_Boundary`), as
+        ``(indices, tree)`` (tree None if there are none); cached by ``key``."""
+        if key not in self._outside:
+            keep = np.flatnonzero(~other.inside(self.points))
+            self._outside[key] = (keep, cKDTree(self.points[keep]) if keep.size else None)
+        return self._outside[key]
+
+    def facing(self, x, normal, keep=None, tree=None):
+        """For points ``x`` (n, 2) with outward normals ``normal``: the
+        nearest of this boundary's points (or of those numbered ``keep``,
+        in ``tree``) whose normal agrees with theirs, as indices into the
+        points (-1 where none does)."""
+        if tree is None:
+            keep, tree = np.arange(len(self.points)), self.tree
+        out = np.full(len(x), -1)
+        todo = np.arange(len(x))
+        count = _CANDIDATES
+        while todo.size:
+            count = min(count, len(keep))
+            near = keep[tree.query(x[todo], k=count)[1].reshape(len(todo), count)]
+            agree = np.einsum("ijk,ik->ij", self.normals[near], normal[todo]) > 0.0
+            hit = agree.any(axis=1)
+            out[todo[hit]] = near[hit, np.argmax(agree[hit], axis=1)]
+            if count == len(keep):
+                break
+            todo, count = todo[~hit], 4 * count
+        return out
+
+
+class _Chains:
+    """Boundaries, links and tangents of one run of sections."""
+
+    def __init__(self, z, sections, link_distance):
+        self.z = np.asarray(z)
+        self.sections = sections
+        self.grid = sections[0].grid
+        self.pixel = max(self.grid.spacing)
+        self.link_distance = link_distance
+        self.bounds = [_Boundary(s) for s in sections]
+        spacing = self.grid.spacing
+        self.links = [_group_ids(self.bounds[k].parts, self.bounds[k + 1].parts, spacing, link_distance)
+                      for k in range(len(sections) - 1)]
+        self.next = {}  # (k, j): the first chain step from section k to j = k ± 1
+        self.tangents = [self._tangents(k) for k in range(len(sections))]
+
+    def _linked(self, k, part_a, part_b):
+        """Whether parts (labels) of sections k and k + 1 are in one group,
+        and it is not one that the linked average translates."""
+        ga, gb, aligned = self.links[k]
+        g = ga[part_a]
+        return (g >= 0) & (g == gb[part_b]) & ~aligned[np.maximum(g, 0)]
+
+    def partner(self, j, other, x, normal):
+        """The metric partners in section j of points ``x`` (n, 2), with
+        outward normals ``normal``, that lie between section ``other`` and
+        it. A point outside section j pairs with its nearest point there
+        (the metric pair); one inside came from the part of j's boundary
+        that lies outside ``other``, and pairs with its nearest point there.
+        A point on j's boundary (one that both sections share) stays there.
+        Only points whose normals agree pair: where the sections do not
+        overlap, the nearest point may be on a boundary facing the other
+        way, and where a hole has closed, the boundary that remains does.
+        Returns indices into section j's points and whether each has a
+        partner."""
+        dst = self.bounds[j]
+        d, out = dst.tree.query(x)
+        inside = dst.inside(x) & (d > CUBIC_SAME * self.pixel)
+        wrong = ~_facing(dst.normals[out], normal)
+        redo = np.flatnonzero(~inside & wrong)
+        if redo.size:
+            out[redo] = dst.facing(x[redo], normal[redo])
+        redo = np.flatnonzero(inside)
+        if redo.size:
+            keep, tree = dst.outside(other, self.bounds[other])
+            out[redo] = -1 if tree is None else dst.facing(x[redo], normal[redo], keep, tree)
+        return np.maximum(out, 0), out >= 0
+
+    def _step(self, k, j, idx, ok):
+        """Chain step from points ``idx`` of section k to section j = k ± 1:
+        their partners there, and where the step holds (linked parts, and
+        the partner's partner back lands where it started)."""
+        src, dst = self.bounds[k], self.bounds[j]
+        x = src.points[idx]
+        nxt, found = self.partner(j, k, x, src.normals[idx])
+        back, _ = self.partner(k, j, dst.points[nxt], dst.normals[nxt])
+        step = np.linalg.norm(dst.points[nxt] - x, axis=1)
+        mutual = np.linalg.norm(src.points[back] - x, axis=1) <= np.maximum(CUBIC_MUTUAL * self.pixel, 0.5 * step)
+        lo = min(j, k)
+        pa, pb = (dst.part[nxt], src.part[idx]) if j < k else (src.part[idx], dst.part[nxt])
+        return nxt, ok & found & mutual & self._linked(lo, pa, pb)
+
+    def _tangents(self, k):
+        """dx/dz at every boundary sample of section k (NaN where the chain
+        has no other point)."""
+        b = self.bounds[k]
+        n = len(b.points)
+        nodes = [(k, np.arange(n), np.ones(n, bool))]
+        for direction in (-1, 1):
+            idx, ok = np.arange(n), np.ones(n, bool)
+            for j in (k + direction, k + 2 * direction):
+                if not 0 <= j < len(self.bounds) or not ok.any():
+                    break
+                idx, ok = self._step(j - direction, j, idx, ok)
+                nodes.append((j, idx, ok))
+                if j == k + direction:
+                    self.next[k, j] = (idx, ok)
+        out = np.full((n, 2), np.nan)
+        present = np.stack([ok for _, _, ok in nodes], axis=1)
+        for pattern in np.unique(present, axis=0):
+            if pattern.sum() < 2:
+                continue
+            rows = np.flatnonzero((present == pattern).all(axis=1))
+            used = [nodes[i] for i in np.flatnonzero(pattern)]
+            w = _derivative_weights(self.z[[j for j, _, _ in used]], 0)
+            out[rows] = sum(wi * self.bounds[j].points[idx[rows]] for wi, (j, idx, _) in zip(w, used))
+        return out
+
+    def corrected(self, base, k, tau):
+        """The linear scheme's section ``base`` at ``z_k + tau (z_{k+1} -
+        z_k)`` (``0 < tau < 1``) moved onto the chains' cubic curves."""
+        t = 1.0 - tau  # the weight of section k
+        if base.is_empty:
+            return base
+        ba, bb = self.bounds[k], self.bounds[k + 1]
+        h = self.z[k + 1] - self.z[k]
+        rings, moved, kept = [], [], []
+        for ring, own in _rings(base.mask, self.grid):
+            (ia, found_a), (ib, found_b) = self.partner(k, k + 1, ring, own), self.partner(k + 1, k, ring, own)
+            a, f = ba.points[ia], bb.points[ib]
+            chord = t * a + (1.0 - t) * f
+            gap = np.linalg.norm(f - a, axis=1)
+            fits = np.linalg.norm(chord - ring, axis=1) <= np.maximum(CUBIC_CHORD * self.pixel,
+                                                                      CUBIC_CHORD_RELATIVE * gap)
+            ok = fits & found_a & found_b & self._linked(k, ba.part[ia], bb.part[ib])
+            # The curve joins the two points' own chains: f is where a's
+            # chain goes, and a where f's comes from.
+            reach = np.maximum(CUBIC_MUTUAL * self.pixel, 0.5 * gap)
+            (fa, fa_ok), (ab, ab_ok) = self.next[k, k + 1], self.next[k + 1, k]
+            ok &= fa_ok[ia] & (np.linalg.norm(bb.points[fa[ia]] - f, axis=1) <= reach)
+            ok &= ab_ok[ib] & (np.linalg.norm(ba.points[ab[ib]] - a, axis=1) <= reach)
+            chord_slope = (f - a) / h
+            ta = np.where(np.isnan(self.tangents[k][ia]), chord_slope, self.tangents[k][ia])
+            tb = np.where(np.isnan(self.tangents[k + 1][ib]), chord_slope, self.tangents[k + 1][ib])
+            h00, h10, h01, h11 = _hermite(tau)
+            cubic = h00 * a + h10 * h * ta + h01 * f + h11 * h * tb
+            # Along the sections' normals at the pair: the ring's own, from a
+            # staircase, tilt by degrees, and c lies up to a pixel from H.
+            normal = t * ba.normals[ia] + (1.0 - t) * bb.normals[ib]
+            normal /= np.maximum(np.linalg.norm(normal, axis=1), 1e-300)[:, None]
+            shift = np.where(ok, np.einsum("ij,ij->i", cubic - ring, normal), 0.0)
+            rings.append(ring)
+            moved.append(ring + shift[:, None] * normal)
+            kept.append(ok.any())
+        if not any(kept):
+            return base
+        geom = _valid(nest_rings([shapely.linearrings(r) for r in moved], tolerance=0.0))
+        out = from_geometry_near(geom, self.grid, base.mask, _band(self.grid, rings, moved))
+        # What a smoothed contour cannot carry (parts a pixel or two wide)
+        # stays as the average has it.
+        lost = base.mask & ~_touched(base.mask, out.mask)
+        return out if not lost.any() else Section(out.mask | lost, self.grid)
+
+
+def _band(grid, rings, moved):
+    """The pixels near the ring vertices that moved, before and after: the
+    only ones whose centres change sides (ring vertices lie within a pixel
+    of each other and of the pixels' own contour). Elsewhere the linear
+    scheme's pixels stay, not the smoothed contour's, which rounds corners."""
+    before, after = np.concatenate(rings), np.concatenate(moved)
+    shift = np.linalg.norm(after - before, axis=1)
+    before, after = before[shift > 0], after[shift > 0]
+    if not len(before):
+        return np.zeros(grid.shape, bool)
+    reach = shift.max() / min(grid.spacing)
+    r = int(np.ceil(reach)) + 2
+    band = np.zeros(grid.shape, bool)
+    i, j = grid.to_index(*np.concatenate([before, after]).T)
+    i, j = np.rint(i).astype(int), np.rint(j).astype(int)
+    for di in range(-r, r + 1):
+        for dj in range(-r, r + 1):
+            band[np.clip(i + di, 0, grid.shape[0] - 1), np.clip(j + dj, 0, grid.shape[1] - 1)] = True
+    return band
+
+
+def _facing(na, nb):
+    """Whether two boundary points' outward normals agree: a boundary that
+    continues keeps its side, while a pair from a hole's boundary to the
+    outside of a section where the hole has closed (a change of topology)
+    faces the other way."""
+    return np.einsum("ij,ij->i", na, nb) > 0.0
+
+
+def _touched(mask, other):
+    """The parts (8-connected) of ``mask`` that meet ``other``."""
+    rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
+    box = (slice(rows[0], rows[-1] + 1), slice(cols[0], cols[-1] + 1))
+    label, _ = ndi.label(mask[box], structure=np.ones((3, 3), bool))
+    hit = np.unique(label[mask[box] & other[box]])
+    out = np.zeros_like(mask)
+    out[box] = np.isin(label, hit[hit > 0])
+    return out
+
+
+def _valid(geom):
+    """``geom`` made valid, its polygonal parts only."""
+    if geom.is_valid:
+        return geom
+    fixed = shapely.make_valid(geom)
+    parts = [p for p in shapely.get_parts(fixed) if p.geom_type in ("Polygon", "MultiPolygon")]
+    return shapely.union_all(parts) if parts else shapely.Polygon()
+
+
+def _group_ids(pa, pb, spacing, link_distance):
+    """For two sections' parts: the group of every part label of A and of
+    B (-1 for none; index 0 is the background), and per group whether the
+    linked average translates it."""
+    found = groups(pa, pb, spacing, link_distance)
+    ga, gb = np.full(pa.count + 1, -1), np.full(pb.count + 1, -1)
+    aligned = np.zeros(max(len(found), 1), bool)
+    for g, (sa, sb) in enumerate(found):
+        ga[np.asarray(sa, int) + 1] = g
+        gb[np.asarray(sb, int) + 1] = g
+        aligned[g] = len(sa) == len(sb) == 1 and is_aligned(pa, pb, sa[0], sb[0])
+    return ga, gb, aligned
+
+
+def _rings(mask, grid):
+    """The boundary rings of a mask as ``(points (n, 2) in (x, y), outward
+    unit normals (n, 2))``: marching squares at level 1/2, smoothed along
+    each ring."""
+    rows = np.flatnonzero(mask.any(axis=1))
+    if rows.size == 0:
+        return []
+    cols = np.flatnonzero(mask.any(axis=0))
+    r0, c0 = rows[0] - 1, cols[0] - 1
+    window = np.pad(mask, 1)[r0 + 1:rows[-1] + 3, c0 + 1:cols[-1] + 3].astype(np.float32)
+    out = []
+    for c in measure.find_contours(window, 0.5, fully_connected="low"):
+        c = c[:-1]
+        if len(c) < 3:
+            continue
+        for _ in range(_RING_PASSES):
+            c = (np.roll(c, 2, 0) + 4 * np.roll(c, 1, 0) + 6 * c + 4 * np.roll(c, -1, 0) + np.roll(c, -2, 0)) / 16
+        points = np.column_stack(grid.to_xy(c[:, 0] + r0, c[:, 1] + c0))
+        tangent = np.roll(points, -1, 0) - np.roll(points, 1, 0)
+        normal = np.column_stack([tangent[:, 1], -tangent[:, 0]])
+        normal /= np.maximum(np.linalg.norm(normal, axis=1), 1e-300)[:, None]
+        # Outward: the pixels half a pixel along the normals are mostly outside.
+        i, j = grid.to_index(*(points + 0.5 * min(grid.spacing) * normal).T)
+        i = np.clip(np.rint(i).astype(int), 0, mask.shape[0] - 1)
+        j = np.clip(np.rint(j).astype(int), 0, mask.shape[1] - 1)
+        if np.count_nonzero(mask[i, j]) * 2 > len(i):
+            normal = -normal
+        out.append((points, normal))
+    return out
+
+
+def _derivative_weights(nodes, k):
+    """Weights w with sum w_i f(nodes_i) = p'(nodes_k), p the polynomial
+    through the values at the nodes (distinct)."""
+    nodes = np.asarray(nodes, float)
+    scale = np.ptp(nodes)
+    u = (nodes - nodes[k]) / scale
+    powers = u[:, None] ** np.arange(len(nodes))[None, :]
+    derivative = np.zeros(len(nodes))
+    derivative[1] = 1.0
+    return np.linalg.solve(powers.T, derivative) / scale
+
+
+def _hermite(tau):
+    """The cubic Hermite basis h00, h10, h01, h11 at ``tau`` in [0, 1]."""
+    t2, t3 = tau * tau, tau * tau * tau
+    return 2 * t3 - 3 * t2 + 1, t3 - 2 * t2 + tau, -2 * t3 + 3 * t2, t3 - t2

@@ -1,0 +1,146 @@
+"""The cubic scheme: interpolation, accuracy against the linear scheme on
+smooth families, and the correspondence and ends it shares with the others."""
+
+import math
+
+import numpy as np
+import pytest
+import shapely
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from shapely.geometry import Point
+
+from reconstruct import Grid, IntervalSet, Section, SliceStack, analytic, reconstruct
+from reconstruct.cubic import _derivative_weights, _hermite, refine_cubic
+from reconstruct.errors import InputError
+from reconstruct.pipeline import refine
+from reconstruct.section import boundary_points
+
+
+def _subpixel_error(section, truth):
+    """Largest distance from the section's sub-pixel boundary points to the
+    true boundary, in physical units (the points of a section made from
+    polygons lie on them to rounding)."""
+    points, _, _ = boundary_points(section)
+    return float(shapely.distance(shapely.points(points), truth.boundary).max())
+
+
+def _interior_error(shape, refined, lo, hi):
+    return max(_subpixel_error(F, shape.section(z)) for z, F in refined if lo <= z <= hi and not F.is_empty)
+
+
+@pytest.fixture(scope="module")
+def ball_runs():
+    """The unit ball every 0.2 at pixel 0.004, refined by both schemes."""
+    shape = analytic.shape("ball")
+    stack = shape.stack(0.2, grid=shape.grid(0.004))
+    return shape, stack, {s: refine(stack, s, 2) for s in ("linear", "cubic")}
+
+
+def test_input_sections_are_kept(ball_runs):
+    _, stack, runs = ball_runs
+    refined = runs["cubic"]
+    assert np.allclose(refined.z, runs["linear"].z)
+    for z, S in stack:
+        k = int(np.flatnonzero(np.isclose(refined.z, z))[0])
+        assert refined.sections[k] is S
+
+
+def test_ball_interior_far_below_linear(ball_runs):
+    shape, _, runs = ball_runs
+    pixel = 0.004
+    # |z| <= 0.5: the chains' stencils stay clear of the poles, where the
+    # radius has infinite slope.
+    cubic = _interior_error(shape, runs["cubic"], -0.5, 0.5)
+    linear = _interior_error(shape, runs["linear"], -0.5, 0.5)
+    assert linear > 1.5 * pixel  # the frustums' sag: h^2 / 8 times the curvature
+    assert cubic < 0.25 * pixel
+    assert cubic < linear / 6
+
+
+def test_ball_volume_between_sections(ball_runs):
+    """Between the sections the linear scheme loses the sag under the
+    sphere; the cubic one keeps the volume to a fraction of a per cent."""
+    shape, stack, runs = ball_runs
+    lo, hi = -0.8, 0.8
+    exact = shape.volume_between(lo, hi)
+
+    def volume(refined):
+        z = np.asarray(refined.z)
+        keep = (z >= lo - 1e-9) & (z <= hi + 1e-9)
+        areas = np.array([S.area() for S in np.asarray(refined.sections, dtype=object)[keep]])
+        return float(np.trapezoid(areas, z[keep]))
+
+    assert abs(volume(runs["linear"]) / exact - 1) > 0.005
+    assert abs(volume(runs["cubic"]) / exact - 1) < 0.002
+
+
+def test_a_part_that_ends_is_not_moved():
+    """A ball beside a larger one ends between two sections: its chains
+    have no partner, and it closes as the linear scheme closes it (towards
+    its skeleton, inside its footprint); the large one is refined."""
+    grid = Grid.covering((-2.0, -1.0, 2.0, 1.0), 0.02)
+    big = Point(-0.9, 0.0).buffer(0.8)
+    small = Point(1.0, 0.0).buffer(0.3)
+    stack = SliceStack([0.0, 1.0], [Section.from_geometry(big.union(small), grid),
+                                    Section.from_geometry(big.buffer(-0.1), grid)])
+    cubic, linear = refine_cubic(stack, 2), refine(stack, "linear", 2)
+    for C, L in zip(cubic.sections, linear.sections):
+        right = grid.x > 0.1
+        assert np.array_equal(C.mask[:, right], L.mask[:, right])
+
+
+def test_c1_across_a_section():
+    """The radius of a ball's sections as a function of z has no crease at
+    an input section: the one-sided slopes there agree, where the linear
+    scheme's differ by the jump of its chords' slopes."""
+    shape = analytic.shape("ball")
+    grid = shape.grid(0.002)
+    stack = shape.stack_at([-0.6, -0.3, 0.0, 0.3, 0.6], grid=grid)
+    z0, step = 0.3, 0.3 / 8
+
+    def slopes(scheme):
+        refined = refine(stack, scheme, 3)
+        z = np.asarray(refined.z)
+        radius = {round(float(v), 6): math.sqrt(S.area() / math.pi) for v, S in zip(z, refined.sections)}
+        at = lambda v: radius[round(v, 6)]  # noqa: E731
+        return (at(z0) - at(z0 - step)) / step, (at(z0 + step) - at(z0)) / step
+
+    (left_l, right_l), (left_c, right_c) = slopes("linear"), slopes("cubic")
+    assert abs(left_l - right_l) > 0.15
+    assert abs(left_c - right_c) < 0.25 * abs(left_l - right_l)
+
+
+def test_refuses_other_kinds():
+    stack = SliceStack([0.0, 1.0], [IntervalSet([(0, 1)]), IntervalSet([(0, 2)])])
+    with pytest.raises(InputError, match="Sections"):
+        refine_cubic(stack)
+
+
+def test_pipeline_mesh_is_watertight_and_keeps_ends():
+    shape = analytic.shape("ball")
+    stack = shape.stack_at([-0.7, -0.35, 0.0, 0.35, 0.7], 0.02)
+    result = reconstruct(stack, scheme="cubic", levels=2)
+    assert result.report.mesh.watertight
+    assert result.report.settings.scheme == "cubic"
+    assert result.report.input_fidelity.max <= 2 * 0.02  # interpolating: about a pixel at the input z
+    assert abs(result.mesh.volume / (4 / 3 * math.pi) - 1) < 0.03
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.floats(-3, 3), min_size=2, max_size=5, unique=True).filter(
+    lambda v: min(np.diff(sorted(v))) > 0.05), st.data())
+def test_derivative_weights_exact_for_polynomials(nodes, data):
+    nodes = np.array(sorted(nodes))
+    k = data.draw(st.integers(0, len(nodes) - 1))
+    coefficients = data.draw(st.lists(st.floats(-2, 2), min_size=len(nodes), max_size=len(nodes)))
+    p = np.polynomial.Polynomial(coefficients)
+    assert np.isclose(_derivative_weights(nodes, k) @ p(nodes), p.deriv()(nodes[k]), atol=1e-6 * (1 + abs(p.deriv()(nodes[k]))))
+
+
+def test_hermite_basis():
+    for tau in (0.0, 0.25, 0.5, 1.0):
+        h00, h10, h01, h11 = _hermite(tau)
+        assert math.isclose(h00 + h01, 1.0)
+    assert _hermite(0.0) == (1.0, 0.0, 0.0, 0.0)
+    assert _hermite(1.0) == (0.0, 0.0, 1.0, 0.0)
