@@ -162,6 +162,8 @@ TIP_SLACK = 1.5
 #: The fraction of the distance to the next section that a cap leaves free,
 #: so the caps of two runs never meet at the empty section between them.
 TIP_MARGIN = 0.01
+#: In pixels: an end whose tip lies less far out than this is flat.
+TIP_MIN = 0.05
 
 #: cubic scheme, in pixels and relative to the pair's length: a vertex of
 #: the linear average is explained by the pair of its nearest boundary

@@ -36,7 +36,7 @@ import numpy as np
 from scipy import ndimage as ndi
 
 from ._links import LINK_DISTANCE, groups, parts_of
-from ._tolerances import END_STAR_LEAK, SPECK_PIXELS, TIP_MARGIN, TIP_SLACK
+from ._tolerances import END_STAR_LEAK, SPECK_PIXELS, TIP_MARGIN, TIP_MIN, TIP_SLACK
 from .errors import InputError
 from .records import EndCap, Ends
 from .section import Section, hole_labels
@@ -314,10 +314,16 @@ def _law(stack, core, chain, mask, bound, *, pair=False):
     core. ``pair``: the run has two sections only."""
     chain = [(d, q ** (2 / core.power)) for d, q in chain]
     if len(chain) == 1:
-        return _lens_law(float(np.sqrt(np.count_nonzero(mask) * float(np.prod(stack.grid.spacing)) / np.pi)), bound)
-    if pair:
-        return _pair_law(chain[1][1], -chain[1][0], bound)
-    return _trend_law(chain, bound)
+        law = _lens_law(float(np.sqrt(np.count_nonzero(mask) * float(np.prod(stack.grid.spacing)) / np.pi)), bound)
+    elif pair:
+        law = _pair_law(chain[1][1], -chain[1][0], bound)
+    else:
+        law = _trend_law(chain, bound)
+    if 0.0 < law.depth < TIP_MIN * min(stack.grid.spacing):
+        # A cap far thinner than a pixel holds nothing the mesh can show,
+        # and its layers would be slivers that 32-bit floats collapse.
+        return _Law(0.0, 0.0, 0.0, f"flat: the tip lies under {TIP_MIN:g} of a pixel out")
+    return law
 
 
 def cap_ends(refined, stack, *, ends="close", link_distance=None, samples=8):

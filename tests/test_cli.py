@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from _mutate import apply_edits, tree_paths
 from conftest import ROOT, SAMPLES, make_rtstruct
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from reconstruct import __version__
@@ -345,7 +345,11 @@ def _polygon_part(x, y, log_r, sides):
           suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 @given(sections=st.lists(st.lists(_PART, min_size=0, max_size=4), min_size=1, max_size=10),
        pixel=st.sampled_from([0.05, 0.1, 0.15, 0.17, 0.2, 0.25, 0.4]),
-       scheme=st.sampled_from(["chaikin", "linear", "sdf"]))
+       scheme=st.sampled_from(["chaikin", "linear", "sdf", "cubic"]))
+# A two-section run whose end parts are a pixel each: their caps would be
+# 0.003 of a pixel high, slivers that 32-bit floats collapse.
+@example(sections=[[(0.0, 0.0, 0.40625, 4)], [(0.0, 3.0, -1.0, 3), (2.0, 1.0, -1.0, 3)]], pixel=0.1,
+         scheme="chaikin")
 def test_random_multi_part_stacks_never_fail_internally(sections, pixel, scheme, tmp_path_factory, capsys):
     """Success or one clean line naming the file, whatever the parts: a stack that reads is never an internal error."""
     from shapely.geometry import Polygon
