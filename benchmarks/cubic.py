@@ -44,10 +44,11 @@ def section_error(section, truth, keep=None):
     module notes); ``keep(points)`` selects the boundary that counts."""
     points, _, _ = boundary_points(section)
     samples = shapely.get_coordinates(shapely.segmentize(truth.boundary, 0.2 * max(section.grid.spacing)))
+    tree = cKDTree(points)
     if keep is not None:
         points, samples = points[keep(points)], samples[keep(samples)]
     out = float(shapely.distance(shapely.points(points), truth.boundary).max())
-    missed = float(cKDTree(points).query(samples)[0].max()) - 0.75 * max(section.grid.spacing)
+    missed = float(tree.query(samples)[0].max()) - 0.75 * max(section.grid.spacing)
     return max(out, missed)
 
 

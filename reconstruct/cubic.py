@@ -43,6 +43,7 @@ from skimage import measure
 
 from ._links import LINK_DISTANCE, groups, is_aligned, parts_of
 from ._tolerances import CUBIC_CHORD, CUBIC_CHORD_RELATIVE, CUBIC_MUTUAL, CUBIC_SAME
+from ._workers import Workers
 from .average import link_distance_of, linked_average
 from .errors import InputError
 from .section import Section, boundary_points, from_geometry_near, nest_rings
@@ -58,6 +59,9 @@ _RING_PASSES = 2
 #: In pixels: how close to a section's boundary a point is placed by the
 #: side of the nearest boundary point's tangent rather than by its pixel.
 _TANGENT_REACH = 2.0
+
+#: Sections on each side of a gap that its tangents use.
+_REACH = 2
 
 #: How many nearest boundary points are looked at for one whose normal
 #: agrees (see ``_Chains.partner``).
@@ -102,20 +106,39 @@ def refine_cubic(stack, levels=3, *, average=linked_average, jobs=None):
     first = next((s for s in stack.sections if s is not None), None)
     if not isinstance(first, Section):
         raise InputError("the cubic scheme refines Sections only")
-    base = stack.refine("linear", levels, average=average, jobs=jobs)
     link_distance = link_distance_of(average) or LINK_DISTANCE
-    out = list(base.sections)
-    for (a, b), (p, q) in zip(stack.runs(), base.runs()):
-        if b - a < 2:
-            continue
-        z = np.asarray(stack.z[a:b])
-        chains = _Chains(z, list(stack.sections[a:b]), link_distance)
-        for i in range(p, q):
-            k = min(int(np.searchsorted(z, base.z[i], side="right")) - 1, len(z) - 2)
-            tau = (base.z[i] - z[k]) / (z[k + 1] - z[k])
-            if 0.0 < tau < 1.0:
-                out[i] = chains.corrected(out[i], k, float(tau))
+    with Workers.of(jobs) as workers:
+        base = stack.refine("linear", levels, average=average, jobs=workers)
+        out = list(base.sections)
+        tasks = []
+        for (a, b), (p, q) in zip(stack.runs(), base.runs()):
+            if b - a < 2:
+                continue
+            z = np.asarray(stack.z[a:b])
+            gaps = [[] for _ in range(b - a - 1)]  # the linear scheme's sections inside each gap
+            for i in range(p, q):
+                k = min(int(np.searchsorted(z, base.z[i], side="right")) - 1, len(z) - 2)
+                tau = float((base.z[i] - z[k]) / (z[k + 1] - z[k]))
+                if 0.0 < tau < 1.0:
+                    gaps[k].append((i, tau))
+            work = (b - a) * first.mask.size
+            for g0, g1 in workers.split(len(gaps), work):
+                # A gap's tangents reach two sections beyond it on each side.
+                lo, hi = max(g0 - _REACH, 0), min(g1 + 1 + _REACH, b - a)
+                tasks.append((z[lo:hi].tolist(), list(stack.sections[a + lo:a + hi]),
+                              [(k - lo, tau, i, out[i]) for k in range(g0, g1) for i, tau in gaps[k]]))
+        for done in workers.map(_corrected_span, tasks, link_distance):
+            for i, section in done:
+                out[i] = section
     return SliceStack(base.z, out)
+
+
+def _corrected_span(task, link_distance):
+    """The linear scheme's sections of a span of gaps moved onto the
+    chains' curves: ``[(index, Section)]``."""
+    z, sections, items = task
+    chains = _Chains(z, sections, link_distance)
+    return [(i, chains.corrected(base, k, tau)) for k, tau, i, base in items]
 
 
 class _Boundary:
@@ -131,17 +154,18 @@ class _Boundary:
         self.tree = cKDTree(self.points)
         self._outside = {}
 
-    def inside(self, x):
+    def inside(self, x, nearest=None):
         """Whether the points ``x`` (n, 2) lie in the section: near the
         boundary, on the inner side of the nearest boundary point's
         tangent (a pixel's centre can fall either side of a boundary that
-        passes within the pixel); farther, on one of its pixels."""
+        passes within the pixel); farther, on one of its pixels.
+        ``nearest``: ``self.tree.query(x)`` if known."""
         grid = self.section.grid
         i, j = grid.to_index(x[:, 0], x[:, 1])
         i = np.clip(np.rint(i).astype(int), 0, grid.shape[0] - 1)
         j = np.clip(np.rint(j).astype(int), 0, grid.shape[1] - 1)
         out = self.section.mask[i, j]
-        d, near = self.tree.query(x)
+        d, near = self.tree.query(x) if nearest is None else nearest
         close = d < _TANGENT_REACH * max(grid.spacing)
         out[close] = np.einsum("ij,ij->i", x[close] - self.points[near[close]], self.normals[near[close]]) < 0.0
         return out
@@ -163,7 +187,7 @@ class _Boundary:
             keep, tree = np.arange(len(self.points)), self.tree
         out = np.full(len(x), -1)
         todo = np.arange(len(x))
-        count = _CANDIDATES
+        count = 1  # most points' nearest agrees: one look, then more for the rest
         while todo.size:
             count = min(count, len(keep))
             near = keep[tree.query(x[todo], k=count)[1].reshape(len(todo), count)]
@@ -172,7 +196,7 @@ class _Boundary:
             out[todo[hit]] = near[hit, np.argmax(agree[hit], axis=1)]
             if count == len(keep):
                 break
-            todo, count = todo[~hit], 4 * count
+            todo, count = todo[~hit], max(_CANDIDATES, 4 * count)
         return out
 
 
@@ -213,7 +237,7 @@ class _Chains:
         partner."""
         dst = self.bounds[j]
         d, out = dst.tree.query(x)
-        inside = dst.inside(x) & (d > CUBIC_SAME * self.pixel)
+        inside = dst.inside(x, (d, out)) & (d > CUBIC_SAME * self.pixel)
         wrong = ~_facing(dst.normals[out], normal)
         redo = np.flatnonzero(~inside & wrong)
         if redo.size:
@@ -306,6 +330,8 @@ class _Chains:
         out = from_geometry_near(geom, self.grid, base.mask, _band(self.grid, rings, moved))
         # What a smoothed contour cannot carry (parts a pixel or two wide)
         # stays as the average has it.
+        if not (base.mask & ~out.mask).any():
+            return out
         lost = base.mask & ~_touched(base.mask, out.mask)
         return out if not lost.any() else Section(out.mask | lost, self.grid)
 
@@ -317,17 +343,18 @@ def _band(grid, rings, moved):
     scheme's pixels stay, not the smoothed contour's, which rounds corners."""
     before, after = np.concatenate(rings), np.concatenate(moved)
     shift = np.linalg.norm(after - before, axis=1)
-    before, after = before[shift > 0], after[shift > 0]
-    if not len(before):
-        return np.zeros(grid.shape, bool)
-    reach = shift.max() / min(grid.spacing)
-    r = int(np.ceil(reach)) + 2
     band = np.zeros(grid.shape, bool)
-    i, j = grid.to_index(*np.concatenate([before, after]).T)
-    i, j = np.rint(i).astype(int), np.rint(j).astype(int)
-    for di in range(-r, r + 1):
-        for dj in range(-r, r + 1):
-            band[np.clip(i + di, 0, grid.shape[0] - 1), np.clip(j + dj, 0, grid.shape[1] - 1)] = True
+    if not (shift > 0).any():
+        return band
+    r = int(np.ceil(shift.max() / min(grid.spacing))) + 2
+    i, j = grid.to_index(*np.concatenate([before[shift > 0], after[shift > 0]]).T)
+    i = np.clip(np.rint(i).astype(int), 0, grid.shape[0] - 1)
+    j = np.clip(np.rint(j).astype(int), 0, grid.shape[1] - 1)
+    box = (slice(max(i.min() - r, 0), min(i.max() + r + 1, grid.shape[0])),
+           slice(max(j.min() - r, 0), min(j.max() + r + 1, grid.shape[1])))
+    seeds = np.zeros((box[0].stop - box[0].start, box[1].stop - box[1].start), bool)
+    seeds[i - box[0].start, j - box[1].start] = True
+    band[box] = ndi.maximum_filter(seeds, size=2 * r + 1, mode="constant")
     return band
 
 
