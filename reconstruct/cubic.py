@@ -1,40 +1,35 @@
 """A smooth interpolating scheme: cubic Hermite curves along metric chains.
 
 The metric average moves every boundary point of one section along a
-straight segment to its nearest point in the next one, so the linear
-scheme is a union of polygonal chains in z: it passes through every
-section but bends at each. Here the chains are curves. A boundary point
-x of section k has a chain, its nearest boundary points in the
-neighbouring sections in turn (``x_{k+1}`` nearest to x, ``x_{k+2}``
-nearest to ``x_{k+1}``, and the same backwards), and its tangent T_k(x)
-is the derivative at z_k of the polynomial through the chain's points,
-up to two sections on each side (Dyn, Levin and Muzaffar's metric chains,
-taken from 1D sections to 2D ones along the nearest-point pairs rather
-than row by row). One tangent per point of a section, used by both of
-its gaps, is what makes the surface C¹ across the section.
+straight segment to its partner in the next, so the linear scheme is a
+union of polygonal chains in z: it passes through every section and bends
+at each. Here the chains are curves (Dyn, Levin and Muzaffar's metric
+chains, taken from 1D sections to 2D ones along the pairs of consecutive
+sections rather than row by row). A boundary point x of section k pairs
+with a point of each neighbouring section (:meth:`_Chains.partner`), and
+its tangent T_k(x) is the derivative at z_k of the parabola through the
+three (the chord's slope at a run's end section). One tangent per point,
+used by both gaps that meet at its section, makes the surface C¹ there.
 
-Between z_k and z_{k+1} at weight t of section k, the section starts as
-the linked metric average L = F_k ⊕_t F_{k+1}, which decides the topology
-and which part continues where (:mod:`reconstruct._links`). Each vertex c
-of L's boundary is explained by the pair a, f of its nearest boundary
-points in the two sections. Where the pair is linked and its chord
-``t a + (1 - t) f`` passes through c, c moves along L's normal to the
-cubic Hermite point of the pair,
+Between z_k and z_{k+1} (gap h, parameter τ), the section starts as the
+linear scheme's, which decides the topology and which part continues
+where (:mod:`reconstruct._links`). Each vertex c of its boundary is
+explained by its partners a in section k and f in section k+1. Where the
+pair is linked, joins the two points' own chains, and its chord passes
+through c, c moves along the sections' normal to the cubic Hermite point
 
-    H = h00 a + h10 h T_k(a) + h01 f + h11 h T_{k+1}(f),
+    H = h00(τ) a + h10(τ) h T_k(a) + h01(τ) f + h11(τ) h T_{k+1}(f);
 
-with h the gap and h00...h11 the Hermite basis at the gap's parameter;
-elsewhere (a part that closes, a hole with no counterpart, the far side
-of a thin tube that the linked average translates) c stays where the
-linear scheme puts it. At t = 1 and t = 0 the section is the input
-section itself, so the scheme interpolates.
+elsewhere (a part that closes, a hole with no counterpart, the near
+translates of a thin tube that the linked average moves) c stays where
+the linear scheme has it. At τ = 0 and 1 the section is the input section
+itself, so the scheme interpolates.
 
-On smooth families the chain's points lie on the true surface, the
-tangents are exact for quartic chains, and the Hermite curve is of
-fourth order: the sections are of order four in the interior, where the
-linear scheme is of order two.
+On smooth families the chains' points lie on the true surface and the
+tangents are exact for quadratic chains, so the sections are of order
+three in the interior, where the linear scheme's are of order two at best
+(``docs/cubic.md`` has the measurements).
 """
-
 import numpy as np
 import shapely
 from scipy import ndimage as ndi
@@ -60,8 +55,8 @@ _RING_PASSES = 2
 #: side of the nearest boundary point's tangent rather than by its pixel.
 _TANGENT_REACH = 2.0
 
-#: Sections on each side of a gap that its tangents use.
-_REACH = 2
+#: Sections on each side of a section that its tangents use.
+_REACH = 1
 
 #: How many nearest boundary points are looked at for one whose normal
 #: agrees (see ``_Chains.partner``).
@@ -263,14 +258,19 @@ class _Chains:
         return nxt, ok & found & mutual & self._linked(lo, pa, pb)
 
     def _tangents(self, k):
-        """dx/dz at every boundary sample of section k (NaN where the chain
-        has no other point)."""
+        """dx/dz at every boundary point of section k: the derivative of the
+        parabola through its chain's points in the sections on either side,
+        or the chord's slope where the chain goes one way only (a run's end
+        section; NaN where it goes nowhere). Farther points would make the
+        tangents exact for higher degrees, and on drawn contours carry their
+        noise into every curve; a one-sided parabola at an object's end,
+        where its sections change fastest, overshoots."""
         b = self.bounds[k]
         n = len(b.points)
         nodes = [(k, np.arange(n), np.ones(n, bool))]
         for direction in (-1, 1):
             idx, ok = np.arange(n), np.ones(n, bool)
-            for j in (k + direction, k + 2 * direction):
+            for j in range(k + direction, k + (_REACH + 1) * direction, direction):
                 if not 0 <= j < len(self.bounds) or not ok.any():
                     break
                 idx, ok = self._step(j - direction, j, idx, ok)

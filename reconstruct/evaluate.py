@@ -30,7 +30,7 @@ def _support(scheme):
     if scheme == "sdf":
         return 1
     if scheme == "cubic":
-        return 3  # a gap's tangents reach two sections beyond it
+        return 2  # a gap's tangents reach a section beyond it
     if scheme in ROW_SCHEMES:
         return 3  # the cubics that locate a PCT need four sections
     return scheme_degree(scheme) + 1
