@@ -295,7 +295,7 @@ def _ends_html(ends):
 
 def _fidelity_html(fid):
     return ("<h3>Fidelity at the input</h3><p class=note>Hausdorff distance between every input section "
-            "and the mesh's cross-section at its z. An interpolating scheme (linear) keeps every input "
+            "and the mesh's cross-section at its z. An interpolating scheme (linear, cubic) keeps every input "
             "section; an approximating one (Chaikin, B-splines) keeps the first and last of each run.</p>"
             + _table([[r.z, r.hausdorff] for r in fid.per_section] + [["max", fid.max], ["mean", fid.mean]],
                      ["z", "Hausdorff"]))
@@ -358,7 +358,8 @@ def _comparison_html(rows):
                                                r.mesh_hausdorff_whole)] for r in rows]
     return ("<h2>Schemes side by side</h2><p class=note>sdf is signed-distance (shape-based) interpolation, the "
             "usual method; spline-rows and holder-rows interpolate every grid row along z from its 1D sections "
-            "(Dyn, Levin and Muzaffar); the others are spline subdivision with metric averages.</p>"
+            "(Dyn, Levin and Muzaffar); cubic joins the sections by cubic curves along their metric pairs "
+            "(docs/cubic.md); the others are spline subdivision with metric averages.</p>"
             + _table(cells, ["scheme", "seconds", "leave-one-out max", "leave-one-out mean", "truth: max section "
                              "error (interior)", "truth: reference sections", "truth: mesh Hausdorff (interior)",
                              "truth: mesh Hausdorff (whole, ends included)"]))
