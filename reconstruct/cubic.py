@@ -320,7 +320,15 @@ class _Chains:
             # staircase, tilt by degrees, and c lies up to a pixel from H.
             normal = t * ba.normals[ia] + (1.0 - t) * bb.normals[ib]
             normal /= np.maximum(np.linalg.norm(normal, axis=1), 1e-300)[:, None]
-            shift = np.where(ok, np.einsum("ij,ij->i", cubic - ring, normal), 0.0)
+            # The curve's departure from the chord is smoothed along the
+            # ring, as the ring itself is: each vertex's partners are found
+            # on their own, and on drawn contours the departures of
+            # neighbouring vertices scatter; where the curves stop, it
+            # tapers off. The chord's own offset from c stays as it is: it
+            # is what places c, a staircase's vertex, on the boundary.
+            place = np.einsum("ij,ij->i", chord - ring, normal)
+            bend = np.einsum("ij,ij->i", cubic - chord, normal)
+            shift = np.where(ok, place, 0.0) + _smoothed(np.where(ok, bend, 0.0))
             rings.append(ring)
             moved.append(ring + shift[:, None] * normal)
             kept.append(ok.any())
@@ -328,12 +336,14 @@ class _Chains:
             return base
         geom = _valid(nest_rings([shapely.linearrings(r) for r in moved], tolerance=0.0))
         out = from_geometry_near(geom, self.grid, base.mask, _band(self.grid, rings, moved))
-        # What a smoothed contour cannot carry (parts a pixel or two wide)
-        # stays as the average has it.
-        if not (base.mask & ~out.mask).any():
-            return out
-        lost = base.mask & ~_touched(base.mask, out.mask)
-        return out if not lost.any() else Section(out.mask | lost, self.grid)
+        # The curves move boundaries by fractions of a pixel to a few; the
+        # topology is the linear scheme's (a part a pixel or two wide that
+        # the smoothed contour cannot carry, or rings that moved across each
+        # other, would change it): where it would change, the section stays
+        # the linear scheme's.
+        if out.n_components() != base.n_components() or len(out.holes()) != len(base.holes()):
+            return base
+        return out
 
 
 def _band(grid, rings, moved):
@@ -364,17 +374,6 @@ def _facing(na, nb):
     outside of a section where the hole has closed (a change of topology)
     faces the other way."""
     return np.einsum("ij,ij->i", na, nb) > 0.0
-
-
-def _touched(mask, other):
-    """The parts (8-connected) of ``mask`` that meet ``other``."""
-    rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
-    box = (slice(rows[0], rows[-1] + 1), slice(cols[0], cols[-1] + 1))
-    label, _ = ndi.label(mask[box], structure=np.ones((3, 3), bool))
-    hit = np.unique(label[mask[box] & other[box]])
-    out = np.zeros_like(mask)
-    out[box] = np.isin(label, hit[hit > 0])
-    return out
 
 
 def _valid(geom):
@@ -415,8 +414,7 @@ def _rings(mask, grid):
         c = c[:-1]
         if len(c) < 3:
             continue
-        for _ in range(_RING_PASSES):
-            c = (np.roll(c, 2, 0) + 4 * np.roll(c, 1, 0) + 6 * c + 4 * np.roll(c, -1, 0) + np.roll(c, -2, 0)) / 16
+        c = _smoothed(c)
         points = np.column_stack(grid.to_xy(c[:, 0] + r0, c[:, 1] + c0))
         tangent = np.roll(points, -1, 0) - np.roll(points, 1, 0)
         normal = np.column_stack([tangent[:, 1], -tangent[:, 0]])
@@ -429,6 +427,15 @@ def _rings(mask, grid):
             normal = -normal
         out.append((points, normal))
     return out
+
+
+def _smoothed(values):
+    """Values along a closed ring smoothed by ``_RING_PASSES`` binomial
+    passes (1-4-6-4-1)."""
+    for _ in range(_RING_PASSES):
+        values = (np.roll(values, 2, 0) + 4 * np.roll(values, 1, 0) + 6 * values + 4 * np.roll(values, -1, 0)
+                  + np.roll(values, -2, 0)) / 16
+    return values
 
 
 def _derivative_weights(nodes, k):
