@@ -145,3 +145,21 @@ def test_hermite_basis():
         assert math.isclose(h00 + h01, 1.0)
     assert _hermite(0.0) == (1.0, 0.0, 0.0, 0.0)
     assert _hermite(1.0) == (0.0, 0.0, 1.0, 0.0)
+
+
+def test_drawn_contours_keep_the_linear_topology():
+    """On a real structure (the plan's Tumor Bed, drawn contours) every
+    refined section has the linear scheme's parts and holes, and most of
+    them are moved onto the curves."""
+    from conftest import ROOT
+
+    from reconstruct.read import read_input
+
+    stack = read_input(ROOT / "tests" / "data" / "rtss-anonymised-plan.dcm", roi=["Tumor Bed"],
+                       pixel_size=0.1).stacks["Tumor Bed"]
+    linear, cubic = refine(stack, "linear", 2), refine(stack, "cubic", 2)
+    moved = 0
+    for L, C in zip(linear.sections, cubic.sections):
+        assert (C.n_components(), len(C.holes())) == (L.n_components(), len(L.holes()))
+        moved += not np.array_equal(L.mask, C.mask)
+    assert moved >= 0.8 * (len(linear) - len(stack))
