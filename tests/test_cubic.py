@@ -136,7 +136,8 @@ def test_derivative_weights_exact_for_polynomials(nodes, data):
     k = data.draw(st.integers(0, len(nodes) - 1))
     coefficients = data.draw(st.lists(st.floats(-2, 2), min_size=len(nodes), max_size=len(nodes)))
     p = np.polynomial.Polynomial(coefficients)
-    assert np.isclose(_derivative_weights(nodes, k) @ p(nodes), p.deriv()(nodes[k]), atol=1e-6 * (1 + abs(p.deriv()(nodes[k]))))
+    slope = p.deriv()(nodes[k])
+    assert np.isclose(_derivative_weights(nodes, k) @ p(nodes), slope, atol=1e-6 * (1 + abs(slope)))
 
 
 def test_hermite_basis():
