@@ -118,7 +118,7 @@ def refine_cubic(stack, levels=3, *, average=linked_average, jobs=None):
                     gaps[k].append((i, tau))
             work = (b - a) * first.mask.size
             for g0, g1 in workers.split(len(gaps), work):
-                # A gap's tangents reach two sections beyond it on each side.
+                # A gap's tangents use the sections up to _REACH beyond it.
                 lo, hi = max(g0 - _REACH, 0), min(g1 + 1 + _REACH, b - a)
                 tasks.append((z[lo:hi].tolist(), list(stack.sections[a + lo:a + hi]),
                               [(k - lo, tau, i, out[i]) for k in range(g0, g1) for i, tau in gaps[k]]))
@@ -200,10 +200,8 @@ class _Chains:
 
     def __init__(self, z, sections, link_distance):
         self.z = np.asarray(z)
-        self.sections = sections
         self.grid = sections[0].grid
         self.pixel = max(self.grid.spacing)
-        self.link_distance = link_distance
         self.bounds = [_Boundary(s) for s in sections]
         spacing = self.grid.spacing
         self.links = [_group_ids(self.bounds[k].parts, self.bounds[k + 1].parts, spacing, link_distance)
