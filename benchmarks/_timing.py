@@ -86,6 +86,39 @@ def measured(args, *, poll=0.1, memory=True):
     return out
 
 
+def command(args, *, poll=0.1):
+    """Run a command and measure it whole: ``(seconds, peak MiB, stdout,
+    stderr)``, the peak being the largest sum of the PSS of the process and
+    its children (worker processes), sampled every ``poll`` seconds."""
+    import psutil
+
+    start = time.perf_counter()
+    child = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = psutil.Process(child.pid)
+    peak = [0]
+
+    def sample():
+        while child.poll() is None:
+            total = 0
+            try:
+                for p in [proc, *proc.children(recursive=True)]:
+                    info = p.memory_full_info()
+                    total += getattr(info, "pss", info.rss)
+            except psutil.Error:
+                pass
+            peak[0] = max(peak[0], total)
+            time.sleep(poll)
+
+    sampler = threading.Thread(target=sample, daemon=True)
+    sampler.start()
+    out, err = child.communicate()
+    seconds = time.perf_counter() - start
+    sampler.join()
+    if child.returncode:
+        raise RuntimeError(f"{' '.join(map(str, args))} failed with exit code {child.returncode}: {err.strip()}")
+    return seconds, peak[0] / 2**20, out, err
+
+
 def timing_starts():
     """In a measured child: the timed part begins now (prints the marker)."""
     print("--timing starts--", flush=True)

@@ -54,15 +54,21 @@ def _read(args, progress):
                       "memory limit; set it with --pixel-size)")
     for note in inp.notes:
         progress.note(note)
+    if args.levels is None and inp.stacks:
+        levels = _each({name: stack.default_levels() for name, stack in inp.stacks.items()})
+        progress.note(f"levels {levels} (the refined spacing about the pixel size; set it with --levels)")
     return inp
 
 
 def _pixel_sizes(inp):
+    return _each(inp.pixel_sizes)
+
+
+def _each(values):
     """``"0.2"``, or ``"BODY 2, Heart 0.2"`` where structures differ."""
-    sizes = inp.pixel_sizes
-    if len(set(sizes.values())) == 1:
-        return f"{next(iter(sizes.values())):g}"
-    return ", ".join(f"{n} {v:g}" for n, v in sizes.items())
+    if len(set(values.values())) == 1:
+        return f"{next(iter(values.values())):g}"
+    return ", ".join(f"{n} {v:g}" for n, v in values.items())
 
 
 def _cmd_mesh(args, workers, also=()):

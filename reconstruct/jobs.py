@@ -57,7 +57,7 @@ def memory_need(grid, n_sections, *, levels, z_step=None):
     return BYTES_PER_VOXEL * refined * (grid.shape[0] + 2) * (grid.shape[1] + 2), refined
 
 
-def read_within(path, *, max_memory, levels=3, z_step=None, **options):
+def read_within(path, *, max_memory, levels=None, z_step=None, **options):
     """:func:`reconstruct.read.read_input` within a memory limit.
 
     A default pixel size is coarsened until each structure's volume fits
@@ -70,7 +70,10 @@ def read_within(path, *, max_memory, levels=3, z_step=None, **options):
     path : str or path-like
     max_memory : float
         Bytes.
-    levels, z_step
+    levels : int, optional
+        As for :func:`memory_need`; by default each grid's
+        (:func:`~reconstruct.stack.default_levels`).
+    z_step
         As for :func:`memory_need`.
     **options
         Passed to ``read_input`` (``pixel_size``, ``roi``, ...).
@@ -87,9 +90,14 @@ def read_within(path, *, max_memory, levels=3, z_step=None, **options):
         input can be meshed.
     """
     from .read import read_input
+    from .stack import default_levels
 
-    def check_grid(grid, n_sections, name):
-        need, refined = memory_need(grid, n_sections, levels=levels, z_step=z_step)
+    def need_of(grid, z):
+        lv = default_levels(z, max(grid.spacing)) if levels is None else levels
+        return memory_need(grid, len(z), levels=lv, z_step=z_step)
+
+    def check_grid(grid, z, name):
+        need, refined = need_of(grid, z)
         if need > max_memory:
             px = max(grid.spacing)
             fit = px * math.exp(0.5 * (math.log(need) - math.log(max_memory))) * 1.05  # need may be a huge int
@@ -98,8 +106,8 @@ def read_within(path, *, max_memory, levels=3, z_step=None, **options):
                 f"of {px:g}, about {refined} refined sections) needs about {_human(need)}, over the memory limit "
                 f"of {_human(max_memory)}; pixel size {fit:.3g} would fit", hint="max_memory")
 
-    def fits(grid, n_sections):
-        return memory_need(grid, n_sections, levels=levels, z_step=z_step)[0] <= max_memory
+    def fits(grid, z):
+        return need_of(grid, z)[0] <= max_memory
 
     inp = read_input(path, check_grid=check_grid, fits=fits, **options)
     if not inp.stacks:
@@ -107,7 +115,7 @@ def read_within(path, *, max_memory, levels=3, z_step=None, **options):
             f"{r.name}: {r.reason}" for r in inp.rois) + ")")
     if inp.pixel_size is None:  # masks: their pixels are given
         for name, stack in inp.stacks.items():
-            check_grid(stack.grid, len(stack), name if len(inp.stacks) > 1 else None)
+            check_grid(stack.grid, stack.z, name if len(inp.stacks) > 1 else None)
     if z_step is not None:
         for name, stack in inp.stacks.items():
             _check_resampling(path, name if len(inp.stacks) > 1 else None, stack, z_step, levels, max_memory)
@@ -127,7 +135,8 @@ def _check_resampling(path, name, stack, z_step, levels, max_memory):
     """Refuse a z step whose resampled stack, on top of the refinement, needs more than ``max_memory``."""
     g = stack.grid
     layer = BYTES_PER_VOXEL * (g.shape[0] + 2) * (g.shape[1] + 2)
-    count = max(resampled_count(stack, z_step), memory_need(g, len(stack), levels=levels)[1]) + 2
+    lv = stack.default_levels() if levels is None else levels
+    count = max(resampled_count(stack, z_step), memory_need(g, len(stack), levels=lv)[1]) + 2
     if count * layer > max_memory:
         extent = float(stack.z[-1] - stack.z[0])
         fit = extent / max(max_memory / layer - 2 - len(stack.runs()), 1)
@@ -178,7 +187,9 @@ def reconstruct_all(inp, *, schemes=("chaikin",), stage=None, **settings):
         for scheme in schemes:
             key = name if len(schemes) == 1 else (f"{name} / {scheme}" if len(inp.stacks) > 1 else scheme)
             what = name if len(schemes) == 1 else f"{name} with {scheme}"
-            with stage(f"reconstructing {what} ({len(stack)} sections, {scheme}, {settings.get('levels')} levels)"):
+            levels = settings.get("levels")
+            levels = stack.default_levels() if levels is None else levels
+            with stage(f"reconstructing {what} ({len(stack)} sections, {scheme}, {levels} levels)"):
                 try:
                     results[key] = reconstruct(stack, scheme=scheme, **settings)
                 except MeshError as exc:
@@ -245,12 +256,14 @@ def plan_meshes(results, output, *, also=()):
 
 def plan_sections(inp, results, output, *, metadata=None):
     """The refined sections of each result as slice JSON (a file each for
-    several structures), encoded, not written: a dict path -> bytes."""
+    several structures), encoded, not written: a dict path -> bytes. Each
+    file's metadata records the levels its result used."""
     from .slicejson import stack_to_slice_json
 
     planned = {}
     for name, r in results.items():
-        doc = stack_to_slice_json(r.stack, units=inp.units, metadata=dict(metadata or {}))
+        doc = stack_to_slice_json(r.stack, units=inp.units,
+                                  metadata={**(metadata or {}), "levels": r.report.settings.levels})
         planned[output_path(name, output, len(results) > 1)] = (json.dumps(doc) + "\n").encode()
     return planned
 
@@ -354,7 +367,7 @@ def evaluated_report(inp, results, *, settings, stacks=None, truth=None, compari
         stack = stacks[key]
         with stage(f"evaluating {key} (leave-one-out{against}"):
             structures[key] = evaluate_reconstruction(stack, r, scheme=r.report.settings.scheme,
-                                                      levels=settings.levels, truth=truth, spacing=spacing)
+                                                      levels=r.report.settings.levels, truth=truth, spacing=spacing)
         with stage(f"drawing the report's pictures for {key}"):
             images[key] = pictures(key, stack, structures[key], r.mesh, truth)
     doc = ReportDocument(__version__, InputDescription(str(inp.source), inp.kind, inp.units, inp.pixel_size, inp.notes),
@@ -386,7 +399,7 @@ def plan_mesh_job(inp, results, output, *, settings, report=None, sections_out=N
         planned.update(zip(report_paths(report), (json_bytes, html_bytes)))
     if sections_out:
         planned.update(plan_sections(inp, results, sections_out, metadata={
-            "refined_from": str(inp.source), "scheme": settings.scheme, "levels": settings.levels}))
+            "refined_from": str(inp.source), "scheme": settings.scheme}))
     return planned, labels
 
 

@@ -50,7 +50,7 @@ class Reconstruction:
     report: ReconstructionReport
 
 
-def reconstruct(stack, *, scheme="chaikin", levels=3, degree=None, z_step=None, average=None,
+def reconstruct(stack, *, scheme="chaikin", levels=None, degree=None, z_step=None, average=None,
                 link_distance=None, ends="close", smooth=None, smooth_iterations=10, decimate=None,
                 jobs=None):
     """Reconstruct a watertight mesh from a stack of sections.
@@ -66,7 +66,9 @@ def reconstruct(stack, *, scheme="chaikin", levels=3, degree=None, z_step=None, 
         ``"holder-rows"``: every grid row interpolated along z as a 2D
         shape from its 1D sections (:mod:`reconstruct.rows`).
     levels : int, optional
-        Refinement levels (default 3).
+        Refinement levels. By default the data's
+        (:meth:`~reconstruct.SliceStack.default_levels`): those that bring
+        the sections' spacing to about the pixel size, at most 3.
     degree : int, optional
         Spline degree instead of a scheme name.
     z_step : float, optional
@@ -115,6 +117,9 @@ def reconstruct(stack, *, scheme="chaikin", levels=3, degree=None, z_step=None, 
     _check_float32_detail(stack)
     average = scheme_average(average, link_distance)
     check_ends(ends)
+    levels_from_data = levels is None
+    if levels_from_data:
+        levels = stack.default_levels()
     timings = {}
     with Workers.of(jobs) as workers:
         t0 = time.perf_counter()
@@ -148,7 +153,7 @@ def reconstruct(stack, *, scheme="chaikin", levels=3, degree=None, z_step=None, 
     timings["fidelity"] = time.perf_counter() - t0
     report = ReconstructionReport(
         settings=RunSettings(scheme if degree is None else f"degree {degree}", levels, z_step, ends,
-                             _average_name(average), workers.count, link_distance_of(average)),
+                             _average_name(average), workers.count, link_distance_of(average), levels_from_data),
         input=StackSummary(len(stack), len(stack.runs()), [float(stack.z[0]), float(stack.z[-1])]),
         refined_sections=len(refined), mesh=mesh_figures(mesh), postprocess=Postprocess(smoothing, decimation),
         input_fidelity=fidelity, ends=end_report.with_volume(float(mesh.volume)), timings=timings)

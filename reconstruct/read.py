@@ -35,7 +35,7 @@ from .section import Section
 from .slicejson import check_z, finite_number, load_json, parse_slice_json, polygon_geometry
 from .stack import SliceStack
 
-__all__ = ["Input", "read_input", "default_pixel_size", "summary", "describe"]
+__all__ = ["Input", "read_input", "default_pixel_size", "point_spacing", "summary", "describe"]
 
 IMAGE_SUFFIXES = (".png", ".tif", ".tiff")
 
@@ -95,9 +95,10 @@ def read_input(path, *, pixel_size=None, grid=None, z_spacing=None, pixel_spacin
     path : str or path-like
     pixel_size : float, optional
         Pixel size for polygon inputs. By default each structure gets
-        about 1/400 of the larger extent of its sections, rounded to 1, 2
-        or 5 times a power of ten, and coarser such steps while ``fits``
-        says no (each choice is in ``notes``).
+        its data's (:func:`default_pixel_size`: half its contours' point
+        spacing, within 1/400 to 1/100 of its larger extent, rounded down
+        to 1, 2 or 5 times a power of ten), and coarser such steps while
+        ``fits`` says no (each choice is in ``notes``).
     grid : Grid, optional
         Rasterise polygon inputs on exactly this grid instead.
     z_spacing, pixel_spacing : float, optional
@@ -112,13 +113,13 @@ def read_input(path, *, pixel_size=None, grid=None, z_spacing=None, pixel_spacin
         Repair self-intersecting rings with shapely's ``make_valid`` (and
         say so in ``notes``) instead of refusing them.
     check_grid : callable, optional
-        ``check_grid(grid, n_sections, name)``, called before polygons are
-        rasterised at a pixel size the caller set (and, by the caller, for
+        ``check_grid(grid, z, name)`` (``z``: the structure's section
+        positions), called before polygons are rasterised at a pixel size the caller set (and, by the caller, for
         masks), to refuse grids too large for memory by raising; ``name``
         is the structure's where the input holds several or names them
         (an RTSTRUCT's ROI), else None.
     fits : callable, optional
-        ``fits(grid, n_sections) -> bool``: whether a default grid may be
+        ``fits(grid, z) -> bool``: whether a default grid may be
         used; a coarser pixel is tried until it does.
 
     Returns
@@ -359,18 +360,83 @@ def _unmeshable(count, z, skipped):
     return ""
 
 
-def default_pixel_size(bounds, cells=400):
-    """About 1/``cells`` of the larger extent, rounded down to 1, 2 or 5 x 10^k."""
+def default_pixel_size(bounds, point_spacing=None, *, finest=400, coarsest=100):
+    """The data's pixel size: half the contours' point spacing, at least
+    1/``finest`` of the larger extent, rounded to the nearest 1, 2 or 5 x
+    10^k, and at most 1/``coarsest`` of the extent rounded down to such a
+    step.
+
+    Contours drawn on an image have about one vertex per pixel or two, so
+    detail finer than half their spacing is not in the data; a structure
+    small against that spacing still gets ``coarsest`` pixels across, and
+    densely sampled polygons (analytic shapes) get ``finest``.
+
+    Parameters
+    ----------
+    bounds : (4,) float
+        ``xmin, ymin, xmax, ymax`` of the sections.
+    point_spacing : float, optional
+        The typical distance between consecutive contour points (see
+        :func:`point_spacing`); without it, 1/``finest`` of the extent.
+    finest, coarsest : float, optional
+        The pixel size is at least 1/``finest`` and at most 1/``coarsest``
+        of the extent.
+
+    Returns
+    -------
+    float
+
+    Examples
+    --------
+    >>> default_pixel_size((0, 0, 100, 30))
+    0.2
+    >>> default_pixel_size((0, 0, 100, 30), point_spacing=2.1)
+    1.0
+    >>> default_pixel_size((0, 0, 10, 8), point_spacing=2.1)
+    0.1
+    """
     xmin, ymin, xmax, ymax = bounds
     extent = max(xmax - xmin, ymax - ymin)
     if not extent > 0:
         return 1.0
-    raw = extent / cells
-    power = 10.0 ** math.floor(math.log10(raw))
+    if point_spacing is None or not point_spacing > 0:
+        return _step_below(extent / finest)
+    return min(_step_nearest(max(extent / finest, 0.5 * point_spacing)), _step_below(extent / coarsest))
+
+
+def _step_below(size):
+    """The largest of 1, 2, 5 x 10^k not above ``size``."""
+    power = 10.0 ** math.floor(math.log10(size) + PIXEL_STEP_RTOL)
     for step in (5, 2, 1):
-        if step * power <= raw:
+        if step * power <= size * (1 + PIXEL_STEP_RTOL):
             return step * power
     return power
+
+
+def _step_nearest(size):
+    """The 1, 2, 5 x 10^k nearest to ``size`` by ratio."""
+    below = _step_below(size)
+    above = _coarser(below)
+    return above if above / size < size / below else below
+
+
+def point_spacing(geoms):
+    """The median distance between consecutive vertices of the rings of
+    ``geoms`` (Polygons or MultiPolygons), or None without a segment.
+
+    Examples
+    --------
+    >>> import shapely
+    >>> point_spacing([shapely.box(0, 0, 2, 1)])
+    1.5
+    """
+    rings = shapely.get_rings(shapely.get_parts(np.asarray(geoms, dtype=object)))
+    coords, index = shapely.get_coordinates(rings, return_index=True)
+    same = index[1:] == index[:-1]
+    if not same.any():
+        return None
+    lengths = np.hypot(*np.diff(coords, axis=0)[same].T)
+    return float(np.median(lengths))
 
 
 def _coarser(pixel_size):
@@ -402,24 +468,26 @@ def _rasterised(source, name, items, *, many, named, pixel_size, grid, check_gri
     geoms = [g for _, g in items if not g.is_empty]
     if not geoms:
         raise InputError(f"{where}every section is empty; there is nothing to reconstruct")
-    g = grid if grid is not None else _own_grid(where, source, name, geoms, len(items), pixel_size, fits, units,
+    z = [zi for zi, _ in items]
+    g = grid if grid is not None else _own_grid(where, source, name, geoms, z, pixel_size, fits, units,
                                                 notes)
     if check_grid is not None:
-        check_grid(g, len(items), name if named else None)
-    return SliceStack([z for z, _ in items], [Section.from_geometry(geom, g) for _, geom in items])
+        check_grid(g, z, name if named else None)
+    return SliceStack(z, [Section.from_geometry(geom, g) for _, geom in items])
 
 
-def _own_grid(where, source, name, geoms, n_sections, pixel_size, fits, units, notes):
+def _own_grid(where, source, name, geoms, z, pixel_size, fits, units, notes):
     """The grid of one structure, from its sections' bounds (not their
     union, which costs far more); errors start with ``where``."""
     bounds = tuple(float(v) for v in shapely.total_bounds(geoms))
+    spacing = point_spacing(geoms) if pixel_size is None else None
     try:
-        return _polygon_grid(source, name, bounds, n_sections, pixel_size, fits, units, notes)
+        return _polygon_grid(source, name, bounds, spacing, z, pixel_size, fits, units, notes)
     except InputError as exc:
         raise InputError(f"{where}{exc}", hint=exc.hint) from None
 
 
-def _polygon_grid(source, name, bounds, n_sections, pixel_size, fits, units, notes):
+def _polygon_grid(source, name, bounds, spacing, z, pixel_size, fits, units, notes):
     """The grid at ``pixel_size``, or at the data's default coarsened
     until ``fits`` says yes (the coarsening is noted)."""
     if pixel_size is not None:
@@ -427,9 +495,9 @@ def _polygon_grid(source, name, bounds, n_sections, pixel_size, fits, units, not
         if not (math.isfinite(size) and size > 0):
             raise InputError(f"{source}: pixel size must be a positive number, got {pixel_size!r}")
         return Grid.covering(bounds, size)
-    size = first = default_pixel_size(bounds)
+    size = first = default_pixel_size(bounds, spacing)
     g = Grid.covering(bounds, size)
-    while fits is not None and not fits(g, n_sections):
+    while fits is not None and not fits(g, z):
         size = _coarser(size)
         g = Grid.covering(bounds, size)
     if size != first:

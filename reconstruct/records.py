@@ -180,6 +180,7 @@ class RunSettings(Record):
     average: str
     workers: int
     link_distance: float = None
+    levels_from_data: bool = False  #: levels chosen by stack.default_levels
 
 
 @dataclass(frozen=True)

@@ -12,7 +12,46 @@ from .errors import InputError
 from .section import Section
 from .subdivision import refine_run, scheme_degree
 
-__all__ = ["SliceStack"]
+__all__ = ["SliceStack", "default_levels"]
+
+#: The most refinement levels chosen by default: 8 sections per gap.
+MOST_LEVELS = 3
+
+
+def default_levels(z, pixel_size, *, most=MOST_LEVELS):
+    """The refinement levels that bring the spacing of ``z`` to about the
+    pixel size: ``round(log2(spacing / pixel_size))``, from 0 to ``most``.
+
+    Finer sections than pixels add cost and no detail; the spacing is the
+    median gap between consecutive sections.
+
+    Parameters
+    ----------
+    z : (n,) array_like of float
+        Section positions, increasing.
+    pixel_size : float
+    most : int, optional
+
+    Returns
+    -------
+    int
+
+    Examples
+    --------
+    >>> default_levels([0.0, 3.0, 6.0], 1.0)
+    2
+    >>> default_levels([0.0, 3.0, 6.0], 2.0)
+    1
+    >>> default_levels([0.0, 0.25, 0.5], 0.005)
+    3
+    """
+    gaps = np.diff(np.asarray(z, dtype=float))
+    if gaps.size == 0 or not pixel_size > 0:
+        return most
+    ratio = float(np.median(gaps)) / pixel_size
+    if not ratio > 1:
+        return 0
+    return int(min(most, math.floor(math.log2(ratio) + 0.5)))
 
 
 def _is_empty(s):
@@ -109,6 +148,13 @@ class SliceStack:
         if start is not None:
             out.append((start, len(self._sections)))
         return out
+
+    def default_levels(self):
+        """The data's refinement levels: :func:`default_levels` of the z
+        and the grid's pixel size (:data:`MOST_LEVELS` without a grid)."""
+        if self._grid is None:
+            return MOST_LEVELS
+        return default_levels(self._z, max(self._grid.spacing))
 
     def refine(self, scheme="chaikin", levels=3, *, degree=None, average=linked_average, shrink=False,
                jobs=None):

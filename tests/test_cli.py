@@ -432,7 +432,7 @@ def test_mesh_every_roi_of_a_plan(tmp_path, capsys):
     import trimesh
 
     plan = _plan(tmp_path / "plan.dcm")
-    code, out, err = run(["mesh", plan, "-o", tmp_path / "plan.glb", "--levels", "1", "--max-memory", "30MB"], capsys)
+    code, out, err = run(["mesh", plan, "-o", tmp_path / "plan.glb", "--levels", "1", "--max-memory", "5MB"], capsys)
     assert code == 0, err
     assert "pixel size" in err and "chosen from the data" in err and "finest that fits" in err
     assert f"{tmp_path / 'plan.glb'} [PTV]: " in out and f"{tmp_path / 'plan.glb'} [Bladder]: " in out
@@ -448,11 +448,11 @@ def test_mesh_every_roi_of_a_plan(tmp_path, capsys):
 def test_a_default_pixel_size_fits_and_a_set_one_is_refused(tmp_path, capsys):
     plan = _plan(tmp_path / "plan.dcm")
     out = tmp_path / "ptv.stl"
-    code, _, err = run(["mesh", plan, "--roi", "PTV", "-o", out, "--levels", "1", "--max-memory", "20MB"], capsys)
+    code, _, err = run(["mesh", plan, "--roi", "PTV", "-o", out, "--levels", "1", "--max-memory", "3MB"], capsys)
     assert code == 0, err
     assert "PTV: pixel size" in err and "the finest that fits the memory limit" in err
     out.unlink()
-    check_refused(["mesh", plan, "--roi", "PTV", "-o", out, "--levels", "1", "--max-memory", "20MB",
+    check_refused(["mesh", plan, "--roi", "PTV", "-o", out, "--levels", "1", "--max-memory", "3MB",
                    "--pixel-size", "0.01"], r"plan.dcm: PTV: the grid .* over the memory limit", out, capsys)
 
 
