@@ -68,6 +68,23 @@ def _levels(text):
     return value
 
 
+def _decimate(text):
+    """``P%`` -> P/100, else a face count of at least 4."""
+    text = str(text).strip()
+    try:
+        if text.endswith("%"):
+            share = float(text[:-1]) / 100
+            if math.isfinite(share) and 0 < share <= 1:
+                return share
+        else:
+            faces = int(text)
+            if faces >= 4:
+                return faces
+    except ValueError:
+        pass
+    raise argparse.ArgumentTypeError(f"expected a face count of at least 4 or a share such as 25%, got {text!r}")
+
+
 def _suffix(*allowed, what="file"):
     def parse(text):
         known = allowed or __import__("reconstruct.export", fromlist=["MESH_FORMATS"]).MESH_FORMATS
@@ -197,7 +214,10 @@ def build_parser():
                       help="mesh file: .stl, .glb, .ply or .obj")
     mesh.add_argument("--z-step", type=_positive(float), help="mesh the refined object every DZ instead")
     mesh.add_argument("--smooth", choices=("taubin", "sinc"), help="smooth the mesh (volume kept within 1%%)")
-    mesh.add_argument("--decimate", type=_positive(int), metavar="FACES", help="reduce to about this many faces")
+    mesh.add_argument("--decimate", type=_decimate, metavar="FACES|P%",
+                      help="reduce the mesh by quadric decimation to about FACES faces, or to P%% of its faces "
+                           "(25%%: within a third of a pixel of the full mesh on the plan's structures; "
+                           "docs/meshing.md)")
     mesh.add_argument("--report", type=_suffix(".json"),
                       help="write the error report here (JSON; report.html beside it)")
     mesh.add_argument("--sections-out", type=_suffix(".json"), help="write the refined sections as slice JSON here")

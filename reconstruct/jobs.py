@@ -370,7 +370,8 @@ def evaluated_report(inp, results, *, settings, stacks=None, truth=None, compari
                                                       levels=r.report.settings.levels, truth=truth, spacing=spacing)
         with stage(f"drawing the report's pictures for {key}"):
             images[key] = pictures(key, stack, structures[key], r.mesh, truth)
-    doc = ReportDocument(__version__, InputDescription(str(inp.source), inp.kind, inp.units, inp.pixel_size, inp.notes),
+    doc = ReportDocument(__version__, InputDescription(str(inp.source), inp.kind, inp.units, inp.pixel_size, inp.notes,
+                                                          inp.pixel_sizes or None, inp.pixel_size_default),
                          replace(settings, truth=truth.name if truth else None), structures,
                          [ComparisonRow.of(k, ev) for k, ev in structures.items()] if comparison else None)
     return (doc, *report_bytes(doc, images))

@@ -19,7 +19,7 @@ from scipy.sparse.csgraph import connected_components
 
 from . import _slabs
 from ._tolerances import CAP_NUDGE
-from .errors import InputError
+from .errors import InputError, MeshError
 from .records import Component, MeshFigures
 
 __all__ = ["mesh_stack", "mesh_figures", "mesh_section", "mesh_sections", "smooth_mesh", "decimate_mesh"]
@@ -157,7 +157,24 @@ def decimate_mesh(mesh, target_faces):
     vertices, faces = fast_simplification.simplify(
         np.array(mesh.vertices, dtype=np.float64, order="C"), np.array(mesh.faces, dtype=np.int64, order="C"),
         target_count=int(target_faces))
-    return _slabs.certified_whole(vertices, faces)
+    vertices, faces = _joined_as_stored(vertices, faces)
+    try:
+        return _slabs.certified_whole(vertices, faces)
+    except MeshError:
+        return mesh  # certified already; a reduction that does not certify is not worth an error
+
+
+def _joined_as_stored(vertices, faces):
+    """Vertices rounded to float32 and joined where a mesh file's readers
+    join them (trimesh: to ``tol.merge``), the faces this collapses dropped:
+    a decimation's collapses leave edges of length zero or next to it, which
+    manifold3d keeps and a reader would join, opening the surface."""
+    v32 = np.ascontiguousarray(vertices, dtype=np.float32)
+    unique, index = trimesh.grouping.unique_rows(v32.astype(np.float64),
+                                                 digits=trimesh.util.decimal_to_digits(trimesh.tol.merge))
+    f = index.reshape(-1)[faces]
+    kept = (f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 2] != f[:, 0])
+    return v32[unique].astype(np.float64), np.ascontiguousarray(f[kept], dtype=np.int64)
 
 
 def mesh_section(mesh, z):

@@ -2,6 +2,7 @@
 
 import functools
 import math
+import numbers
 import time
 from dataclasses import dataclass
 
@@ -90,8 +91,12 @@ def reconstruct(stack, *, scheme="chaikin", levels=None, degree=None, z_step=Non
     smooth : {None, "taubin", "sinc"}, optional
         Smooth the mesh (off by default); the volume change is reported.
     smooth_iterations : int, optional
-    decimate : int, optional
-        Reduce the mesh to about this many faces (off by default).
+    decimate : float or int, optional
+        Reduce the mesh by quadric decimation: a float in (0, 1] keeps
+        that share of its faces (0.25: within a third of a pixel of the
+        full mesh on the plan's structures, ``docs/meshing.md``), an int
+        is a face count. Off by default: it moves flat caps off their z
+        and leaves thin triangles.
     jobs : int or concurrent.futures.Executor, optional
         Where the averages of each round and the slabs of the mesh run:
         this many local processes (default: one per core; small stacks
@@ -142,12 +147,13 @@ def reconstruct(stack, *, scheme="chaikin", levels=None, degree=None, z_step=Non
         mesh = smooth_mesh(mesh, method=smooth, iterations=smooth_iterations)
         timings["smooth"] = time.perf_counter() - t0
         smoothing = Smoothing(smooth, smooth_iterations, float(mesh.volume / before - 1.0))
-    if decimate:
+    target = _target_faces(decimate, len(mesh.faces))
+    if target is not None:
         t0 = time.perf_counter()
         faces_before, before = len(mesh.faces), mesh.volume
-        mesh = decimate_mesh(mesh, int(decimate))
+        mesh = decimate_mesh(mesh, target)
         timings["decimate"] = time.perf_counter() - t0
-        decimation = Decimation(int(decimate), faces_before, int(len(mesh.faces)), float(mesh.volume / before - 1.0))
+        decimation = Decimation(target, faces_before, int(len(mesh.faces)), float(mesh.volume / before - 1.0))
     t0 = time.perf_counter()
     fidelity = input_fidelity(stack, mesh)
     timings["fidelity"] = time.perf_counter() - t0
@@ -158,6 +164,20 @@ def reconstruct(stack, *, scheme="chaikin", levels=None, degree=None, z_step=Non
         refined_sections=len(refined), mesh=mesh_figures(mesh), postprocess=Postprocess(smoothing, decimation),
         input_fidelity=fidelity, ends=end_report.with_volume(float(mesh.volume)), timings=timings)
     return Reconstruction(mesh=mesh, stack=refined, report=report)
+
+
+def _target_faces(decimate, faces):
+    """The face count ``decimate`` asks of a mesh of ``faces`` faces, or
+    None to keep them all."""
+    if decimate is None:
+        return None
+    if isinstance(decimate, bool) or not isinstance(decimate, numbers.Real):
+        raise InputError(f"decimate: expected a share of the faces, a face count or None, got {decimate!r}")
+    if isinstance(decimate, numbers.Integral):
+        return int(decimate)
+    if not 0 < decimate <= 1:
+        raise InputError(f"decimate: a share of the faces must be in (0, 1], got {decimate!r}")
+    return None if decimate == 1 else max(4, round(faces * float(decimate)))
 
 
 def check_scheme(scheme):

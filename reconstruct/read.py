@@ -95,7 +95,8 @@ def read_input(path, *, pixel_size=None, grid=None, z_spacing=None, pixel_spacin
     path : str or path-like
     pixel_size : float, optional
         Pixel size for polygon inputs. By default each structure gets
-        its data's (:func:`default_pixel_size`: half its contours' point
+        the one a slice JSON's ``metadata.pixel_size`` names, else its
+        data's (:func:`default_pixel_size`: half its contours' point
         spacing, within 1/400 to 1/100 of its larger extent, rounded down
         to 1, 2 or 5 times a power of ten), and coarser such steps while
         ``fits`` says no (each choice is in ``notes``).
@@ -454,15 +455,18 @@ def _polygons_input(source, kind, structures, units, metadata, notes, names, cat
     named = len(structures) > 1 or bool(catalogue)  # memory checks name the structure
     if grid is None and pixel_size is None:
         check_grid = None  # a default grid is coarsened until it fits instead
+    meant = metadata.get("pixel_size") if isinstance(metadata, dict) else None
+    meant = float(meant) if isinstance(meant, (int, float)) and not isinstance(meant, bool) and \
+        math.isfinite(meant) and meant > 0 else None
     stacks = {name: _rasterised(source, name, items, many=len(structures) > 1, named=named, pixel_size=pixel_size,
-                                grid=grid, check_grid=check_grid, fits=fits, units=units, notes=notes)
+                                grid=grid, check_grid=check_grid, fits=fits, units=units, notes=notes, meant=meant)
               for name, items in structures.items()}
     sizes = {name: float(max(st.grid.spacing)) for name, st in stacks.items()}
     return Input(stacks, units, str(source), kind, metadata, min(sizes.values(), default=None),
                  grid is None and pixel_size is None, notes, names, sizes, catalogue or [])
 
 
-def _rasterised(source, name, items, *, many, named, pixel_size, grid, check_grid, fits, units, notes):
+def _rasterised(source, name, items, *, many, named, pixel_size, grid, check_grid, fits, units, notes, meant):
     """One structure's stack, on ``grid`` or a grid of its own."""
     where = f"{source}: {name}: " if many else f"{source}: "
     geoms = [g for _, g in items if not g.is_empty]
@@ -470,32 +474,35 @@ def _rasterised(source, name, items, *, many, named, pixel_size, grid, check_gri
         raise InputError(f"{where}every section is empty; there is nothing to reconstruct")
     z = [zi for zi, _ in items]
     g = grid if grid is not None else _own_grid(where, source, name, geoms, z, pixel_size, fits, units,
-                                                notes)
+                                                notes, meant)
     if check_grid is not None:
         check_grid(g, z, name if named else None)
     return SliceStack(z, [Section.from_geometry(geom, g) for _, geom in items])
 
 
-def _own_grid(where, source, name, geoms, z, pixel_size, fits, units, notes):
+def _own_grid(where, source, name, geoms, z, pixel_size, fits, units, notes, meant):
     """The grid of one structure, from its sections' bounds (not their
-    union, which costs far more); errors start with ``where``."""
+    union, which costs far more); errors start with ``where``. By
+    default its pixel is the one the file says its polygons are meant for
+    (``meant``), else the data's (:func:`default_pixel_size`)."""
     bounds = tuple(float(v) for v in shapely.total_bounds(geoms))
-    spacing = point_spacing(geoms) if pixel_size is None else None
+    if pixel_size is None and meant is None:
+        meant = default_pixel_size(bounds, point_spacing(geoms))
     try:
-        return _polygon_grid(source, name, bounds, spacing, z, pixel_size, fits, units, notes)
+        return _polygon_grid(source, name, bounds, meant, z, pixel_size, fits, units, notes)
     except InputError as exc:
         raise InputError(f"{where}{exc}", hint=exc.hint) from None
 
 
-def _polygon_grid(source, name, bounds, spacing, z, pixel_size, fits, units, notes):
-    """The grid at ``pixel_size``, or at the data's default coarsened
-    until ``fits`` says yes (the coarsening is noted)."""
+def _polygon_grid(source, name, bounds, default, z, pixel_size, fits, units, notes):
+    """The grid at ``pixel_size``, or at ``default`` coarsened until
+    ``fits`` says yes (the coarsening is noted)."""
     if pixel_size is not None:
         size = float(pixel_size)
         if not (math.isfinite(size) and size > 0):
             raise InputError(f"{source}: pixel size must be a positive number, got {pixel_size!r}")
         return Grid.covering(bounds, size)
-    size = first = default_pixel_size(bounds, spacing)
+    size = first = default
     g = Grid.covering(bounds, size)
     while fits is not None and not fits(g, z):
         size = _coarser(size)

@@ -382,7 +382,7 @@ class JobSettings(Record):
     levels: int
     z_step: float = None
     smooth: str = None
-    decimate: int = None
+    decimate: float = None  #: a share of the faces (float) or a face count (int)
     truth: str = None
     link_distance: float = None
     ends: str = "close"
@@ -390,11 +390,16 @@ class JobSettings(Record):
 
 @dataclass(frozen=True)
 class InputDescription(Record):
+    """The input of a job; ``pixel_sizes`` by structure, and whether they
+    were chosen from the data (``pixel_size_default``)."""
+
     path: str
     kind: str
     units: str
     pixel_size: float
     notes: list
+    pixel_sizes: dict = field(default=None, metadata=OMIT_NONE)
+    pixel_size_default: bool = False
 
 
 @dataclass(frozen=True)

@@ -240,10 +240,21 @@ def _fmt(v):
 _LARGEST = 5
 
 
+def _pixel_text(inp):
+    sizes = inp.pixel_sizes or ({"": inp.pixel_size} if inp.pixel_size else {})
+    if not sizes:
+        return ""
+    each = (f"{next(iter(sizes.values())):g}" if len(set(sizes.values())) == 1
+            else ", ".join(f"{html.escape(n)} {v:g}" for n, v in sizes.items()))
+    return f", pixel size {each}" + (" (from the data's point spacing and extent)" if inp.pixel_size_default else "")
+
+
 def _structure_html(name, ev, images):
     rec = ev.reconstruction
     timings = {**rec.timings, "evaluation": ev.evaluation_seconds}
-    parts = [f"<h2>{html.escape(name)}</h2>", _mesh_table(rec.mesh),
+    levels = rec.settings.levels
+    chosen = " (from the data: the refined spacing about the pixel size)" if rec.settings.levels_from_data else ""
+    parts = [f"<h2>{html.escape(name)}</h2>", f"<p>{levels} refinement levels{chosen}</p>", _mesh_table(rec.mesh),
              _table([[k, v] for k, v in timings.items()], ["stage", "seconds"]), _ends_html(rec.ends),
              _fidelity_html(rec.input_fidelity)]
     if _has_loo(ev):
@@ -340,8 +351,9 @@ def html_report(doc, images, title="reconstruct report"):
     units = ", units " + html.escape(inp.units) if inp.units else ""
     head = (f"<h1>{html.escape(title)}</h1><p>Input <code>{html.escape(inp.path)}</code> "
             f"({html.escape(inp.kind)}{units}); "
-            f"scheme <b>{html.escape(str(s.scheme))}</b>, {s.levels} levels"
-            + (f", pixel size {inp.pixel_size:g}" if inp.pixel_size else "")
+            f"scheme <b>{html.escape(str(s.scheme))}</b>, "
+            + ("levels from the data (each structure's below)" if s.levels is None else f"{s.levels} levels")
+            + _pixel_text(inp)
             + f"; reconstruct {html.escape(doc.version)}.</p>")
     notes = "".join(f"<p class=note>{html.escape(n)}</p>" for n in inp.notes)
     body = "".join(_structure_html(name, ev, images[name]) for name, ev in doc.structures.items())

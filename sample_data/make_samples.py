@@ -30,7 +30,7 @@ def shell():
     s = Shell()
     z = [0.125 * k for k in range(9)]
     doc = geometries_to_slice_json([(v, rounded(s.section(v), 64)) for v in z], units="",
-                                   metadata={"truth": {"shape": "shell"},
+                                   metadata={"truth": {"shape": "shell"}, "pixel_size": 0.005,
                                              "description": "Dyn and Farkhi's shell between two quarter spheres"})
     with open(os.path.join(HERE, "shell.json"), "w") as f:
         json.dump(doc, f)

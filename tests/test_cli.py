@@ -730,3 +730,19 @@ def test_the_guard_refuses_in_seconds_and_little_memory(tmp_path):
         code, seconds, kib = got.stdout.split()
         assert int(code) == 1 and float(seconds) < 5 and int(kib) < 500 * 1024, (argv, got.stdout)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["deep.json"]
+
+
+def test_decimate_takes_a_face_count_or_a_share_and_keeps_the_file_closed(tmp_path, capsys):
+    out = tmp_path / "shell.stl"
+    base = ["mesh", SAMPLES / "shell.json", "-o", out, "--quiet", "--levels", "2", "--pixel-size", "0.02"]
+    code, stdout, err = run([*base, "--decimate", "25%"], capsys)
+    assert code == 0, err
+    full = run([*base, "-o", tmp_path / "full.stl"], capsys)[1]
+    faces = int(re.search(r"(\d+) faces", stdout).group(1))
+    assert 0.2 < faces / int(re.search(r"(\d+) faces", full).group(1)) < 0.3
+    assert read_mesh(out).is_watertight
+    for bad in ("0%", "150%", "3", "abc", "off"):
+        with pytest.raises(SystemExit) as exc:
+            main([str(a) for a in [*base, "-o", tmp_path / "bad.stl", "--decimate", bad]])
+        assert exc.value.code == 2
+        assert "--decimate" in capsys.readouterr().err

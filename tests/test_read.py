@@ -66,6 +66,38 @@ def test_default_pixel_size_is_a_round_fraction_of_the_extent():
     assert default_pixel_size((0, 0, 100, 30)) == 0.2
 
 
+def _ring(radius, spacing):
+    """A circle with a vertex every ``spacing`` (a contour as planning systems draw it)."""
+    from shapely.geometry import Polygon
+
+    n = max(8, round(2 * np.pi * radius / spacing))
+    t = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    return Polygon(np.c_[radius * np.cos(t), radius * np.sin(t)]).exterior
+
+
+@pytest.mark.parametrize("radius, spacing, pixel", [
+    (60.0, 2.1, 1.0),    # half the point spacing, rounded to the nearest 1-2-5 step
+    (40.0, 0.5, 0.2),    # denser points, finer pixels
+    (5.5, 2.1, 0.1),     # a small structure still gets 100 pixels across
+    (40.0, 0.25, 0.2),   # dense polygons get 1/400 of the extent
+])
+def test_the_default_pixel_follows_the_contours_point_spacing(tmp_path, radius, spacing, pixel):
+    path = make_rtstruct(tmp_path / "rs.dcm", {"PTV": [(z, [_ring(radius, spacing)]) for z in (0.0, 3.0, 6.0)]})
+    inp = read_input(path)
+    assert inp.pixel_sizes == {"PTV": pixel} and inp.pixel_size_default
+
+
+def test_a_slice_json_names_the_pixel_its_polygons_are_meant_for(tmp_path):
+    doc = json.loads((SAMPLES / "shell.json").read_text())
+    assert read_input(SAMPLES / "shell.json").pixel_sizes == {"shell": 0.005}
+    del doc["metadata"]["pixel_size"]
+    (tmp_path / "shell.json").write_text(json.dumps(doc))
+    assert read_input(tmp_path / "shell.json").pixel_sizes == {"shell": 0.02}  # 100 pixels across
+    doc["metadata"]["pixel_size"] = "fine"  # not a number: the data's
+    (tmp_path / "shell.json").write_text(json.dumps(doc))
+    assert read_input(tmp_path / "shell.json").pixel_sizes == {"shell": 0.02}
+
+
 def test_multipage_tiff_and_arrays_equal_the_folder(tmp_path):
     import tifffile
 

@@ -81,3 +81,24 @@ def test_interval_sets_stack_and_refine():
     # the measure is linear along every average, so it follows the scalar scheme
     measures = SliceStack(stack.z, [s.measure() for s in stack.sections]).refine("chaikin", 3)
     np.testing.assert_allclose([s.measure() for s in refined.sections], measures.sections, atol=1e-12)
+
+
+@pytest.mark.parametrize("spacing, pixel, levels", [(3.0, 1.0, 2), (3.0, 2.0, 1), (3.0, 0.2, 3), (1.0, 1.0, 0),
+                                                    (0.5, 1.0, 0), (3.0, 0.7, 2), (3.0, 0.3, 3)])
+def test_default_levels_bring_the_refined_spacing_to_about_the_pixel(spacing, pixel, levels):
+    from reconstruct.stack import default_levels
+
+    assert default_levels([0.0, spacing, 2 * spacing], pixel) == levels
+    refined = spacing / 2 ** levels
+    assert levels == 3 or 1 / np.sqrt(2) <= refined / pixel <= np.sqrt(2) or (levels == 0 and spacing <= pixel)
+
+
+def test_the_pipeline_records_levels_chosen_from_the_data():
+    from reconstruct import reconstruct
+
+    grid = Grid.covering((-1.2, -1.2, 1.2, 1.2), 0.1)
+    stack = SliceStack([0.0, 0.4, 0.8], [Section.from_geometry(disk(r), grid) for r in (1.0, 0.9, 0.8)])
+    chosen = reconstruct(stack, scheme="linear").report.settings
+    assert (chosen.levels, chosen.levels_from_data) == (2, True)
+    given = reconstruct(stack, scheme="linear", levels=1).report.settings
+    assert (given.levels, given.levels_from_data) == (1, False)
