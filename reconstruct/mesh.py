@@ -89,19 +89,31 @@ def mesh_figures(mesh):
         :class:`~reconstruct.records.Component` records, largest volume
         first (for a closed orientable surface, genus = (2 - χ) / 2).
     """
-    faces = mesh.faces
-    n_vertices = len(mesh.vertices)
+    faces = np.asarray(mesh.faces, dtype=np.int64)
+    vertices = np.asarray(mesh.vertices)
+    n_vertices = len(vertices)
+    # One sort of the undirected edges gives the unique edges (for the Euler
+    # characteristic), whether each is shared by exactly two faces
+    # (watertight) and, with the directed edges distinct, whether every
+    # shared edge is run both ways (winding consistent): trimesh's two
+    # checks and its edges_unique at the cost of one of them.
+    heads, tails = faces.reshape(-1), faces[:, [1, 2, 0]].reshape(-1)
+    undirected = np.minimum(heads, tails) * n_vertices + np.maximum(heads, tails)
+    keys, counts = np.unique(undirected, return_counts=True)
+    watertight = bool(len(faces)) and bool((counts == 2).all())
+    directed = np.sort(heads * n_vertices + tails)
+    consistent = bool(len(faces)) and not bool((directed[1:] == directed[:-1]).any())
+    lo, hi = keys // n_vertices, keys % n_vertices
     # Components joined through vertices; manifold3d keeps the two sides of
     # a pinch as distinct vertices, so these are the surface's components.
-    edges = mesh.edges_unique
-    graph = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n_vertices, n_vertices))
+    graph = coo_matrix((np.ones(len(keys)), (lo, hi)), shape=(n_vertices, n_vertices))
     count, label = connected_components(graph, directed=False)
     used = np.zeros(n_vertices, bool)
-    used[faces.reshape(-1)] = True
+    used[heads] = True
     face_label = label[faces[:, 0]]
-    volume = np.bincount(face_label, _slabs.signed_volumes(mesh.vertices, mesh.faces), count)
+    volume = np.bincount(face_label, _slabs.signed_volumes(vertices, faces), count)
     n_faces = np.bincount(face_label, minlength=count)
-    n_edges = np.bincount(label[edges[:, 0]], minlength=count)
+    n_edges = np.bincount(label[lo], minlength=count)
     n_verts = np.bincount(label[used], minlength=count)
     per = []
     for k in np.argsort(-np.abs(volume), kind="stable"):
@@ -109,8 +121,8 @@ def mesh_figures(mesh):
             continue  # an unreferenced vertex
         euler = int(n_verts[k] - n_edges[k] + n_faces[k])
         per.append(Component(faces=int(n_faces[k]), volume=float(volume[k]), euler=euler, genus=(2 - euler) // 2))
-    return MeshFigures(vertices=int(n_vertices), faces=int(len(faces)), watertight=bool(mesh.is_watertight),
-                       winding_consistent=bool(mesh.is_winding_consistent), volume=float(volume.sum()),
+    return MeshFigures(vertices=int(n_vertices), faces=int(len(faces)), watertight=watertight,
+                       winding_consistent=consistent, volume=float(volume.sum()),
                        area=float(mesh.area), bounds=mesh.bounds.tolist(), components=len(per), per_component=per)
 
 

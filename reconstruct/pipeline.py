@@ -157,12 +157,13 @@ def reconstruct(stack, *, scheme="chaikin", levels=None, degree=None, z_step=Non
     t0 = time.perf_counter()
     fidelity = input_fidelity(stack, mesh)
     timings["fidelity"] = time.perf_counter() - t0
+    figures = mesh_figures(mesh)
     report = ReconstructionReport(
         settings=RunSettings(scheme if degree is None else f"degree {degree}", levels, z_step, ends,
                              _average_name(average), workers.count, link_distance_of(average), levels_from_data),
         input=StackSummary(len(stack), len(stack.runs()), [float(stack.z[0]), float(stack.z[-1])]),
-        refined_sections=len(refined), mesh=mesh_figures(mesh), postprocess=Postprocess(smoothing, decimation),
-        input_fidelity=fidelity, ends=end_report.with_volume(float(mesh.volume)), timings=timings)
+        refined_sections=len(refined), mesh=figures, postprocess=Postprocess(smoothing, decimation),
+        input_fidelity=fidelity, ends=end_report.with_volume(figures.volume), timings=timings)
     return Reconstruction(mesh=mesh, stack=refined, report=report)
 
 

@@ -125,8 +125,7 @@ class Section:
         if window is None:
             return cls._wrap(mask, grid)
         (rows, cols), (x, y) = window
-        shapely.prepare(geom)
-        mask[rows, cols] = shapely.intersects_xy(geom, x, y)
+        mask[rows, cols] = _covered(geom, x[0], y[:, 0])
         geom = _keep_small_parts(mask, geom, grid)
         out = cls._wrap(mask, grid)
         out._polygon = geom
@@ -354,6 +353,62 @@ def _window(grid, bounds):
     return (rows, cols), centres
 
 
+def _covered(geom, xc, yc):
+    """``shapely.intersects_xy(geom, x, y)`` at every ``(xc[j], yc[i])``, a
+    (len(yc), len(xc)) bool array, for a valid polygonal ``geom`` and
+    increasing ``xc``, ``yc``: by scanlines, so the cost is the rows, the
+    edges' crossings and the pixels, not pixels times edges.
+
+    A row's crossings with every ring, sorted, pair up into the spans
+    inside (the even-odd rule, with each edge holding its lower end and not
+    its upper one, so that a vertex on the row counts once). Centres that
+    may lie on the boundary, within ``tol`` of a crossing or on a row
+    within ``tol`` of a vertex, are left to shapely's exact predicate.
+    """
+    rings = shapely.get_rings(shapely.get_parts(geom))
+    coords, index = shapely.get_coordinates(rings, return_index=True)
+    same = index[1:] == index[:-1]
+    a, b = coords[:-1][same], coords[1:][same]
+    ny, nx = len(yc), len(xc)
+    out = np.zeros((ny, nx), dtype=bool)
+    if not len(a) or not ny or not nx:
+        return out
+    tol = 1e-9 * (1.0 + float(np.abs(coords).max()))
+    lo, hi = np.minimum(a[:, 1], b[:, 1]), np.maximum(a[:, 1], b[:, 1])
+    r0, r1 = np.searchsorted(yc, lo, "left"), np.searchsorted(yc, hi, "left")  # rows lo <= y < hi
+    edge, row = _ranges(r0, r1)
+    (xa, ya), (xb, yb) = a[edge].T, b[edge].T
+    x = xa + (yc[row] - ya) * (xb - xa) / (yb - ya)
+    order = np.lexsort((x, row))
+    row, x = row[order], x[order]
+    left, right, span_row = x[0::2], x[1::2], row[0::2]
+    c0, c1 = np.searchsorted(xc, left, "right"), np.searchsorted(xc, right, "left")  # left < x < right
+    full = c0 < c1
+    step = np.zeros((ny, nx + 1), dtype=np.int32)
+    np.add.at(step, (span_row[full], c0[full]), 1)
+    np.add.at(step, (span_row[full], c1[full]), -1)
+    out[:] = np.cumsum(step, axis=1)[:, :nx] > 0
+    # Centres the float crossings cannot settle: beside a crossing, or on a
+    # row through a vertex (horizontal edges, vertices on the row).
+    near = np.zeros((ny, nx), dtype=bool)
+    crossing, col = _ranges(np.searchsorted(xc, x - tol, "left"), np.searchsorted(xc, x + tol, "right"))
+    near[row[crossing], col] = True
+    near[_ranges(np.searchsorted(yc, coords[:, 1] - tol, "left"),
+                 np.searchsorted(yc, coords[:, 1] + tol, "right"))[1]] = True
+    if near.any():
+        i, j = np.nonzero(near)
+        shapely.prepare(geom)
+        out[i, j] = shapely.intersects_xy(geom, xc[j], yc[i])
+    return out
+
+
+def _ranges(start, stop):
+    """``(k, v)``: every ``v`` in ``range(start[k], stop[k])``, with its ``k``."""
+    n = np.maximum(stop - start, 0)
+    k = np.repeat(np.arange(len(start)), n)
+    return k, np.repeat(start, n) + np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n)
+
+
 def _keep_small_parts(mask, geom, grid):
     """Give every part of ``geom`` that covers no pixel centre its nearest
     pixel, in ``mask`` (in place), so that no part of a section vanishes
@@ -367,7 +422,7 @@ def _keep_small_parts(mask, geom, grid):
     cells = []
     for part in parts:
         window = _window(grid, part.bounds)
-        if window is not None and shapely.intersects_xy(part, *window[1]).any():
+        if window is not None and _covered(part, window[1][0][0], window[1][1][:, 0]).any():
             continue
         px, py = shapely.get_coordinates(part.point_on_surface())[0]
         i, j = grid.to_index(px, py)

@@ -280,3 +280,33 @@ def test_sphere_volume_with_closed_ends():
     assert_closed(r.mesh)
     assert abs(r.mesh.volume / (4 / 3 * np.pi) - 1) <= 0.02
     assert r.mesh.bounds[0, 2] == pytest.approx(-1.0, abs=0.01) and r.mesh.bounds[1, 2] == pytest.approx(1.0, abs=0.01)
+
+
+def _figure_cases():
+    import trimesh
+
+    sphere = trimesh.creation.icosphere(subdivisions=2)
+    opened = trimesh.Trimesh(sphere.vertices, sphere.faces[1:], process=False)
+    flipped = sphere.faces.copy()
+    flipped[0] = flipped[0, ::-1]
+    torus = trimesh.creation.torus(1.0, 0.3)
+    pair = trimesh.util.concatenate([sphere, trimesh.creation.box().apply_translation([3, 0, 0])])
+    return {"sphere": sphere, "open": opened, "flipped": trimesh.Trimesh(sphere.vertices, flipped, process=False),
+            "torus": torus, "two bodies": pair}
+
+
+@pytest.mark.parametrize("name", sorted(_figure_cases()))
+def test_mesh_figures_agree_with_trimesh(name):
+    """The one-sort figures against trimesh's own checks and counts (the reference)."""
+    from reconstruct.mesh import mesh_figures
+
+    m = _figure_cases()[name]
+    fig = mesh_figures(m)
+    assert (fig.watertight, fig.winding_consistent) == (m.is_watertight, m.is_winding_consistent)
+    assert fig.faces == len(m.faces) and fig.vertices == len(m.vertices)
+    assert sum(c.faces for c in fig.per_component) == len(m.faces)
+    euler = sum(c.euler for c in fig.per_component)
+    assert euler == len(m.vertices) - len(m.edges_unique) + len(m.faces)
+    if m.is_watertight and m.is_winding_consistent:
+        assert fig.volume == pytest.approx(m.volume, rel=1e-9)
+        assert fig.components == len(m.split(only_watertight=False))

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import shapely
 from _shapes import annulus, disk, random_blob_with_holes, random_star
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from shapely.geometry import MultiPolygon, Polygon, box
 
@@ -104,3 +104,46 @@ def test_bad_geometries():
         Section.from_geometry([(0, 0), (1, 0), (0, 1)], GRID)
     with pytest.raises(ValueError, match="grid must be a Grid"):
         Section(np.zeros((2, 2), bool), (2, 2))
+
+
+def _lattice_polygons():
+    from shapely.geometry import Point
+
+    return [box(0, 0, 4, 3), box(0, 0, 4, 3).difference(box(1, 1, 2, 2)), Point(0, 0).buffer(5, 64),
+            Polygon([(0, 0), (4, 0), (4, 4), (2, 2), (0, 4)]), MultiPolygon([box(0, 0, 1, 1), box(2, 2, 3, 3)]),
+            box(0.5, 0.5, 3.5, 2.5), Polygon([(0, 0), (3, 1), (0, 2)])]
+
+
+@pytest.mark.parametrize("k", range(7))
+@pytest.mark.parametrize("dx", [1.0, 0.5, 0.3, 0.25, 0.1])
+def test_scanlines_cover_what_shapely_covers_on_the_lattice(k, dx):
+    """Vertices and edges on pixel centres: the cases the scanlines leave to shapely."""
+    from reconstruct.section import _covered
+
+    geom = _lattice_polygons()[k]
+    xc = yc = np.arange(-2, 7, dx)
+    assert np.array_equal(_covered(geom, xc, yc), shapely.intersects_xy(geom, *np.meshgrid(xc, yc)))
+
+
+@given(st.integers(3, 40), st.integers(0, 2**32 - 1), st.booleans(), st.booleans(),
+       st.sampled_from([0.25, 0.1, 0.137]), st.sampled_from([0.0, 0.05]))
+@settings(max_examples=200, deadline=None)
+def test_scanlines_cover_what_shapely_covers(n, seed, hole, snapped, dx, shift):
+    """The scanline rasteriser against shapely's point-in-polygon (the reference), pixel for pixel."""
+    from shapely.geometry import Point
+
+    from reconstruct.section import _covered
+
+    rng = np.random.default_rng(seed)
+    angle, radius = np.sort(rng.uniform(0, 2 * np.pi, n)), rng.uniform(0.5, 3, n)
+    geom = shapely.make_valid(Polygon(np.c_[radius * np.cos(angle), radius * np.sin(angle)]))
+    if hole:
+        geom = geom.difference(Point(rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3)).buffer(0.3, 3))
+    if snapped:
+        geom = shapely.set_precision(geom, 0.25)  # vertices on a lattice, many of them on centres
+    parts = [p for p in shapely.get_parts(shapely.make_valid(geom)) if p.geom_type == "Polygon"]
+    assume(parts)
+    geom = MultiPolygon(parts) if len(parts) > 1 else parts[0]
+    assume(geom.is_valid)
+    xc, yc = np.arange(-3.5, 3.5, dx) + shift, np.arange(-3.5, 3.5, dx)
+    assert np.array_equal(_covered(geom, xc, yc), shapely.intersects_xy(geom, *np.meshgrid(xc, yc)))
