@@ -41,7 +41,7 @@ from ._tolerances import CUBIC_CHORD, CUBIC_CHORD_RELATIVE, CUBIC_MUTUAL, CUBIC_
 from ._workers import Workers
 from .average import link_distance_of, linked_average
 from .errors import InputError
-from .section import Section, boundary_points, from_geometry_near, hole_labels, nest_rings
+from .section import Section, boundary_points, from_geometry_near, nest_rings, topology
 from .stack import SliceStack
 
 __all__ = ["refine_cubic"]
@@ -339,7 +339,7 @@ class _Chains:
         # the smoothed contour cannot carry, or rings that moved across each
         # other, would change it): where it would change, the section stays
         # the linear scheme's.
-        return out if _topology(out.mask) == _topology(base.mask) else base
+        return out if topology(out.mask) == topology(base.mask) else base
 
 
 def _band(grid, rings, moved):
@@ -370,18 +370,6 @@ def _facing(na, nb):
     outside of a section where the hole has closed (a change of topology)
     faces the other way."""
     return np.einsum("ij,ij->i", na, nb) > 0.0
-
-
-def _topology(mask):
-    """The number of parts and holes of a non-empty mask (as
-    :meth:`Section.n_components` and :meth:`Section.holes` count them), on
-    its bounding box with a border: outside the box all is background,
-    joined to the grid's border."""
-    rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
-    if rows.size == 0:
-        return 0, 0
-    box = np.pad(mask[rows[0]:rows[-1] + 1, cols[0]:cols[-1] + 1], 1)
-    return parts_of(box).count, len(hole_labels(box)[1])
 
 
 def _valid(geom):

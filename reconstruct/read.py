@@ -31,7 +31,7 @@ from ._tolerances import CONTOUR_PLANARITY, PIXEL_STEP_RTOL
 from .errors import InputError, one_line
 from .grid import Grid
 from .records import GridInfo, InputInfo, RoiInfo, SectionInfo, Spacing, StructureInfo
-from .section import Section
+from .section import Section, topology
 from .slicejson import check_z, finite_number, load_json, parse_slice_json, polygon_geometry
 from .stack import SliceStack
 
@@ -762,7 +762,8 @@ def _structure_info(name, stack):
 def _section_info(z, s):
     if s is None or s.is_empty:
         return SectionInfo(z, 0, 0, 0.0)
-    return SectionInfo(z, s.n_components(), int(len(s.holes())), s.area())
+    parts, holes = topology(s.mask)
+    return SectionInfo(z, parts, holes, s.area())
 
 
 def describe(inp):

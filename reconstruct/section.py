@@ -254,6 +254,18 @@ class Section:
             raise InputError(f"{name}: sections are on different grids ({self._grid} and {other._grid})")
 
 
+def topology(mask):
+    """``(parts, holes)`` of a mask, as :meth:`Section.n_components` and
+    :meth:`Section.holes` count them, on its bounding box with a border:
+    outside the box all is background, joined to the grid's border."""
+    rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
+    if rows.size == 0:
+        return 0, 0
+    box = np.pad(mask[rows[0]:rows[-1] + 1, cols[0]:cols[-1] + 1], 1)
+    # The padding is one ring of background: the outside, and all else holes.
+    return int(ndi.label(box, structure=_FOREGROUND)[1]), int(ndi.label(~box, structure=_BACKGROUND)[1]) - 1
+
+
 def hole_labels(mask):
     """The holes of a bool mask: the components of its complement
     (8-connected) that do not touch the grid border.
@@ -370,9 +382,8 @@ def _covered(geom, xc, yc):
     same = index[1:] == index[:-1]
     a, b = coords[:-1][same], coords[1:][same]
     ny, nx = len(yc), len(xc)
-    out = np.zeros((ny, nx), dtype=bool)
     if not len(a) or not ny or not nx:
-        return out
+        return np.zeros((ny, nx), dtype=bool)
     tol = 1e-9 * (1.0 + float(np.abs(coords).max()))
     lo, hi = np.minimum(a[:, 1], b[:, 1]), np.maximum(a[:, 1], b[:, 1])
     r0, r1 = np.searchsorted(yc, lo, "left"), np.searchsorted(yc, hi, "left")  # rows lo <= y < hi
@@ -384,22 +395,21 @@ def _covered(geom, xc, yc):
     left, right, span_row = x[0::2], x[1::2], row[0::2]
     c0, c1 = np.searchsorted(xc, left, "right"), np.searchsorted(xc, right, "left")  # left < x < right
     full = c0 < c1
-    step = np.zeros((ny, nx + 1), dtype=np.int32)
-    np.add.at(step, (span_row[full], c0[full]), 1)
-    np.add.at(step, (span_row[full], c1[full]), -1)
-    out[:] = np.cumsum(step, axis=1)[:, :nx] > 0
+    toggle = np.zeros((ny, nx + 1), dtype=bool)  # spans are disjoint: each edge of one toggles
+    np.logical_xor.at(toggle, (span_row[full], c0[full]), True)
+    np.logical_xor.at(toggle, (span_row[full], c1[full]), True)
+    out = np.logical_xor.accumulate(toggle, axis=1)[:, :nx]
     # Centres the float crossings cannot settle: beside a crossing, or on a
     # row through a vertex (horizontal edges, vertices on the row).
-    near = np.zeros((ny, nx), dtype=bool)
     crossing, col = _ranges(np.searchsorted(xc, x - tol, "left"), np.searchsorted(xc, x + tol, "right"))
-    near[row[crossing], col] = True
-    near[_ranges(np.searchsorted(yc, coords[:, 1] - tol, "left"),
-                 np.searchsorted(yc, coords[:, 1] + tol, "right"))[1]] = True
-    if near.any():
-        i, j = np.nonzero(near)
+    rows = np.unique(_ranges(np.searchsorted(yc, coords[:, 1] - tol, "left"),
+                             np.searchsorted(yc, coords[:, 1] + tol, "right"))[1])
+    near = np.unique(np.concatenate([row[crossing] * nx + col, (rows[:, None] * nx + np.arange(nx)).ravel()]))
+    if near.size:
+        i, j = np.divmod(near, nx)
         shapely.prepare(geom)
         out[i, j] = shapely.intersects_xy(geom, xc[j], yc[i])
-    return out
+    return np.ascontiguousarray(out)
 
 
 def _ranges(start, stop):

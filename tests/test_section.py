@@ -147,3 +147,17 @@ def test_scanlines_cover_what_shapely_covers(n, seed, hole, snapped, dx, shift):
     assume(geom.is_valid)
     xc, yc = np.arange(-3.5, 3.5, dx) + shift, np.arange(-3.5, 3.5, dx)
     assert np.array_equal(_covered(geom, xc, yc), shapely.intersects_xy(geom, *np.meshgrid(xc, yc)))
+
+
+@given(st.integers(0, 2**32 - 1), st.floats(0.3, 0.7))
+@settings(max_examples=40, deadline=None)
+def test_topology_counts_as_the_section_does(seed, density):
+    """Parts and holes on the bounding box against Section's counts on the whole grid (the reference)."""
+    from reconstruct.section import topology
+
+    rng = np.random.default_rng(seed)
+    mask = rng.random((30, 40)) < density
+    mask[rng.integers(0, 30), :] = rng.random() < 0.5  # rows and columns that reach the border
+    mask[:, rng.integers(0, 40)] = rng.random() < 0.5
+    s = Section(mask, Grid((30, 40), (0.1, 0.1)))
+    assert topology(mask) == ((s.n_components(), len(s.holes())) if mask.any() else (0, 0))
