@@ -336,11 +336,13 @@ def check_stored_mesh(path, suffix, *, name=None):
     """
     kind = MESH_FORMATS.get(suffix.lower())
     where = f"{name or path}: "
+    trimesh_joins_the_same = False
     if kind == "stl":
         records = np.fromfile(path, dtype=_STL_RECORD, offset=84)
         corners = np.ascontiguousarray(records["vertices"].reshape(-1, 3))
         del records
         faces = _join_positions(corners).reshape(-1, 3)
+        trimesh_joins_the_same = _joins_as_trimesh(corners, faces)
         bodies = [(corners, np.arange(len(corners)).reshape(-1, 3), faces)]
     else:
         loaded = trimesh.load(str(path), file_type=kind, process=False)
@@ -350,7 +352,8 @@ def check_stored_mesh(path, suffix, *, name=None):
             v = np.asarray(m.vertices, dtype=np.float32)
             bodies.append((v, np.asarray(m.faces), np.asarray(m.faces)))
     problems = (_open_or_inverted(*body) for body in bodies)
-    problem = next((p for p in problems if p), "") or _trimesh_reads_open(path, kind)
+    problem = next((p for p in problems if p), "") or ("" if trimesh_joins_the_same
+                                                       else _trimesh_reads_open(path, kind))
     if problem:
         raise InputError(
             f"{where}the mesh as written in 32-bit floats reads back {problem}; nothing was written (coordinates "
@@ -371,6 +374,30 @@ def _trimesh_reads_open(path, kind):
             if not m.is_winding_consistent:
                 return "with inconsistent winding to trimesh"
     return ""
+
+
+def _joins_as_trimesh(corners, joined):
+    """Whether trimesh, loading these STL corners, joins them into exactly
+    the vertices of ``joined`` (bit for bit), so that the exact check above
+    is what it would find. Its rounding to ``tol.merge`` joins every pair
+    that is equal bit for bit and may join more: distinct corners closer
+    than the tolerance, 0.0 and -0.0, or any whose rounding overflows.
+
+    Only coordinates below 1/2 in size can be closer than the tolerance
+    and differ (32-bit floats from 1/8 up are at least 1.49e-8 apart, above
+    the 1e-8 of ``tol.merge``), so trimesh's rounding is asked only of the
+    corners that have one; the others join as they are.
+    """
+    digits = trimesh.util.decimal_to_digits(trimesh.tol.merge)
+    size = np.abs(corners)
+    if not joined.size or not size.max() * 10.0 ** digits < 2.0**62:
+        return False
+    small = (size < 0.5).any(axis=1)
+    if not small.any():
+        return True
+    index = joined.reshape(-1)[small]
+    unique, _ = trimesh.grouping.unique_rows(corners[small].astype(np.float64), digits=digits)
+    return len(unique) == len(np.unique(index))
 
 
 def _join_positions(v):
@@ -401,9 +428,10 @@ def _open_or_inverted(vertices, corner_faces, faces):
     directed = np.sort(heads * n + tails)
     if (directed[1:] == directed[:-1]).any():
         return "with edges used twice in one direction (not oriented or not manifold)"
-    reverse = tails * n + heads
-    at = np.searchsorted(directed, reverse).clip(max=len(directed) - 1)
-    unpaired = int((directed[at] != reverse).sum())
+    # With no directed edge twice, an edge is paired with one opposite twin
+    # exactly when it is used twice undirected.
+    _, uses = np.unique(np.minimum(heads, tails) * n + np.maximum(heads, tails), return_counts=True)
+    unpaired = int((uses == 1).sum())
     if unpaired:
         return f"open ({unpaired} edges without an opposite twin)"
     v = np.asarray(vertices, dtype=np.float64)

@@ -1,5 +1,7 @@
 """Export by suffix, atomic writes, round trips."""
 
+import warnings
+
 import numpy as np
 import pytest
 import trimesh
@@ -206,3 +208,40 @@ def test_a_full_disk_names_the_file(tmp_path):
 def test_the_longest_legal_name_is_written(tmp_path):
     out = tmp_path / ("n" * 250 + ".stl")  # the temporary file's name is short whatever this one's length
     assert write_bytes(out, b"data").read_bytes() == b"data" and _leftovers(tmp_path) == []
+
+
+@pytest.mark.parametrize("scale, refused", [(1.0, False), (1e-8, True)])
+def test_an_stl_that_trimesh_would_join_up_is_refused(tmp_path, scale, refused):
+    """Distinct 32-bit corners closer than trimesh's merge tolerance: the exact check passes, trimesh reads it
+    open; the read-back asks trimesh whenever its rounding would join more than the exact join."""
+    tiny = trimesh.creation.icosphere(subdivisions=3)
+    tiny.apply_scale(scale)
+    path = tmp_path / "tiny.stl"
+    if refused:
+        with pytest.raises(InputError, match="open to trimesh"):
+            write_mesh(tiny, path)
+        assert not path.exists()
+    else:
+        write_mesh(tiny, path)
+        assert read_mesh(path).is_watertight
+
+
+@pytest.mark.parametrize("scale", [1e-9, 3e-8, 1e-7, 0.1, 1.0, 1e3, 1e6, 1e9, 1e11])
+@pytest.mark.parametrize("shift", [0.0, 0.2, 0.49])
+def test_trimesh_is_skipped_only_where_it_joins_as_the_exact_join(tmp_path, scale, shift):
+    """The shortcut's claim against trimesh itself (the reference): where it says trimesh joins the corners
+    exactly as the bitwise join does, trimesh's vertices are those."""
+    from reconstruct.export import _joins_as_trimesh
+
+    m = trimesh.creation.icosphere(subdivisions=2)
+    m.apply_scale(scale)
+    m.apply_translation([shift, -shift, 0.0])
+    path = tmp_path / "m.stl"
+    m.export(path)
+    corners = np.ascontiguousarray(trimesh.load(path, process=False).triangles.reshape(-1, 3), dtype=np.float32)
+    joined = _join_positions(corners)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        loaded = trimesh.load(path)
+    if _joins_as_trimesh(corners, joined):
+        assert len(loaded.vertices) == int(joined.max()) + 1
