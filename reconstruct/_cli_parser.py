@@ -216,8 +216,7 @@ def build_parser():
     mesh.add_argument("--smooth", choices=("taubin", "sinc"), help="smooth the mesh (volume kept within 1%%)")
     mesh.add_argument("--decimate", type=_decimate, metavar="FACES|P%",
                       help="reduce the mesh by quadric decimation to about FACES faces, or to P%% of its faces "
-                           "(25%%: within a third of a pixel of the full mesh on the plan's structures; "
-                           "docs/meshing.md)")
+                           "(50%%: within 0.09 pixel of the full mesh on the plan's structures; docs/meshing.md)")
     mesh.add_argument("--report", type=_suffix(".json"),
                       help="write the error report here (JSON; report.html beside it)")
     mesh.add_argument("--sections-out", type=_suffix(".json"), help="write the refined sections as slice JSON here")

@@ -93,10 +93,10 @@ def reconstruct(stack, *, scheme="chaikin", levels=None, degree=None, z_step=Non
     smooth_iterations : int, optional
     decimate : float or int, optional
         Reduce the mesh by quadric decimation: a float in (0, 1] keeps
-        that share of its faces (0.25: within a third of a pixel of the
-        full mesh on the plan's structures, ``docs/meshing.md``), an int
-        is a face count. Off by default: it moves flat caps off their z
-        and leaves thin triangles.
+        that share of its faces (0.5: within 0.09 pixel of the full mesh
+        on the plan's structures, ``docs/meshing.md``), an int is a face
+        count. Off by default: it moves flat caps off their z and leaves
+        thin triangles.
     jobs : int or concurrent.futures.Executor, optional
         Where the averages of each round and the slabs of the mesh run:
         this many local processes (default: one per core; small stacks
