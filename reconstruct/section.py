@@ -399,12 +399,19 @@ def _covered(geom, xc, yc):
     np.logical_xor.at(toggle, (span_row[full], c0[full]), True)
     np.logical_xor.at(toggle, (span_row[full], c1[full]), True)
     out = np.logical_xor.accumulate(toggle, axis=1)[:, :nx]
-    # Centres the float crossings cannot settle: beside a crossing, or on a
-    # row through a vertex (horizontal edges, vertices on the row).
+    # The rule settles every centre off the boundary; those that may be on
+    # it are beside a crossing (the float crossing may be off by rounding),
+    # at a vertex (a top or bottom one makes no crossing on its row) or on
+    # an edge as flat as the tolerance (none at all).
     crossing, col = _ranges(np.searchsorted(xc, x - tol, "left"), np.searchsorted(xc, x + tol, "right"))
-    rows = np.unique(_ranges(np.searchsorted(yc, coords[:, 1] - tol, "left"),
-                             np.searchsorted(yc, coords[:, 1] + tol, "right"))[1])
-    near = np.unique(np.concatenate([row[crossing] * nx + col, (rows[:, None] * nx + np.arange(nx)).ravel()]))
+    flat = np.abs(b[:, 1] - a[:, 1]) <= tol
+    x0 = np.concatenate([coords[:, 0], np.minimum(a[flat, 0], b[flat, 0])]) - tol
+    x1 = np.concatenate([coords[:, 0], np.maximum(a[flat, 0], b[flat, 0])]) + tol
+    y0 = np.concatenate([coords[:, 1], lo[flat]]) - tol
+    y1 = np.concatenate([coords[:, 1], hi[flat]]) + tol
+    box, box_row = _ranges(np.searchsorted(yc, y0, "left"), np.searchsorted(yc, y1, "right"))
+    pair, box_col = _ranges(np.searchsorted(xc, x0[box], "left"), np.searchsorted(xc, x1[box], "right"))
+    near = np.unique(np.concatenate([row[crossing] * nx + col, box_row[pair] * nx + box_col]))
     if near.size:
         i, j = np.divmod(near, nx)
         shapely.prepare(geom)

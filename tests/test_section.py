@@ -161,3 +161,19 @@ def test_topology_counts_as_the_section_does(seed, density):
     mask[:, rng.integers(0, 40)] = rng.random() < 0.5
     s = Section(mask, Grid((30, 40), (0.1, 0.1)))
     assert topology(mask) == ((s.n_components(), len(s.holes())) if mask.any() else (0, 0))
+
+
+@given(st.integers(0, 2**32 - 1), st.floats(0.4, 0.7))
+@settings(max_examples=50, deadline=None)
+def test_scanlines_cover_what_shapely_covers_on_a_sections_own_contour(seed, density):
+    """Marching-squares contours put their vertices on the rows and columns of centres."""
+    from scipy import ndimage as ndi
+
+    from reconstruct.section import _covered
+
+    rng = np.random.default_rng(seed)
+    grid = Grid((40, 50), (0.1, 0.1))
+    geom = Section(ndi.binary_opening(rng.random(grid.shape) < density), grid).to_geometry()
+    assume(not geom.is_empty)
+    x, y = grid.to_xy(np.arange(40)[:, None], np.arange(50)[None, :])
+    assert np.array_equal(_covered(geom, x[0], y[:, 0]), shapely.intersects_xy(geom, x, y))
