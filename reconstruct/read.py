@@ -303,10 +303,21 @@ def _roi_sections(source, name, contours):
     return items
 
 
+#: (3006,0050) Contour Data.
+_CONTOUR_DATA = 0x30060050
+
+
 def _contour_points(c, where):
     try:
-        data = np.asarray(c.ContourData, dtype=np.float64).reshape(-1, 3)
-    except (AttributeError, TypeError, ValueError):
+        raw = c.get_item(_CONTOUR_DATA)
+        value = getattr(raw, "value", None)
+        if isinstance(value, (bytes, bytearray)):
+            # The decimal strings as stored, parsed by numpy in one pass:
+            # pydicom's value per number costs several times the reading.
+            data = np.array(bytes(value).replace(b"\\", b" ").split(), dtype=np.float64).reshape(-1, 3)
+        else:
+            data = np.asarray(c.ContourData, dtype=np.float64).reshape(-1, 3)
+    except (AttributeError, TypeError, ValueError, KeyError):
         raise InputError(f"{where}: ContourData must be x, y, z triples") from None
     if not np.isfinite(data).all():
         raise InputError(f"{where}: coordinates must be finite")

@@ -298,3 +298,19 @@ def test_a_truncated_dicom_file_is_a_named_error(tmp_path):
     path.write_bytes(plan[: len(plan) // 3])
     with pytest.raises(InputError, match=str(path)):
         read_input(path, pixel_size=4)
+
+
+def test_contour_points_parsed_as_stored_equal_pydicoms_values():
+    """The stored decimal strings, parsed in one pass, against pydicom's value of each (the reference)."""
+    import pydicom
+
+    from reconstruct.read import _contour_points
+
+    path = DATA / "rtss-anonymised-plan.dcm"
+    raw, parsed = pydicom.dcmread(path), pydicom.dcmread(path)
+    pairs = [(c, d) for rc, rd in zip(raw.ROIContourSequence, parsed.ROIContourSequence)
+             for c, d in zip(getattr(rc, "ContourSequence", None) or [], getattr(rd, "ContourSequence", None) or [])]
+    assert len(pairs) > 400
+    for c, d in pairs:
+        expected = np.asarray(d.ContourData, dtype=np.float64).reshape(-1, 3)
+        assert np.array_equal(_contour_points(c, "here").view(np.uint64), expected.view(np.uint64))
