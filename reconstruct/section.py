@@ -374,8 +374,8 @@ def _covered(geom, xc, yc):
     A row's crossings with every ring, sorted, pair up into the spans
     inside (the even-odd rule, with each edge holding its lower end and not
     its upper one, so that a vertex on the row counts once). Centres that
-    may lie on the boundary, within ``tol`` of a crossing or on a row
-    within ``tol`` of a vertex, are left to shapely's exact predicate.
+    may lie on the boundary, within ``tol`` of a crossing, of a vertex or
+    of an edge as flat as ``tol``, are left to shapely's exact predicate.
     """
     rings = shapely.get_rings(shapely.get_parts(geom))
     coords, index = shapely.get_coordinates(rings, return_index=True)
@@ -395,7 +395,7 @@ def _covered(geom, xc, yc):
     left, right, span_row = x[0::2], x[1::2], row[0::2]
     c0, c1 = np.searchsorted(xc, left, "right"), np.searchsorted(xc, right, "left")  # left < x < right
     full = c0 < c1
-    toggle = np.zeros((ny, nx + 1), dtype=bool)  # spans are disjoint: each edge of one toggles
+    toggle = np.zeros((ny, nx + 1), dtype=bool)  # spans are disjoint: each end of one toggles
     np.logical_xor.at(toggle, (span_row[full], c0[full]), True)
     np.logical_xor.at(toggle, (span_row[full], c1[full]), True)
     out = np.logical_xor.accumulate(toggle, axis=1)[:, :nx]
