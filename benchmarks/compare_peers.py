@@ -159,7 +159,10 @@ def main(argv=None):
     args = parser.parse_args(argv)
     if args.run:
         run_one(*args.run, args.jobs)
-        return
+        sys.stdout.flush()
+        # ITK 5.4 with numpy 2.4 can abort in the interpreter's teardown
+        # (malloc_consolidate), after the row is printed: skip the teardown.
+        os._exit(0)
     methods = [m for m in args.methods.split(",") if m]
     if "itk" in methods and not _have_itk():
         print("ITK's MorphologicalContourInterpolator is not installed (pip install 'reconstruct[peers]'): "
