@@ -65,6 +65,12 @@ class Workers:
             raise InputError(f"jobs must be a positive integer or an executor, got {jobs!r}")
         self.count = jobs
 
+    @property
+    def local(self):
+        """Whether the tasks run here and in local worker processes, not on
+        a given executor."""
+        return self._given is None
+
     @classmethod
     def of(cls, jobs):
         """A context manager giving the Workers for ``jobs``: ``jobs``

@@ -85,8 +85,8 @@ def _cmd_mesh(args, workers, also=()):
     check_job([p for p in (args.output, *reports, args.sections_out) if p], [args.input], schemes=[args.scheme],
               overwrite=args.force)
     inp = _read(args, progress)
-    results, _ = reconstruct_all(inp, schemes=[args.scheme], stage=progress.stage, levels=args.levels,
-                                 z_step=args.z_step, smooth=args.smooth, decimate=args.decimate,
+    results, _ = reconstruct_all(inp, schemes=[args.scheme], stage=progress.stage, max_memory=args.max_memory,
+                                 levels=args.levels, z_step=args.z_step, smooth=args.smooth, decimate=args.decimate,
                                  link_distance=args.link_distance, ends=args.ends, jobs=workers)
     planned, labels = plan_mesh_job(inp, results, args.output, settings=settings, report=args.report,
                                     sections_out=args.sections_out, also=also, stage=progress.stage)
@@ -219,8 +219,9 @@ def _cmd_compare(args, workers):
     progress, schemes, paths = _Progress(args.quiet), args.schemes, report_paths(args.report)
     check_job(paths, [args.input], schemes=schemes, overwrite=args.force)
     inp = _read(args, progress)
-    results, stacks = reconstruct_all(inp, schemes=schemes, stage=progress.stage, levels=args.levels,
-                                      link_distance=args.link_distance, ends=args.ends, jobs=workers)
+    results, stacks = reconstruct_all(inp, schemes=schemes, stage=progress.stage, max_memory=args.max_memory,
+                                      levels=args.levels, link_distance=args.link_distance, ends=args.ends,
+                                      jobs=workers)
     settings = JobSettings(schemes[0], args.levels, truth=args.truth, link_distance=args.link_distance,
                            ends=args.ends)
     doc, *files = evaluated_report(inp, results, settings=settings, stacks=stacks, truth=args.truth, comparison=True,

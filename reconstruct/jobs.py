@@ -155,7 +155,7 @@ def _human(nbytes):
     return f"{nbytes:.0f} B"
 
 
-def reconstruct_all(inp, *, schemes=("chaikin",), stage=None, **settings):
+def reconstruct_all(inp, *, schemes=("chaikin",), stage=None, max_memory=None, **settings):
     """Reconstruct every structure of an Input with every scheme.
 
     Parameters
@@ -165,6 +165,12 @@ def reconstruct_all(inp, *, schemes=("chaikin",), stage=None, **settings):
     stage : callable, optional
         ``stage(text)`` returns a context manager around each run (for
         progress); nothing by default.
+    max_memory : float, optional
+        Bytes. With it and local workers, several structures are
+        reconstructed side by side, one per worker, as long as their
+        volumes (:func:`memory_need`) fit in it together; without it, one
+        after another, each spreading its own work over the workers. The
+        results are the same.
     **settings
         Passed to :func:`reconstruct.reconstruct` (``levels``, ``z_step``,
         ``smooth``, ``decimate``, ``jobs``).
@@ -177,27 +183,73 @@ def reconstruct_all(inp, *, schemes=("chaikin",), stage=None, **settings):
     stacks : dict of str -> SliceStack
         The input stack of each result.
     """
-    from .pipeline import check_scheme, reconstruct
+    from ._workers import Workers
+    from .pipeline import check_scheme
 
     for scheme in schemes:
         check_scheme(scheme)
     stage = stage or (lambda text: contextlib.nullcontext())
-    results, stacks = {}, {}
+    tasks = []
     for name, stack in inp.stacks.items():
         for scheme in schemes:
             key = name if len(schemes) == 1 else (f"{name} / {scheme}" if len(inp.stacks) > 1 else scheme)
             what = name if len(schemes) == 1 else f"{name} with {scheme}"
             levels = settings.get("levels")
-            levels = stack.default_levels() if levels is None else levels
-            with stage(f"reconstructing {what} ({len(stack)} sections, {scheme}, {levels} levels)"):
-                try:
-                    results[key] = reconstruct(stack, scheme=scheme, **settings)
-                except MeshError as exc:
-                    raise ReconstructError(f"{inp.source}: no usable mesh from {what}: {exc}", hint=exc.hint) from None
-                except ReconstructError as exc:
-                    raise ReconstructError(f"{inp.source}: {what}: {exc}", hint=exc.hint) from None
-            stacks[key] = stack
-    return results, stacks
+            tasks.append((key, what, stack, scheme, stack.default_levels() if levels is None else levels))
+    results = {}
+    with Workers.of(settings.pop("jobs", None)) as workers:
+        for wave in _waves(tasks, workers, max_memory, settings.get("z_step")):
+            if len(wave) == 1:
+                key, what, stack, scheme, levels = wave[0]
+                with stage(f"reconstructing {what} ({len(stack)} sections, {scheme}, {levels} levels)"):
+                    results[key] = _checked(inp, what, _reconstruct_one((stack, scheme), settings, workers))
+                continue
+            with stage(f"reconstructing {', '.join(t[1] for t in wave)} side by side"):
+                done = workers.map(_reconstruct_one, [(t[2], t[3]) for t in wave], {**settings, "jobs": 1})
+            for (key, what, *_), out in zip(wave, done):
+                results[key] = _checked(inp, what, out)
+    return {t[0]: results[t[0]] for t in tasks}, {t[0]: t[2] for t in tasks}
+
+
+def _reconstruct_one(task, settings, workers=None):
+    """One structure's reconstruction, or the error it raised as
+    ``(message, hint, mesh?)``: raised again, named, where it was asked."""
+    from .pipeline import reconstruct
+
+    stack, scheme = task
+    options = settings if workers is None else {**settings, "jobs": workers}
+    try:
+        return reconstruct(stack, scheme=scheme, **options)
+    except MeshError as exc:
+        return (str(exc), exc.hint, True)
+    except ReconstructError as exc:
+        return (str(exc), exc.hint, False)
+
+
+def _checked(inp, what, out):
+    if isinstance(out, tuple):
+        message, hint, mesh = out
+        text = f"no usable mesh from {what}: {message}" if mesh else f"{what}: {message}"
+        raise ReconstructError(f"{inp.source}: {text}", hint=hint)
+    return out
+
+
+def _waves(tasks, workers, max_memory, z_step):
+    """The tasks in groups that run side by side: largest volume first, as
+    many as there are local workers and as fit in ``max_memory`` together;
+    one at a time without a limit, on a cluster, or with one worker."""
+    local = workers.count > 1 and workers.local
+    if max_memory is None or not local or len(tasks) < 2:
+        return [[t] for t in tasks]
+    need = {id(t): memory_need(t[2].grid, len(t[2]), levels=t[4], z_step=z_step)[0] for t in tasks}
+    waves, wave, used = [], [], 0
+    for t in sorted(tasks, key=lambda t: -need[id(t)]):
+        if wave and (len(wave) == workers.count or used + need[id(t)] > max_memory):
+            waves.append(wave)
+            wave, used = [], 0
+        wave.append(t)
+        used += need[id(t)]
+    return waves + [wave]
 
 
 def output_path(name, path, many):

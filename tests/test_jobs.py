@@ -7,7 +7,7 @@ import pytest
 import trimesh
 from conftest import SAMPLES
 
-from reconstruct.errors import InputError
+from reconstruct.errors import InputError, ReconstructError
 from reconstruct.export import mesh_bytes
 from reconstruct.jobs import (
     Output,
@@ -91,3 +91,24 @@ def test_the_memory_guard_counts_a_z_step(tmp_path):
     with pytest.raises(InputError, match=r"z step 2e-05 gives about 50003 sections .* a z step of") as exc:
         read_within(SAMPLES / "shell.json", max_memory=5e8, levels=1, pixel_size=0.02, z_step=2e-5)
     assert exc.value.hint == "max_memory"
+
+
+def test_structures_side_by_side_give_the_results_one_after_another_gives(tmp_path):
+    """Several structures on two workers at once, within the memory limit, and one after another (each
+    spreading its own work): the same meshes, in the input's order."""
+    from conftest import make_rtstruct
+    from shapely.geometry import Point
+
+    rois = {name: [(z, [Point(x, 0).buffer(r - 0.1 * abs(z)).exterior]) for z in (-3.0, 0.0, 3.0)]
+            for name, x, r in (("PTV", 0, 8), ("Bladder", 25, 5), ("Rectum", -25, 6))}
+    inp = read_within(make_rtstruct(tmp_path / "rs.dcm", rois), max_memory=4e9, levels=1, pixel_size=0.5)
+    apart, _ = reconstruct_all(inp, levels=1, jobs=2, max_memory=4e9, ends="flat")
+    serial, _ = reconstruct_all(inp, levels=1, jobs=2, ends="flat")
+    one_worker, _ = reconstruct_all(inp, levels=1, jobs=2, max_memory=1.0, ends="flat")  # nothing fits two
+    assert list(apart) == list(serial) == list(one_worker) == ["PTV", "Bladder", "Rectum"]
+    for name in serial:
+        for other in (apart, one_worker):
+            assert np.array_equal(other[name].mesh.vertices, serial[name].mesh.vertices)
+            assert np.array_equal(other[name].mesh.faces, serial[name].mesh.faces)
+    with pytest.raises(ReconstructError, match=r"rs.dcm: (PTV|Bladder|Rectum): ends must be one of"):
+        reconstruct_all(inp, levels=1, jobs=2, max_memory=4e9, ends="nowhere")
