@@ -184,8 +184,9 @@ def _job_options(p, *, scheme):
                         "systems' convention) or end flat at the section (flat); docs/ends.md")
     p.add_argument("--truth", help="compare with this analytic shape (default: the file's metadata)")
     p.add_argument("--max-memory", type=_parse_memory, default=_parse_memory(DEFAULT_MAX_MEMORY),
-                   help=f"memory for one structure's volume (default {DEFAULT_MAX_MEMORY}): a default pixel size is "
-                        "coarsened to fit it, and a pixel size you set that does not fit is refused")
+                   help=f"memory for the volumes meshed at once (default {DEFAULT_MAX_MEMORY}): a default pixel "
+                        "size is coarsened until a structure fits, a pixel size you set that does not fit is refused, "
+                        "and structures run side by side only while they fit together")
 
 
 def _output_options(p, what, quiet=True):

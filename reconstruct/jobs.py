@@ -61,9 +61,10 @@ def read_within(path, *, max_memory, levels=None, z_step=None, **options):
     """:func:`reconstruct.read.read_input` within a memory limit.
 
     A default pixel size is coarsened until each structure's volume fits
-    ``max_memory`` (structures are meshed one after another, so each may
-    use all of it); a pixel size the caller set that does not fit, and a
-    mask input too large, are refused.
+    ``max_memory`` (each may use all of it: :func:`reconstruct_all` runs
+    structures side by side only while they fit together); a pixel size
+    the caller set that does not fit, and a mask input too large, are
+    refused.
 
     Parameters
     ----------
