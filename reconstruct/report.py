@@ -240,6 +240,14 @@ def _fmt(v):
 _LARGEST = 5
 
 
+def _schemes_text(doc):
+    """``scheme <b>chaikin</b>``, or every scheme a comparison ran."""
+    names = [str(doc.settings.scheme)]
+    if doc.comparison:
+        names = list(dict.fromkeys(r.scheme.rsplit(" / ", 1)[-1] for r in doc.comparison))
+    return ("schemes " if len(names) > 1 else "scheme ") + ", ".join(f"<b>{html.escape(n)}</b>" for n in names)
+
+
 def _pixel_text(inp):
     sizes = inp.pixel_sizes or ({"": inp.pixel_size} if inp.pixel_size else {})
     if not sizes:
@@ -352,7 +360,7 @@ def html_report(doc, images, title="reconstruct report"):
     units = ", units " + html.escape(inp.units) if inp.units else ""
     head = (f"<h1>{html.escape(title)}</h1><p>Input <code>{html.escape(inp.path)}</code> "
             f"({html.escape(inp.kind)}{units}); "
-            f"scheme <b>{html.escape(str(s.scheme))}</b>, "
+            + _schemes_text(doc) + ", "
             + ("levels from the data (each structure's below)" if s.levels is None else f"{s.levels} levels")
             + _pixel_text(inp)
             + f"; reconstruct {html.escape(doc.version)}.</p>")

@@ -73,6 +73,7 @@ def test_the_report_document_is_typed_and_its_json_strict(tmp_path):
     parsed = json.loads(json_bytes, parse_constant=lambda c: pytest.fail(f"non-strict JSON constant {c}"))
     assert parsed == json.loads(json.dumps(report.to_json()))
     assert list(parsed["structures"]) == ["chaikin", "sdf"] and b"Schemes side by side" in html_bytes
+    assert b"schemes <b>chaikin</b>, <b>sdf</b>" in html_bytes  # the page's head names every scheme compared
     assert report_paths(tmp_path / "r.json")[1] == tmp_path / "r.html"
     assert np.isfinite(parsed["structures"]["chaikin"]["truth"]["sections"]["max"])
 
