@@ -95,8 +95,8 @@ def mesh_figures(mesh):
     # One sort of the undirected edges gives the unique edges (for the Euler
     # characteristic), whether each is shared by exactly two faces
     # (watertight) and, with the directed edges distinct, whether every
-    # shared edge is run both ways (winding consistent): trimesh's two
-    # checks and its edges_unique at the cost of one of them.
+    # shared edge is run both ways (winding consistent), as trimesh's
+    # is_watertight, is_winding_consistent and edges_unique define them.
     heads, tails = faces.reshape(-1), faces[:, [1, 2, 0]].reshape(-1)
     undirected = np.minimum(heads, tails) * n_vertices + np.maximum(heads, tails)
     keys, counts = np.unique(undirected, return_counts=True)

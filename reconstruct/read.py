@@ -312,8 +312,8 @@ def _contour_points(c, where):
         raw = c.get_item(_CONTOUR_DATA)
         value = getattr(raw, "value", None)
         if isinstance(value, (bytes, bytearray)):
-            # The decimal strings as stored, parsed by numpy in one pass:
-            # pydicom's value per number costs several times the reading.
+            # The decimal strings as stored, parsed by numpy in one pass,
+            # not converted one number at a time as pydicom's value is.
             data = np.array(bytes(value).replace(b"\\", b" ").split(), dtype=np.float64).reshape(-1, 3)
         else:
             data = np.asarray(c.ContourData, dtype=np.float64).reshape(-1, 3)
