@@ -320,6 +320,17 @@ def certified_whole(vertices, faces, merge=True):
     return out
 
 
+def edge_uses(faces, n_vertices):
+    """The edges of triangles ``faces`` (F, 3) int64 on ``n_vertices``:
+    the undirected ones as sorted unique keys ``lo * n_vertices + hi``, the
+    number of faces using each, and whether a directed edge is used twice
+    (two faces running it the same way)."""
+    heads, tails = faces.reshape(-1), faces[:, [1, 2, 0]].reshape(-1)
+    keys, uses = np.unique(np.minimum(heads, tails) * n_vertices + np.maximum(heads, tails), return_counts=True)
+    directed = np.sort(heads * n_vertices + tails)
+    return keys, uses, bool((directed[1:] == directed[:-1]).any())
+
+
 def signed_volumes(vertices, faces):
     """The signed volume of the tetrahedron from the origin to every face
     (their sum is the enclosed volume of a closed mesh)."""

@@ -12,7 +12,7 @@ import warnings
 import numpy as np
 import trimesh
 
-from ._slabs import signed_volume
+from ._slabs import edge_uses, signed_volume
 from .errors import InputError
 
 __all__ = ["MESH_FORMATS", "write_mesh", "write_mesh_bytes", "write_bytes", "write_files", "mesh_check",
@@ -423,14 +423,11 @@ def _open_or_inverted(vertices, corner_faces, faces):
     collapsed = int(((f[:, 0] == f[:, 1]) | (f[:, 1] == f[:, 2]) | (f[:, 2] == f[:, 0])).sum())
     if collapsed:
         return f"with {collapsed} faces collapsed to a line or a point"
-    n = int(f.max()) + 1
-    heads, tails = f.ravel(), f[:, [1, 2, 0]].ravel()
-    directed = np.sort(heads * n + tails)
-    if (directed[1:] == directed[:-1]).any():
+    _, uses, twice_one_way = edge_uses(f, int(f.max()) + 1)
+    if twice_one_way:
         return "with edges used twice in one direction (not oriented or not manifold)"
     # With no directed edge twice, an edge is paired with one opposite twin
     # exactly when it is used twice undirected.
-    _, uses = np.unique(np.minimum(heads, tails) * n + np.maximum(heads, tails), return_counts=True)
     unpaired = int((uses == 1).sum())
     if unpaired:
         return f"open ({unpaired} edges without an opposite twin)"

@@ -97,19 +97,16 @@ def mesh_figures(mesh):
     # (watertight) and, with the directed edges distinct, whether every
     # shared edge is run both ways (winding consistent), as trimesh's
     # is_watertight, is_winding_consistent and edges_unique define them.
-    heads, tails = faces.reshape(-1), faces[:, [1, 2, 0]].reshape(-1)
-    undirected = np.minimum(heads, tails) * n_vertices + np.maximum(heads, tails)
-    keys, counts = np.unique(undirected, return_counts=True)
+    keys, counts, twice_one_way = _slabs.edge_uses(faces, n_vertices)
     watertight = bool(len(faces)) and bool((counts == 2).all())
-    directed = np.sort(heads * n_vertices + tails)
-    consistent = bool(len(faces)) and not bool((directed[1:] == directed[:-1]).any())
+    consistent = bool(len(faces)) and not twice_one_way
     lo, hi = keys // n_vertices, keys % n_vertices
     # Components joined through vertices; manifold3d keeps the two sides of
     # a pinch as distinct vertices, so these are the surface's components.
     graph = coo_matrix((np.ones(len(keys)), (lo, hi)), shape=(n_vertices, n_vertices))
     count, label = connected_components(graph, directed=False)
     used = np.zeros(n_vertices, bool)
-    used[heads] = True
+    used[faces.reshape(-1)] = True
     face_label = label[faces[:, 0]]
     volume = np.bincount(face_label, _slabs.signed_volumes(vertices, faces), count)
     n_faces = np.bincount(face_label, minlength=count)
