@@ -466,9 +466,11 @@ def _polygons_input(source, kind, structures, units, metadata, notes, names, cat
     named = len(structures) > 1 or bool(catalogue)  # memory checks name the structure
     if grid is None and pixel_size is None:
         check_grid = None  # a default grid is coarsened until it fits instead
-    meant = metadata.get("pixel_size") if isinstance(metadata, dict) else None
-    meant = float(meant) if isinstance(meant, (int, float)) and not isinstance(meant, bool) and \
-        math.isfinite(meant) and meant > 0 else None
+    meant = metadata.get("pixel_size") if isinstance(metadata, dict) and grid is None and pixel_size is None else None
+    if meant is not None:
+        if isinstance(meant, bool) or not isinstance(meant, (int, float)) or not (math.isfinite(meant) and meant > 0):
+            raise InputError(f"{source}: metadata.pixel_size must be a positive number, got {meant!r}")
+        meant = float(meant)
     stacks = {name: _rasterised(source, name, items, many=len(structures) > 1, named=named, pixel_size=pixel_size,
                                 grid=grid, check_grid=check_grid, fits=fits, units=units, notes=notes, meant=meant)
               for name, items in structures.items()}
