@@ -101,17 +101,22 @@ class Workers:
         pool, self._processes = self._processes, None
         if pool is None:
             return
+        # The executor's manager thread must be gone before the interpreter
+        # exits: concurrent.futures' exit hook would otherwise write to the
+        # wake-up pipe that thread is closing, and print an EBADF traceback.
+        manager = getattr(pool, "_executor_manager_thread", None)
         stop = getattr(pool, "terminate_workers", None)  # Python 3.14
         if stop is not None:
             stop()
-            return
-        # Before 3.14 the executor has no public way to stop its workers.
-        workers = list(getattr(pool, "_processes", {}).values())
-        pool.shutdown(wait=False, cancel_futures=True)
-        for process in workers:
-            process.terminate()
-        for process in workers:
-            process.join(timeout=5)
+        else:  # before 3.14 the executor has no public way to stop its workers
+            workers = list(getattr(pool, "_processes", {}).values())
+            pool.shutdown(wait=False, cancel_futures=True)
+            for process in workers:
+                process.terminate()
+            for process in workers:
+                process.join(timeout=5)
+        if manager is not None:
+            manager.join(timeout=5)
 
     def split(self, n, work):
         """Cut ``n`` consecutive items into ranges ``(start, stop)``, one per

@@ -138,3 +138,19 @@ print(threads, len(os.listdir("/proc/self/task")))
 """
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
     assert out[0] == out[1]
+
+
+def test_an_interrupt_stops_the_workers_and_their_manager_thread():
+    # The manager thread must have ended before the interpreter exits, or
+    # concurrent.futures' exit hook races it on the wake-up pipe (EBADF).
+    import threading
+    import time
+
+    before = set(threading.enumerate())
+    with pytest.raises(KeyboardInterrupt), Workers(2) as w:
+        pool = w._pool()
+        processes = list(pool._processes.values())
+        pool.submit(time.sleep, 30)
+        raise KeyboardInterrupt
+    assert not any(p.is_alive() for p in processes)
+    assert [t.name for t in set(threading.enumerate()) - before if t.is_alive()] == []
