@@ -285,6 +285,8 @@ class _Boundary:
         self.normal_y = np.append(ny, 0).astype(np.float32)
         self.normal_x = np.append(nx, 0).astype(np.float32)
         self.depth = np.append(depth, 0).astype(np.float32)
+        self.curvature = np.append(curvature, 0).astype(np.float32)
+        self._points = None
         corner = curvature * max(spacing) >= tol.PULL_CORNER_CURVATURE
         # Where the boundary bends either way, no tangent line describes it.
         self.bend = np.append(np.abs(curvature) * max(spacing) >= tol.PULL_CORNER_CURVATURE, False)
@@ -334,6 +336,25 @@ class _Boundary:
                 self._member = np.pad(parent.member[box[0].start + 1:box[0].stop + 1,
                                                     box[1].start + 1:box[1].stop + 1], 1)
         return self._member
+
+    def _nearest_place(self, pi, pj, within):
+        """For points (fractional indices): the place of the boundary pixel
+        whose true boundary point (its centre moved out by its depth along
+        its normal) is nearest, among those away from corners and bends,
+        where the normal says little; the extra last place where none is
+        nearer than the largest of ``within`` (physical distances)."""
+        if self._points is None:
+            # Built once per set, in the frame of the model the views share.
+            dy, dx = self.spacing
+            keep = np.flatnonzero(~self.tangent_fails[:-1])
+            i = self.row[keep] + self.depth[keep] * self.normal_y[keep] / dy
+            j = self.col[keep] + self.depth[keep] * self.normal_x[keep] / dx
+            self._points = (cKDTree(np.column_stack([i * dy, j * dx])), keep, self.origin)
+        tree, keep, origin = self._points
+        dy, dx = self.spacing
+        si, sj = self.origin[0] - origin[0], self.origin[1] - origin[1]
+        _, k = tree.query(np.column_stack([(pi + si) * dy, (pj + sj) * dx]), distance_upper_bound=float(within.max()))
+        return np.append(keep, len(self.row) - 1)[k]
 
     def _places(self, pi, pj):
         """The pixels of points (fractional indices; clipped to the box) and
@@ -404,6 +425,20 @@ class _Boundary:
         gap = np.where(corner, length, along)
         ny = np.where(corner, uy / safe, ny)
         nx = np.where(corner, ux / safe, nx)
+        # Towards a centre of curvature the nearest centre is a poor guess
+        # of the foot (see PULL_FOCAL): the nearest true boundary point, and
+        # the direction from it, where it is nearer.
+        focal = np.flatnonzero(~interior & ~self.tangent_fails[k] & (gap >= tol.PULL_FOCAL * max(dy, dx)))
+        if focal.size:
+            q = self._nearest_place(pi[focal], pj[focal], length[focal])
+            gi = self.row[q] + self.depth[q] * self.normal_y[q] / dy
+            gj = self.col[q] + self.depth[q] * self.normal_x[q] / dx
+            vy, vx = (pi[focal] - gi) * dy, (pj[focal] - gj) * dx
+            near = np.hypot(vy, vx)
+            nearer = (q < len(self.row) - 1) & (near < length[focal])
+            focal, gi, gj, vy, vx, near = (v[nearer] for v in (focal, gi, gj, vy, vx, near))
+            fi[focal], fj[focal], gap[focal] = gi, gj, near
+            ny[focal], nx[focal] = vy / near, vx / near
         # A point may lie outside the true boundary in front of its own
         # (boundary) pixel: with known depths its gap is the signed one.
         inside = interior if self.exact else interior | ((bi == ri) & (bj == rj))
@@ -587,6 +622,7 @@ def _average(a, b, model_a, model_b, t, spacing, offset, shape):
         # Only the neighbours of pixels just let in have more neighbours in
         # the average than before; every other pixel was decided already.
         cand = _newly_enclosed(out, tried, cand[0][hit], cand[1][hit])
+    _tidy(out, a, b)
     if not (model_a.exact and model_b.exact):
         return out, None
 
@@ -595,6 +631,55 @@ def _average(a, b, model_a, model_b, t, spacing, offset, shape):
 
     return out, Edge.of(out, functools.partial(_depths, member=member, spacing=spacing, relaxed=tried & out),
                         spacing, offset, shape)
+
+
+_CROSS = ndi.generate_binary_structure(2, 1)
+_SQUARE = ndi.generate_binary_structure(2, 2)
+
+
+def _tidy(out, a, b):
+    """Clean, in place, an average ``out`` of ``a`` and ``b`` of the seams'
+    leftovers, below the boundary model's resolution, that would become
+    cavities and debris in 3D:
+
+    * fill its holes of at most PULL_SPECK pixels, and its holes of at most
+      PULL_PINHOLE pixels or at most two pixels wide that meet no hole of
+      ``a`` or ``b``;
+    * drop its parts of at most PULL_SPECK pixels within a pixel of a
+      larger part, but not ``a & b``.
+
+    Parts are 4-connected and holes 8-connected, as
+    :func:`reconstruct.section.topology` counts them.
+    """
+    labels, n = ndi.label(~out, structure=_SQUARE)
+    if n > 1:
+        sizes = np.bincount(labels.ravel())
+        # A crack: none of its pixels more than a pixel from the set.
+        deep = np.bincount(labels[~ndi.binary_dilation(out, _SQUARE)], minlength=n + 1)
+        fill = (sizes <= tol.PULL_PINHOLE) | (deep == 0)
+        if fill[1:].any():
+            fill[labels[_holes(a) | _holes(b)]] = False
+            fill |= sizes <= tol.PULL_SPECK
+            fill[0] = False
+            fill[np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]])] = False
+            out |= fill[labels]
+    labels, n = ndi.label(out, structure=_CROSS)
+    if n > 1:
+        sizes = np.bincount(labels.ravel())
+        if (sizes[1:] <= tol.PULL_SPECK).any():
+            near, _ = ndi.label(ndi.binary_dilation(out, _SQUARE), structure=_SQUARE)
+            largest = np.zeros(near.max() + 1, sizes.dtype)
+            np.maximum.at(largest, near[out], sizes[labels[out]])
+            out &= ~((sizes[labels] <= tol.PULL_SPECK) & (sizes[labels] < largest[near]) & ~(a & b))
+
+
+def _holes(mask):
+    """The pixels of a mask's holes (8-connected, not meeting the border)."""
+    labels, n = ndi.label(~mask, structure=_SQUARE)
+    outside = np.zeros(n + 1, bool)
+    outside[np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]])] = True
+    outside[0] = True
+    return ~outside[labels]
 
 
 def _depths(ei, ej, ny, nx, *, member, spacing, relaxed):

@@ -249,3 +249,47 @@ def test_minkowski_averaging_convexifies_and_metric_averaging_does_not():
     assert all(b < a for a, b in zip(gaps, gaps[1:]))
     assert gaps[-1] < 0.05 * gaps[0]
     assert metric_average(F, Section(F.mask, GRID), 0.5) == F
+
+
+def test_a_pull_towards_a_centre_of_curvature_keeps_the_right_side():
+    # A half-disc inside a half-annulus: B's points near the centre all
+    # pull towards A's inner arc, half a radius away, where the distance to
+    # the arc hardly changes along it. The average is the half-annulus
+    # of radii (t 0.48, t 0.6 + (1-t) 0.38); a foot taken from the nearest
+    # pixel centre lands far along the arc and leaves slits 3-5 px deep.
+    h = 0.0025
+    grid = Grid.covering((-0.7, -0.7, 0.7, 0.05), h)
+    lower = box(-1, -1, 1, 0)
+
+    def half(r_in, r_out):
+        return Section.from_geometry(Point(0, 0).buffer(r_out, 256).difference(Point(0, 0).buffer(r_in, 256))
+                                     .intersection(lower), grid)
+
+    A = half(0.48, 0.6)
+    B = Section.from_geometry(Point(0, 0).buffer(0.38, 256).intersection(lower), grid)
+    for t in WEIGHTS:
+        C = metric_average(A, B, t)
+        assert hausdorff(C, half(0.48 * t, 0.6 * t + 0.38 * (1 - t))) <= 1.5 * h
+        assert (C.n_components(), C.holes().size) == (1, 0)
+
+
+def test_tidy_fills_pinholes_and_drops_specks_that_nothing_explains():
+    from reconstruct._average2d import _tidy
+
+    a = np.zeros((40, 40), bool)
+    a[5:35, 5:35] = True
+    b = a.copy()
+    b[18:22, 18:22] = False  # a hole of b: 16 pixels
+    out = a.copy()
+    out[10, 10] = False  # a pinhole nothing explains
+    out[12:14, 20:30] = False  # a crack two pixels wide, 20 pixels
+    out[19:21, 19:21] = False  # a 4-pixel hole inside b's: a speck of a hole, filled all the same
+    out[25:29, 25:29] = False  # a 16-pixel hole that b's explains
+    b[25:29, 25:29] = False
+    out[36, 36] = True  # a speck one pixel from the square: a leftover
+    out[38, 1] = True  # a speck three pixels from it: a part of its own
+    _tidy(out, a, b)
+    assert out[10, 10] and out[12:14, 20:30].all() and out[19:21, 19:21].all()
+    assert not out[25:29, 25:29].any()
+    assert not out[36, 36] and out[38, 1]
+    assert out[a & b].all()

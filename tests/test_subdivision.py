@@ -156,3 +156,21 @@ def test_random_polygon_stacks_converge():
     d = [np.nanmax(stack.refine("chaikin", k).distances()) for k in range(4)]
     for dk, dk1 in zip(d, d[1:]):
         assert dk1 <= dk / 2 + 2 * 0.01
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("pixel", [0.0025, 0.002])
+def test_the_bundled_shell_keeps_one_part_without_holes_at_finer_pixels(pixel):
+    # Where the C-shaped sections close into a half-disc (x 0.875 to 1),
+    # the pulls go towards the centre of the inner arc and the seams meet
+    # the flat cut: slits, specks or pinholes there are cavities and debris
+    # in the mesh.
+    from pathlib import Path
+
+    from reconstruct.read import read_input
+    from reconstruct.section import topology
+
+    path = Path(__file__).resolve().parents[1] / "sample_data" / "shell.json"
+    stack = next(iter(read_input(path, pixel_size=pixel).stacks.values()))
+    refined = stack.refine("chaikin", 3)
+    assert [topology(s.mask) for s in refined.sections] == [(1, 0)] * len(refined.sections)
