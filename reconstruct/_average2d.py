@@ -399,10 +399,12 @@ class _Boundary:
         bottom = s[i0 + 1, j0] * (1 - fj) + s[i0 + 1, j0 + 1] * fj
         return top * (1 - fi) + bottom * fi >= 0.5 - tol.PULL_MEMBERSHIP * (relax - 1.0)
 
-    def foot(self, pi, pj):
+    def foot(self, pi, pj, refine=False):
         """For points (fractional indices): the distance to the boundary, the
         unit direction from the boundary to them, and the boundary point in
         front of their nearest boundary centre: ``(gap, (ny, nx), (fi, fj))``.
+        With ``refine``, points PULL_FOCAL pixels out or more take the
+        nearest true boundary point instead, where it is nearer.
 
         Points whose pixel is inside the set get a gap of at most zero.
         """
@@ -428,8 +430,9 @@ class _Boundary:
         # Towards a centre of curvature the nearest centre is a poor guess
         # of the foot (see PULL_FOCAL): the nearest true boundary point, and
         # the direction from it, where it is nearer.
-        focal = np.flatnonzero(~interior & ~self.tangent_fails[k] & (gap >= tol.PULL_FOCAL * max(dy, dx)))
-        if focal.size:
+        focal = np.flatnonzero(~interior & ~self.tangent_fails[k] & (gap >= tol.PULL_FOCAL * max(dy, dx))
+                               ) if refine else ()
+        if len(focal):
             q = self._nearest_place(pi[focal], pj[focal], length[focal])
             gi = self.row[q] + self.depth[q] * self.normal_y[q] / dy
             gj = self.col[q] + self.depth[q] * self.normal_x[q] / dx
@@ -470,13 +473,28 @@ def _pulled_part(source, target, t, candidates, *, relax=1.0, feet_of=None):
     multiplies every tolerance. ``feet_of``: pixels (outside the target),
     one per candidate, whose foot is taken as the candidate's. Returns a
     bool array over the candidates.
+
+    A candidate PULL_FOCAL pixels or more from the target that fails is
+    tried again with feet from the true boundary points (see
+    :meth:`_Boundary.foot`): they cost a search, and only towards a centre
+    of curvature do they decide differently.
     """
-    dy, dx = target.spacing
     ci, cj = candidates
     if ci.size == 0:
         return np.zeros(0, bool)
+    inside, gap = _pull(source, target, t, ci, cj, relax, feet_of, refine=False)
     if feet_of is None:
-        gap, (ny, nx), (fi, fj) = target.foot(ci, cj)
+        k = np.flatnonzero(~inside & (gap >= tol.PULL_FOCAL * max(target.spacing)))
+        if k.size:
+            inside[k], _ = _pull(source, target, t, ci[k], cj[k], relax, None, refine=True)
+    return inside
+
+
+def _pull(source, target, t, ci, cj, relax, feet_of, refine):
+    """The test of :func:`_pulled_part`: ``(inside, gap)`` over the candidates."""
+    dy, dx = target.spacing
+    if feet_of is None:
+        gap, (ny, nx), (fi, fj) = target.foot(ci, cj, refine)
         gap = np.maximum(gap, 0.0)
     else:
         _, _, (fi, fj) = target.foot(*feet_of)
@@ -493,15 +511,18 @@ def _pulled_part(source, target, t, candidates, *, relax=1.0, feet_of=None):
     inside[k] = source.inside(ai[k] + look * ny[k], aj[k] + look * nx[k], relax)
     k = np.flatnonzero(inside)
     via_f = target.distance_to(ai[k], aj[k], fi[k], fj[k])
-    slack = relax * (tol.PULL_NEAREST * max(dy, dx) + tol.PULL_NEAREST_RELATIVE * step[k])
+    # Feet from the true boundary points need no slack for the centres'
+    # offsets from it.
+    nearest = tol.PULL_NEAREST * (tol.PULL_FOCAL_NEAREST if refine else 1.0)
+    slack = relax * (nearest * max(dy, dx) + tol.PULL_NEAREST_RELATIVE * step[k])
     # A distance is never negative: a point within the slack of f passes.
     far = via_f > slack
     k, via_f, slack = k[far], via_f[far], slack[far]
     ai, aj = ai[k], aj[k]
-    _, _, (gi, gj) = target.foot(ai, aj)
+    _, _, (gi, gj) = target.foot(ai, aj, refine)
     own = target.distance_to(ai, aj, gi, gj)
     inside[k] = own >= via_f - slack
-    return inside
+    return inside, gap
 
 
 def metric_average(a, b, t, spacing):
@@ -645,8 +666,9 @@ def _tidy(out, a, b):
     * fill its holes of at most PULL_SPECK pixels, and its holes of at most
       PULL_PINHOLE pixels or at most two pixels wide that meet no hole of
       ``a`` or ``b``;
-    * drop its parts of at most PULL_SPECK pixels within a pixel of a
-      larger part, but not ``a & b``.
+    * drop its parts of at most PULL_SPECK pixels or at most two pixels
+      wide that are at most two pixels from a larger part, but not
+      ``a & b``.
 
     Parts are 4-connected and holes 8-connected, as
     :func:`reconstruct.section.topology` counts them.
@@ -666,11 +688,15 @@ def _tidy(out, a, b):
     labels, n = ndi.label(out, structure=_CROSS)
     if n > 1:
         sizes = np.bincount(labels.ravel())
-        if (sizes[1:] <= tol.PULL_SPECK).any():
+        # A sliver: none of its pixels more than a pixel inside.
+        core = np.bincount(labels[ndi.binary_erosion(out, _SQUARE)], minlength=n + 1)
+        drop = (sizes <= tol.PULL_SPECK) | (core == 0)
+        drop[0] = False
+        if drop.any():
             near, _ = ndi.label(ndi.binary_dilation(out, _SQUARE), structure=_SQUARE)
             largest = np.zeros(near.max() + 1, sizes.dtype)
             np.maximum.at(largest, near[out], sizes[labels[out]])
-            out &= ~((sizes[labels] <= tol.PULL_SPECK) & (sizes[labels] < largest[near]) & ~(a & b))
+            out &= ~(drop[labels] & (sizes[labels] < largest[near]) & ~(a & b))
 
 
 def _holes(mask):

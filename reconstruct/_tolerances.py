@@ -28,21 +28,26 @@ PULL_NORMAL_SMOOTHING = 3.0
 #: repeated average would round corners off at the scale of this one.
 PULL_MEMBER_SMOOTHING = 0.75
 
-#: 2D metric average, in pixels: a point at least this far outside a set
-#: takes as its foot the nearest true boundary point (a boundary centre
-#: moved out by its depth), where that is nearer than the one in front of
-#: its nearest centre, and the direction from it. Towards a centre of
+#: 2D metric average, in pixels: a candidate at least this far outside the
+#: set pulled onto that fails is tried again with feet from the nearest
+#: true boundary point (a boundary centre moved out by its depth), where
+#: that is nearer than the one in front of the nearest centre, and the
+#: direction from it. Towards a centre of
 #: curvature the distance varies little along the boundary, so the
 #: centres' half-pixel offsets pick a foot far along it, and the pull
 #: goes astray sideways; nearer the boundary the direction from a
 #: boundary point is too coarse, and the normal is better.
 PULL_FOCAL = 12.0
 
+#: 2D metric average: PULL_NEAREST's share that feet from the true
+#: boundary points (PULL_FOCAL) keep.
+PULL_FOCAL_NEAREST = 0.5
+
 #: 2D metric average, in pixels: an average's holes up to PULL_PINHOLE
-#: that meet no hole of either operand are filled, and so are all its
-#: holes up to PULL_SPECK; its parts up to PULL_SPECK within a pixel of a
-#: larger part are dropped (seam leftovers, below the boundary model's
-#: resolution).
+#: (or two pixels wide) that meet no hole of either operand are filled,
+#: and so are all its holes up to PULL_SPECK; its parts up to PULL_SPECK
+#: (or two pixels wide) at most two pixels from a larger part are dropped
+#: (seam leftovers, below the boundary model's resolution).
 PULL_PINHOLE = 64
 PULL_SPECK = 8
 
