@@ -377,10 +377,14 @@ class _Boundary:
         # keeps the sub-pixel position that the pixels alone have lost.
         # Inside the set the normal is zero, and the test passes.
         dy, dx = self.spacing
-        _, _, k = self._places(pi, pj)
+        ri, rj, k = self._places(pi, pj)
         beyond = (pi - self.row[k]) * dy * self.normal_y[k] + (pj - self.col[k]) * dx * self.normal_x[k]
         slack = tol.PULL_MEMBERSHIP_DEPTH * (relax - 1.0) * max(dy, dx)
-        out = beyond <= self.depth[k] + slack
+        # The tangent line stands for the boundary near its centre only: the
+        # boundary lies within a grid step of its centres, so a point whose
+        # pixel is two pixels from the set is outside (a speck's tangent
+        # line would take in a half-plane).
+        out = (beyond <= self.depth[k] + slack) & (self.distance[ri, rj] <= 2.0 * max(dy, dx) + slack)
         # At corners the tangent line cuts a convex corner off, and cuts
         # into the set beside a concave one.
         at = np.flatnonzero(self.tangent_fails[k])

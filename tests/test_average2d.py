@@ -296,3 +296,22 @@ def test_tidy_fills_pinholes_and_drops_specks_that_nothing_explains():
     assert not out[36, 36] and out[38, 1]
     assert not out[1:3, 8:30].any() and out[38:40, 10:30].all()
     assert out[a & b].all()
+
+
+def test_a_speck_averages_near_itself():
+    # A one-pixel part has a boundary pixel whose tangent line, taken for
+    # its boundary, would let in a half-plane: on a real mesh's sections the
+    # averages of specks beside a body grew half-discs many pixels across.
+    # Every point of an average lies on a segment from A to B: here, away
+    # from the disc, on the one between the specks.
+    from shapely.geometry import LineString
+
+    h = 0.05
+    grid = Grid.covering((-2, -2, 2, 2), h)
+    disc = Point(-1, 0).buffer(0.5)
+    A = Section.from_geometry(disc.union(box(0.99, 0.99, 1.01, 1.01)), grid)
+    B = Section.from_geometry(disc.union(box(0.99, 1.49, 1.01, 1.51)), grid)
+    corridor = Section.from_geometry(LineString([(1, 1), (1, 1.5)]).buffer(2 * h).union(disc.buffer(2 * h)), grid)
+    for t in WEIGHTS:
+        C = metric_average(A, B, t)
+        assert not (C.mask & ~corridor.mask).any()
