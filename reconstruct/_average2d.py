@@ -658,24 +658,18 @@ def _average(a, b, model_a, model_b, t, spacing, offset, shape):
                         spacing, offset, shape)
 
 
-_CROSS = ndi.generate_binary_structure(2, 1)
 _SQUARE = ndi.generate_binary_structure(2, 2)
 
 
 def _tidy(out, a, b):
-    """Clean, in place, an average ``out`` of ``a`` and ``b`` of the seams'
-    leftovers, below the boundary model's resolution, that would become
-    cavities and debris in 3D:
-
-    * fill its holes of at most PULL_SPECK pixels, and its holes of at most
-      PULL_PINHOLE pixels or at most two pixels wide that meet no hole of
-      ``a`` or ``b``;
-    * drop its parts of at most PULL_SPECK pixels or at most two pixels
-      wide that are at most two pixels from a larger part, but not
-      ``a & b``.
-
-    Parts are 4-connected and holes 8-connected, as
-    :func:`reconstruct.section.topology` counts them.
+    """Fill, in place, the holes that seams leave in an average ``out`` of
+    ``a`` and ``b`` below the boundary model's resolution, which would be
+    cavities in 3D: its holes of at most PULL_SPECK pixels, and those of
+    at most PULL_PINHOLE pixels or at most two pixels wide that meet no
+    hole of ``a`` or ``b``. Holes are 8-connected, as
+    :func:`reconstruct.section.topology` counts them. (Specks of parts are
+    left to :func:`reconstruct.ends.drop_specks`, which sees them in 3D: a
+    small part of one section may be a bridge between bodies.)
     """
     labels, n = ndi.label(~out, structure=_SQUARE)
     if n > 1:
@@ -689,18 +683,6 @@ def _tidy(out, a, b):
             fill[0] = False
             fill[np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]])] = False
             out |= fill[labels]
-    labels, n = ndi.label(out, structure=_CROSS)
-    if n > 1:
-        sizes = np.bincount(labels.ravel())
-        # A sliver: none of its pixels more than a pixel inside.
-        core = np.bincount(labels[ndi.binary_erosion(out, _SQUARE)], minlength=n + 1)
-        drop = (sizes <= tol.PULL_SPECK) | (core == 0)
-        drop[0] = False
-        if drop.any():
-            near, _ = ndi.label(ndi.binary_dilation(out, _SQUARE), structure=_SQUARE)
-            largest = np.zeros(near.max() + 1, sizes.dtype)
-            np.maximum.at(largest, near[out], sizes[labels[out]])
-            out &= ~(drop[labels] & (sizes[labels] < largest[near]) & ~(a & b))
 
 
 def _holes(mask):

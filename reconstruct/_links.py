@@ -114,7 +114,7 @@ def groups(pa, pb, spacing, link_distance):
 
 def _all_links(pa, pb, spacing, link_distance):
     """Every link ``(part of A, part of B)``: overlaps, then near parts."""
-    links = _overlap_links(pa, pb)
+    links = overlap_links(pa, pb)
     linked_a = {i for i, _ in links}
     linked_b = {j for _, j in links}
     if len(linked_a) < pa.count:
@@ -169,7 +169,8 @@ def _part_box(parts, i):
     return (np.array([rows.min(), cols.min()]) + parts.box, np.array([rows.max(), cols.max()]) + parts.box)
 
 
-def _overlap_links(pa, pb):
+def overlap_links(pa, pb):
+    """The links ``(part of A, part of B)`` of the parts that overlap."""
     common = _common(pa, pb)
     if common is None:
         return set()

@@ -45,9 +45,8 @@ PULL_FOCAL_NEAREST = 0.5
 
 #: 2D metric average, in pixels: an average's holes up to PULL_PINHOLE
 #: (or two pixels wide) that meet no hole of either operand are filled,
-#: and so are all its holes up to PULL_SPECK; its parts up to PULL_SPECK
-#: (or two pixels wide) at most two pixels from a larger part are dropped
-#: (seam leftovers, below the boundary model's resolution).
+#: and so are all its holes up to PULL_SPECK (seam leftovers, below the
+#: boundary model's resolution).
 PULL_PINHOLE = 64
 PULL_SPECK = 8
 

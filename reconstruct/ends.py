@@ -35,14 +35,14 @@ from typing import NamedTuple
 import numpy as np
 from scipy import ndimage as ndi
 
-from ._links import LINK_DISTANCE, groups, parts_of
+from ._links import LINK_DISTANCE, groups, overlap_links, parts_of
 from ._tolerances import END_STAR_LEAK, SPECK_PIXELS, TIP_MARGIN, TIP_MIN, TIP_SLACK
 from .errors import InputError
 from .records import EndCap, Ends
 from .section import Section, hole_labels
 from .stack import SliceStack
 
-__all__ = ["ENDS", "check_ends", "cap_ends", "close_between"]
+__all__ = ["ENDS", "check_ends", "cap_ends", "close_between", "drop_specks"]
 
 #: The end models, the default first.
 ENDS = ("close", "half", "flat")
@@ -385,6 +385,86 @@ def cap_ends(refined, stack, *, ends="close", link_distance=None, samples=8):
             caps += found
             pieces.append(made)
     return _assemble(refined, pieces), Ends.of(ends, caps, inner)
+
+
+def drop_specks(refined, stack):
+    """The refined stack without its specks, and how many there were.
+
+    A speck is a body of the stack (its parts joined across consecutive
+    sections where they overlap, as the mesh joins them) of less volume
+    than ``SPECK_PIXELS`` pixels over the input's smallest spacing: a part
+    of a section or two about a pixel wide, such as the tip of a leg that a
+    section grazes, and what the averages and caps make of it. The grid
+    does not resolve it as a body, and meshed it is debris. When every
+    body is one, none is dropped.
+
+    Parameters
+    ----------
+    refined : SliceStack
+        Of Sections: the stack to be meshed.
+    stack : SliceStack
+        The input sections, whose spacing sets a speck's volume.
+
+    Returns
+    -------
+    cleaned : SliceStack
+    specks : int
+        The bodies dropped.
+
+    Examples
+    --------
+    >>> from shapely.geometry import Point
+    >>> from reconstruct import Grid, Section, SliceStack
+    >>> grid = Grid.covering((-1, -1, 1, 1), 0.05)
+    >>> body = Point(0, 0).buffer(0.5)
+    >>> grain = body.union(Point(0.8, 0.8).buffer(0.03))  # one pixel
+    >>> stack = SliceStack([0.0, 1.0], [Section.from_geometry(g, grid) for g in (grain, body)])
+    >>> cleaned, specks = drop_specks(stack, stack)
+    >>> specks, [s.n_components() for s in cleaned.sections]
+    (1, [1, 1])
+    """
+    if len(stack) < 2 or not len(refined):
+        return refined, 0
+    spacing = float(np.diff(stack.z).min())
+    # Nodes: the parts of every section, numbered section by section.
+    first, area, section_of, previous = [0], [], [], None
+    parent = []
+
+    def root(k):
+        while parent[k] != k:
+            parent[k] = parent[parent[k]]
+            k = parent[k]
+        return k
+
+    for k, section in enumerate(refined.sections):
+        parts = parts_of(section.mask)
+        parent += range(first[-1], first[-1] + parts.count)
+        area += parts.area.tolist()
+        section_of += [k] * parts.count
+        if previous is not None:
+            for i, j in overlap_links(previous, parts):
+                parent[root(first[-2] + i)] = root(first[-1] + j)
+        first.append(first[-1] + parts.count)
+        previous = parts
+    roots = np.array([root(k) for k in range(len(parent))], np.int64)
+    if roots.size == 0:
+        return refined, 0
+    # Each section stands for the slab half way to its neighbours.
+    z = np.asarray(refined.z, float)
+    slab = np.diff(np.concatenate([z[:1], (z[1:] + z[:-1]) / 2, z[-1:]]))
+    volume = np.zeros(roots.size)
+    np.add.at(volume, roots, np.asarray(area) * slab[section_of])
+    bodies = np.unique(roots)
+    speck = volume[bodies] < SPECK_PIXELS * spacing
+    if not speck.any() or speck.all():
+        return refined, 0
+    dropped = np.isin(roots, bodies[speck])
+    sections = list(refined.sections)
+    for k in np.unique(np.asarray(section_of)[dropped]):
+        parts = parts_of(sections[k].mask)
+        gone = np.flatnonzero(dropped[first[k]:first[k + 1]])
+        sections[k] = Section(sections[k].mask & ~parts.mask(gone), sections[k].grid)
+    return SliceStack(refined.z, sections), int(speck.sum())
 
 
 def _cap(stack, end, section, ends, samples):

@@ -1,5 +1,6 @@
 """The whole job: refine a stack, mesh it, and report on what came out."""
 
+import dataclasses
 import functools
 import math
 import numbers
@@ -11,7 +12,7 @@ import numpy as np
 from ._tolerances import FLOAT32_STEPS, Z_STEP_SLACK
 from ._workers import Workers
 from .average import LINK_DISTANCE, check_link_distance, link_distance_of, linked_average
-from .ends import cap_ends, check_ends
+from .ends import cap_ends, check_ends, drop_specks
 from .errors import InputError
 from .mesh import decimate_mesh, mesh_figures, mesh_stack, smooth_mesh
 from .records import (
@@ -135,6 +136,8 @@ def reconstruct(stack, *, scheme="chaikin", levels=None, degree=None, z_step=Non
 
         t0 = time.perf_counter()
         refined, end_report = cap_ends(refined, stack, ends=ends, link_distance=link_distance_of(average))
+        refined, specks = drop_specks(refined, stack)
+        end_report = dataclasses.replace(end_report, specks=specks)
         timings["ends"] = time.perf_counter() - t0
 
         t0 = time.perf_counter()

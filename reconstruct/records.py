@@ -16,6 +16,7 @@ Examples
 {'z': 0.5, 'hausdorff': None}
 """
 
+import dataclasses
 import math
 from dataclasses import dataclass, field, fields
 
@@ -152,6 +153,7 @@ class Ends(Record):
     added: dict  #: model -> volume added beyond the end sections
     inside: list = field(default_factory=list)  #: of :class:`EndCap`: every hole or part that ends inside a run (close)
     volume: dict = field(default=None, metadata=OMIT_NONE)  #: model -> the mesh's volume under it
+    specks: int = 0  #: bodies below the grid's resolution, not meshed (:func:`reconstruct.ends.drop_specks`)
 
     @classmethod
     def of(cls, mode, caps, inside=()):
@@ -164,9 +166,8 @@ class Ends(Record):
         meshed model's) plus the difference of the volumes the models add
         (estimated from their cap sections, not meshed)."""
         base = volume - self.added[self.mode]
-        return Ends(self.mode, self.caps, self.added, self.inside,
-                    {k: None if v is None else volume if k == self.mode else max(float(base + v), 0.0)
-                     for k, v in self.added.items()})
+        return dataclasses.replace(self, volume={k: None if v is None else volume if k == self.mode
+                                                 else max(float(base + v), 0.0) for k, v in self.added.items()})
 
 
 @dataclass(frozen=True)

@@ -15,6 +15,7 @@ import math
 
 import numpy as np
 
+from ._tolerances import SPECK_PIXELS
 from .records import Evaluation, TruthFigures
 
 __all__ = ["evaluate_reconstruction", "report_bytes", "html_report", "pictures", "convergence_plot",
@@ -308,9 +309,16 @@ def _ends_html(ends):
             "the same way "
             "(its row gives its volume beyond its last section). "
             "Only the meshed model's volume is measured on the mesh; the others are the mesh's "
-            f"volume plus the difference of what the models add, from their cap sections.{more}</p>"
+            f"volume plus the difference of what the models add, from their cap sections.{more}"
+            f"{_specks_note(ends.specks)}</p>"
             + volumes + _table(rows, ["run", "end", "part", "section z", "area", "tip z (close)", "rule",
                                       "added (close)", "added (half)"]))
+
+
+def _specks_note(specks):
+    return (f" {specks} speck(s) were not meshed: bodies under {SPECK_PIXELS} pixels in every section "
+            "that span less than the spacing, which the grid does not resolve (a section grazing a thin "
+            "part's tip, say)." if specks else "")
 
 
 def _fidelity_html(fid):

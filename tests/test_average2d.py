@@ -273,7 +273,7 @@ def test_a_pull_towards_a_centre_of_curvature_keeps_the_right_side():
         assert (C.n_components(), C.holes().size) == (1, 0)
 
 
-def test_tidy_fills_pinholes_and_drops_specks_that_nothing_explains():
+def test_tidy_fills_the_pinholes_and_cracks_that_nothing_explains():
     from reconstruct._average2d import _tidy
 
     a = np.zeros((40, 40), bool)
@@ -286,16 +286,11 @@ def test_tidy_fills_pinholes_and_drops_specks_that_nothing_explains():
     out[19:21, 19:21] = False  # a 4-pixel hole inside b's: a speck of a hole, filled all the same
     out[25:29, 25:29] = False  # a 16-pixel hole that b's explains
     b[25:29, 25:29] = False
-    out[36, 36] = True  # a speck a pixel from the square: a leftover
-    out[38, 1] = True  # a speck three pixels from it: a part of its own
-    out[1:3, 8:30] = True  # a sliver two pixels wide, two pixels off the square
-    out[38:40, 10:30] = True  # one three pixels off: a part of its own
+    out[36, 36] = True  # a speck of a part: left to drop_specks, which sees it in 3D
     _tidy(out, a, b)
     assert out[10, 10] and out[12:14, 20:30].all() and out[19:21, 19:21].all()
     assert not out[25:29, 25:29].any()
-    assert not out[36, 36] and out[38, 1]
-    assert not out[1:3, 8:30].any() and out[38:40, 10:30].all()
-    assert out[a & b].all()
+    assert out[36, 36] and out[a & b].all()
 
 
 def test_a_speck_averages_near_itself():

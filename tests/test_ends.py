@@ -302,3 +302,34 @@ def test_parts_that_end_inside_a_two_section_run_part_it():
     result = reconstruct(stack, scheme="chaikin", levels=1, jobs=1)
     assert result.report.mesh.watertight and result.report.mesh.components == 2
     assert sorted(c.side for c in result.report.ends.inside) == ["part closes", "part opens"]
+
+
+def test_specks_that_the_grid_does_not_resolve_are_not_meshed():
+    from shapely.geometry import box
+
+    from reconstruct.ends import drop_specks
+
+    grid = Grid.covering((-1, -1, 1, 1), 0.05)
+    body = Point(0, 0).buffer(0.5)
+
+    def grain(x):  # one pixel
+        return box(x - 0.01, x - 0.01, x + 0.01, x + 0.01)
+
+    def stack_of(*geoms):
+        return SliceStack(np.arange(len(geoms)) * 0.5, [Section.from_geometry(g, grid) for g in geoms])
+
+    # Grains on two sections that touch only at a corner: two specks.
+    grains = stack_of(body.union(grain(0.8)), body.union(grain(0.85)), body)
+    cleaned, specks = drop_specks(grains, grains)
+    assert specks == 2 and [s.n_components() for s in cleaned.sections] == [1, 1, 1]
+    # A strand a pixel thin through 20 sections holds more than a speck's
+    # volume: a body, kept; through 3 it does not.
+    strand = stack_of(*[body.union(grain(0.8))] * 20)
+    assert drop_specks(strand, strand)[1] == 0
+    short = stack_of(*[body.union(grain(0.8))] * 3)
+    assert drop_specks(short, short)[1] == 1
+    # When every body is one, none is dropped.
+    alone = stack_of(grain(0.8), grain(0.85))
+    assert drop_specks(alone, alone)[1] == 0
+    result = reconstruct(grains, scheme="linear", levels=1, jobs=1)
+    assert result.report.mesh.components == 1 and result.report.ends.specks >= 2

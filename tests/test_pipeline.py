@@ -59,39 +59,39 @@ def test_real_genus_1_mesh_cut_across_its_ring():
     two parts that merge at both ends: every scheme keeps it one body of
     genus 1, and the cubic scheme's mean distance to the true surface is at
     most the linear scheme's."""
-    import pathlib
+    from _meshes import bundled, exact_distance, padded_box, sliced
 
-    import pyvista
-    import trimesh
-    from vtk import vtkDoubleArray, vtkImplicitPolyDataDistance
-    from vtk.util.numpy_support import numpy_to_vtk, vtk_to_numpy
-
-    from reconstruct import Grid, Section, SliceStack
-    from reconstruct.mesh import mesh_sections
     from reconstruct.surface import surface_distance
 
-    nut = trimesh.load(pathlib.Path(pyvista.__file__).parent / "examples" / "nut.ply")
-    nut = trimesh.Trimesh(nut.vertices[:, [1, 2, 0]], nut.faces)  # the planes cut across the ring
+    nut, stack = sliced(bundled("nut.ply"), 20, order=(1, 2, 0))  # the planes cut across the ring
     assert nut.is_watertight and nut.euler_number == 0
-    lo, hi = nut.bounds[:, 2]
-    z = lo + (0.5 + np.arange(20)) * (hi - lo) / 20
-    (x0, y0, _), (x1, y1, _) = nut.bounds
-    grid = Grid.covering((x0, y0, x1, y1), max(x1 - x0, y1 - y0) / 400)
-    stack = SliceStack(z, [Section.from_geometry(g, grid) for g in mesh_sections(nut, z)])
     assert {s.n_components() for s in stack.sections} >= {2}
-
-    exact = vtkImplicitPolyDataDistance()
-    exact.SetInput(pyvista.PolyData(nut.vertices, np.hstack([np.full((len(nut.faces), 1), 3), nut.faces]).ravel()))
-
-    def sdf(points):
-        values = vtkDoubleArray()
-        exact.FunctionValue(numpy_to_vtk(np.asarray(points, float), deep=True), values)
-        return vtk_to_numpy(values)
-
-    box = nut.bounds + np.array([[-1.0], [1.0]]) * 2 * grid.spacing[0]
+    sdf, box = exact_distance(nut), padded_box(nut, stack)
     mean = {}
     for scheme in ("linear", "cubic"):
         result = reconstruct(stack, scheme=scheme)
         assert [c.genus for c in result.report.mesh.per_component] == [1]
         mean[scheme] = surface_distance(result.mesh, sdf, box, samples=20_000).mean
     assert mean["cubic"] <= mean["linear"]
+
+
+@pytest.mark.slow
+def test_real_multi_part_mesh_has_no_debris():
+    """pyvista's ant (15 closed parts that overlap into 6 bodies; thin legs
+    cut at a slant, feet whose tips the planes graze) cut by 40 planes
+    across its legs: the default scheme makes no more bodies than
+    signed-distance interpolation, whose mean distance to the true surface
+    it keeps within 1.3 times (benchmarks/multipart.py has the figures)."""
+    from _meshes import bundled, exact_distance, padded_box, sliced
+
+    from reconstruct.surface import surface_distance
+
+    ant, stack = sliced(bundled("ant.ply"), 40, order=(2, 0, 1))
+    sdf, box = exact_distance(ant), padded_box(ant, stack)
+    bodies, mean = {}, {}
+    for scheme in ("chaikin", "sdf"):
+        result = reconstruct(stack, scheme=scheme)
+        bodies[scheme] = result.report.mesh.components
+        mean[scheme] = surface_distance(result.mesh, sdf, box, samples=20_000).mean
+    assert bodies["chaikin"] <= bodies["sdf"]
+    assert mean["chaikin"] <= 1.3 * mean["sdf"]

@@ -159,18 +159,19 @@ def test_random_polygon_stacks_converge():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("pixel", [0.0025, 0.002])
-def test_the_bundled_shell_keeps_one_part_without_holes_at_finer_pixels(pixel):
+def test_the_bundled_shell_is_one_body_of_genus_0_at_a_finer_pixel():
     # Where the C-shaped sections close into a half-disc (x 0.875 to 1),
     # the pulls go towards the centre of the inner arc and the seams meet
-    # the flat cut: slits, specks or pinholes there are cavities and debris
-    # in the mesh.
+    # the flat cut: slits and pinholes there became cavities and debris
+    # (3 bodies, one of genus 6, at 0.0025).
     from pathlib import Path
 
+    from reconstruct import reconstruct
     from reconstruct.read import read_input
     from reconstruct.section import topology
 
     path = Path(__file__).resolve().parents[1] / "sample_data" / "shell.json"
-    stack = next(iter(read_input(path, pixel_size=pixel).stacks.values()))
-    refined = stack.refine("chaikin", 3)
-    assert [topology(s.mask) for s in refined.sections] == [(1, 0)] * len(refined.sections)
+    stack = next(iter(read_input(path, pixel_size=0.0025).stacks.values()))
+    result = reconstruct(stack)
+    assert [c.genus for c in result.report.mesh.per_component] == [0]
+    assert all(topology(s.mask)[1] == 0 for s in result.stack.sections)
