@@ -35,6 +35,9 @@ CASES = {
     "shell-0.005": ("shell", 0.125, 0.005, 3),
     "shell-0.0025": ("shell", 0.125, 0.0025, 3),
     "twoballs-0.005": ("twoballs", 0.1, 0.005, 3),
+    "beside-0.005": ("beside", 0.125, 0.005, 3),
+    "tube-0.005": ("tube", 0.125, 0.005, 3),
+    "branch-0.005": ("branch", 0.125, 0.005, 3),
     "torus-1024": ("torus", 0.005, 1024, 1),
 }
 METHODS = ("chaikin", "linear", "sdf", "itk")
