@@ -97,3 +97,10 @@ def test_shell_compare_puts_the_metric_schemes_ahead_of_sdf(tmp_path, capsys):
     assert chaikin["sections"]["reference_max"] <= 0.0122  # the survey's figure
     for scheme in ("chaikin", "linear"):
         assert rows[scheme]["truth_max_interior"] < 0.5 * rows["sdf"]["truth_max_interior"]
+
+
+def test_the_page_says_how_many_specks_were_not_meshed():
+    from reconstruct.report import _specks_note
+
+    assert _specks_note(0) == ""
+    assert "3 speck(s) were not meshed" in _specks_note(3)
