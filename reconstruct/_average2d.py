@@ -285,7 +285,6 @@ class _Boundary:
         self.normal_y = np.append(ny, 0).astype(np.float32)
         self.normal_x = np.append(nx, 0).astype(np.float32)
         self.depth = np.append(depth, 0).astype(np.float32)
-        self.curvature = np.append(curvature, 0).astype(np.float32)
         self._points = None
         corner = curvature * max(spacing) >= tol.PULL_CORNER_CURVATURE
         # Where the boundary bends either way, no tangent line describes it.
@@ -337,12 +336,11 @@ class _Boundary:
                                                     box[1].start + 1:box[1].stop + 1], 1)
         return self._member
 
-    def _nearest_place(self, pi, pj, within):
+    def _nearest_place(self, pi, pj):
         """For points (fractional indices): the place of the boundary pixel
         whose true boundary point (its centre moved out by its depth along
         its normal) is nearest, among those away from corners and bends,
-        where the normal says little; the extra last place where none is
-        nearer than the largest of ``within`` (physical distances)."""
+        where the normal says little."""
         if self._points is None:
             # Built once per set, in the frame of the model the views share.
             dy, dx = self.spacing
@@ -353,8 +351,8 @@ class _Boundary:
         tree, keep, origin = self._points
         dy, dx = self.spacing
         si, sj = self.origin[0] - origin[0], self.origin[1] - origin[1]
-        _, k = tree.query(np.column_stack([(pi + si) * dy, (pj + sj) * dx]), distance_upper_bound=float(within.max()))
-        return np.append(keep, len(self.row) - 1)[k]
+        _, k = tree.query(np.column_stack([(pi + si) * dy, (pj + sj) * dx]))
+        return keep[k]
 
     def _places(self, pi, pj):
         """The pixels of points (fractional indices; clipped to the box) and
@@ -434,15 +432,15 @@ class _Boundary:
         # Towards a centre of curvature the nearest centre is a poor guess
         # of the foot (see PULL_FOCAL): the nearest true boundary point, and
         # the direction from it, where it is nearer.
-        focal = np.flatnonzero(~interior & ~self.tangent_fails[k] & (gap >= tol.PULL_FOCAL * max(dy, dx))
-                               ) if refine else ()
-        if len(focal):
-            q = self._nearest_place(pi[focal], pj[focal], length[focal])
+        focal = (np.flatnonzero(~interior & ~self.tangent_fails[k] & (gap >= tol.PULL_FOCAL * max(dy, dx)))
+                 if refine else np.zeros(0, np.intp))
+        if focal.size:
+            q = self._nearest_place(pi[focal], pj[focal])
             gi = self.row[q] + self.depth[q] * self.normal_y[q] / dy
             gj = self.col[q] + self.depth[q] * self.normal_x[q] / dx
             vy, vx = (pi[focal] - gi) * dy, (pj[focal] - gj) * dx
             near = np.hypot(vy, vx)
-            nearer = (q < len(self.row) - 1) & (near < length[focal])
+            nearer = near < length[focal]
             focal, gi, gj, vy, vx, near = (v[nearer] for v in (focal, gi, gj, vy, vx, near))
             fi[focal], fj[focal], gap[focal] = gi, gj, near
             ny[focal], nx[focal] = vy / near, vx / near
@@ -680,18 +678,23 @@ def _tidy(out, a, b):
         if fill[1:].any():
             fill[labels[_holes(a) | _holes(b)]] = False
             fill |= sizes <= tol.PULL_SPECK
-            fill[0] = False
-            fill[np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]])] = False
+            fill[_outside(labels, n)] = False
             out |= fill[labels]
 
 
 def _holes(mask):
     """The pixels of a mask's holes (8-connected, not meeting the border)."""
     labels, n = ndi.label(~mask, structure=_SQUARE)
+    return ~_outside(labels, n)[labels]
+
+
+def _outside(labels, n):
+    """Per label of a set's complement (0: the set), whether it is not a
+    hole: the set itself, or a region that meets the box's border."""
     outside = np.zeros(n + 1, bool)
     outside[np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]])] = True
     outside[0] = True
-    return ~outside[labels]
+    return outside
 
 
 def _depths(ei, ej, ny, nx, *, member, spacing, relaxed):

@@ -100,7 +100,7 @@ def groups(pa, pb, spacing, link_distance):
         return [([0], [0])]
     # The link graph's nodes: A's parts 0..na-1, then B's na..na+nb-1.
     na, nb = pa.count, pb.count
-    graph = _UnionFind(na + nb)
+    graph = UnionFind(na + nb)
     for i, j in sorted(links):
         graph.join(i, na + j)
     for k, other in _speck_groups(pa, pb, [graph.root(k) for k in range(na + nb)]):
@@ -124,7 +124,7 @@ def _all_links(pa, pb, spacing, link_distance):
     return links
 
 
-class _UnionFind:
+class UnionFind:
     """Connected components of a graph on nodes 0..n-1, edge by edge."""
 
     def __init__(self, n):

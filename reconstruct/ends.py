@@ -35,7 +35,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy import ndimage as ndi
 
-from ._links import LINK_DISTANCE, groups, overlap_links, parts_of
+from ._links import LINK_DISTANCE, UnionFind, groups, overlap_links, parts_of
 from ._tolerances import END_STAR_LEAK, SPECK_PIXELS, TIP_MARGIN, TIP_MIN, TIP_SLACK
 from .errors import InputError
 from .records import EndCap, Ends
@@ -426,27 +426,21 @@ def drop_specks(refined, stack):
     if len(stack) < 2 or not len(refined):
         return refined, 0
     spacing = float(np.diff(stack.z).min())
-    # Nodes: the parts of every section, numbered section by section.
-    first, area, section_of, previous = [0], [], [], None
-    parent = []
-
-    def root(k):
-        while parent[k] != k:
-            parent[k] = parent[parent[k]]
-            k = parent[k]
-        return k
-
+    # Nodes: the parts of every section, numbered section by section; the
+    # labels are kept for two sections at a time, not for the whole stack.
+    first, area, section_of, links, previous = [0], [], [], [], None
     for k, section in enumerate(refined.sections):
         parts = parts_of(section.mask)
-        parent += range(first[-1], first[-1] + parts.count)
         area += parts.area.tolist()
         section_of += [k] * parts.count
         if previous is not None:
-            for i, j in overlap_links(previous, parts):
-                parent[root(first[-2] + i)] = root(first[-1] + j)
+            links += [(first[-2] + i, first[-1] + j) for i, j in overlap_links(previous, parts)]
         first.append(first[-1] + parts.count)
         previous = parts
-    roots = np.array([root(k) for k in range(len(parent))], np.int64)
+    graph = UnionFind(first[-1])
+    for i, j in links:
+        graph.join(i, j)
+    roots = np.array([graph.root(k) for k in range(first[-1])], np.int64)
     if roots.size == 0:
         return refined, 0
     # Each section stands for the slab half way to its neighbours.
@@ -461,9 +455,8 @@ def drop_specks(refined, stack):
     dropped = np.isin(roots, bodies[speck])
     sections = list(refined.sections)
     for k in np.unique(np.asarray(section_of)[dropped]):
-        parts = parts_of(sections[k].mask)
         gone = np.flatnonzero(dropped[first[k]:first[k + 1]])
-        sections[k] = Section(sections[k].mask & ~parts.mask(gone), sections[k].grid)
+        sections[k] = Section(sections[k].mask & ~parts_of(sections[k].mask).mask(gone), sections[k].grid)
     return SliceStack(refined.z, sections), int(speck.sum())
 
 
