@@ -20,7 +20,7 @@ and just above, from the one-sided slopes of the refined sections'
 equivalent radius sqrt(area / pi) (second-order one-sided differences over
 three refined sections, so that the surface's own curvature does not count).
 
-``--cost``: refine time of the cubic scheme over the linear one's, on the
+``--cost``: refine time of the cubic scheme and of Chaikin's over the linear one's, on the
 shell (spacing 0.125, pixel 0.005, levels 3) and on a 101-section stack (the
 ball every 0.02 at pixel 0.005, levels 2), interleaved, medians.
 """
@@ -101,16 +101,19 @@ def cost(repeats):
     ball = analytic.shape("ball")
     cases = [("shell, 9 sections, levels 3", shell.stack(0.125, 0.005), 3),
              ("ball, 101 sections, levels 2", ball.stack(0.02, 0.005), 2)]
-    print(f"{'stack':<30} {'linear s':>9} {'cubic s':>9} {'ratio':>6}")
+    schemes = ("linear", "cubic", "chaikin")
+    print(f"{'stack':<30} " + " ".join(f"{s + ' s':>9}" for s in schemes) + f" {'cubic/linear':>13} "
+          f"{'chaikin/linear':>15}")
     for label, stack, levels in cases:
-        times = {"linear": [], "cubic": []}
+        times = {s: [] for s in schemes}
         for _ in range(repeats):
             for scheme in times:
                 t0 = time.perf_counter()
                 refine(stack, scheme, levels)
                 times[scheme].append(time.perf_counter() - t0)
-        lin, cub = statistics.median(times["linear"]), statistics.median(times["cubic"])
-        print(f"{label:<30} {lin:9.2f} {cub:9.2f} {cub / lin:6.2f}", flush=True)
+        m = {s: statistics.median(t) for s, t in times.items()}
+        print(f"{label:<30} " + " ".join(f"{m[s]:9.2f}" for s in schemes) +
+              f" {m['cubic'] / m['linear']:13.2f} {m['chaikin'] / m['linear']:15.2f}", flush=True)
 
 
 def main():

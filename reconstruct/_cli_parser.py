@@ -134,7 +134,7 @@ COMMANDS = {
     "compare": ("several schemes on one input, in one report",
                 "Reconstruct one input with several schemes and write one report with the errors "
                 "(leave-one-out, and against the truth where known) and times of each, side by side.",
-                ["compare shell.json --schemes chaikin,linear,sdf --report out/compare.json"]),
+                ["compare shell.json --schemes cubic,linear,sdf --report out/compare.json"]),
     "shape2d": ("a 2D shape from its 1D sections (Dyn, Levin and Muzaffar)",
                 "Interpolate a 2D shape from parallel 1D sections (finite unions of intervals), locating the "
                 "points where holes open and close, and draw it (.svg, .png) or export its polygons (.json). "
@@ -167,10 +167,10 @@ def _job_options(p, *, scheme):
     where.add_argument("--scheduler", metavar="ADDRESS",
                        help="run the averages and the mesh slabs on this Dask cluster (tcp://host:8786) instead")
     if scheme:
-        p.add_argument("--scheme", default="chaikin", help=f"{SCHEMES_HELP} (default chaikin)")
+        p.add_argument("--scheme", default="cubic", help=f"{SCHEMES_HELP} (default cubic)")
     else:
-        p.add_argument("--schemes", default="chaikin,linear,sdf", type=_list_of(str, "scheme names"),
-                       help=f"comma-separated schemes, each one of: {SCHEMES_HELP} (default chaikin,linear,sdf)")
+        p.add_argument("--schemes", default="cubic,chaikin,linear,sdf", type=_list_of(str, "scheme names"),
+                       help=f"comma-separated schemes, each one of: {SCHEMES_HELP} (default cubic,chaikin,linear,sdf)")
     p.add_argument("--levels", type=_levels,
                    help="refinement levels: each doubles the sections between two inputs (0 to 8; default: the "
                         "data's, which bring the refined spacing to about the pixel size, at most 3)")
@@ -184,7 +184,8 @@ def _job_options(p, *, scheme):
                         "systems' convention) or end flat at the section (flat); docs/ends.md")
     p.add_argument("--truth", help="compare with this analytic shape (default: the file's metadata)")
     p.add_argument("--max-memory", type=_parse_memory, default=_parse_memory(DEFAULT_MAX_MEMORY),
-                   help=f"memory for the volumes meshed at once (default {DEFAULT_MAX_MEMORY}): a default pixel "
+                   help=f"memory for the volumes meshed at once, beyond the program's own (about 200 MB; "
+                        f"default {DEFAULT_MAX_MEMORY}): a default pixel "
                         "size is coarsened until a structure fits, a pixel size you set that does not fit is refused, "
                         "and structures run side by side only while they fit together")
 
@@ -225,6 +226,10 @@ def build_parser():
 
     _input_options(cmd["info"])
     cmd["info"].add_argument("--json", action="store_true", help="print JSON")
+    cmd["info"].add_argument("--max-memory", type=_parse_memory, default=_parse_memory(DEFAULT_MAX_MEMORY),
+                             help=f"memory for the sections read (default {DEFAULT_MAX_MEMORY}): a default pixel "
+                                  "size is coarsened until they fit, a pixel size you set or an image that does "
+                                  "not fit is refused")
 
     sample = cmd["sample"]
     sample.add_argument("name", help=SHAPES)
@@ -240,7 +245,7 @@ def build_parser():
     conv.add_argument("name", help=SHAPES)
     conv.add_argument("--spacings", default="0.5,0.25,0.125", type=_list_of(_positive(float), "slice spacings"),
                       help="comma-separated slice spacings")
-    conv.add_argument("--scheme", default="chaikin", help=f"{SCHEMES_HELP} (default chaikin)")
+    conv.add_argument("--scheme", default="cubic", help=f"{SCHEMES_HELP} (default cubic)")
     conv.add_argument("--levels", type=_levels, default=3,
                       help="refinement levels: each doubles the sections between two inputs (0 to 8, default 3)")
     conv.add_argument("--pixel-size", type=_positive(float), default=0.005,

@@ -107,10 +107,12 @@ def _cmd_mesh(args, workers, also=()):
 
 
 def _cmd_info(args, workers):
-    from .read import describe, read_input
+    from .jobs import read_within
+    from .read import describe
 
-    inp = read_input(args.input, pixel_size=args.pixel_size, z_spacing=args.z_spacing,
-                     pixel_spacing=args.pixel_spacing, label=args.label, roi=args.roi, repair=args.repair)
+    inp = read_within(args.input, max_memory=args.max_memory, meshing=False, pixel_size=args.pixel_size,
+                      z_spacing=args.z_spacing, pixel_spacing=args.pixel_spacing, label=args.label, roi=args.roi,
+                      repair=args.repair)
     info = describe(inp)
     if args.json:
         print(json.dumps(info.to_json(), indent=2))

@@ -36,7 +36,7 @@ def _support(scheme):
     return scheme_degree(scheme) + 1
 
 
-def leave_one_out(stack, *, scheme="chaikin", levels=3, max_sections=8, average=None):
+def leave_one_out(stack, *, scheme="cubic", levels=3, max_sections=8, average=None):
     """Drop each interior section, reconstruct from the others, compare at its z.
 
     Only the sections within the scheme's support (m + 1 on each side of
@@ -127,7 +127,7 @@ def mesh_to_truth(mesh, shape, spacing, *, samples=60_000):
     return MeshToTruth(whole, inner, [lo, hi])
 
 
-def convergence(shape, spacings, *, scheme="chaikin", levels=3, pixel_size=0.005):
+def convergence(shape, spacings, *, scheme="cubic", levels=3, pixel_size=0.005):
     """Errors of the reconstruction as the slice spacing shrinks.
 
     For every spacing the shape is sampled, refined and compared with the

@@ -14,6 +14,9 @@ import pathlib
 import re
 from dataclasses import dataclass, replace
 
+import numpy as np
+from scipy import ndimage as ndi
+
 from ._tolerances import SAMPLE_FINER
 from .errors import InputError, MeshError, ReconstructError
 from .records import ComparisonRow, InputDescription, ReportDocument
@@ -25,6 +28,15 @@ __all__ = ["BYTES_PER_VOXEL", "memory_need", "read_within", "reconstruct_all", "
 #: Peak bytes per voxel of the meshed volume (refined sections x pixels),
 #: measured by benchmarks/bench_mesh.py, with room to spare.
 BYTES_PER_VOXEL = 48
+#: Peak bytes per face of the mesh while it is written and read back
+#: (the mesh, its STL records and the exact check of the file), with room
+#: to spare; and the faces that each section adds per pixel of its
+#: boundary (three on the shell), for sections closer than a pixel.
+BYTES_PER_FACE = 600
+FACES_PER_BOUNDARY_PIXEL = 4
+#: Peak bytes per pixel of every section while an input is read and
+#: described (a decoded image, its masks, their parts and holes).
+BYTES_READ_PER_VOXEL = 4
 
 
 def memory_need(grid, n_sections, *, levels, z_step=None):
@@ -57,14 +69,14 @@ def memory_need(grid, n_sections, *, levels, z_step=None):
     return BYTES_PER_VOXEL * refined * (grid.shape[0] + 2) * (grid.shape[1] + 2), refined
 
 
-def read_within(path, *, max_memory, levels=None, z_step=None, **options):
+def read_within(path, *, max_memory, levels=None, z_step=None, meshing=True, **options):
     """:func:`reconstruct.read.read_input` within a memory limit.
 
     A default pixel size is coarsened until each structure's volume fits
     ``max_memory`` (each may use all of it: :func:`reconstruct_all` runs
     structures side by side only while they fit together); a pixel size
     the caller set that does not fit, and a mask input too large, are
-    refused.
+    refused, a mask image before it is decoded.
 
     Parameters
     ----------
@@ -76,6 +88,10 @@ def read_within(path, *, max_memory, levels=None, z_step=None, **options):
         (:func:`~reconstruct.stack.default_levels`).
     z_step
         As for :func:`memory_need`.
+    meshing : bool, optional
+        False to count only what reading holds (``BYTES_READ_PER_VOXEL``
+        per pixel of every section, for ``reconstruct info``), not the
+        refined and meshed volume.
     **options
         Passed to ``read_input`` (``pixel_size``, ``roi``, ...).
 
@@ -94,33 +110,63 @@ def read_within(path, *, max_memory, levels=None, z_step=None, **options):
     from .stack import default_levels
 
     def need_of(grid, z):
+        if not meshing:
+            return BYTES_READ_PER_VOXEL * len(z) * grid.shape[0] * grid.shape[1], len(z)
         lv = default_levels(z, max(grid.spacing)) if levels is None else levels
         return memory_need(grid, len(z), levels=lv, z_step=z_step)
 
-    def check_grid(grid, z, name):
-        need, refined = need_of(grid, z)
+    def check_grid(grid, z, name, given=False):
+        need, count = need_of(grid, z)
         if need > max_memory:
-            px = max(grid.spacing)
-            fit = px * math.exp(0.5 * (math.log(need) - math.log(max_memory))) * 1.05  # need may be a huge int
+            fit = None if given else _fitting_pixel(grid, lambda g: need_of(g, z)[0], max_memory)
+            advice = ("the image's pixels are its own: crop or downsample it" if given else
+                      f"pixel size {fit:.3g} would fit" if fit is not None else
+                      "no pixel size fits, the sections alone need more")
+            sections = f"about {count} refined sections" if meshing else f"{count} section" + "s" * (count != 1)
             raise InputError(
                 f"{path}: {name + ': ' if name else ''}the grid ({grid.shape[0]} x {grid.shape[1]} pixels "
-                f"of {px:g}, about {refined} refined sections) needs about {_human(need)}, over the memory limit "
-                f"of {_human(max_memory)}; pixel size {fit:.3g} would fit", hint="max_memory")
+                f"of {max(grid.spacing):g}, {sections}) needs about {_human(need)}, over the memory limit of "
+                f"{_human(max_memory)}; {advice}", hint="max_memory")
 
     def fits(grid, z):
         return need_of(grid, z)[0] <= max_memory
 
     inp = read_input(path, check_grid=check_grid, fits=fits, **options)
-    if not inp.stacks:
+    if meshing and not inp.stacks:
         raise InputError(f"{path}: no structure can be meshed (" + "; ".join(
             f"{r.name}: {r.reason}" for r in inp.rois) + ")")
-    if inp.pixel_size is None:  # masks: their pixels are given
-        for name, stack in inp.stacks.items():
-            check_grid(stack.grid, stack.z, name if len(inp.stacks) > 1 else None)
+    for name, stack in inp.stacks.items():  # masks, and default grids that no coarsening made fit
+        check_grid(stack.grid, stack.z, name if len(inp.stacks) > 1 else None, given=inp.pixel_size is None)
     if z_step is not None:
         for name, stack in inp.stacks.items():
             _check_resampling(path, name if len(inp.stacks) > 1 else None, stack, z_step, levels, max_memory)
     return inp
+
+
+def _fitting_pixel(grid, need_of, max_memory):
+    """The pixel size, coarser than ``grid``'s by steps of 5 %, at which
+    the grid over the same extent has ``need_of(grid) <= max_memory``,
+    rounded up to 3 digits; None where even a grid of its margin only
+    (the pixel twice the extent) does not fit."""
+    from .grid import Grid
+
+    (ny, nx), (dy, dx), (y0, x0) = grid.shape, grid.spacing, grid.origin
+    x1, y1 = x0 + (nx - 1) * dx, y0 + (ny - 1) * dy
+    inner = (x0 + 2 * dx, y0 + 2 * dy, max(x1 - 2 * dx, x0 + 2 * dx), max(y1 - 2 * dy, y0 + 2 * dy))
+    px = max(dy, dx)
+    last = 2.0 * max(x1 - x0, y1 - y0, px)
+    while px <= last:
+        px = _round_up(px * 1.05)
+        if need_of(Grid.covering(inner, px)) <= max_memory:
+            return px
+    return None
+
+
+def _round_up(x):
+    """``x`` rounded up to 3 significant digits (a suggested size that fits
+    once printed)."""
+    scale = 10.0 ** (math.floor(math.log10(x)) - 2)
+    return math.ceil(x / scale - 1e-9) * scale
 
 
 def resampled_count(stack, z_step):
@@ -133,18 +179,23 @@ def resampled_count(stack, z_step):
 
 
 def _check_resampling(path, name, stack, z_step, levels, max_memory):
-    """Refuse a z step whose resampled stack, on top of the refinement, needs more than ``max_memory``."""
+    """Refuse a z step whose resampled stack, on top of the refinement,
+    needs more than ``max_memory``. Sections closer than a pixel make a
+    mesh of many faces per voxel: each section adds ``FACES_PER_BOUNDARY_PIXEL``
+    faces per pixel of its boundary, ``BYTES_PER_FACE`` each."""
     g = stack.grid
-    layer = BYTES_PER_VOXEL * (g.shape[0] + 2) * (g.shape[1] + 2)
+    boundary = float(np.mean([np.count_nonzero(s.mask & ~ndi.binary_erosion(s.mask)) for s in stack.sections]))
+    layer = BYTES_PER_VOXEL * (g.shape[0] + 2) * (g.shape[1] + 2) \
+        + BYTES_PER_FACE * FACES_PER_BOUNDARY_PIXEL * boundary
     lv = stack.default_levels() if levels is None else levels
     count = max(resampled_count(stack, z_step), memory_need(g, len(stack), levels=lv)[1]) + 2
     if count * layer > max_memory:
         extent = float(stack.z[-1] - stack.z[0])
-        fit = extent / max(max_memory / layer - 2 - len(stack.runs()), 1)
+        fit = _round_up(1.05 * extent / max(max_memory / layer - 2 - len(stack.runs()), 1))
         raise InputError(
             f"{path}: {name + ': ' if name else ''}z step {z_step:g} gives about {count} sections of "
             f"{g.shape[0]} x {g.shape[1]} pixels, about {_human(count * layer)}, over the memory limit of "
-            f"{_human(max_memory)}; a z step of {fit * 1.05:.3g} would fit", hint="max_memory")
+            f"{_human(max_memory)}; a z step of {fit:.3g} would fit", hint="max_memory")
 
 
 def _human(nbytes):
@@ -156,7 +207,7 @@ def _human(nbytes):
     return f"{nbytes:.0f} B"
 
 
-def reconstruct_all(inp, *, schemes=("chaikin",), stage=None, max_memory=None, **settings):
+def reconstruct_all(inp, *, schemes=("cubic",), stage=None, max_memory=None, **settings):
     """Reconstruct every structure of an Input with every scheme.
 
     Parameters
@@ -365,10 +416,12 @@ def _check_name_length(p):
 
 
 def _check_apart(p, real, inputs):
-    """Refuse an output (``real`` resolved) that is an input or lies in an input folder."""
+    """Refuse an output (``real`` resolved) that is an input, under any of
+    its names (hard links too), or lies in an input folder."""
     for i in inputs:
-        if real == i:
-            raise InputError(f"{p}: the output would overwrite the input")
+        if real == i or (i.is_file() and real.is_file() and os.path.samefile(real, i)):
+            also = "" if pathlib.Path(p).absolute() == i else f" {i}"
+            raise InputError(f"{p}: the output would overwrite the input{also}")
         if i.is_dir() and i in real.parents:
             raise InputError(f"{p}: the output would be written inside the input folder {i}")
 

@@ -52,7 +52,7 @@ class Reconstruction:
     report: ReconstructionReport
 
 
-def reconstruct(stack, *, scheme="chaikin", levels=None, degree=None, z_step=None, average=None,
+def reconstruct(stack, *, scheme="cubic", levels=None, degree=None, z_step=None, average=None,
                 link_distance=None, ends="close", smooth=None, smooth_iterations=10, decimate=None,
                 jobs=None):
     """Reconstruct a watertight mesh from a stack of sections.
@@ -62,9 +62,12 @@ def reconstruct(stack, *, scheme="chaikin", levels=None, degree=None, z_step=Non
     stack : SliceStack
         Sections (Sections on one grid) at increasing z.
     scheme : str, optional
-        ``"linear"``, ``"chaikin"`` (default), ``"bspline<m>"``, or
-        ``"sdf"``: signed-distance interpolation, the usual method, for
-        comparison (:mod:`reconstruct.shape_based`); ``"spline-rows"`` or
+        ``"cubic"`` (default: smooth and interpolating, cubic curves along
+        the metric pairs of consecutive sections, :mod:`reconstruct.cubic`;
+        chosen by the measurements in docs/schemes.md), ``"linear"``,
+        ``"chaikin"``, ``"bspline<m>"``, or ``"sdf"``: signed-distance
+        interpolation, the usual method, for comparison
+        (:mod:`reconstruct.shape_based`); ``"spline-rows"`` or
         ``"holder-rows"``: every grid row interpolated along z as a 2D
         shape from its 1D sections (:mod:`reconstruct.rows`).
     levels : int, optional
@@ -204,7 +207,7 @@ def _average_name(average):
     return getattr(getattr(average, "func", average), "__name__", str(average))
 
 
-def refine(stack, scheme="chaikin", levels=3, *, degree=None, average=None, jobs=None):
+def refine(stack, scheme="cubic", levels=3, *, degree=None, average=None, jobs=None):
     """Refine a stack by any scheme the pipeline knows, ``"sdf"`` and the
     row schemes included (``average`` as for :func:`reconstruct`)."""
     average = scheme_average(average)

@@ -38,6 +38,9 @@ from .stack import SliceStack
 __all__ = ["Input", "read_input", "default_pixel_size", "point_spacing", "summary", "describe"]
 
 IMAGE_SUFFIXES = (".png", ".tif", ".tiff")
+#: Labels of a label image read at once, each a mask volume of the image's
+#: size (``--label`` picks one of more).
+MAX_LABELS = 1000
 
 
 @dataclass
@@ -114,11 +117,13 @@ def read_input(path, *, pixel_size=None, grid=None, z_spacing=None, pixel_spacin
         Repair self-intersecting rings with shapely's ``make_valid`` (and
         say so in ``notes``) instead of refusing them.
     check_grid : callable, optional
-        ``check_grid(grid, z, name)`` (``z``: the structure's section
-        positions), called before polygons are rasterised at a pixel size the caller set (and, by the caller, for
-        masks), to refuse grids too large for memory by raising; ``name``
-        is the structure's where the input holds several or names them
-        (an RTSTRUCT's ROI), else None.
+        ``check_grid(grid, z, name, given=False)`` (``z``: the structure's section
+        positions), called before polygons are rasterised at a pixel size
+        the caller set, and before mask images are decoded (with the size
+        their headers give), to refuse grids too large for memory by
+        raising; ``name`` is the structure's where the input holds several
+        or names them (an RTSTRUCT's ROI), else None; ``given`` is True for
+        a mask image, whose pixels no option changes.
     fits : callable, optional
         ``fits(grid, z) -> bool``: whether a default grid may be
         used; a coarser pixel is tried until it does.
@@ -140,7 +145,7 @@ def _read_any(path, pixel_size, grid, z_spacing, pixel_spacing, label, roi, repa
     if not p.exists():
         raise InputError(f"{path}: no such file or folder")
     if p.is_dir():
-        return _read_mask_folder(p, path, z_spacing, pixel_spacing, label)
+        return _read_mask_folder(p, path, z_spacing, pixel_spacing, label, check_grid)
     suffix = p.suffix.lower()
     polygon_opts = dict(pixel_size=pixel_size, grid=grid, check_grid=check_grid, fits=fits)
     if suffix == ".json":
@@ -148,9 +153,9 @@ def _read_any(path, pixel_size, grid, z_spacing, pixel_spacing, label, roi, repa
     if suffix == ".geojson":
         return _polygons_input(path, "GeoJSON", *_geojson(p, path, repair), **polygon_opts)
     if suffix in (".tif", ".tiff"):
-        return _read_multipage_tiff(p, path, z_spacing, pixel_spacing, label)
+        return _read_multipage_tiff(p, path, z_spacing, pixel_spacing, label, check_grid)
     if suffix in (".npy", ".npz"):
-        return _read_array(p, path, z_spacing, pixel_spacing, label)
+        return _read_array(p, path, z_spacing, pixel_spacing, label, check_grid)
     if suffix in (".dcm", ".dicom"):
         return _polygons_input(path, "RTSTRUCT", *_rtstruct(p, path, roi), **polygon_opts)
     raise InputError(f"{path}: unknown input format {suffix!r} (expected .json, .geojson, a mask folder, "
@@ -229,6 +234,8 @@ def _rtstruct(p, source, roi):
     ds = _dicom_dataset(p, source, notes)
     try:
         catalogue, contours = _rtstruct_catalogue(ds, source)
+    except InputError:
+        raise
     except (AttributeError, TypeError, ValueError, KeyError) as exc:
         raise InputError(f"{source}: malformed RTSTRUCT ({one_line(exc)})") from None
     if not catalogue:
@@ -329,9 +336,16 @@ def _rtstruct_catalogue(ds, source):
     RoiInfo), and each ROI number's non-empty closed planar contours as
     (index in its sequence, z, (n, 3) points), each contour's points read
     once."""
-    kinds = {int(o.ReferencedROINumber): str(getattr(o, "RTROIInterpretedType", "") or "")
-             for o in getattr(ds, "RTROIObservationsSequence", [])}
-    names = {int(r.ROINumber): str(r.ROIName) for r in getattr(ds, "StructureSetROISequence", [])}
+    kinds = {_integer(o, "ReferencedROINumber", f"{source}: RTROIObservationsSequence item {k}"):
+             str(getattr(o, "RTROIInterpretedType", "") or "")
+             for k, o in enumerate(getattr(ds, "RTROIObservationsSequence", []))}
+    names = {}
+    for k, r in enumerate(getattr(ds, "StructureSetROISequence", [])):
+        where = f"{source}: StructureSetROISequence item {k}"
+        number = _integer(r, "ROINumber", where)
+        if not str(getattr(r, "ROIName", "") or "").strip():
+            raise InputError(f"{where} (ROI number {number}): ROIName is missing")
+        names[number] = str(r.ROIName)
     contours, skipped, counts = _scan_contours(ds, names, source)
     catalogue = []
     for number, name in names.items():
@@ -346,8 +360,8 @@ def _scan_contours(ds, names, source):
     """Each ROI number's closed planar contours, the other contours it
     has counted by type, and its count of contours of any type."""
     contours, skipped, counts = {n: [] for n in names}, {}, {}
-    for rc in getattr(ds, "ROIContourSequence", []):
-        number = int(rc.ReferencedROINumber)
+    for i, rc in enumerate(getattr(ds, "ROIContourSequence", [])):
+        number = _integer(rc, "ReferencedROINumber", f"{source}: ROIContourSequence item {i}")
         for k, c in enumerate(getattr(rc, "ContourSequence", None) or []):
             counts[number] = counts.get(number, 0) + 1
             kind = str(getattr(c, "ContourGeometricType", "CLOSED_PLANAR") or "CLOSED_PLANAR").upper()
@@ -359,6 +373,17 @@ def _scan_contours(ds, names, source):
             if len(data):
                 contours.setdefault(number, []).append((k, round(float(data[0, 2]), 4), data))
     return contours, skipped, counts
+
+
+def _integer(item, keyword, where):
+    """The integer attribute ``keyword`` of a DICOM item; errors start with ``where``."""
+    value = getattr(item, keyword, None)
+    if value is None or str(value).strip() == "":
+        raise InputError(f"{where}: {keyword} is missing")
+    try:
+        return int(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{where}: {keyword} must be an integer, got {str(value)[:40]!r}") from None
 
 
 def _unmeshable(count, z, skipped):
@@ -517,7 +542,10 @@ def _polygon_grid(source, name, bounds, default, z, pixel_size, fits, units, not
         return Grid.covering(bounds, size)
     size = first = default
     g = Grid.covering(bounds, size)
-    while fits is not None and not fits(g, z):
+    # Beyond twice the extent the grid is its margin only: what does not fit
+    # then never will, and the caller's check says so.
+    last = 2.0 * max(bounds[2] - bounds[0], bounds[3] - bounds[1], size)
+    while fits is not None and not fits(g, z) and size <= last:
         size = _coarser(size)
         g = Grid.covering(bounds, size)
     if size != first:
@@ -569,8 +597,12 @@ def _label_masks(vol, source, label):
     labels = [int(v) for v in np.unique(vol) if v != 0]
     if label is not None:
         if label not in labels:
-            raise InputError(f"{source}: no label {label} (labels: {', '.join(map(str, labels)) or 'none'})")
+            shown = ", ".join(map(str, labels[:20])) + (f", ... ({len(labels)} in all)" if len(labels) > 20 else "")
+            raise InputError(f"{source}: no label {label} (labels: {shown or 'none'})")
         return {f"label-{label}": vol == label}, labels
+    if len(labels) > MAX_LABELS:
+        raise InputError(f"{source}: {len(labels)} labels, more than the {MAX_LABELS} read at once (one mask "
+                         f"volume each); pick one with --label (labels from {labels[0]} to {labels[-1]})")
     if len(labels) <= 1:
         return {"mask": vol != 0}, labels
     return {f"label-{v}": vol == v for v in labels}, labels
@@ -661,7 +693,7 @@ def _entry(i, e, by_name, path):
     return by_name[e["file"]], float(e["z"])
 
 
-def _read_mask_folder(folder, source, z_spacing, pixel_spacing, label):
+def _read_mask_folder(folder, source, z_spacing, pixel_spacing, label, check_grid):
     files = sorted((f for f in folder.iterdir() if f.suffix.lower() in IMAGE_SUFFIXES),
                    key=lambda f: _natural_key(f.name))
     if not files:
@@ -670,6 +702,7 @@ def _read_mask_folder(folder, source, z_spacing, pixel_spacing, label):
         files, z, spacing, origin, units = _manifest(folder, source, files)
     else:
         z, spacing, origin, units = _spacing_options(source, z_spacing, pixel_spacing, len(files))
+    _check_before_decoding(source, _image_shape(files[0], str(files[0])), z, spacing, origin, check_grid)
     images = []
     for f in files:
         img = _image(f, str(f))
@@ -679,50 +712,81 @@ def _read_mask_folder(folder, source, z_spacing, pixel_spacing, label):
     return _mask_input(np.stack(images), source, "mask folder", z, spacing, origin, units, label, [])
 
 
-def _read_multipage_tiff(p, source, z_spacing, pixel_spacing, label):
+def _read_multipage_tiff(p, source, z_spacing, pixel_spacing, label, check_grid):
     import tifffile
 
     log = logging.getLogger("tifffile")  # it logs what the error below says again, on a line of its own
     level, log.level = log.level, logging.ERROR
     try:
-        vol = tifffile.imread(str(p))
+        with tifffile.TiffFile(str(p)) as tif:
+            shape = tuple(tif.series[0].shape) if tif.series else ()
+            if len(shape) == 2:
+                shape = (1, *shape)
+            if len(shape) != 3:
+                raise InputError(f"{source}: expected pages of 2D masks, got an array of shape {shape}")
+            z, spacing, origin, units = _spacing_options(source, z_spacing, pixel_spacing, shape[0])
+            _check_before_decoding(source, shape[1:], z, spacing, origin, check_grid)
+            vol = tif.series[0].asarray()
+    except InputError:
+        raise
     except Exception as exc:
         raise InputError(f"{source}: cannot read the TIFF ({exc})") from None
     finally:
         log.setLevel(level)
-    if vol.ndim == 2:
-        vol = vol[None]
-    if vol.ndim != 3:
-        raise InputError(f"{source}: expected pages of 2D masks, got an array of shape {vol.shape}")
-    z, spacing, origin, units = _spacing_options(source, z_spacing, pixel_spacing, vol.shape[0])
-    return _mask_input(vol, source, "multi-page TIFF", z, spacing, origin, units, label, [])
+    return _mask_input(vol.reshape(shape), source, "multi-page TIFF", z, spacing, origin, units, label, [])
 
 
-def _read_array(p, source, z_spacing, pixel_spacing, label):
+def _read_array(p, source, z_spacing, pixel_spacing, label, check_grid):
     try:
-        loaded = np.load(str(p), allow_pickle=False)
+        loaded = np.load(str(p), mmap_mode="r", allow_pickle=False)  # an .npy is mapped, not read, until checked
     except Exception as exc:
         raise InputError(f"{source}: cannot read the array ({exc})") from None
-    vol, meta = _archive(loaded, source) if isinstance(loaded, np.lib.npyio.NpzFile) else (loaded, {})
-    if vol.ndim != 3:
-        raise InputError(f"{source}: expected a (Z, Y, X) array, got shape {vol.shape}")
+    archive = isinstance(loaded, np.lib.npyio.NpzFile)
+    data_key, shape, meta = _archive(loaded, source) if archive else (None, loaded.shape, {})
+    if len(shape) != 3:
+        raise InputError(f"{source}: expected a (Z, Y, X) array, got shape {shape}")
     if "z" in meta:
         try:
             z = np.asarray(meta["z"], dtype=np.float64)
         except (TypeError, ValueError):
             raise InputError(f"{source}: 'z' must hold numbers, got {meta['z'].dtype}") from None
-        if z.shape != (vol.shape[0],):
-            raise InputError(f"{source}: 'z' has {z.size} values for {vol.shape[0]} sections")
+        if z.shape != (shape[0],):
+            raise InputError(f"{source}: 'z' has {z.size} values for {shape[0]} sections")
         check_z(z.tolist(), source)
         spacing = _array_numbers(meta.get("spacing", pixel_spacing), 2, "spacing", source)
         origin = _array_numbers(meta.get("origin", (0.0, 0.0)), 2, "origin", source)
         units = str(meta.get("units", ""))
     elif "spacing" in meta and np.asarray(meta["spacing"]).size == 3:
         dz, dy, dx = _array_numbers(meta["spacing"], 3, "spacing", source)
-        z, spacing, origin, units = np.arange(vol.shape[0]) * dz, (dy, dx), (0.0, 0.0), ""
+        z, spacing, origin, units = np.arange(shape[0]) * dz, (dy, dx), (0.0, 0.0), ""
     else:
-        z, spacing, origin, units = _spacing_options(source, z_spacing, pixel_spacing, vol.shape[0])
+        z, spacing, origin, units = _spacing_options(source, z_spacing, pixel_spacing, shape[0])
+    _check_before_decoding(source, shape[1:], z, spacing, origin, check_grid)
+    try:
+        vol = np.array(loaded[data_key] if archive else loaded)
+    except Exception as exc:
+        raise InputError(f"{source}: cannot read the array ({exc})") from None
     return _mask_input(vol, source, "array", z, spacing, origin, units, label, [])
+
+
+def _check_before_decoding(source, shape, z, spacing, origin, check_grid):
+    """A mask image's grid, from its header's ``(Y, X)``: not empty, and
+    within ``check_grid``."""
+    if not len(z) or 0 in shape:
+        raise InputError(f"{source}: the image is empty ({len(z)} sections of {' x '.join(map(str, shape))} pixels)")
+    if check_grid is not None:
+        check_grid(Grid(tuple(int(n) for n in shape), spacing, origin), list(z), None, given=True)
+
+
+def _image_shape(path, source):
+    """An image's ``(Y, X)`` from its header, without decoding it."""
+    import imageio.v3 as iio
+
+    try:
+        shape = tuple(iio.improps(path).shape)
+    except Exception as exc:
+        raise InputError(f"{source}: cannot read the image ({exc})") from None
+    return shape[:2]
 
 
 def _array_numbers(value, n, key, source):
@@ -737,22 +801,41 @@ def _array_numbers(value, n, key, source):
 
 
 def _archive(loaded, source):
-    """The volume of an ``.npz`` (``mask``, ``labels``, ``volume`` or the
-    first 3D array) and its other arrays by name."""
+    """The key and shape of an ``.npz``'s volume (``mask``, ``labels``,
+    ``volume`` or the first 3D array), from its header, and its other
+    arrays by name (read)."""
     keys = list(loaded.keys())
+    shapes = {k: _member_shape(loaded, k, source) for k in keys}
     data_key = next((k for k in ("mask", "labels", "volume") if k in keys), None)
     if data_key is None:
-        data_key = next((k for k in keys if loaded[k].ndim == 3), None)
+        data_key = next((k for k in keys if len(shapes[k]) == 3), None)
     if data_key is None:
         raise InputError(f"{source}: no (Z, Y, X) array in the archive (keys: {', '.join(keys)})")
     arrays = {}
     for k in keys:
+        if k == data_key:
+            continue
         try:
             arrays[k] = loaded[k]
         except ValueError:  # an object array: it would need unpickling, which is never done
             raise InputError(f"{source}: '{k}' holds Python objects, not numbers "
                              "(only plain arrays are read)") from None
-    return arrays.pop(data_key), arrays
+    return data_key, shapes[data_key], arrays
+
+
+def _member_shape(loaded, key, source):
+    """The shape of array ``key`` of an ``.npz``, from its header only."""
+    fmt = np.lib.format
+    try:
+        with loaded.zip.open(key + ".npy") as f:
+            version = fmt.read_magic(f)
+            read = fmt.read_array_header_1_0 if version == (1, 0) else fmt.read_array_header_2_0
+            shape, _, dtype = read(f)
+    except Exception as exc:
+        raise InputError(f"{source}: cannot read the array '{key}' ({exc})") from None
+    if dtype.hasobject:
+        raise InputError(f"{source}: '{key}' holds Python objects, not numbers (only plain arrays are read)")
+    return tuple(shape)
 
 
 def summary(inp):

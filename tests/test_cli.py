@@ -2,6 +2,7 @@
 
 import copy
 import hashlib
+import io
 import json
 import pathlib
 import re
@@ -493,6 +494,34 @@ def test_outputs_never_replace_the_input_or_each_other(tmp_path, capsys):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["masks"]
 
 
+def test_an_input_file_is_never_an_output(tmp_path, capsys):
+    """The input file itself, or another name for it (a symbolic or a hard
+    link), as any output, with --force: refused, the input unchanged."""
+    import os
+
+    src = tmp_path / "s.json"
+    src.write_bytes((SAMPLES / "shell.json").read_bytes())
+    (tmp_path / "alias.json").symlink_to(src)
+    os.link(src, tmp_path / "hard.json")
+    before = _contents(tmp_path)
+    for target in ("s.json", "alias.json", "hard.json"):
+        for option in ("--sections-out", "--report"):
+            argv = ["mesh", src, "-o", tmp_path / "o.stl", "--force", "--levels", "1", "--pixel-size", "0.02",
+                    option, tmp_path / target]
+            code, _, err = run(argv, capsys)
+            assert code == 1 and len(err.strip().splitlines()) == 1 and "s.json" in err, (argv, err)
+    assert _contents(tmp_path) == before
+
+
+def test_the_longest_legal_output_name_is_written(tmp_path, capsys):
+    out = tmp_path / ("x" * 251 + ".stl")  # 255 bytes, NAME_MAX
+    code, _, err = run(["mesh", SAMPLES / "shell.json", "-o", out, "--pixel-size", "0.02", "--levels", "1",
+                        "--quiet"], capsys)
+    assert code == 0 and out.stat().st_size > 0 and sorted(tmp_path.iterdir()) == [out], err
+    code, _, err = run(["mesh", SAMPLES / "shell.json", "-o", tmp_path / ("y" * 252 + ".stl"), "--quiet"], capsys)
+    assert code == 1 and "longer than the 255 bytes" in err and len(err.strip().splitlines()) == 1, err
+
+
 def test_a_folder_or_a_dangling_link_at_the_output_is_refused(tmp_path, capsys):
     folder = tmp_path / "out.stl"
     folder.mkdir()
@@ -582,6 +611,38 @@ def test_a_signal_cleans_up_and_stops_the_workers(tmp_path, signame, code, word,
     assert not left and files == []
 
 
+@pytest.mark.slow
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="process groups and /proc as on Linux")
+def test_the_workers_die_with_their_parent(tmp_path):
+    """The parent killed outright, while its two workers compute: they go
+    too (what it was writing cannot be cleaned up, and is not asked for)."""
+    import signal
+
+    rc, _, left, _ = _signalled(tmp_path, signal.SIGKILL, group=False)
+    assert rc == -signal.SIGKILL and not left
+
+
+@pytest.mark.slow
+def test_a_file_that_another_process_creates_meanwhile_is_kept(tmp_path):
+    """Without --force, the output name checked free at the start is taken
+    by another process while the job writes: the job refuses, in one line,
+    and the other process's file is left as it wrote it."""
+    import time
+
+    out = tmp_path / "s.stl"
+    job = subprocess.Popen([sys.executable, "-m", "reconstruct", "mesh", str(SAMPLES / "shell.json"), "-o", str(out),
+                            "--pixel-size", "0.005", "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                           text=True, cwd=ROOT)
+    deadline = time.monotonic() + 120
+    while not any(p.name.endswith(".part") for p in tmp_path.iterdir()) and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert job.poll() is None, "the job ended before it wrote"
+    subprocess.run([sys.executable, "-c", f"open({str(out)!r}, 'x').write('theirs')"], check=True)
+    _, err = job.communicate(timeout=120)
+    assert job.returncode == 1 and len(err.strip().splitlines()) == 1 and str(out) in err, err
+    assert out.read_text() == "theirs" and sorted(p.name for p in tmp_path.iterdir()) == ["s.stl"]
+
+
 # --- hostile inputs of issue 22: a named error, exit 1, nothing written -------------------
 
 
@@ -626,21 +687,63 @@ def _hostile(tmp_path, name):
     elif name == "no_pages.tif":  # tifffile also logs this on a line of its own
         src.write_bytes(b"II*\x00" + b"\x00" * 40)
         return src, ["--z-spacing", "1", "--pixel-spacing", "1"]
+    elif name == "xy_1e300.json":
+        src.write_text(json.dumps(good).replace("[1, 0]", "[1e300, 0]", 1))
+    elif name in ("z_1e300_apart.json", "z_1e-12_apart.json"):
+        good["slices"] = good["slices"][:2]
+        good["slices"][1]["z"] = 1e300 if "1e300" in name else 1e-12
+        src.write_text(json.dumps(good))
+    elif name.startswith("rt_"):
+        src.write_bytes(_broken_rtstruct(name))
     return src, []
+
+
+def _broken_rtstruct(name):
+    """The plan with one attribute broken as a file written elsewhere may
+    have it (raw values bypass pydicom's checks)."""
+    import io
+
+    import pydicom
+
+    ds = pydicom.dcmread(ROOT / "tests" / "data" / "rtss-anonymised-plan.dcm")
+    contour = ds.ROIContourSequence[0].ContourSequence[0]
+    if name == "rt_no_name.dcm":
+        del ds.StructureSetROISequence[0].ROIName
+    elif name == "rt_no_reference.dcm":
+        del ds.ROIContourSequence[0].ReferencedROINumber
+    else:
+        contour["ContourData"]._value = {"rt_seven_values.dcm": b"1\\2\\3\\4\\5\\6\\7", "rt_no_values.dcm": b"",
+                                         "rt_text_values.dcm": b"x\\y\\z"}[name]
+    out = io.BytesIO()
+    ds.save_as(out)
+    return out.getvalue()
 
 
 @pytest.mark.parametrize("name", ["deep.json", "bigint_z.json", "bigint_xy.json", "truth_string.json",
                                   "properties_list.geojson", "geometry_string.geojson", "string_z.npz",
                                   "object_z.npz", "manifest_z5", "manifest_file_list", "manifest_no_files",
-                                  "truncated.dcm", "no_pages.tif"])
+                                  "truncated.dcm", "no_pages.tif", "xy_1e300.json", "z_1e300_apart.json",
+                                  "z_1e-12_apart.json", "rt_no_name.dcm", "rt_no_reference.dcm",
+                                  "rt_seven_values.dcm", "rt_no_values.dcm", "rt_text_values.dcm"])
 def test_hostile_inputs_are_named_errors(tmp_path, capsys, name):
     src, extra = _hostile(tmp_path, name)
-    before = sorted(p.name for p in tmp_path.rglob("*"))
+    before = _contents(tmp_path)
     out = tmp_path / "out.stl"
     code, _, err = run(["mesh", src, "-o", out, "--pixel-size", "0.25", "--levels", "1", "--quiet", *extra], capsys)
     assert code == 1 and len(err.strip().splitlines()) == 1 and str(src) in err, err
-    assert "internal error" not in err
-    assert sorted(p.name for p in tmp_path.rglob("*")) == before
+    assert "internal error" not in err and "Traceback" not in err and "object has no attribute" not in err
+    assert _contents(tmp_path) == before  # nothing written, nothing changed, byte for byte
+
+
+def _contents(folder):
+    return {p.relative_to(folder): p.read_bytes() if p.is_file() else None for p in sorted(folder.rglob("*"))}
+
+
+def test_a_huge_pixel_size_is_a_named_error(tmp_path, capsys):
+    code, _, err = run(["mesh", SAMPLES / "shell.json", "-o", tmp_path / "o.stl", "--pixel-size", "1e300", "--quiet"],
+                       capsys)
+    assert code == 1 and len(err.strip().splitlines()) == 1 and "shell.json" in err and "internal" not in err, err
+    assert list(tmp_path.iterdir()) == []
 
 
 @pytest.mark.parametrize("argv", [["convergence", "ball", "--spacings", "abc"],
@@ -688,7 +791,7 @@ def test_a_full_disk_is_one_line_and_leaves_nothing(small_disk, capsys):
     code, stdout, err = run(["mesh", SAMPLES / "shell.json", "-o", out, "--report", small_disk / "r.json",
                              "--pixel-size", "0.02", "--levels", "1", "--quiet"], capsys)
     assert code == 1 and len(err.strip().splitlines()) == 1 and "No space left on device" in err, err
-    assert str(small_disk) in err and "watertight" not in stdout
+    assert any(str(small_disk / name) in err for name in ("shell.stl", "r.json")) and "watertight" not in stdout, err
     assert list(small_disk.iterdir()) == []
 
 
@@ -713,15 +816,32 @@ def test_a_full_disk_at_the_third_output_leaves_none(tmp_path):
 def test_the_guard_refuses_in_seconds_and_little_memory(tmp_path):
     """Inputs that would need unbounded work or memory are refused in under
     5 s and 500 MB, measured on a fresh process for each (its own children only)."""
+    import zipfile
+
+    import tifffile
+
     deep = tmp_path / "deep.json"
     deep.write_text("[" * 100_000 + "]" * 100_000)
     shell = str(SAMPLES / "shell.json")
     out = str(tmp_path / "o.stl")
+    # Images whose headers declare far more than they hold (sparse files,
+    # or an archive member with its header only), and 5000 labels in 1 MB.
+    tifffile.imwrite(tmp_path / "big.tif", shape=(40000, 40000), dtype=np.uint8)
+    np.lib.format.open_memmap(tmp_path / "big.npy", mode="w+", dtype=np.uint8, shape=(2, 30000, 30000)).flush()
+    header = io.BytesIO()
+    np.lib.format.write_array_header_1_0(header, {"descr": "|b1", "fortran_order": False, "shape": (2, 30000, 30000)})
+    with zipfile.ZipFile(tmp_path / "big.npz", "w") as z:
+        z.writestr("mask.npy", header.getvalue())
+    np.save(tmp_path / "labels.npy", np.random.default_rng(0).integers(0, 5001, (30, 100, 160)).astype(np.uint16))
+    spacing = ["--z-spacing", "1", "--pixel-spacing", "1"]
+    images = [[cmd, str(tmp_path / name), *spacing, *extra] for name in ("big.tif", "big.npy", "big.npz", "labels.npy")
+              for cmd, extra in (("info", []), ("mesh", ["-o", out]))]
     cases = [["mesh", str(deep), "-o", out], ["mesh", shell, "-o", out, "--pixel-size", "1e-300"],
              ["mesh", shell, "-o", out, "--pixel-size", "0.02", "--levels", "1", "--z-step", "2e-5",
-              "--max-memory", "500MB"],
+              "--max-memory", "500MB"], ["mesh", shell, "-o", out, "--max-memory", "1"],
              ["mesh", shell, "-o", out, "--scheme", "bspline99"], ["sample", "shell", "-o", str(tmp_path / "s.json"),
-                                                                  "--spacing", "1e-7"]]
+                                                                  "--spacing", "1e-7"], *images]
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir() if p.stat().st_blocks * 512 >= p.stat().st_size}
     probe = ("import resource, subprocess, sys, time; t = time.perf_counter(); "
              "r = subprocess.run([sys.executable, '-m', 'reconstruct', *sys.argv[1:]], capture_output=True); "
              "print(r.returncode, time.perf_counter() - t, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)")
@@ -729,7 +849,31 @@ def test_the_guard_refuses_in_seconds_and_little_memory(tmp_path):
         got = subprocess.run([sys.executable, "-c", probe, *argv], capture_output=True, text=True, cwd=ROOT)
         code, seconds, kib = got.stdout.split()
         assert int(code) == 1 and float(seconds) < 5 and int(kib) < 500 * 1024, (argv, got.stdout)
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["deep.json"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["big.npy", "big.npz", "big.tif", "deep.json", "labels.npy"]
+    assert all((tmp_path / name).read_bytes() == data for name, data in before.items())
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("limit, option, value", [("1MB", "--pixel-size", "0.001"), ("100KB", "--pixel-size", "0.02"),
+                                                   ("500MB", "--z-step", "2e-5")])
+def test_what_the_guard_suggests_it_accepts(tmp_path, capsys, limit, option, value):
+    """The size that the refusal names fits: the same command with it runs."""
+    base = ["mesh", SAMPLES / "shell.json", "-o", tmp_path / "o.stl", "--levels", "1", "--max-memory", limit, "--quiet"]
+    if option == "--z-step":
+        base += ["--pixel-size", "0.02"]
+    code, _, err = run([*base, option, value], capsys)
+    assert code == 1 and len(err.strip().splitlines()) == 1, err
+    suggested = re.search(r"(?:pixel size|z step of) ([0-9.e+-]+) would fit", err).group(1)
+    code, _, err = run([*base, option, suggested], capsys)
+    assert code == 0, err
+
+
+def test_no_pixel_size_fits_a_limit_below_the_sections(tmp_path, capsys):
+    for extra in ([], ["--pixel-size", "0.02"]):
+        code, _, err = run(["mesh", SAMPLES / "shell.json", "-o", tmp_path / "o.stl", "--max-memory", "1", *extra],
+                           capsys)
+        assert code == 1 and "no pixel size fits" in err and len(err.strip().splitlines()) == 1, err
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_decimate_takes_a_face_count_or_a_share_and_keeps_the_file_closed(tmp_path, capsys):

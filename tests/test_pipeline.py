@@ -2,8 +2,13 @@
 
 import numpy as np
 import pytest
+import shapely
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy import ndimage as ndi
+from shapely.geometry import Point
 
-from reconstruct import reconstruct
+from reconstruct import Grid, Section, SliceStack, reconstruct
 from reconstruct.analytic import Ball
 
 
@@ -15,7 +20,7 @@ def stack():
 def test_report_figures(stack):
     r = reconstruct(stack, levels=2, smooth="taubin", decimate=3000)
     rep = r.report
-    assert rep.settings.scheme == "chaikin" and rep.settings.levels == 2
+    assert rep.settings.scheme == "cubic" and rep.settings.levels == 2
     assert rep.input.to_json() == {"sections": 7, "runs": 1, "z_range": [-0.9, 0.9]}
     m = rep.mesh
     assert m.watertight and m.components == 1 and m.per_component[0].genus == 0
@@ -27,8 +32,10 @@ def test_report_figures(stack):
 
 
 def test_fidelity_at_the_input(stack):
-    fid = reconstruct(stack, levels=2).report.input_fidelity
-    # Chaikin keeps the end sections exactly (about a pixel), not the others
+    # The default (cubic) passes through every section; Chaikin keeps the
+    # end sections exactly (about a pixel), not the others
+    assert reconstruct(stack, levels=2).report.input_fidelity.max == 0.0
+    fid = reconstruct(stack, scheme="chaikin", levels=2).report.input_fidelity
     assert fid.per_section[0].hausdorff <= 1.5 * 0.04 and fid.per_section[-1].hausdorff <= 1.5 * 0.04
     assert fid.max >= fid.mean > 0
 
@@ -89,9 +96,62 @@ def test_real_multi_part_mesh_has_no_debris():
     ant, stack = sliced(bundled("ant.ply"), 40, order=(2, 0, 1))
     sdf, box = exact_distance(ant), padded_box(ant, stack)
     bodies, mean = {}, {}
-    for scheme in ("chaikin", "sdf"):
-        result = reconstruct(stack, scheme=scheme)
+    for scheme in ("default", "sdf"):
+        result = reconstruct(stack) if scheme == "default" else reconstruct(stack, scheme=scheme)
         bodies[scheme] = result.report.mesh.components
         mean[scheme] = surface_distance(result.mesh, sdf, box, samples=20_000).mean
-    assert bodies["chaikin"] <= bodies["sdf"]
-    assert mean["chaikin"] <= 1.3 * mean["sdf"]
+    assert bodies["default"] <= bodies["sdf"]
+    assert mean["default"] <= 1.3 * mean["sdf"], mean
+
+
+def bodies_meeting_no_input(refined, stack):
+    """The bodies of a refined stack (its parts joined where consecutive
+    sections overlap, as the mesh joins them) that meet no part of an input
+    section: a body meets one where its layer at, or either side of, an
+    input z overlaps that input section. By brute force, one 3D labelling."""
+    z = np.asarray(refined.z, float)
+    volume = np.stack([s.mask for s in refined.sections])
+    label, count = ndi.label(volume, structure=ndi.generate_binary_structure(3, 1) | _in_plane())
+    met = set()
+    for zi, section in zip(stack.z, stack.sections):
+        for k in {int(np.searchsorted(z, zi + 1e-9)) - 1, int(np.searchsorted(z, zi - 1e-9))}:
+            if 0 <= k < len(z):
+                met.update(np.unique(label[k][section.mask]).tolist())
+    return sorted(set(range(1, count + 1)) - met)
+
+
+def _in_plane():
+    """Parts are 8-connected within a section; across sections only
+    overlap joins."""
+    s = np.zeros((3, 3, 3), bool)
+    s[1] = True
+    return s
+
+
+_disc = st.tuples(st.floats(-1.4, 1.4), st.floats(-0.6, 0.6), st.floats(0.08, 0.3))
+
+
+@settings(max_examples=8, deadline=None)
+@given(st.lists(st.lists(_disc, min_size=1, max_size=4), min_size=3, max_size=5),
+       st.sampled_from(["chaikin", "cubic", "linear", "bspline3"]))
+def test_every_body_meets_an_input_part(sections, scheme):
+    """Random stacks of several discs per section, parts that end, start,
+    merge and split: no body of the mesh lies between sections without
+    meeting a part that an input section shows (a closing belongs to the
+    part it closes)."""
+    grid = Grid.covering((-1.8, -1.0, 1.8, 1.0), 0.04)
+    stack = SliceStack(np.arange(len(sections)) * 0.15, [
+        Section.from_geometry(shapely.union_all([Point(x, y).buffer(r) for x, y, r in discs]), grid)
+        for discs in sections])
+    result = reconstruct(stack, scheme=scheme, levels=2, jobs=1)
+    assert bodies_meeting_no_input(result.stack, stack) == []
+    assert result.report.mesh.components >= 1
+
+
+def test_the_check_finds_a_body_between_sections():
+    grid = Grid.covering((-1, -1, 1, 1), 0.05)
+    body = Section.from_geometry(Point(-0.4, 0).buffer(0.3), grid)
+    ghost = Section.from_geometry(Point(-0.4, 0).buffer(0.3).union(Point(0.6, 0).buffer(0.2)), grid)
+    stack = SliceStack([0.0, 1.0], [body, body])
+    assert bodies_meeting_no_input(SliceStack([0.0, 0.5, 1.0], [body, ghost, body]), stack) == [2]
+    assert bodies_meeting_no_input(SliceStack([0.0, 0.5, 1.0], [body, body, body]), stack) == []

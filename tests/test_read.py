@@ -12,6 +12,7 @@ from _shapes import annulus, disk
 from conftest import ROOT, SAMPLES, make_rtstruct
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from hypothesis.extra import numpy as hnp
 from shapely.geometry import box
 
 from reconstruct.errors import InputError
@@ -249,45 +250,73 @@ def test_every_json_reader_gives_a_named_error_or_an_input(kind, data):
             _read_cleanly(path)
 
 
-@settings(max_examples=60, deadline=None)
-@given(st.sampled_from(["mask", "z", "spacing", "origin", "units"]),
-       st.sampled_from(["drop", "strings", "objects", "2d", "nan", "huge", "empty"]))
-def test_npz_mutations_give_a_named_error_or_an_input(key, how):
+_NPZ_VALUE = st.one_of(
+    st.none(),  # the key is left out
+    hnp.arrays(st.sampled_from([np.float64, np.float32, np.int64, np.uint16, np.bool_, np.complex128, "U3", "S2"]),
+               hnp.array_shapes(min_dims=0, max_dims=4, min_side=0, max_side=4)),
+    st.sampled_from([np.array([{}, 1], dtype=object), np.array([np.nan, 1.0]), np.array([1e300, -1e300]),
+                     np.array([5e-324, 1e-300]), np.zeros(0), np.ones((2, 4, 4), bool), np.array("mm")]))
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.dictionaries(st.sampled_from(["mask", "labels", "volume", "z", "spacing", "origin", "units", "other"]),
+                       _NPZ_VALUE, max_size=4))
+def test_npz_mutations_give_a_named_error_or_an_input(edits):
+    """Arrays of every type and shape (objects, strings, complex, empty,
+    huge and tiny numbers) under every key an archive is read by, or left
+    out."""
     arrays = {"mask": np.ones((2, 4, 4), bool), "z": np.array([0.0, 1.0]), "spacing": np.array([0.5, 0.5]),
               "origin": np.array([0.0, 0.0]), "units": np.array("mm")}
-    value = {"strings": np.array(["a", "b"]), "objects": np.array([{}, 1], dtype=object), "2d": np.ones((3, 3)),
-             "nan": np.array([np.nan, 1.0]), "huge": np.array([1e300, -1e300]), "empty": np.zeros(0)}.get(how)
-    if how == "drop":
-        arrays.pop(key)
-    else:
-        arrays[key] = value
+    for key, value in edits.items():
+        if value is None:
+            arrays.pop(key, None)
+        else:
+            arrays[key] = value
     with tempfile.TemporaryDirectory() as tmp:
         path = pathlib.Path(tmp) / "v.npz"
         np.savez(path, **arrays)
         _read_cleanly(path, z_spacing=1.0, pixel_spacing=0.5)
 
 
-@settings(max_examples=60, deadline=None)
-@given(st.sampled_from(["ContourData", "ReferencedROINumber", "ROIName", "ROINumber", "ContourGeometricType"]),
-       st.sampled_from(["delete", "seven", "empty", "text", "huge"]))
-def test_rtstruct_mutations_give_a_named_error_or_an_input(attribute, how):
+_DICOM_ATTRIBUTES = ["ContourData", "ReferencedROINumber", "ROIName", "ROINumber", "ContourGeometricType",
+                     "RTROIInterpretedType", "ContourSequence", "Modality"]
+#: Values as stored: bytes bypass pydicom's checks of the value's type, as a
+#: file written by another program may.
+_DICOM_VALUE = st.one_of(
+    st.just(None),  # deleted
+    st.sampled_from([b"1\\2\\3\\4\\5\\6\\7", b"", b"x\\y\\z", b"1e999\\0\\0", b"-0\\nan\\1", b"7",
+                     b"-3", b"99999999999999999999", "\u00e9".encode("latin-1"), b"1.5"]),
+    st.lists(st.floats(allow_nan=True, allow_infinity=True, width=32), max_size=9).map(
+        lambda v: "\\".join(f"{x:.6g}" for x in v).encode()))
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.tuples(st.sampled_from(_DICOM_ATTRIBUTES), st.integers(0, 2), _DICOM_VALUE), min_size=1,
+                max_size=3))
+def test_rtstruct_mutations_give_a_named_error_or_an_input(edits):
+    """Attributes of the structure set, its ROIs and its contours deleted or
+    given raw values of the wrong kind (text, too few or too many numbers,
+    huge, NaN), in any of three ROIs or contours."""
     import pydicom
+    from pydicom.datadict import tag_for_keyword
     from shapely.geometry import Point as _Point
 
     with tempfile.TemporaryDirectory() as tmp:
-        path = make_rtstruct(pathlib.Path(tmp) / "s.dcm", {"PTV": [(z, [_Point(0, 0).buffer(3).exterior])
-                                                                    for z in (0.0, 2.5)]})
+        path = make_rtstruct(pathlib.Path(tmp) / "s.dcm", {
+            name: [(z, [_Point(0, 0).buffer(3 + k).exterior]) for z in (0.0, 2.5)]
+            for k, name in enumerate(("PTV", "Cord", "Lung"))})
         ds = pydicom.dcmread(path)
-        items = [ds.StructureSetROISequence[0], ds.ROIContourSequence[0], ds.ROIContourSequence[0].ContourSequence[0]]
-        owner = next(i for i in items if attribute in i)
-        if how == "delete":
-            delattr(owner, attribute)
-        else:
-            value = {"seven": [1.0] * 7, "empty": [], "text": ["x", "y", "z"], "huge": [1e300, 1e300, 0.0]}[how]
-            try:
-                setattr(owner, attribute, value)
-            except (TypeError, ValueError, OverflowError):
-                return  # pydicom refuses the value itself
+        for attribute, which, value in edits:
+            contour = ds.ROIContourSequence[which]
+            items = [ds, ds.StructureSetROISequence[which], contour, *getattr(contour, "ContourSequence", [])[:1],
+                     *getattr(ds, "RTROIObservationsSequence", [])]
+            owner = next((i for i in items if attribute in i), None)
+            if owner is None:
+                continue
+            if value is None:
+                delattr(owner, attribute)
+            elif owner[tag_for_keyword(attribute)].VR != "SQ":
+                owner[tag_for_keyword(attribute)]._value = value
         try:
             ds.save_as(path)
         except Exception:  # pydicom cannot write it: not a file a user can have
