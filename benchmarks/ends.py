@@ -86,7 +86,7 @@ def inside(pixel):
                     ("shell", 0.125)):
         truth = shape(name)
         stack = truth.stack(h, pixel)
-        for scheme in ("chaikin", "linear", "sdf"):
+        for scheme in ("cubic", "chaikin", "linear", "sdf"):
             cells = []
             for ends in ("flat", "close"):
                 result = reconstruct(stack, scheme=scheme, ends=ends)

@@ -235,8 +235,8 @@ def build_parser():
     sample.add_argument("name", help=SHAPES)
     sample.add_argument("-o", "--output", required=True, help="slice JSON file")
     sample.add_argument("--spacing", type=_positive(float),
-                        help="slice spacing; it must divide the shape's z range (default: 0.125; 0.0625 for the "
-                             "torus; 0.1 for twoballs, tube and branch)")
+                        help="slice spacing; it must divide the shape's z range into at most 10000 sections "
+                             "(default: 0.125; 0.0625 for the torus; 0.1 for twoballs, tube and branch)")
     sample.add_argument("--pixel-size", type=_positive(float), default=0.005,
                         help="the pixel size the sections are meant for (polygons are kept 20 times finer)")
     _output_options(sample, "an existing file", quiet=False)

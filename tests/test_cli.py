@@ -754,6 +754,8 @@ def test_bad_lists_are_usage_errors(argv, tmp_path, capsys):
     with pytest.raises(SystemExit) as exit_:
         main(argv + ["-o" if argv[0] == "convergence" else "--report", str(tmp_path / "x.png")])
     assert exit_.value.code == 2 and not list(tmp_path.iterdir())
+    option = argv[-2]
+    assert f"error: argument {option}: " in capsys.readouterr().err.strip().splitlines()[-1]
 
 
 @pytest.mark.parametrize("argv, match", [
