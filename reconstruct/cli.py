@@ -160,10 +160,10 @@ def _cmd_demo(args, workers):
     sample, written = sample_input(tempfile.mkdtemp())
     if written:
         progress.note(f"sample_data/ not found; wrote the shell sample to {sample}")
-    progress.note(f"the survey's shell between two quarter spheres, 9 sections, Chaikin, 3 levels -> {out}/")
     mesh = build_parser().parse_args(["mesh", str(sample), "-o", str(out / "shell.stl"), "--report",
                                       str(out / "report.json"), "--pixel-size", "0.005", "--force"]
                                      + ["--quiet"] * args.quiet)
+    progress.note(f"the survey's shell between two quarter spheres, 9 sections, scheme {mesh.scheme} -> {out}/")
     return _cmd_mesh(mesh, workers, also=[out / "shell.glb"])  # GLB for viewers (web, Blender)
 
 
