@@ -396,7 +396,8 @@ def drop_specks(refined, stack):
     of a section or two about a pixel wide, such as the tip of a leg that a
     section grazes, and what the averages and caps make of it. The grid
     does not resolve it as a body, and meshed it is debris. When every
-    body is one, none is dropped.
+    body is one, none is dropped. A cavity of the same size (holes joined
+    across sections, enclosed by the object) is a speck too, and is filled.
 
     Parameters
     ----------
@@ -409,7 +410,7 @@ def drop_specks(refined, stack):
     -------
     cleaned : SliceStack
     specks : int
-        The bodies dropped.
+        The bodies dropped and the cavities filled.
 
     Examples
     --------
@@ -422,14 +423,44 @@ def drop_specks(refined, stack):
     >>> cleaned, specks = drop_specks(stack, stack)
     >>> specks, [s.n_components() for s in cleaned.sections]
     (1, [1, 1])
+    >>> bubble = body.difference(Point(0, 0).buffer(0.03))  # a pixel's cavity inside
+    >>> stack = SliceStack([0.0, 0.5, 1.0], [Section.from_geometry(g, grid) for g in (body, bubble, body)])
+    >>> cleaned, specks = drop_specks(stack, stack)
+    >>> specks, [len(s.holes()) for s in cleaned.sections]
+    (1, [0, 0, 0])
     """
     if len(stack) < 2 or not len(refined):
         return refined, 0
-    spacing = float(np.diff(stack.z).min())
+    least = SPECK_PIXELS * float(np.diff(stack.z).min())
+    z = np.asarray(refined.z, float)
+    slab = np.diff(np.concatenate([z[:1], (z[1:] + z[:-1]) / 2, z[-1:]]))  # each section stands for its slab
+    sections = list(refined.sections)
+    bodies = _speck_bodies(sections, slab, least)
+    cavities = _speck_cavities(sections, slab, least)
+    for k, (gone, filled) in enumerate(zip(bodies.per_section, cavities.per_section)):
+        if gone or filled:
+            mask = sections[k].mask
+            if gone:
+                mask = mask & ~parts_of(mask).mask(gone)
+            if filled:
+                labels = hole_labels(sections[k].mask)[0]
+                mask = mask | np.isin(labels, filled)
+            sections[k] = Section(mask, sections[k].grid)
+    count = bodies.count + cavities.count
+    return (SliceStack(refined.z, sections), count) if count else (refined, 0)
+
+
+class _Specks(NamedTuple):
+    count: int
+    per_section: list  #: for each section, the parts (0-based) or hole labels that are specks
+
+
+def _speck_bodies(sections, slab, least):
+    """The bodies of less volume than ``least`` (none if every body is one)."""
     # Nodes: the parts of every section, numbered section by section; the
     # labels are kept for two sections at a time, not for the whole stack.
     first, area, section_of, links, previous = [0], [], [], [], None
-    for k, section in enumerate(refined.sections):
+    for k, section in enumerate(sections):
         parts = parts_of(section.mask)
         area += parts.area.tolist()
         section_of += [k] * parts.count
@@ -437,27 +468,74 @@ def drop_specks(refined, stack):
             links += [(first[-2] + i, first[-1] + j) for i, j in overlap_links(previous, parts)]
         first.append(first[-1] + parts.count)
         previous = parts
-    graph = UnionFind(first[-1])
-    for i, j in links:
-        graph.join(i, j)
-    roots = np.array([graph.root(k) for k in range(first[-1])], np.int64)
-    if roots.size == 0:
-        return refined, 0
-    # Each section stands for the slab half way to its neighbours.
-    z = np.asarray(refined.z, float)
-    slab = np.diff(np.concatenate([z[:1], (z[1:] + z[:-1]) / 2, z[-1:]]))
+    none = _Specks(0, [[] for _ in sections])
+    if first[-1] == 0:
+        return none
+    roots = _roots(first[-1], links)
     volume = np.zeros(roots.size)
     np.add.at(volume, roots, np.asarray(area) * slab[section_of])
     bodies = np.unique(roots)
-    speck = volume[bodies] < SPECK_PIXELS * spacing
+    speck = volume[bodies] < least
     if not speck.any() or speck.all():
-        return refined, 0
+        return none
     dropped = np.isin(roots, bodies[speck])
-    sections = list(refined.sections)
-    for k in np.unique(np.asarray(section_of)[dropped]):
-        gone = np.flatnonzero(dropped[first[k]:first[k + 1]])
-        sections[k] = Section(sections[k].mask & ~parts_of(sections[k].mask).mask(gone), sections[k].grid)
-    return SliceStack(refined.z, sections), int(speck.sum())
+    return _Specks(int(speck.sum()), [np.flatnonzero(dropped[first[k]:first[k + 1]]).tolist()
+                                      for k in range(len(sections))])
+
+
+def _speck_cavities(sections, slab, least):
+    """The cavities of less volume than ``least``: holes of the sections
+    joined across consecutive sections where they overlap, that never
+    overlap the outside of a neighbouring section (beyond the first and
+    the last section is outside)."""
+    # Node 0 is the outside; the holes of every section follow, numbered
+    # section by section.
+    ids, area, section_of, links, previous = [], [0.0], [-1], [], None
+    for k, section in enumerate(sections):
+        labels, inner, sizes = hole_labels(section.mask)
+        index = np.zeros(int(labels.max()) + 1, np.int64)  # label -> node (0: outside or the set)
+        index[inner] = np.arange(len(area), len(area) + inner.size)
+        area += sizes[inner].astype(float).tolist()
+        section_of += [k] * inner.size
+        ids.append(inner)
+        if k in (0, len(sections) - 1):
+            links += [(0, int(n)) for n in index[inner]]
+        if previous is not None:
+            links += _complement_links(previous, (labels, index))
+        previous = (labels, index)
+    if len(area) == 1:
+        return _Specks(0, [[] for _ in sections])
+    roots = _roots(len(area), links)
+    volume = np.zeros(roots.size)
+    np.add.at(volume, roots[1:], np.asarray(area[1:]) * slab[section_of[1:]])
+    closed = (roots != roots[0]) & (volume[roots] < least)
+    closed[0] = False
+    cavities = np.unique(roots[closed])
+    node = 1
+    per_section = []
+    for inner in ids:
+        per_section.append(inner[closed[node:node + inner.size]].tolist())
+        node += inner.size
+    return _Specks(int(cavities.size), per_section)
+
+
+def _complement_links(previous, current):
+    """Node pairs of two consecutive sections' complements that overlap,
+    where one of them is a hole (the outside is node 0)."""
+    (la, ia), (lb, ib) = previous, current
+    na, nb = ia[la], ib[lb]
+    both = (la > 0) & (lb > 0) & ((na > 0) | (nb > 0))
+    if not both.any():
+        return []
+    pairs = np.unique(np.stack([na[both], nb[both]], axis=1), axis=0)
+    return [(int(a), int(b)) for a, b in pairs]
+
+
+def _roots(count, links):
+    graph = UnionFind(count)
+    for i, j in links:
+        graph.join(i, j)
+    return np.array([graph.root(k) for k in range(count)], np.int64)
 
 
 def _cap(stack, end, section, ends, samples):

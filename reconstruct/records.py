@@ -153,7 +153,9 @@ class Ends(Record):
     added: dict  #: model -> volume added beyond the end sections
     inside: list = field(default_factory=list)  #: of :class:`EndCap`: every hole or part that ends inside a run (close)
     volume: dict = field(default=None, metadata=OMIT_NONE)  #: model -> the mesh's volume under it
-    specks: int = 0  #: bodies below the grid's resolution, not meshed (:func:`reconstruct.ends.drop_specks`)
+    #: bodies (not meshed) and cavities (filled) below the grid's resolution
+    #: (:func:`reconstruct.ends.drop_specks`)
+    specks: int = 0
 
     @classmethod
     def of(cls, mode, caps, inside=()):

@@ -316,9 +316,9 @@ def _ends_html(ends):
 
 
 def _specks_note(specks):
-    return (f" {specks} speck(s) were not meshed: bodies holding less than {SPECK_PIXELS} pixels over the "
-            "spacing of the sections, which the grid does not resolve (a section grazing a thin part's tip, "
-            "say)." if specks else "")
+    return (f" {specks} speck(s) were not meshed: bodies, or cavities inside the object (filled), holding "
+            f"less than {SPECK_PIXELS} pixels over the spacing of the sections, which the grid does not resolve "
+            "(a section grazing a thin part's tip, say)." if specks else "")
 
 
 def _fidelity_html(fid):

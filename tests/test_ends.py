@@ -11,7 +11,7 @@ from shapely.geometry import Point, box
 
 from reconstruct import Grid, Section, SliceStack, reconstruct
 from reconstruct.analytic import Ellipsoid, shape
-from reconstruct.ends import ENDS, cap_ends, check_ends
+from reconstruct.ends import ENDS, cap_ends, check_ends, drop_specks
 from reconstruct.errors import InputError, MeshError
 
 GRID = Grid.covering((-1.05, -1.05, 1.05, 1.05), 0.01)
@@ -333,3 +333,22 @@ def test_specks_that_the_grid_does_not_resolve_are_not_meshed():
     assert drop_specks(alone, alone)[1] == 0
     result = reconstruct(grains, scheme="linear", levels=1, jobs=1)
     assert result.report.mesh.components == 1 and result.report.ends.specks >= 2
+
+
+def test_a_cavity_below_the_grid_is_filled_and_a_real_one_kept():
+    from shapely.geometry import Point
+
+    grid = Grid.covering((-1, -1, 1, 1), 0.05)
+    disc = Point(0, 0).buffer(0.8)
+
+    def stack_of(holes):
+        return SliceStack(np.arange(len(holes)) * 0.1, [
+            Section.from_geometry(disc.difference(Point(0, 0).buffer(r)) if r else disc, grid) for r in holes])
+
+    bubble = stack_of([0, 0, 0.03, 0, 0])  # one pixel in one section: a speck
+    cleaned, specks = drop_specks(bubble, bubble)
+    assert specks == 1 and all(len(s.holes()) == 0 for s in cleaned.sections)
+    cavity = stack_of([0, 0.3, 0.4, 0.3, 0])  # enclosed, but far above the grid's resolution
+    assert drop_specks(cavity, cavity) == (cavity, 0)
+    dent = stack_of([0, 0, 0, 0, 0.03])  # open to the outside beyond the last section: not a cavity
+    assert drop_specks(dent, dent) == (dent, 0)
