@@ -60,14 +60,15 @@ def rows(shape, doc):
     truth = analytic.shape(shape)
     exact = getattr(truth, "volume_between", None)
     volume = exact(*truth.z_range) if exact else None
-    by_scheme = {c["scheme"]: c for c in doc["comparison"]}
-    for scheme, s in doc["structures"].items():
+    # One structure, keyed by scheme (by the structure's name when one
+    # scheme ran), in the order of the comparison's rows.
+    for row, s in zip(doc["comparison"], doc["structures"].values()):
         rec = s["reconstruction"]
         mesh = rec["mesh"]
         yield {
-            "shape": shape, "scheme": scheme,
-            "truth": _or_inf(by_scheme[scheme]["truth_max_interior"]),
-            "mesh": by_scheme[scheme]["mesh_hausdorff_interior"],
+            "shape": shape, "scheme": row["scheme"],
+            "truth": _or_inf(row["truth_max_interior"]),
+            "mesh": row["mesh_hausdorff_interior"],
             "fid": rec["input_fidelity"]["max"],
             "bodies": mesh["components"], "truth_bodies": TRUTH_SURFACES.get(shape, 1),
             "vol": 100.0 * (mesh["volume"] / volume - 1.0) if volume else None,

@@ -30,6 +30,8 @@ tangents are exact for quadratic chains, so the sections are of order
 three in the interior, where the linear scheme's are of order two at best
 (``docs/cubic.md`` has the measurements).
 """
+import math
+
 import numpy as np
 import shapely
 from scipy import ndimage as ndi
@@ -57,6 +59,11 @@ _TANGENT_REACH = 2.0
 
 #: Sections on each side of a section that its tangents use.
 _REACH = 1
+
+#: At a run's end section, the area's parabola may be at most this many
+#: times steeper than the chord for its tangent to be used.
+_END_TREND = 2.0
+_END_SLOPE = 3.0
 
 #: How many nearest boundary points are looked at for one whose normal
 #: agrees (see ``_Chains.partner``).
@@ -284,7 +291,64 @@ class _Chains:
             used = [nodes[i] for i in np.flatnonzero(pattern)]
             w = _derivative_weights(self.z[[j for j, _, _ in used]], 0)
             out[rows] = sum(wi * self.bounds[j].points[idx[rows]] for wi, (j, idx, _) in zip(w, used))
+        if k in (0, len(self.bounds) - 1):
+            self._end_tangents(k, out)
         return out
+
+    def _end_tangents(self, k, out):
+        """At the chains' first or last section: for a part that continues
+        one to one through the next two sections, shrinks towards this end
+        and is star-shaped about its centroid, the tangent of the closing
+        the ends stage gives it, instead of the chord's: scaled about the
+        centroid as its area's parabola through the three sections says,
+        dx/dz = (x - c) A'(z_k) / (2 A(z_k)), exact for balls and
+        ellipsoids. A parabola steeper than ``_END_TREND`` times the
+        chord's slope keeps the chord (an organ's end, where contours
+        change fastest, would overshoot)."""
+        step = 1 if k == 0 else -1
+        if not 0 <= k + 2 * step < len(self.bounds):
+            return
+        b = self.bounds[k]
+        grid = self.grid
+        for label in range(1, b.parts.count + 1):
+            chain = [label]
+            for j in (k, k + step):
+                nxt = self._one_to_one(j, j + step, chain[-1])
+                if nxt is None:
+                    break
+                chain.append(nxt)
+            if len(chain) < 3:
+                continue
+            area = np.array([self.bounds[k + i * step].parts.area[lab - 1] for i, lab in enumerate(chain)], float)
+            z = self.z[[k, k + step, k + 2 * step]]
+            slope = float(_derivative_weights(z, 0) @ area)
+            chord = (area[1] - area[0]) / (z[1] - z[0])
+            if not (chord * step > 0 and 0.0 < slope / chord <= _END_TREND):
+                continue
+            # Near a tip the radius grows like a square root, which no cubic
+            # follows: the radius's slope is held to _END_SLOPE times its chord.
+            scale = slope / (2.0 * area[0])
+            bound = _END_SLOPE * (math.sqrt(area[1] / area[0]) - 1.0) / abs(z[1] - z[0])
+            scale = math.copysign(min(abs(scale), bound), scale)
+            rows = np.flatnonzero(b.part == label)
+            row, col = b.parts.centroid[label - 1]
+            centre = np.array([grid.origin[1] + col * grid.spacing[1], grid.origin[0] + row * grid.spacing[0]])
+            radial = b.points[rows] - centre
+            if np.any(np.einsum("ij,ij->i", radial, b.normals[rows]) <= 0.0):
+                continue  # not star-shaped about its centroid
+            out[rows] = radial * scale
+
+    def _one_to_one(self, j, other, label):
+        """The part of section ``other`` (= j +- 1) that part ``label`` of
+        section j alone is linked with, alone (None if there is none, more,
+        or the group is translated)."""
+        lo = min(j, other)
+        ga, gb, aligned = self.links[lo]
+        mine, theirs = (ga, gb) if j == lo else (gb, ga)
+        g = mine[label]
+        if g < 0 or aligned[g] or np.count_nonzero(mine == g) != 1 or np.count_nonzero(theirs == g) != 1:
+            return None
+        return int(np.flatnonzero(theirs == g)[0])
 
     def corrected(self, base, k, tau):
         """The linear scheme's section ``base`` at ``z_k + tau (z_{k+1} -

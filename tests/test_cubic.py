@@ -164,3 +164,27 @@ def test_drawn_contours_keep_the_linear_topology():
         assert (C.n_components(), len(C.holes())) == (L.n_components(), len(L.holes()))
         moved += not np.array_equal(L.mask, C.mask)
     assert moved >= 0.8 * (len(linear) - len(stack))
+
+
+@pytest.mark.parametrize("axes, offset", [((1.0, 1.0, 1.0), 0.5), ((1.0, 1.0, 1.0), 0.2), ((0.7, 0.7, 1.4), 0.6),
+                                          ((1.0, 1.0, 0.5), 0.35)])
+def test_three_sections_of_an_ellipsoid_give_its_volume(axes, offset):
+    """Three sections at an offset: the end sections leave with their
+    caps' slope (the areas' parabola, exact for ellipsoids), so the end
+    gaps do not sag. With the chord there the ball lost 5 %."""
+    shape = analytic.Ellipsoid(axes)
+    c = axes[2]
+    h = 2.0 * c / 3
+    z = -c + (offset + np.arange(3)) * h
+    stack = shape.stack_at(z, 0.005 * max(axes))
+    volume = reconstruct(stack).mesh.volume
+    assert volume == pytest.approx(shape.volume_between(-c, c), rel=0.025)
+
+
+def test_the_end_slope_is_held_near_a_tip():
+    """The ball cut 0.001 from its pole, where the radius grows like a
+    square root: the bound on the radius's slope keeps the end gap's
+    curve from overshooting (unbounded it came out 28 % over)."""
+    shape = analytic.Ellipsoid((1.0, 1.0, 1.0))
+    stack = shape.stack_at(-1.0 + (0.003 + np.arange(4)) * 0.5, 0.005)
+    assert reconstruct(stack).mesh.volume == pytest.approx(4.0 * math.pi / 3.0, rel=0.03)
