@@ -284,6 +284,22 @@ def main(argv=None):
         return 1
 
 
+def run():
+    """The console entry point: :func:`main`, then exit with its code.
+
+    After Ctrl-C or SIGTERM the workers have been stopped and every output
+    cleaned up; the process then ends at once, without the interpreter's
+    exit hooks, which join the process pool's threads and children and can
+    wait on a queue that a stopped worker never drains."""
+    code = main()
+    if code in (130, 143):
+        for stream in (sys.stdout, sys.stderr):
+            with contextlib.suppress(Exception):
+                stream.flush()
+        os._exit(code)
+    return code
+
+
 class _Terminated(BaseException):
     """SIGTERM, raised where the program is, so that it cleans up as for Ctrl-C."""
 
