@@ -63,6 +63,8 @@ _REACH = 1
 #: At a run's end section, the area's parabola may be at most this many
 #: times steeper than the chord for its tangent to be used.
 _END_TREND = 2.0
+#: And the radius's slope there is held to this many times its chord (a
+#: cubic cannot follow the square root near a tip).
 _END_SLOPE = 3.0
 
 #: How many nearest boundary points are looked at for one whose normal
@@ -325,8 +327,6 @@ class _Chains:
             chord = (area[1] - area[0]) / (z[1] - z[0])
             if not (chord * step > 0 and 0.0 < slope / chord <= _END_TREND):
                 continue
-            # Near a tip the radius grows like a square root, which no cubic
-            # follows: the radius's slope is held to _END_SLOPE times its chord.
             scale = slope / (2.0 * area[0])
             bound = _END_SLOPE * (math.sqrt(area[1] / area[0]) - 1.0) / abs(z[1] - z[0])
             scale = math.copysign(min(abs(scale), bound), scale)

@@ -14,9 +14,6 @@ import pathlib
 import re
 from dataclasses import dataclass, replace
 
-import numpy as np
-from scipy import ndimage as ndi
-
 from ._tolerances import SAMPLE_FINER
 from .errors import InputError, MeshError, ReconstructError
 from .records import ComparisonRow, InputDescription, ReportDocument
@@ -183,6 +180,9 @@ def _check_resampling(path, name, stack, z_step, levels, max_memory):
     needs more than ``max_memory``. Sections closer than a pixel make a
     mesh of many faces per voxel: each section adds ``FACES_PER_BOUNDARY_PIXEL``
     faces per pixel of its boundary, ``BYTES_PER_FACE`` each."""
+    import numpy as np
+    from scipy import ndimage as ndi
+
     g = stack.grid
     boundary = float(np.mean([np.count_nonzero(s.mask & ~ndi.binary_erosion(s.mask)) for s in stack.sections]))
     layer = BYTES_PER_VOXEL * (g.shape[0] + 2) * (g.shape[1] + 2) \
