@@ -256,8 +256,9 @@ def build_parser():
     compare = cmd["compare"]
     _input_options(compare)
     _job_options(compare, scheme=False)
-    compare.add_argument("--report", default="compare/report.json", type=_suffix(".json"),
-                         help="JSON; the HTML page goes beside it (default compare/report.json)")
+    compare.add_argument("--report", type=_suffix(".json"),
+                         help="JSON; the HTML page goes beside it (default NAME-compare/report.json, NAME the "
+                              "input's file or folder name without its suffix)")
     _output_options(compare, "existing report files")
 
     shape = cmd["shape2d"]

@@ -220,7 +220,8 @@ def _cmd_compare(args, workers):
     from .jobs import check_job, evaluated_report, reconstruct_all, report_paths, write_outputs
     from .records import JobSettings
 
-    progress, schemes, paths = _Progress(args.quiet), args.schemes, report_paths(args.report)
+    report = args.report or pathlib.Path(f"{pathlib.Path(args.input).stem}-compare") / "report.json"
+    progress, schemes, paths = _Progress(args.quiet), args.schemes, report_paths(report)
     check_job(paths, [args.input], schemes=schemes, overwrite=args.force)
     inp = _read(args, progress)
     results, stacks = reconstruct_all(inp, schemes=schemes, stage=progress.stage, max_memory=args.max_memory,

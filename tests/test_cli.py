@@ -892,3 +892,16 @@ def test_decimate_takes_a_face_count_or_a_share_and_keeps_the_file_closed(tmp_pa
             main([str(a) for a in [*base, "-o", tmp_path / "bad.stl", "--decimate", bad]])
         assert exc.value.code == 2
         assert "--decimate" in capsys.readouterr().err
+
+
+def test_compares_of_two_inputs_keep_apart_by_default(tmp_path, capsys, monkeypatch):
+    """The default report is named after the input: two compares in one
+    folder (as the README runs them) both write theirs."""
+    monkeypatch.chdir(tmp_path)
+    for name in ("shell.json", "ball.geojson"):
+        code, _, err = run(["compare", SAMPLES / name, "--schemes", "linear", "--levels", "1", "--pixel-size", "0.04",
+                            "--quiet"], capsys)
+        assert code == 0, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ball-compare", "shell-compare"]
+    assert (tmp_path / "shell-compare" / "report.json").is_file()
+    assert (tmp_path / "ball-compare" / "report.html").is_file()
