@@ -19,6 +19,15 @@ nearest. Here the connected parts of the two pixel sets are linked first
 The linked parts form groups (the connected components of the links), so
 one to one, merges and splits are all groups. Each group is averaged on its
 own by the metric average, so a part never moves towards another group. A
+part that the links continue in several parts of the other section (a
+merge, or a split) is the union of overlapping bodies, one for each of
+those parts: body j holds the pixels of the part within e_j of part j,
+where e_j is the farthest that a pixel of the part's share of part j (the
+pixels nearer to it than to the others) lies from it. Each body is averaged
+with its own part and the results are joined, so the bodies meet until
+they have shrunk apart: the saddle lies between the sections, where the
+bodies' averages part, and not next to the joined section, where the
+plain average of the whole group cracks the part along its shares. A
 one-to-one group whose parts overlap little is averaged after translating
 both onto their weighted position (their centroids'), so that a pure
 translation is reproduced and a thin tilted tube stays round. A part with
@@ -210,7 +219,44 @@ def needs_links(pa, pb, found):
     if len(found) != 1:
         return True
     ga, gb = found[0]
+    if branches(pa, pb, ga, gb) is not None:
+        return True
     return len(ga) == 1 and len(gb) == 1 and is_aligned(pa, pb, ga[0], gb[0])
+
+
+def branches(pa, pb, ga, gb):
+    """For a group that is a merge or a split, ``(whole, parts, rest, whole
+    in A)``: the part on the side with one, the parts of the other side, and
+    that side's specks (they take no body); None for any other group."""
+    for one, many, p_one, p_many, in_a in ((ga, gb, pa, pb, True), (gb, ga, pb, pa, False)):
+        big = [j for j in many if p_many.area[j] >= SPECK_PIXELS]
+        if len(one) == 1 and len(big) >= 2 and p_one.area[one[0]] >= SPECK_PIXELS:
+            specks = [j for j in many if p_many.area[j] < SPECK_PIXELS]
+            rest = p_many.mask(specks) if specks else None
+            return p_one.mask(one), [p_many.mask([j]) for j in big], rest, in_a
+    return None
+
+
+def _owners(parts, shape, spacing=(1.0, 1.0)):
+    """The (1-based) number of the part nearest to every pixel."""
+    label = np.zeros(shape, np.int32)
+    for n, part in enumerate(parts):
+        label[part] = n + 1
+    _, (ri, rj) = ndi.distance_transform_edt(label == 0, sampling=spacing, return_indices=True)
+    return label[ri, rj]
+
+
+def bodies(whole, parts, spacing):
+    """The overlapping bodies of a part ``whole`` that continues in several
+    ``parts`` of the other section (see the module notes): one bool mask
+    per part, each inside ``whole``, together covering it."""
+    owner = _owners(parts, whole.shape, spacing)
+    out = []
+    for n, part in enumerate(parts):
+        distance = ndi.distance_transform_edt(~part, sampling=spacing)
+        share = whole & (owner == n + 1)
+        out.append(whole & (distance <= distance[share].max()) if share.any() else share)
+    return out
 
 
 def is_aligned(pa, pb, i, j):
@@ -247,10 +293,26 @@ def _group_average(pa, pb, ga, gb, t, spacing):
         return closing(pa.mask(ga), t, spacing)
     if not ga:
         return closing(pb.mask(gb), 1.0 - t, spacing)
+    branched = branches(pa, pb, ga, gb)
+    if branched is not None:
+        return _branched_average(*branched, t, spacing)
     part_a, part_b = pa.mask(ga), pb.mask(gb)
     if len(ga) == 1 and len(gb) == 1 and is_aligned(pa, pb, ga[0], gb[0]):
         return _aligned_average(part_a, part_b, pa.centroid[ga[0]], pb.centroid[gb[0]], t, spacing)
     return _average2d.metric_average((part_a, None), (part_b, None), t, spacing)[0]
+
+
+def _branched_average(whole, parts, specks, in_a, t, spacing):
+    """A merge or a split: each body of ``whole`` averaged with its part;
+    the specks' pixels inside ``whole`` stay (what both sections hold)."""
+    out = np.zeros_like(whole) if specks is None else whole & specks
+    for body, part in zip(bodies(whole, parts, spacing), parts):
+        if not body.any():  # a part that no pixel of whole is nearest to: it ends
+            out |= closing(part, 1.0 - t if in_a else t, spacing)
+            continue
+        pair = ((body, None), (part, None)) if in_a else ((part, None), (body, None))
+        out |= _average2d.metric_average(*pair, t, spacing)[0]
+    return out
 
 
 def _aligned_average(a, b, ca, cb, t, spacing):

@@ -27,7 +27,9 @@ the object ends somewhere beyond each of them, before the next section
   area scales with w, a point's with w², so the law is fitted to the
   areas squared for a skeleton core.) Under ``"close"`` a hole that ends
   between two sections of a run, and a part that the links continue in
-  nothing, close the same way between them (:func:`close_between`).
+  nothing, close the same way between them (:func:`close_between`), and
+  every merge and split is recorded with its saddle, the z where the
+  refined sections part (the links' bodies put it there).
 """
 
 from typing import NamedTuple
@@ -35,7 +37,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy import ndimage as ndi
 
-from ._links import LINK_DISTANCE, UnionFind, groups, overlap_links, parts_of
+from ._links import LINK_DISTANCE, UnionFind, branches, groups, overlap_links, parts_of
 from ._tolerances import END_STAR_LEAK, SPECK_PIXELS, TIP_MARGIN, TIP_MIN, TIP_SLACK
 from .errors import InputError
 from .records import EndCap, Ends
@@ -743,11 +745,14 @@ def close_between(refined, stack, *, link_distance=None):
     refined : SliceStack
     records : list of EndCap
         One per hole or part that ends; ``side`` says which and whether it
-        closes (towards larger z) or opens.
+        closes (towards larger z) or opens. Then, with links, one per
+        merge or split (``"parts merge"``, ``"part splits"`` towards larger
+        z): ``tip`` is where the refined sections part, ``volume`` None.
     """
+    saddles = [] if link_distance is None else _saddles(refined, stack, link_distance)
     found = _ending(stack, link_distance)
     if not found:
-        return refined, []
+        return refined, saddles
     refined = _with_samples(refined, stack, found)
     sections = list(refined.sections)
     pixel = float(np.prod(stack.grid.spacing))
@@ -759,7 +764,47 @@ def close_between(refined, stack, *, link_distance=None):
         side = f"{end.kind} {'closes' if z1 > z0 else 'opens'}"
         records.append(EndCap(end.run, side, len(records), z0, area, z0 + np.sign(z1 - z0) * end.law.depth,
                               end.law.rule, _volume(area, samples, pixel), None))
-    return SliceStack(refined.z, sections), records
+    return SliceStack(refined.z, sections), records + saddles
+
+
+def _saddles(refined, stack, link_distance):
+    """A record of every merge and split between two sections of a run
+    (:func:`reconstruct._links.branches`), with its saddle: the middle of
+    the last refined section between them where the part is still one and
+    the first where it is in pieces, from the joined side."""
+    spacing, pixel = stack.grid.spacing, float(np.prod(stack.grid.spacing))
+    out = []
+    for r, (start, stop) in enumerate(stack.runs()):
+        for i in range(start, stop - 1):
+            pa, pb = parts_of(stack.sections[i].mask), parts_of(stack.sections[i + 1].mask)
+            for ga, gb in groups(pa, pb, spacing, link_distance):
+                found = branches(pa, pb, ga, gb)
+                if found is None:
+                    continue
+                whole, parts, _, in_a = found
+                here, there = (i, i + 1) if in_a else (i + 1, i)
+                zs = _between(refined.z, float(stack.z[here]), float(stack.z[there]))
+                footprint = ndi.binary_dilation(whole | np.logical_or.reduce(parts), iterations=_FOOTPRINT_MARGIN)
+                parted = next((k for k in range(1, len(zs) - 1) if _pieces(refined.at(zs[k]).mask & footprint) > 1),
+                              len(zs) - 1)
+                side = "part splits" if stack.z[there] > stack.z[here] else "parts merge"
+                out.append(EndCap(r, side, (ga if in_a else gb)[0], float(stack.z[here]),
+                                  float(np.count_nonzero(whole) * pixel), 0.5 * (zs[parted - 1] + zs[parted]),
+                                  "where the refined sections part", None, None))
+    return out
+
+
+def _between(z, z0, z1):
+    """The refined z from z0 to z1 (both included, in that order)."""
+    lo, hi = min(z0, z1), max(z0, z1)
+    inside = [float(v) for v in z if lo < v < hi]
+    return [z0] + (inside if z1 > z0 else inside[::-1]) + [z1]
+
+
+def _pieces(mask):
+    """Parts of a mask of ``SPECK_PIXELS`` or more."""
+    labels, n = ndi.label(mask)
+    return int(np.count_nonzero(np.bincount(labels.ravel(), minlength=n + 1)[1:] >= SPECK_PIXELS))
 
 
 def _correct(sections, zs, stack, end):

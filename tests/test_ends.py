@@ -352,3 +352,17 @@ def test_a_cavity_below_the_grid_is_filled_and_a_real_one_kept():
     assert drop_specks(cavity, cavity) == (cavity, 0)
     dent = stack_of([0, 0, 0, 0, 0.03])  # open to the outside beyond the last section: not a cavity
     assert drop_specks(dent, dent) == (dent, 0)
+
+
+def test_merges_and_splits_are_reported_with_their_saddle():
+    """Two balls (radius 0.6 at x = ±0.5) joined from z = -0.3 to 0.3 and
+    apart at ±0.4: the report has one merge and one split, each with the z
+    where the refined sections part, within an eighth of the spacing of
+    the truth's ±sqrt(0.11); they add no volume of their own."""
+    stack = shape("twoballs").stack(0.1, 0.01)
+    result = reconstruct(stack, scheme="linear", levels=3)
+    saddles = [c for c in result.report.ends.inside if c.side in ("parts merge", "part splits")]
+    assert [(c.side, round(c.z, 6)) for c in saddles] == [("parts merge", -0.3), ("part splits", 0.3)]
+    for c, sign in zip(saddles, (-1, 1)):
+        assert abs(c.tip - sign * np.sqrt(0.11)) <= 0.1 / 8 and c.volume is None
+    assert not reconstruct(stack, scheme="linear", levels=3, ends="flat").report.ends.inside

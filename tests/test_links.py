@@ -67,6 +67,39 @@ def test_one_body_that_continues_is_the_plain_metric_average():
         assert np.array_equal(linked_average(A, B, t).mask, metric_average(A, B, t).mask)
 
 
+def test_a_merge_is_averaged_body_by_body():
+    """Two discs that overlap in A and lie apart in B (radius 0.55 at
+    x = ±0.45, radius 0.45 at ±0.5). A is the union of two overlapping
+    bodies, each averaged with its own disc: the result is the union of the
+    discs' averages (radius 0.45 + 0.1 t at ±(0.5 − 0.05 t)), joined while
+    those overlap (t > 1/3). The plain metric average cracks A along the
+    line between the discs' shares, (1 − t) 0.1 wide."""
+    discs = [(Point(-0.45, 0).buffer(0.55), Point(-0.5, 0).buffer(0.45)),
+             (Point(0.45, 0).buffer(0.55), Point(0.5, 0).buffer(0.45))]
+    A = sec(shapely.union_all([a for a, _ in discs]))
+    B = sec(shapely.union_all([b for _, b in discs]))
+    pb = _links.parts_of(B.mask)
+    bodies = _links.bodies(A.mask, [pb.mask([0]), pb.mask([1])], GRID.spacing)
+    assert np.array_equal(bodies[0] | bodies[1], A.mask)
+    assert all(np.count_nonzero(b & sec(a).mask) >= 0.99 * np.count_nonzero(sec(a).mask) for b, (a, _) in
+               zip(bodies, discs))  # each holds its own disc
+    for t in (0.9, 0.75, 0.5, 0.25):
+        C = linked_average(A, B, t)
+        truth = sec(shapely.union_all([Point(x * (0.5 - 0.05 * t), 0).buffer(0.45 + 0.1 * t) for x in (-1, 1)]))
+        assert C.n_components() == truth.n_components() == (1 if t > 1 / 3 else 2)
+        assert hausdorff(C, truth) <= 1.5 * H
+        assert hausdorff(linked_average(B, A, 1 - t), C) == 0  # a split is the same average
+    assert metric_average(A, B, 0.5).n_components() == 2  # cracked 5 pixels wide
+
+
+def test_a_speck_of_a_split_stays_where_it_is():
+    A = sec(Point(0, 0).buffer(0.6))
+    speck = shapely.box(0.3, 0.3, 0.32, 0.32)
+    B = sec(shapely.union_all([Point(-0.3, 0).buffer(0.25), Point(0.3, 0).buffer(0.25), speck]))
+    C = linked_average(A, B, 0.5)
+    assert C.n_components() == 1 and not np.any(sec(speck).mask & ~C.mask)  # it takes no body of its own
+
+
 def test_a_part_without_counterpart_closes_in_its_footprint():
     small = Point(1.2, 0).buffer(0.2)
     A = sec(Point(-1, 0).buffer(0.6).union(small))
@@ -148,6 +181,28 @@ def test_new_shapes_are_meshed_as_their_bodies(name):
     assert sum(c.volume > 0 for c in one.report.mesh.per_component) == bodies
     two = reconstruct(stack, levels=2, jobs=2)
     assert np.array_equal(one.mesh.faces, two.mesh.faces) and np.array_equal(one.mesh.vertices, two.mesh.vertices)
+
+
+def test_two_balls_part_between_the_sections_where_they_do():
+    """Two balls of radius 0.6 at x = ±0.5, cut at z = 0.3 (joined) and 0.4
+    (apart), pixel 0.005: their sections part at z = sqrt(0.11) = 0.3317.
+    The refined sections part within an eighth of the spacing of it, and
+    each is the true section to a pixel and a half. The plain metric
+    average parts them next to the joined section, 0.025 early, with
+    3-pixel errors."""
+    sh, pixel = shape("twoballs"), 0.005
+    stack = sh.stack(0.1, pixel)
+    saddle = np.sqrt(0.6**2 - 0.5**2)
+    for average in (linked_average, metric_average):
+        refined = stack.refine("linear", 3, average=average, jobs=1)
+        zs = [z for z in refined.z if 0.3 - 1e-9 <= z <= 0.4 + 1e-9]
+        counts = [refined.at(z).n_components() for z in zs]
+        last_joined = max(k for k, n in enumerate(counts) if n == 1)
+        assert set(counts[last_joined + 1:]) == {2}
+        parted = 0.5 * (zs[last_joined] + zs[last_joined + 1])
+        worst = max(hausdorff(refined.at(z), sec(sh.section(z), stack.grid)) for z in zs)
+        good = (abs(parted - saddle) <= 0.1 / 8, worst <= 1.5 * pixel)
+        assert good == ((True, True) if average is linked_average else (False, False))
 
 
 def test_a_thin_tilted_tube_stays_round():
