@@ -30,7 +30,6 @@ tangents are exact for quadratic chains, so the sections are of order
 three in the interior, where the linear scheme's are of order two at best
 (``docs/cubic.md`` has the measurements).
 """
-import math
 
 import numpy as np
 import shapely
@@ -60,12 +59,12 @@ _TANGENT_REACH = 2.0
 #: Sections on each side of a section that its tangents use.
 _REACH = 1
 
-#: At a run's end section, the area's parabola may be at most this many
-#: times steeper than the chord for its tangent to be used.
-_END_TREND = 2.0
-#: And the radius's slope there is held to this many times its chord (a
-#: cubic cannot follow the square root near a tip).
-_END_SLOPE = 3.0
+#: At a run's end section, the area's parabola through the three sections
+#: there may rise this much (a fraction) above the larger area of the end
+#: gap for its law to be used: a ball cut by three sections needs up to
+#: 1/8, where the gap holds its equator; drawn contours that do not end
+#: smoothly would make more.
+_END_BULGE = 0.25
 
 #: How many nearest boundary points are looked at for one whose normal
 #: agrees (see ``_Chains.partner``).
@@ -129,7 +128,7 @@ def refine_cubic(stack, levels=3, *, average=linked_average, jobs=None):
             for g0, g1 in workers.split(len(gaps), work):
                 # A gap's tangents use the sections up to _REACH beyond it.
                 lo, hi = max(g0 - _REACH, 0), min(g1 + 1 + _REACH, b - a)
-                tasks.append((z[lo:hi].tolist(), list(stack.sections[a + lo:a + hi]),
+                tasks.append((z[lo:hi].tolist(), list(stack.sections[a + lo:a + hi]), (lo == 0, hi == b - a),
                               [(k - lo, tau, i, out[i]) for k in range(g0, g1) for i, tau in gaps[k]]))
         for done in workers.map(_corrected_span, tasks, link_distance):
             for i, section in done:
@@ -140,8 +139,8 @@ def refine_cubic(stack, levels=3, *, average=linked_average, jobs=None):
 def _corrected_span(task, link_distance):
     """The linear scheme's sections of a span of gaps moved onto the
     chains' curves: ``[(index, Section)]``."""
-    z, sections, items = task
-    chains = _Chains(z, sections, link_distance)
+    z, sections, ends, items = task
+    chains = _Chains(z, sections, link_distance, ends)
     return [(i, chains.corrected(base, k, tau)) for k, tau, i, base in items]
 
 
@@ -207,8 +206,11 @@ class _Boundary:
 class _Chains:
     """Boundaries, links and tangents of one run of sections."""
 
-    def __init__(self, z, sections, link_distance):
+    def __init__(self, z, sections, link_distance, ends=(True, True)):
+        """``ends``: whether the first and the last section end the run
+        (a span of a longer run has sections beyond)."""
         self.z = np.asarray(z)
+        self.ends = [k for k, end in ((0, ends[0]), (len(sections) - 1, ends[1])) if end]
         self.grid = sections[0].grid
         self.pixel = max(self.grid.spacing)
         self.bounds = [_Boundary(s) for s in sections]
@@ -216,7 +218,19 @@ class _Chains:
         self.links = [_group_ids(self.bounds[k].parts, self.bounds[k + 1].parts, spacing, link_distance)
                       for k in range(len(sections) - 1)]
         self.next = {}  # (k, j): the first chain step from section k to j = k ± 1
+        self.radial = {}  # (k, label): (centre, A'/(2A)) of an end part that closes by its area law
+        self._inner = {}  # (k, label): the same at the section next to it
         self.tangents = [self._tangents(k) for k in range(len(sections))]
+        for (j, label), (centre, scale, _) in self._inner.items() if len(self.ends) == 2 == len(sections) - 1 else ():
+            # A run of three sections: both its gaps end it, and the area's
+            # parabola through the three is the run's whole law. The middle
+            # section takes its radial slope (the chains' parabola there
+            # misses a ball's pole by far), and keeps its tangent otherwise.
+            rows = np.flatnonzero(self.bounds[j].part == label)
+            radial = self.bounds[j].points[rows] - centre
+            unit = radial / np.maximum(np.linalg.norm(radial, axis=1), 1e-300)[:, None]
+            tangent = self.tangents[j][rows]
+            self.tangents[j][rows] = tangent - unit * np.einsum("ij,ij->i", tangent, unit)[:, None] + radial * scale
 
     def _linked(self, k, part_a, part_b):
         """Whether parts (labels) of sections k and k + 1 are in one group,
@@ -293,7 +307,7 @@ class _Chains:
             used = [nodes[i] for i in np.flatnonzero(pattern)]
             w = _derivative_weights(self.z[[j for j, _, _ in used]], 0)
             out[rows] = sum(wi * self.bounds[j].points[idx[rows]] for wi, (j, idx, _) in zip(w, used))
-        if k in (0, len(self.bounds) - 1):
+        if k in self.ends:
             self._end_tangents(k, out)
         return out
 
@@ -304,14 +318,14 @@ class _Chains:
         the ends stage gives it, instead of the chord's: scaled about the
         centroid as its area's parabola through the three sections says,
         dx/dz = (x - c) A'(z_k) / (2 A(z_k)), exact for balls and
-        ellipsoids. A parabola steeper than ``_END_TREND`` times the
-        chord's slope keeps the chord (an organ's end, where contours
-        change fastest, would overshoot)."""
+        ellipsoids; the gap next to it follows the area law
+        (:meth:`_radial`). A parabola that rises more than ``_END_BULGE``
+        above the gap's larger area keeps the chord (an organ's end, where
+        contours change fastest, would overshoot)."""
         step = 1 if k == 0 else -1
         if not 0 <= k + 2 * step < len(self.bounds):
             return
         b = self.bounds[k]
-        grid = self.grid
         for label in range(1, b.parts.count + 1):
             chain = [label]
             for j in (k, k + step):
@@ -325,18 +339,96 @@ class _Chains:
             z = self.z[[k, k + step, k + 2 * step]]
             slope = float(_derivative_weights(z, 0) @ area)
             chord = (area[1] - area[0]) / (z[1] - z[0])
-            if not (chord * step > 0 and 0.0 < slope / chord <= _END_TREND):
+            if not (chord * step > 0 and slope / chord > 0.0) or _bulge(z, area) > _END_BULGE:
+                continue
+            if not (self._star(k, label) and self._star(k + step, chain[1])):
                 continue
             scale = slope / (2.0 * area[0])
-            bound = _END_SLOPE * (math.sqrt(area[1] / area[0]) - 1.0) / abs(z[1] - z[0])
-            scale = math.copysign(min(abs(scale), bound), scale)
             rows = np.flatnonzero(b.part == label)
-            row, col = b.parts.centroid[label - 1]
-            centre = np.array([grid.origin[1] + col * grid.spacing[1], grid.origin[0] + row * grid.spacing[0]])
-            radial = b.points[rows] - centre
-            if np.any(np.einsum("ij,ij->i", radial, b.normals[rows]) <= 0.0):
-                continue  # not star-shaped about its centroid
-            out[rows] = radial * scale
+            centre, centre_in = self._centre(k, label), self._centre(k + step, chain[1])
+            out[rows] = (b.points[rows] - centre) * scale
+            self.radial[k, label] = (centre, scale, chain[1], self._radius(k, label, centre))
+            inner = float(_derivative_weights(z, 1) @ area) / (2.0 * area[1])
+            self._inner[k + step, chain[1]] = (centre_in, inner, self._radius(k + step, chain[1], centre_in))
+
+    def _star(self, k, label):
+        """Whether part ``label`` of section k is star-shaped about its
+        centroid: every boundary point's outward normal faces away from it."""
+        b = self.bounds[k]
+        rows = np.flatnonzero(b.part == label)
+        return bool(np.all(np.einsum("ij,ij->i", b.points[rows] - self._centre(k, label), b.normals[rows]) > 0.0))
+
+    def _centre(self, k, label):
+        """The centroid (x, y) of part ``label`` of section k."""
+        grid = self.grid
+        row, col = self.bounds[k].parts.centroid[label - 1]
+        return np.array([grid.origin[1] + col * grid.spacing[1], grid.origin[0] + row * grid.spacing[0]])
+
+    def _radial(self, k, tau, ring, ia, ib):
+        """Where the gap from section k to k + 1 ends a run at a part that
+        closes by its area law (:meth:`_end_tangents`), the ring vertices
+        whose partner at the end lies on it and the points they move to:
+        about the centre c (moving straight between the parts' centroids),
+        the squared radius q(θ) in the vertex's direction θ follows the
+        cubic Hermite curve between the two sections, with the slopes of
+        the area law at both, q' = q A'/A. Near a tip the radius falls like
+        a square root, which no cubic follows, while q falls smoothly (for
+        a ball or an ellipsoid, as a parabola, which the curve reproduces).
+        Returns ``(rows, points)``."""
+        rows, points = [], []
+        ends = [(k, ia, k + 1)] if k in self.ends else []
+        if k + 1 in self.ends:
+            ends.append((k + 1, ib, k))
+        h = self.z[k + 1] - self.z[k]
+        h00, h10, h01, h11 = _hermite(tau)
+        for e, idx, o in ends:
+            labels = self.bounds[e].part[idx]
+            for label in np.unique(labels):
+                if (e, label) not in self.radial:
+                    continue
+                c_end, s_end, inner, radius_end = self.radial[e, label]
+                c_in, _, radius_in = self._inner[o, inner]
+                mine = np.flatnonzero(labels == label)
+                (ca, cf) = (c_end, c_in) if e == k else (c_in, c_end)
+                centre = (1.0 - tau) * ca + tau * cf
+                offset = ring[mine] - centre
+                theta = np.arctan2(offset[:, 1], offset[:, 0])
+                # q' = 2 r r': the area law's at the end, the chains' radial
+                # speed at the other section (the gap beyond shares it).
+                r_end, r_in = radius_end(theta), radius_in(theta)
+                q_end, dq_end = r_end ** 2, 2.0 * s_end * r_end ** 2
+                q_in, dq_in = r_in ** 2, 2.0 * r_in * self._radial_speed(o, inner, c_in)(theta)
+                (qa, dqa, qf, dqf) = (q_end, dq_end, q_in, dq_in) if e == k else (q_in, dq_in, q_end, dq_end)
+                q = np.maximum(h00 * qa + h10 * h * dqa + h01 * qf + h11 * h * dqf, 0.0)
+                rows.append(mine)
+                points.append(centre + np.sqrt(q)[:, None] * np.column_stack([np.cos(theta), np.sin(theta)]))
+        if not rows:
+            return np.zeros(0, int), np.zeros((0, 2))
+        return np.concatenate(rows), np.concatenate(points)
+
+    def _radial_speed(self, k, label, centre):
+        """dr/dz of part ``label`` of section k about ``centre``, from its
+        tangents, as a function of the direction θ (the area law's where a
+        point has no tangent)."""
+        b = self.bounds[k]
+        rows = np.flatnonzero(b.part == label)
+        offset = b.points[rows] - centre
+        radius = np.linalg.norm(offset, axis=1)
+        speed = np.einsum("ij,ij->i", self.tangents[k][rows], offset) / np.maximum(radius, 1e-300)
+        speed = np.where(np.isnan(speed), self._inner[k, label][1] * radius, speed)
+        angle = np.arctan2(offset[:, 1], offset[:, 0])
+        order = np.argsort(angle)
+        return lambda theta: np.interp(theta, angle[order], speed[order], period=2.0 * np.pi)
+
+    def _radius(self, k, label, centre):
+        """The radius of star-shaped part ``label`` of section k about
+        ``centre`` as a function of the direction θ."""
+        b = self.bounds[k]
+        offset = b.points[b.part == label] - centre
+        angle = np.arctan2(offset[:, 1], offset[:, 0])
+        order = np.argsort(angle)
+        angle, radius = angle[order], np.linalg.norm(offset, axis=1)[order]
+        return lambda theta: np.interp(theta, angle, radius, period=2.0 * np.pi)
 
     def _one_to_one(self, j, other, label):
         """The part of section ``other`` (= j +- 1) that part ``label`` of
@@ -393,7 +485,9 @@ class _Chains:
             shift = np.where(ok, place, 0.0) + _smoothed(np.where(ok, bend, 0.0))
             rings.append(ring)
             moved.append(ring + shift[:, None] * normal)
-            kept.append(ok.any())
+            radial, target = self._radial(k, tau, ring, ia, ib)
+            moved[-1][radial] = target
+            kept.append(ok.any() or radial.size > 0)
         if not any(kept):
             return base
         geom = _valid(nest_rings([shapely.linearrings(r) for r in moved], tolerance=0.0))
@@ -508,6 +602,18 @@ def _derivative_weights(nodes, k):
     derivative = np.zeros(len(nodes))
     derivative[1] = 1.0
     return np.linalg.solve(powers.T, derivative) / scale
+
+
+def _bulge(z, values):
+    """How far (a fraction) the parabola through three values rises above
+    the larger of the first two between their z."""
+    c2, c1, _ = np.polyfit(z - z[0], values, 2)
+    top = max(values[0], values[1])
+    gap = z[1] - z[0]
+    vertex = -c1 / (2.0 * c2) if c2 < 0 else None
+    if vertex is not None and 0.0 < vertex / gap < 1.0:
+        top = max(top, float(np.polyval([c2, c1, values[0]], vertex)))
+    return top / max(values[0], values[1]) - 1.0
 
 
 def _hermite(tau):
