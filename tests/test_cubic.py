@@ -167,24 +167,38 @@ def test_drawn_contours_keep_the_linear_topology():
 
 
 @pytest.mark.parametrize("axes, offset", [((1.0, 1.0, 1.0), 0.5), ((1.0, 1.0, 1.0), 0.2), ((0.7, 0.7, 1.4), 0.6),
-                                          ((1.0, 1.0, 0.5), 0.35)])
+                                          ((1.0, 1.0, 0.5), 0.35), ((1.0, 0.6, 0.8), 0.997)])
 def test_three_sections_of_an_ellipsoid_give_its_volume(axes, offset):
-    """Three sections at an offset: the end sections leave with their
-    caps' slope (the areas' parabola, exact for ellipsoids), so the end
-    gaps do not sag. With the chord there the ball lost 5 %."""
+    """Three sections at an offset (the last, at 0.997, lies 0.002 from the
+    pole): the end gaps follow the area law in the squared radius, exact for
+    ellipsoids, so they neither sag nor bulge. With the chord at the end
+    sections the ball lost 5 %; with a cubic in the radius the last case
+    lost 10.6 %. Within 1 % of the volume."""
     shape = analytic.Ellipsoid(axes)
     c = axes[2]
     h = 2.0 * c / 3
     z = -c + (offset + np.arange(3)) * h
     stack = shape.stack_at(z, 0.005 * max(axes))
     volume = reconstruct(stack).mesh.volume
-    assert volume == pytest.approx(shape.volume_between(-c, c), rel=0.025)
+    assert volume == pytest.approx(shape.volume_between(-c, c), rel=0.01)
 
 
-def test_the_end_slope_is_held_near_a_tip():
-    """The ball cut 0.001 from its pole, where the radius grows like a
-    square root: the bound on the radius's slope keeps the end gap's
-    curve from overshooting (unbounded it came out 28 % over)."""
+@pytest.mark.parametrize("sections", [3, 4, 6])
+def test_an_end_gap_next_to_a_pole_follows_the_square_root(sections):
+    """The ball cut 0.001 from its pole, where the radius falls like a
+    square root: the end gap's squared radius is a parabola, which its
+    curve reproduces (a cubic in the radius with the area law's slope came
+    out 28 % over), and the volume is within 1 %. With three sections the
+    whole run follows the area law, and every refined section of the end
+    gap has the true radius to a pixel and a half (its area's equivalent
+    radius); with more, the section next to the end keeps its chains'
+    tangent (docs/cubic.md, Limits)."""
     shape = analytic.Ellipsoid((1.0, 1.0, 1.0))
-    stack = shape.stack_at(-1.0 + (0.003 + np.arange(4)) * 0.5, 0.005)
-    assert reconstruct(stack).mesh.volume == pytest.approx(4.0 * math.pi / 3.0, rel=0.03)
+    h = 2.0 / sections
+    z = 0.999 - h * np.arange(sections)[::-1]
+    stack = shape.stack_at(z, 0.005)
+    if sections == 3:
+        for zk, F in refine(stack, "cubic", 3):
+            if z[-2] < zk < z[-1]:
+                assert abs(math.sqrt(F.area() / math.pi) - math.sqrt(1.0 - zk * zk)) <= 1.5 * 0.005, zk
+    assert reconstruct(stack).mesh.volume == pytest.approx(4.0 * math.pi / 3.0, rel=0.01)
