@@ -66,7 +66,7 @@ def hollow(pixel):
     truth = shape("hollow")
     stack = truth.stack_at(-1 + 0.0625 + np.arange(16) * 0.125, pixel)
     print(f"{'scheme':<10} {'flat':>8} {'close':>8}")
-    for scheme in ("chaikin", "linear", "sdf"):
+    for scheme in ("cubic", "chaikin", "linear", "sdf"):
         cells = []
         for ends in ("flat", "close"):
             result = reconstruct(stack, scheme=scheme, ends=ends)
@@ -119,7 +119,7 @@ def main():
     parser.add_argument("--inside", action="store_true")
     parser.add_argument("--surface", action="store_true")
     parser.add_argument("--pixel", type=float, default=0.005)
-    parser.add_argument("--scheme", default="chaikin")
+    parser.add_argument("--scheme", default="cubic")
     args = parser.parse_args()
     if args.hollow:
         return hollow(args.pixel)
