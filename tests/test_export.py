@@ -84,7 +84,7 @@ def test_a_mesh_that_float32_would_close_up_is_refused(mesh, tmp_path, suffix):
 
 @settings(max_examples=200, deadline=None)
 @given(arrays(np.float32, st.tuples(st.integers(1, 60), st.just(3)),
-              elements=st.sampled_from([0.0, 1.0, -1.0, 0.5, 1e-30, 3.0e38, -0.0])))
+              elements=st.sampled_from([np.float32(x) for x in (0.0, 1.0, -1.0, 0.5, 1e-30, 3.0e38, -0.0)])))
 def test_joined_positions_match_the_brute_force_join(v):
     # Few distinct values: many rows share x and y, some share all three (and 0.0 is not -0.0, bit for bit).
     first = {}
