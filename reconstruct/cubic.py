@@ -37,7 +37,7 @@ from scipy import ndimage as ndi
 from scipy.spatial import cKDTree
 from skimage import measure
 
-from ._links import LINK_DISTANCE, groups, is_aligned, parts_of
+from ._links import LINK_DISTANCE, branches, groups, is_aligned, parts_of
 from ._tolerances import CUBIC_CHORD, CUBIC_CHORD_RELATIVE, CUBIC_MUTUAL, CUBIC_SAME
 from ._workers import Workers
 from .average import link_distance_of, linked_average
@@ -542,14 +542,18 @@ def _valid(geom):
 def _group_ids(pa, pb, spacing, link_distance):
     """For two sections' parts: the group of every part label of A and of
     B (-1 for none; index 0 is the background), and per group whether the
-    linked average translates it."""
+    chains stop there: the linked average translates it, or it is a merge
+    or a split, which the linked average forms body by body and whose
+    sections, moved along the chains, could join its bodies into handles
+    across the saddle."""
     found = groups(pa, pb, spacing, link_distance)
     ga, gb = np.full(pa.count + 1, -1), np.full(pb.count + 1, -1)
     aligned = np.zeros(max(len(found), 1), bool)
     for g, (sa, sb) in enumerate(found):
         ga[np.asarray(sa, int) + 1] = g
         gb[np.asarray(sb, int) + 1] = g
-        aligned[g] = len(sa) == len(sb) == 1 and is_aligned(pa, pb, sa[0], sb[0])
+        aligned[g] = ((len(sa) == len(sb) == 1 and is_aligned(pa, pb, sa[0], sb[0]))
+                      or branches(pa, pb, sa, sb) is not None)
     return ga, gb, aligned
 
 

@@ -202,3 +202,16 @@ def test_an_end_gap_next_to_a_pole_follows_the_square_root(sections):
             if z[-2] < zk < z[-1]:
                 assert abs(math.sqrt(F.area() / math.pi) - math.sqrt(1.0 - zk * zk)) <= 1.5 * 0.005, zk
     assert reconstruct(stack).mesh.volume == pytest.approx(4.0 * math.pi / 3.0, rel=0.01)
+
+
+def test_a_split_keeps_the_linear_sections_and_makes_no_handle():
+    """Two balls from their joined section at z = 0.3 to their two discs at
+    0.4 (pixel 0.01): the chains stop at a split, so its sections are the
+    linear scheme's, and the mesh is one body of genus 0. Moved along the
+    chains, the sections kept their parts and holes one by one but joined
+    across the saddle into 4 handles."""
+    stack = analytic.shape("twoballs").stack(0.1, 0.01)
+    pair = SliceStack(stack.z[9:11], stack.sections[9:11])
+    linear, cubic = refine(pair, "linear", 3), refine(pair, "cubic", 3)
+    assert all(np.array_equal(L.mask, C.mask) for L, C in zip(linear.sections, cubic.sections))
+    assert [c.genus for c in reconstruct(pair, ends="flat").report.mesh.per_component] == [0]
