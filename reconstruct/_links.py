@@ -224,20 +224,35 @@ def needs_links(pa, pb, found):
     return len(ga) == 1 and len(gb) == 1 and is_aligned(pa, pb, ga[0], gb[0])
 
 
+class Branch(NamedTuple):
+    """A merge or a split: part ``whole`` of one set continues in parts
+    ``parts`` of the other (0-based part numbers); ``specks`` are that
+    side's specks, which take no body."""
+
+    whole: int
+    parts: list
+    specks: list
+    in_a: bool  #: whether ``whole`` is a part of A
+
+    def masks(self, pa, pb):
+        """``(whole, [part masks], specks mask or None)``."""
+        p_one, p_many = (pa, pb) if self.in_a else (pb, pa)
+        return (p_one.mask([self.whole]), [p_many.mask([j]) for j in self.parts],
+                p_many.mask(self.specks) if self.specks else None)
+
+
 def branches(pa, pb, ga, gb):
-    """For a group that is a merge or a split, ``(whole, parts, rest, whole
-    in A)``: the part on the side with one, the parts of the other side, and
-    that side's specks (they take no body); None for any other group."""
+    """The :class:`Branch` of a group that is a merge or a split (one part,
+    not a speck, on one side; two or more that are not specks on the
+    other); None for any other group."""
     for one, many, p_one, p_many, in_a in ((ga, gb, pa, pb, True), (gb, ga, pb, pa, False)):
         big = [j for j in many if p_many.area[j] >= SPECK_PIXELS]
         if len(one) == 1 and len(big) >= 2 and p_one.area[one[0]] >= SPECK_PIXELS:
-            specks = [j for j in many if p_many.area[j] < SPECK_PIXELS]
-            rest = p_many.mask(specks) if specks else None
-            return p_one.mask(one), [p_many.mask([j]) for j in big], rest, in_a
+            return Branch(one[0], big, [j for j in many if p_many.area[j] < SPECK_PIXELS], in_a)
     return None
 
 
-def _owners(parts, shape, spacing=(1.0, 1.0)):
+def _owners(parts, shape, spacing):
     """The (1-based) number of the part nearest to every pixel."""
     label = np.zeros(shape, np.int32)
     for n, part in enumerate(parts):
@@ -293,9 +308,9 @@ def _group_average(pa, pb, ga, gb, t, spacing):
         return closing(pa.mask(ga), t, spacing)
     if not ga:
         return closing(pb.mask(gb), 1.0 - t, spacing)
-    branched = branches(pa, pb, ga, gb)
-    if branched is not None:
-        return _branched_average(*branched, t, spacing)
+    branch = branches(pa, pb, ga, gb)
+    if branch is not None:
+        return _branched_average(*branch.masks(pa, pb), branch.in_a, t, spacing)
     part_a, part_b = pa.mask(ga), pb.mask(gb)
     if len(ga) == 1 and len(gb) == 1 and is_aligned(pa, pb, ga[0], gb[0]):
         return _aligned_average(part_a, part_b, pa.centroid[ga[0]], pb.centroid[gb[0]], t, spacing)

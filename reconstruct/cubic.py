@@ -220,17 +220,23 @@ class _Chains:
         self.next = {}  # (k, j): the first chain step from section k to j = k ± 1
         self.radial = {}  # (k, label): (centre, A'/(2A)) of an end part that closes by its area law
         self._inner = {}  # (k, label): the same at the section next to it
+        self._speed = {}  # (k, label): dr/dz by direction there, from the final tangents
         self.tangents = [self._tangents(k) for k in range(len(sections))]
-        for (j, label), (centre, scale, _) in self._inner.items() if len(self.ends) == 2 == len(sections) - 1 else ():
-            # A run of three sections: both its gaps end it, and the area's
-            # parabola through the three is the run's whole law. The middle
-            # section takes its radial slope (the chains' parabola there
-            # misses a ball's pole by far), and keeps its tangent otherwise.
-            rows = np.flatnonzero(self.bounds[j].part == label)
-            radial = self.bounds[j].points[rows] - centre
-            unit = radial / np.maximum(np.linalg.norm(radial, axis=1), 1e-300)[:, None]
-            tangent = self.tangents[j][rows]
-            self.tangents[j][rows] = tangent - unit * np.einsum("ij,ij->i", tangent, unit)[:, None] + radial * scale
+        whole_run = len(self.ends) == 2 and len(sections) == 3
+        for (j, label), (centre, scale, _) in self._inner.items():
+            if whole_run:
+                # A run of three sections: both its gaps end it, and the
+                # area's parabola through the three is the run's whole law.
+                # The middle section takes its radial slope (the chains'
+                # parabola there misses a ball's pole by far), and keeps its
+                # tangent otherwise.
+                rows = np.flatnonzero(self.bounds[j].part == label)
+                radial = self.bounds[j].points[rows] - centre
+                unit = radial / np.maximum(np.linalg.norm(radial, axis=1), 1e-300)[:, None]
+                tangent = self.tangents[j][rows]
+                self.tangents[j][rows] = (tangent - unit * np.einsum("ij,ij->i", tangent, unit)[:, None]
+                                          + radial * scale)
+            self._speed[j, label] = self._radial_speed(j, label, centre, scale)
 
     def _linked(self, k, part_a, part_b):
         """Whether parts (labels) of sections k and k + 1 are in one group,
@@ -397,7 +403,7 @@ class _Chains:
                 # speed at the other section (the gap beyond shares it).
                 r_end, r_in = radius_end(theta), radius_in(theta)
                 q_end, dq_end = r_end ** 2, 2.0 * s_end * r_end ** 2
-                q_in, dq_in = r_in ** 2, 2.0 * r_in * self._radial_speed(o, inner, c_in)(theta)
+                q_in, dq_in = r_in ** 2, 2.0 * r_in * self._speed[o, inner](theta)
                 (qa, dqa, qf, dqf) = (q_end, dq_end, q_in, dq_in) if e == k else (q_in, dq_in, q_end, dq_end)
                 q = np.maximum(h00 * qa + h10 * h * dqa + h01 * qf + h11 * h * dqf, 0.0)
                 rows.append(mine)
@@ -406,29 +412,23 @@ class _Chains:
             return np.zeros(0, int), np.zeros((0, 2))
         return np.concatenate(rows), np.concatenate(points)
 
-    def _radial_speed(self, k, label, centre):
+    def _radial_speed(self, k, label, centre, scale):
         """dr/dz of part ``label`` of section k about ``centre``, from its
-        tangents, as a function of the direction θ (the area law's where a
-        point has no tangent)."""
+        tangents, as a function of the direction θ (the area law's,
+        ``scale`` r, where a point has no tangent)."""
         b = self.bounds[k]
         rows = np.flatnonzero(b.part == label)
         offset = b.points[rows] - centre
         radius = np.linalg.norm(offset, axis=1)
         speed = np.einsum("ij,ij->i", self.tangents[k][rows], offset) / np.maximum(radius, 1e-300)
-        speed = np.where(np.isnan(speed), self._inner[k, label][1] * radius, speed)
-        angle = np.arctan2(offset[:, 1], offset[:, 0])
-        order = np.argsort(angle)
-        return lambda theta: np.interp(theta, angle[order], speed[order], period=2.0 * np.pi)
+        return _by_angle(offset, np.where(np.isnan(speed), scale * radius, speed))
 
     def _radius(self, k, label, centre):
         """The radius of star-shaped part ``label`` of section k about
         ``centre`` as a function of the direction θ."""
         b = self.bounds[k]
         offset = b.points[b.part == label] - centre
-        angle = np.arctan2(offset[:, 1], offset[:, 0])
-        order = np.argsort(angle)
-        angle, radius = angle[order], np.linalg.norm(offset, axis=1)[order]
-        return lambda theta: np.interp(theta, angle, radius, period=2.0 * np.pi)
+        return _by_angle(offset, np.linalg.norm(offset, axis=1))
 
     def _one_to_one(self, j, other, label):
         """The part of section ``other`` (= j +- 1) that part ``label`` of
@@ -606,6 +606,14 @@ def _derivative_weights(nodes, k):
     derivative = np.zeros(len(nodes))
     derivative[1] = 1.0
     return np.linalg.solve(powers.T, derivative) / scale
+
+
+def _by_angle(offset, values):
+    """``values`` at points ``offset`` (n, 2) from a centre, as a periodic
+    function of the direction θ (linear between the points' directions)."""
+    angle = np.arctan2(offset[:, 1], offset[:, 0])
+    order = np.argsort(angle)
+    return lambda theta: np.interp(theta, angle[order], values[order], period=2.0 * np.pi)
 
 
 def _bulge(z, values):

@@ -690,20 +690,27 @@ def _pairs(stack):
             yield r, i + 1, i, list(range(i + 1, min(stop, i + 4)))
 
 
-def _ending(stack, link_distance):
-    """Every hole, and with links every part, that ends between two
-    consecutive sections of a run."""
-    holes, parts = {}, {}
-
-    def holes_of(i):
-        if i not in holes:
-            holes[i] = _holes(stack.sections[i].mask)
-        return holes[i]
+def _parts_of_sections(stack):
+    """``parts_at(i)``: the :class:`~reconstruct._links.Parts` of input
+    section i, each found once."""
+    parts = {}
 
     def parts_at(i):
         if i not in parts:
             parts[i] = parts_of(stack.sections[i].mask)
         return parts[i]
+    return parts_at
+
+
+def _ending(stack, link_distance, parts_at):
+    """Every hole, and with links every part, that ends between two
+    consecutive sections of a run."""
+    holes = {}
+
+    def holes_of(i):
+        if i not in holes:
+            holes[i] = _holes(stack.sections[i].mask)
+        return holes[i]
 
     spacing = stack.grid.spacing
     out = []
@@ -749,8 +756,9 @@ def close_between(refined, stack, *, link_distance=None):
         merge or split (``"parts merge"``, ``"part splits"`` towards larger
         z): ``tip`` is where the refined sections part, ``volume`` None.
     """
-    saddles = [] if link_distance is None else _saddles(refined, stack, link_distance)
-    found = _ending(stack, link_distance)
+    parts_at = _parts_of_sections(stack)
+    saddles = [] if link_distance is None else _saddles(refined, stack, link_distance, parts_at)
+    found = _ending(stack, link_distance, parts_at)
     if not found:
         return refined, saddles
     refined = _with_samples(refined, stack, found)
@@ -767,7 +775,7 @@ def close_between(refined, stack, *, link_distance=None):
     return SliceStack(refined.z, sections), records + saddles
 
 
-def _saddles(refined, stack, link_distance):
+def _saddles(refined, stack, link_distance, parts_at):
     """A record of every merge and split between two sections of a run
     (:func:`reconstruct._links.branches`), with its saddle: the middle of
     the last refined section between them where the part is still one and
@@ -776,19 +784,20 @@ def _saddles(refined, stack, link_distance):
     out = []
     for r, (start, stop) in enumerate(stack.runs()):
         for i in range(start, stop - 1):
-            pa, pb = parts_of(stack.sections[i].mask), parts_of(stack.sections[i + 1].mask)
+            pa, pb = parts_at(i), parts_at(i + 1)
             for ga, gb in groups(pa, pb, spacing, link_distance):
-                found = branches(pa, pb, ga, gb)
-                if found is None:
+                branch = branches(pa, pb, ga, gb)
+                if branch is None:
                     continue
-                whole, parts, _, in_a = found
+                whole, parts, _ = branch.masks(pa, pb)
+                in_a = branch.in_a
                 here, there = (i, i + 1) if in_a else (i + 1, i)
                 zs = _between(refined.z, float(stack.z[here]), float(stack.z[there]))
                 footprint = ndi.binary_dilation(whole | np.logical_or.reduce(parts), iterations=_FOOTPRINT_MARGIN)
                 parted = next((k for k in range(1, len(zs) - 1) if _pieces(refined.at(zs[k]).mask & footprint) > 1),
                               len(zs) - 1)
                 side = "part splits" if stack.z[there] > stack.z[here] else "parts merge"
-                out.append(EndCap(r, side, (ga if in_a else gb)[0], float(stack.z[here]),
+                out.append(EndCap(r, side, branch.whole, float(stack.z[here]),
                                   float(np.count_nonzero(whole) * pixel), 0.5 * (zs[parted - 1] + zs[parted]),
                                   "where the refined sections part", None, None))
     return out
