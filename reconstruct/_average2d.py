@@ -68,6 +68,7 @@ from scipy import signal, special
 from scipy.spatial import cKDTree
 
 from . import _tolerances as tol
+from ._distance import feature_transform
 from .errors import EmptySetError
 
 
@@ -256,10 +257,7 @@ class _Boundary:
     def __init__(self, mask, spacing, edge=None):
         self.spacing = spacing
         self.shape = mask.shape
-        # The feature transform only: distances are needed in float32 and
-        # are cheaper from the indices than scipy's float64 ones.
-        index = ndi.distance_transform_edt(~mask, sampling=spacing, return_distances=False, return_indices=True)
-        self.distance = _index_distance(index, spacing)
+        index, self.distance = feature_transform(mask, spacing)
         self._mask = mask
         self._member = None
         self._parent = None
@@ -278,7 +276,7 @@ class _Boundary:
         count = ei.size
         places = np.full(mask.size, count, np.int32)
         places[np.ravel_multi_index((ei, ej), mask.shape)] = np.arange(count, dtype=np.int32)
-        self.nearest = places[index[0] * mask.shape[1] + index[1]]  # (ny, nx) int32
+        self.nearest = places[index]  # (ny, nx) int32
         self.origin = (0, 0)
         self.row = np.append(ei, 0).astype(np.intp)
         self.col = np.append(ej, 0).astype(np.intp)
@@ -453,19 +451,6 @@ class _Boundary:
         """Physical distance between points given in fractional indices."""
         dy, dx = self.spacing
         return np.hypot((pi - fi) * dy, (pj - fj) * dx)
-
-
-def _index_distance(index, spacing):
-    """float32 distance from every pixel to the pixel its index names."""
-    ny, nx = index.shape[1:]
-    di = index[0] - np.arange(ny, dtype=index.dtype)[:, None]
-    dj = index[1] - np.arange(nx, dtype=index.dtype)[None, :]
-    di *= di
-    dj *= dj
-    out = di.astype(np.float32)
-    out *= np.float32(spacing[0] ** 2)
-    out += dj.astype(np.float32) * np.float32(spacing[1] ** 2)
-    return np.sqrt(out, out=out)
 
 
 def _pulled_part(source, target, t, candidates, *, relax=1.0, feet_of=None):

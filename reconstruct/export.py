@@ -9,6 +9,7 @@ import secrets
 import tempfile
 import warnings
 
+import numba
 import numpy as np
 import trimesh
 
@@ -402,15 +403,41 @@ def _joins_as_trimesh(corners, joined):
 
 def _join_positions(v):
     """Index of each row of ``v`` (N, 3) float32 among its distinct rows,
-    bit for bit (as STL readers join corners)."""
-    bits = v.view(np.uint32).astype(np.uint64)
-    mixed = (bits[:, 0] * np.uint64(0x9E3779B97F4A7C15)) ^ (bits[:, 1] * np.uint64(0xC2B2AE3D27D4EB4F)) \
-        ^ (bits[:, 2] * np.uint64(0x165667B19E3779F9))
-    _, first, inverse = np.unique(mixed, return_index=True, return_inverse=True)
-    if np.array_equal(v[first[inverse]].view(np.uint32), v.view(np.uint32)):
-        return inverse
-    # A hash shared by distinct rows: join by the rows themselves.
-    return np.unique(np.ascontiguousarray(v).view(np.dtype((np.void, 12))).ravel(), return_inverse=True)[1]
+    bit for bit (as STL readers join corners), numbered in order of first
+    appearance."""
+    bits = np.ascontiguousarray(v, dtype=np.float32).view(np.uint32)
+    return _join_kernel(bits, 1 << max(int(2 * len(bits)).bit_length(), 4))
+
+
+# Compiled when imported, as reconstruct._distance's kernel is.
+@numba.njit("i8[::1](u4[:, ::1], i8)", cache=True, nogil=True)
+def _join_kernel(bits, size):
+    # An open-addressing hash table of the distinct rows (size a power of
+    # two, at least twice their number): one pass in order, no sort.
+    table = np.full(size, -1, np.int64)
+    first = np.empty(bits.shape[0], np.int64)
+    out = np.empty(bits.shape[0], np.int64)
+    mask = np.uint64(size - 1)
+    count = 0
+    for i in range(bits.shape[0]):
+        x, y, z = np.uint64(bits[i, 0]), np.uint64(bits[i, 1]), np.uint64(bits[i, 2])
+        h = ((x * np.uint64(0x9E3779B97F4A7C15)) ^ (y * np.uint64(0xC2B2AE3D27D4EB4F))
+             ^ (z * np.uint64(0x165667B19E3779F9)))
+        slot = (h ^ (h >> np.uint64(29))) & mask
+        while True:
+            r = table[slot]
+            if r < 0:
+                table[slot] = count
+                first[count] = i
+                out[i] = count
+                count += 1
+                break
+            f = first[r]
+            if bits[f, 0] == bits[i, 0] and bits[f, 1] == bits[i, 1] and bits[f, 2] == bits[i, 2]:
+                out[i] = r
+                break
+            slot = (slot + np.uint64(1)) & mask
+    return out
 
 
 def _open_or_inverted(vertices, corner_faces, faces):

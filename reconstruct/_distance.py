@@ -1,0 +1,127 @@
+"""The Euclidean feature transform of a pixel set, compiled.
+
+For every pixel of a 2D grid, the nearest pixel of a set and the distance
+to it, exact (Felzenszwalb and Huttenlocher's lower envelope of parabolas,
+one pass down the columns and one along the rows), on a grid of any
+spacing. It answers what ``scipy.ndimage.distance_transform_edt(~mask,
+sampling=spacing, return_indices=True)`` does, in one compiled pass that
+writes the flat index and a float32 distance, the only forms the averages
+read, so no int64 index planes are made and converted.
+
+Where two pixels of the set are equally near, either may be named (scipy
+may name the other one); the distance is the same.
+"""
+
+import numba
+import numpy as np
+
+
+def feature_transform(mask, spacing):
+    """The nearest pixel of ``mask`` to every pixel, and the distance to it.
+
+    Parameters
+    ----------
+    mask : (ny, nx) bool
+        The set; it must have a pixel.
+    spacing : (2,) float
+        The grid's spacing along rows and columns.
+
+    Returns
+    -------
+    nearest : (ny, nx) int32
+        The flat index (``row * nx + column``) of the nearest pixel of the set.
+    distance : (ny, nx) float32
+        The distance to it, in the spacing's units (0 on the set), rounded
+        as ``sqrt(float32(di**2) * dy**2 + float32(dj**2) * dx**2)`` in float32.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> mask = np.zeros((3, 4), bool); mask[1, 0] = True
+    >>> nearest, distance = feature_transform(mask, (1.0, 2.0))
+    >>> nearest.tolist()
+    [[4, 4, 4, 4], [4, 4, 4, 4], [4, 4, 4, 4]]
+    >>> distance[0].tolist()
+    [1.0, 2.2360680103302, 4.123105525970459, 6.082762718200684]
+    """
+    mask = np.ascontiguousarray(mask, dtype=bool)
+    if mask.ndim != 2 or not mask.any():
+        raise ValueError("feature_transform: a 2D mask with at least one pixel is needed")
+    if mask.size >= 2**31:
+        raise ValueError("feature_transform: the grid has too many pixels for int32 indices")
+    nearest = np.empty(mask.shape, np.int32)
+    distance = np.empty(mask.shape, np.float32)
+    _feature_kernel(mask, float(spacing[0]) ** 2, float(spacing[1]) ** 2, nearest, distance)
+    return nearest, distance
+
+
+# Compiled when imported (from the cache after the first time): a signal
+# that arrives while numba compiles is lost, so no command compiles.
+@numba.njit("void(b1[:, ::1], f8, f8, i4[:, ::1], f4[:, ::1])", cache=True, nogil=True)
+def _feature_kernel(mask, dy2, dx2, nearest, distance):
+    ny, nx = mask.shape
+    # Down the columns: the nearest row of the set in each pixel's column
+    # (-1: the column has none), row by row so that memory is read in order.
+    row_of = np.full((ny, nx), -1, np.int32)
+    last = np.full(nx, -1, np.int32)
+    for i in range(ny):
+        for j in range(nx):
+            if mask[i, j]:
+                last[j] = i
+            row_of[i, j] = last[j]
+    last[:] = -1
+    for i in range(ny - 1, -1, -1):
+        for j in range(nx):
+            if mask[i, j]:
+                last[j] = i
+            below = last[j]
+            if below >= 0:
+                above = row_of[i, j]
+                if above < 0 or below - i < i - above:
+                    row_of[i, j] = below
+    # Along the rows: the lower envelope of the parabolas
+    # dx2 (j - q)^2 + dy2 m_q over the columns q, m_q = (i - row_of[i, q])^2.
+    # Two of them, p < q, meet at 2 s = (p + q) + ratio (m_q - m_p) / (q - p),
+    # kept as that integer and that term: every comparison then depends on
+    # differences of columns only, so a box's result does not depend on
+    # where the box lies (ties are broken alike in any box).
+    ratio = dy2 / dx2
+    f32_dy2 = np.float32(dy2)
+    f32_dx2 = np.float32(dx2)
+    rise = np.empty(nx, np.int64)
+    vertex = np.empty(nx, np.int64)
+    start_sum = np.empty(nx + 1, np.int64)
+    start_term = np.empty(nx + 1, np.float64)
+    for i in range(ny):
+        count = 0
+        for q in range(nx):
+            r = row_of[i, q]
+            if r < 0:
+                continue
+            m = (i - r) * (i - r)
+            rise[q] = m
+            total, term = 0, 0.0
+            while count > 0:
+                p = vertex[count - 1]
+                total = p + q
+                term = ratio * (m - rise[p]) / (q - p)
+                # The new meeting point lies beyond the last one's start:
+                # the last parabola keeps a stretch of the envelope.
+                if count == 1 or (total - start_sum[count - 1]) > start_term[count - 1] - term:
+                    break
+                count -= 1
+            start_sum[count] = total
+            start_term[count] = term
+            vertex[count] = q
+            count += 1
+        k = 0
+        for j in range(nx):
+            # Move on while the next stretch starts before j: 2 s < 2 j.
+            while k + 1 < count and (start_sum[k + 1] - 2 * j) < -start_term[k + 1]:
+                k += 1
+            q = vertex[k]
+            r = row_of[i, q]
+            nearest[i, j] = r * nx + q
+            di = np.float32((i - r) * (i - r))
+            dj = np.float32((j - q) * (j - q))
+            distance[i, j] = np.sqrt(di * f32_dy2 + dj * f32_dx2)
