@@ -64,7 +64,7 @@ from typing import NamedTuple
 import edt
 import numpy as np
 from scipy import ndimage as ndi
-from scipy import signal, special
+from scipy import special
 from scipy.spatial import cKDTree
 
 from . import _tolerances as tol
@@ -768,7 +768,9 @@ def minkowski_average(mask_a, mask_b, t):
     # t i + (1-t) j, fine index k i + (q-k) j.
     fine_a = _spread(mask_a[box_a], k)
     fine_b = _spread(mask_b[box_b], q - k)
-    sums = signal.fftconvolve(fine_a, fine_b) > 0.5
+    from scipy.signal import fftconvolve  # on first use: scipy.signal takes longer to import than all else here
+
+    sums = fftconvolve(fine_a, fine_b) > 0.5
     first = np.array([k * box_a[0].start + (q - k) * box_b[0].start,
                       k * box_a[1].start + (q - k) * box_b[1].start])
     # Pixel c holds the sums that round to it (fine indices within q/2 of

@@ -292,6 +292,12 @@ def run():
     cleaned up; the process then ends at once, without the interpreter's
     exit hooks, which join the process pool's threads and children and can
     wait on a queue that a stopped worker never drains."""
+    # numpy asks the kernel for transparent huge pages for its large
+    # arrays; the jobs here allocate and free them by the thousand, and
+    # zeroing a fresh huge page at each costs more than the TLB saves (see
+    # docs/benchmarks.md). The command's own processes only; the user's
+    # setting stands.
+    os.environ.setdefault("NUMPY_MADVISE_HUGEPAGE", "0")
     code = main()
     if code in (130, 143):
         for stream in (sys.stdout, sys.stderr):

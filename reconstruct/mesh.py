@@ -10,9 +10,7 @@ whole, which repairs what it can or names what is wrong. The slab
 machinery is in ``_slabs``; this module holds what callers use.
 """
 
-
 import numpy as np
-import pyvista as pv
 import trimesh
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
@@ -144,6 +142,8 @@ def smooth_mesh(mesh, *, method="taubin", iterations=10):
         trimesh.smoothing.filter_taubin(out, lamb=0.5, nu=0.52, iterations=iterations)
         vertices, faces = out.vertices, out.faces
     elif method == "sinc":
+        import pyvista as pv  # on first use: smoothing by VTK is the only use
+
         poly = pv.wrap(mesh).smooth_taubin(n_iter=iterations, pass_band=0.1, normalize_coordinates=True)
         vertices, faces = poly.points, poly.faces.reshape(-1, 4)[:, 1:]
     else:
