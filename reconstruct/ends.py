@@ -39,6 +39,7 @@ from scipy import ndimage as ndi
 
 from ._links import LINK_DISTANCE, UnionFind, branches, groups, overlap_links, parts_of
 from ._tolerances import END_STAR_LEAK, SPECK_PIXELS, TIP_MARGIN, TIP_MIN, TIP_SLACK
+from ._workers import Workers
 from .errors import InputError
 from .records import EndCap, Ends
 from .section import Section, hole_labels
@@ -389,7 +390,7 @@ def cap_ends(refined, stack, *, ends="close", link_distance=None, samples=8):
     return _assemble(refined, pieces), Ends.of(ends, caps, inner)
 
 
-def drop_specks(refined, stack):
+def drop_specks(refined, stack, *, jobs=None):
     """The refined stack without its specks, and how many there were.
 
     A speck is a body of the stack (its parts joined across consecutive
@@ -407,6 +408,9 @@ def drop_specks(refined, stack):
         Of Sections: the stack to be meshed.
     stack : SliceStack
         The input sections, whose spacing sets a speck's volume.
+    jobs : int or concurrent.futures.Executor, optional
+        Where the sections' parts and holes are found (see
+        :meth:`SliceStack.refine`). The result does not depend on it.
 
     Returns
     -------
@@ -437,8 +441,10 @@ def drop_specks(refined, stack):
     z = np.asarray(refined.z, float)
     slab = np.diff(np.concatenate([z[:1], (z[1:] + z[:-1]) / 2, z[-1:]]))  # each section stands for its slab
     sections = list(refined.sections)
-    bodies = _speck_bodies(sections, slab, least)
-    cavities = _speck_cavities(sections, slab, least)
+    with Workers.of(jobs) as workers:
+        graph = _speck_graphs(sections, workers)
+    bodies = _speck_bodies(graph, slab, least)
+    cavities = _speck_cavities(graph, slab, least)
     for k, (gone, filled) in enumerate(zip(bodies.per_section, cavities.per_section)):
         if gone or filled:
             mask = sections[k].mask
@@ -457,20 +463,51 @@ class _Specks(NamedTuple):
     per_section: list  #: for each section, the parts (0-based) or hole labels that are specks
 
 
-def _speck_bodies(sections, slab, least):
-    """The bodies of less volume than ``least`` (none if every body is one)."""
-    # Nodes: the parts of every section, numbered section by section; the
-    # labels are kept for two sections at a time, not for the whole stack.
-    first, area, section_of, links, previous = [0], [], [], [], None
-    for k, section in enumerate(sections):
-        parts = parts_of(section.mask)
-        area += parts.area.tolist()
-        section_of += [k] * parts.count
+def _speck_graphs(sections, workers):
+    """The graphs of :func:`_speck_bodies` and :func:`_speck_cavities`, one
+    range of consecutive sections per task (each also reads the section
+    before its range, for the links to it)."""
+    masks = [s.mask for s in sections]
+    ranges = workers.split(len(masks), len(masks) * masks[0].size)
+    tasks = [(masks[max(a - 1, 0):b], a > 0) for a, b in ranges]
+    if len(tasks) > 1:
+        return [g for chunk in workers.map(_speck_graph, tasks) for g in chunk]
+    return _speck_graph(tasks[0])
+
+
+def _speck_graph(task):
+    """For each mask of a range (after the one before it, if given): the
+    areas of its parts and the links ``(part here, part before)`` of those
+    that overlap; the sizes of its holes and the links of the complements
+    that overlap, holes numbered from 1 and the outside 0."""
+    masks, after_one = task
+    out, previous = [], None
+    for k, mask in enumerate(masks):
+        parts = parts_of(mask)
+        labels, inner, sizes = hole_labels(mask)
+        index = np.zeros(int(labels.max()) + 1, np.int64)  # label -> hole number (0: outside or the set)
+        index[inner] = np.arange(1, inner.size + 1)
         if previous is not None:
-            links += [(first[-2] + i, first[-1] + j) for i, j in overlap_links(previous, parts)]
-        first.append(first[-1] + parts.count)
-        previous = parts
-    none = _Specks(0, [[] for _ in sections])
+            links = sorted((j, i) for i, j in overlap_links(previous[0], parts))
+            cavity_links = _complement_links(previous[1], (labels, index))
+        else:
+            links = cavity_links = []
+        if k > 0 or not after_one:
+            out.append((parts.area.tolist(), links, inner, sizes[inner].astype(float).tolist(), cavity_links))
+        previous = parts, (labels, index)
+    return out
+
+
+def _speck_bodies(graph, slab, least):
+    """The bodies of less volume than ``least`` (none if every body is one)."""
+    # Nodes: the parts of every section, numbered section by section.
+    first, area, section_of, links = [0], [], [], []
+    for k, (areas, part_links, *_) in enumerate(graph):
+        area += areas
+        section_of += [k] * len(areas)
+        links += [(first[-1] + i, first[-2] + j) for i, j in part_links]
+        first.append(first[-1] + len(areas))
+    none = _Specks(0, [[] for _ in graph])
     if first[-1] == 0:
         return none
     roots = _roots(first[-1], links)
@@ -482,31 +519,27 @@ def _speck_bodies(sections, slab, least):
         return none
     dropped = np.isin(roots, bodies[speck])
     return _Specks(int(speck.sum()), [np.flatnonzero(dropped[first[k]:first[k + 1]]).tolist()
-                                      for k in range(len(sections))])
+                                      for k in range(len(graph))])
 
 
-def _speck_cavities(sections, slab, least):
+def _speck_cavities(graph, slab, least):
     """The cavities of less volume than ``least``: holes of the sections
     joined across consecutive sections where they overlap, that never
     overlap the outside of a neighbouring section (beyond the first and
     the last section is outside)."""
     # Node 0 is the outside; the holes of every section follow, numbered
     # section by section.
-    ids, area, section_of, links, previous = [], [0.0], [-1], [], None
-    for k, section in enumerate(sections):
-        labels, inner, sizes = hole_labels(section.mask)
-        index = np.zeros(int(labels.max()) + 1, np.int64)  # label -> node (0: outside or the set)
-        index[inner] = np.arange(len(area), len(area) + inner.size)
-        area += sizes[inner].astype(float).tolist()
+    ids, area, section_of, links, base = [], [0.0], [-1], [], []
+    for k, (_, _, inner, sizes, cavity_links) in enumerate(graph):
+        base.append(len(area) - 1)  # hole number h of section k is node base[k] + h
+        area += sizes
         section_of += [k] * inner.size
         ids.append(inner)
-        if k in (0, len(sections) - 1):
-            links += [(0, int(n)) for n in index[inner]]
-        if previous is not None:
-            links += _complement_links(previous, (labels, index))
-        previous = (labels, index)
+        if k in (0, len(graph) - 1):
+            links += [(0, base[k] + h) for h in range(1, inner.size + 1)]
+        links += [(base[k - 1] + a if a else 0, base[k] + b if b else 0) for a, b in cavity_links]
     if len(area) == 1:
-        return _Specks(0, [[] for _ in sections])
+        return _Specks(0, [[] for _ in graph])
     roots = _roots(len(area), links)
     volume = np.zeros(roots.size)
     np.add.at(volume, roots[1:], np.asarray(area[1:]) * slab[section_of[1:]])
@@ -522,8 +555,8 @@ def _speck_cavities(sections, slab, least):
 
 
 def _complement_links(previous, current):
-    """Node pairs of two consecutive sections' complements that overlap,
-    where one of them is a hole (the outside is node 0)."""
+    """Pairs of hole numbers (0: the outside) of two consecutive sections'
+    complements that overlap, where one of them is a hole."""
     (la, ia), (lb, ib) = previous, current
     na, nb = ia[la], ib[lb]
     both = (la > 0) & (lb > 0) & ((na > 0) | (nb > 0))

@@ -17,6 +17,7 @@ from scipy.sparse.csgraph import connected_components
 
 from . import _slabs
 from ._tolerances import CAP_NUDGE
+from ._workers import Workers
 from .errors import InputError, MeshError
 from .records import Component, MeshFigures
 
@@ -203,26 +204,35 @@ def mesh_section(mesh, z):
     return mesh_sections(mesh, [z])[0]
 
 
-def mesh_sections(mesh, zs):
+def mesh_sections(mesh, zs, *, jobs=None):
     """:func:`mesh_section` at every z of ``zs``, each plane cutting only the
     faces that reach its height (found by bisection in the faces sorted by
     their lowest corner), so the cost grows with the faces cut, not with
     the whole mesh per plane.
 
+    Parameters
+    ----------
+    mesh : trimesh.Trimesh
+    zs : (n,) array_like of float
+    jobs : int or concurrent.futures.Executor, optional
+        Where the planes are cut (see :meth:`SliceStack.refine`); few faces
+        to cut stay in this process. The result does not depend on it.
+
     Returns
     -------
     list of shapely Polygon or MultiPolygon
     """
-    corners = mesh.vertices[mesh.faces][:, :, 2]
+    vertices, all_faces = np.asarray(mesh.vertices), np.asarray(mesh.faces)
+    corners = vertices[:, 2][all_faces]
     low, high = corners.min(axis=1), corners.max(axis=1)
     order = np.argsort(low, kind="stable")
     low_sorted = low[order]
     reach = float((high - low).max()) if len(low) else 0.0
-    lo, hi = mesh.bounds[:, 2]
+    lo, hi = (float(low.min()), float(high.max())) if len(low) else (0.0, 0.0)  # of the vertices faces use
     # A plane on a flat cap cuts nothing cleanly: take the cap's outline
     # from just inside.
     nudge = CAP_NUDGE * max(hi - lo, 1.0)
-    out = []
+    planes = []
     for z in zs:
         z = float(z)
         if abs(z - lo) <= nudge:
@@ -236,19 +246,29 @@ def mesh_sections(mesh, zs):
         faces = order[a:b]
         # in the mesh's own order: where the plane holds faces, the curves
         # trimesh joins depend on the order of the cut edges
-        out.append(_section_of(mesh, z, np.sort(faces[high[faces] >= z - nudge])))
-    return out
+        faces = all_faces[np.sort(faces[high[faces] >= z - nudge])]
+        # The faces on their own: trimesh would measure every vertex of the mesh against the plane.
+        used, inverse = np.unique(faces, return_inverse=True)
+        planes.append((z, vertices[used], inverse.reshape(-1, 3)))
+    with Workers.of(jobs) as workers:
+        ranges = workers.split(len(planes), sum(len(f) for _, _, f in planes))
+        if len(ranges) > 1:
+            return [cut for chunk in workers.map(_sections_of, [planes[a:b] for a, b in ranges]) for cut in chunk]
+    return _sections_of(planes)
 
 
-def _section_of(mesh, z, faces):
-    """The polygons where the plane at ``z`` cuts ``faces`` of ``mesh``."""
+def _sections_of(planes):
+    """:func:`_section_of` of every ``(z, vertices, faces)``."""
+    return [_section_of(*plane) for plane in planes]
+
+
+def _section_of(z, vertices, faces):
+    """The polygons where the plane at ``z`` cuts the faces (and vertices) of a piece of a mesh."""
     import shapely
 
     if len(faces) == 0:
         return shapely.Polygon()
-    # The faces on their own: trimesh would measure every vertex of the mesh against the plane.
-    used, inverse = np.unique(mesh.faces[faces], return_inverse=True)
-    part = trimesh.Trimesh(vertices=mesh.vertices[used], faces=inverse.reshape(-1, 3), process=False)
+    part = trimesh.Trimesh(vertices=vertices, faces=faces, process=False)
     lines = trimesh.intersections.mesh_plane(part, plane_normal=[0.0, 0.0, 1.0], plane_origin=[0.0, 0.0, z])
     if len(lines) == 0:
         return shapely.Polygon()

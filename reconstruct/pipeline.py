@@ -139,30 +139,31 @@ def reconstruct(stack, *, scheme="cubic", levels=None, degree=None, z_step=None,
 
         t0 = time.perf_counter()
         refined, end_report = cap_ends(refined, stack, ends=ends, link_distance=link_distance_of(average))
-        refined, specks = drop_specks(refined, stack)
+        refined, specks = drop_specks(refined, stack, jobs=workers)
         end_report = dataclasses.replace(end_report, specks=specks)
         timings["ends"] = time.perf_counter() - t0
 
         t0 = time.perf_counter()
         mesh = mesh_stack(refined, jobs=workers)
         timings["mesh"] = time.perf_counter() - t0
-    smoothing = decimation = None
-    if smooth:
+        smoothing = decimation = None
+        if smooth:
+            t0 = time.perf_counter()
+            before = mesh.volume
+            mesh = smooth_mesh(mesh, method=smooth, iterations=smooth_iterations)
+            timings["smooth"] = time.perf_counter() - t0
+            smoothing = Smoothing(smooth, smooth_iterations, float(mesh.volume / before - 1.0))
+        target = _target_faces(decimate, len(mesh.faces))
+        if target is not None:
+            t0 = time.perf_counter()
+            faces_before, before = len(mesh.faces), mesh.volume
+            mesh = decimate_mesh(mesh, target)
+            timings["decimate"] = time.perf_counter() - t0
+            decimation = Decimation(target, faces_before, int(len(mesh.faces)),
+                                    float(mesh.volume / before - 1.0))
         t0 = time.perf_counter()
-        before = mesh.volume
-        mesh = smooth_mesh(mesh, method=smooth, iterations=smooth_iterations)
-        timings["smooth"] = time.perf_counter() - t0
-        smoothing = Smoothing(smooth, smooth_iterations, float(mesh.volume / before - 1.0))
-    target = _target_faces(decimate, len(mesh.faces))
-    if target is not None:
-        t0 = time.perf_counter()
-        faces_before, before = len(mesh.faces), mesh.volume
-        mesh = decimate_mesh(mesh, target)
-        timings["decimate"] = time.perf_counter() - t0
-        decimation = Decimation(target, faces_before, int(len(mesh.faces)), float(mesh.volume / before - 1.0))
-    t0 = time.perf_counter()
-    fidelity = input_fidelity(stack, mesh)
-    timings["fidelity"] = time.perf_counter() - t0
+        fidelity = input_fidelity(stack, mesh, jobs=workers)
+        timings["fidelity"] = time.perf_counter() - t0
     figures = mesh_figures(mesh)
     report = ReconstructionReport(
         settings=RunSettings(scheme if degree is None else f"degree {degree}", levels, z_step, ends,
@@ -248,7 +249,7 @@ def resample(stack, z_step, *, average=linked_average):
     return SliceStack(z_out, s_out)
 
 
-def input_fidelity(stack, mesh):
+def input_fidelity(stack, mesh, *, jobs=None):
     """Hausdorff distance between every input section and the mesh's
     cross-section at its z (an interpolating scheme gives about a pixel;
     an approximating one, e.g. Chaikin, keeps only the end sections).
@@ -264,7 +265,7 @@ def input_fidelity(stack, mesh):
     from .section import Section
 
     shown = [(z, s) for z, s in stack if not (s is None or s.is_empty)]
-    cuts = mesh_sections(mesh, [z for z, _ in shown])
+    cuts = mesh_sections(mesh, [z for z, _ in shown], jobs=jobs)
     return Fidelity.of([SectionError(float(z), float(hausdorff(Section.from_geometry(cut, s.grid), s)))
                         for (z, s), cut in zip(shown, cuts)])
 
