@@ -342,9 +342,11 @@ def check_stored_mesh(path, suffix, *, name=None):
         records = np.fromfile(path, dtype=_STL_RECORD, offset=84)
         corners = np.ascontiguousarray(records["vertices"].reshape(-1, 3))
         del records
-        faces = _join_positions(corners).reshape(-1, 3)
+        joined, first = _join_positions(corners)
+        faces = joined.reshape(-1, 3)
         trimesh_joins_the_same = _joins_as_trimesh(corners, faces)
-        bodies = [(corners, np.arange(len(corners)).reshape(-1, 3), faces)]
+        # The joined vertices are corners bit for bit: the same triangles.
+        bodies = [(corners[first], faces, faces)]
     else:
         loaded = trimesh.load(str(path), file_type=kind, process=False)
         meshes = loaded.geometry.values() if isinstance(loaded, trimesh.Scene) else [loaded]
@@ -404,13 +406,13 @@ def _joins_as_trimesh(corners, joined):
 def _join_positions(v):
     """Index of each row of ``v`` (N, 3) float32 among its distinct rows,
     bit for bit (as STL readers join corners), numbered in order of first
-    appearance."""
+    appearance, and the first row of each: ``(index (N,), first (D,))``."""
     bits = np.ascontiguousarray(v, dtype=np.float32).view(np.uint32)
     return _join_kernel(bits, 1 << max(int(2 * len(bits)).bit_length(), 4))
 
 
 # Compiled when imported, as reconstruct._distance's kernel is.
-@numba.njit("i8[::1](u4[:, ::1], i8)", cache=True, nogil=True)
+@numba.njit("Tuple((i8[::1], i8[::1]))(u4[:, ::1], i8)", cache=True, nogil=True)
 def _join_kernel(bits, size):
     # An open-addressing hash table of the distinct rows (size a power of
     # two, at least twice their number): one pass in order, no sort.
@@ -437,7 +439,7 @@ def _join_kernel(bits, size):
                 out[i] = r
                 break
             slot = (slot + np.uint64(1)) & mask
-    return out
+    return out, first[:count].copy()
 
 
 def _open_or_inverted(vertices, corner_faces, faces):

@@ -89,7 +89,8 @@ def test_joined_positions_match_the_brute_force_join(v):
     # Few distinct values: many rows share x and y, some share all three (and 0.0 is not -0.0, bit for bit).
     first = {}
     brute = [first.setdefault(row.tobytes(), len(first)) for row in v]
-    joined = _join_positions(np.ascontiguousarray(v))
+    joined, first = _join_positions(np.ascontiguousarray(v))
+    assert np.array_equal(joined[first], np.arange(len(first)))
     assert len(set(joined.tolist())) == len(first)
     assert all((joined[a] == joined[b]) == (brute[a] == brute[b]) for a in range(len(v)) for b in range(len(v)))
 
@@ -239,7 +240,7 @@ def test_trimesh_is_skipped_only_where_it_joins_as_the_exact_join(tmp_path, scal
     path = tmp_path / "m.stl"
     m.export(path)
     corners = np.ascontiguousarray(trimesh.load(path, process=False).triangles.reshape(-1, 3), dtype=np.float32)
-    joined = _join_positions(corners)
+    joined, _ = _join_positions(corners)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         loaded = trimesh.load(path)
