@@ -46,6 +46,9 @@ def slab_meshes(stack, *, jobs, slab_voxels, piece_faces):
     plan = layer_plan(stack)
     grid = stack.grid
     layers = slab_voxels // ((grid.shape[0] + 2) * (grid.shape[1] + 2))
+    # A small stack is cut too, so that workers share it; the cut depends
+    # on the stack only, so the mesh does not depend on the workers.
+    layers = min(layers, max(-(-(len(plan) - 1) // _SLABS), _SLAB_LAYERS))
     slabs = _slabs(len(plan), max(layers, 1))
     tasks = [([None if i is None else stack.sections[i].mask for i, _ in plan[a:b]], [z for _, z in plan[a:b]])
              for a, b in slabs]
@@ -62,6 +65,12 @@ def slab_meshes(stack, *, jobs, slab_voxels, piece_faces):
         # memory go before the largest step that follows.
         workers.release_processes()
     return list(pieces)
+
+
+#: At least this many slabs, while each keeps _SLAB_LAYERS layers (the
+#: layer two slabs share is meshed twice).
+_SLABS = 8
+_SLAB_LAYERS = 8
 
 
 def _slabs(n, layers):
