@@ -3,9 +3,10 @@
 Usage: python3 benchmarks/bench_sections.py [--size 1024] [--repeats 5]
                                             [--properties 1000]
 
-The target (issue 3): one metric average on an N x N grid costs at most 3x
+The target (issue 21): one metric average on an N x N grid costs at most
 one ``scipy.ndimage.distance_transform_edt(..., return_indices=True)`` on
-the same grid (issue 8 asks 2.5x). The operands are the shell's two
+the same grid (issue 3 asked 3x, issue 8 2.5x). The last column is the
+compiled feature transform the averages use, on the first operand. The operands are the shell's two
 half-annuli and two annuli filling the grid. ``--properties K`` also
 measures, over K random pairs of smooth non-convex polygons with holes,
 how often the metric property misses 2 pixels and how many artifact
@@ -28,6 +29,7 @@ from _shapes import annulus, half_annulus  # noqa: E402
 from _timing import best_of  # noqa: E402
 
 from reconstruct import Grid, Section, metric_average  # noqa: E402
+from reconstruct._distance import feature_transform  # noqa: E402
 
 
 def speed(n, repeats):
@@ -40,13 +42,14 @@ def speed(n, repeats):
             half_annulus(np.sqrt(1 - 0.375**2) * 0.85, np.sqrt(1.2 - 0.375**2) * 0.85),
         ),
     }
-    print(f"| {n} x {n} grid | metric average s | EDT with indices s | ratio |")
-    print("|---|---|---|---|")
+    print(f"| {n} x {n} grid | metric average s | EDT with indices s | ratio | the averages' transform s |")
+    print("|---|---|---|---|---|")
     for name, (ga, gb) in cases.items():
         A, B = Section.from_geometry(ga, grid), Section.from_geometry(gb, grid)
         edt = best_of(lambda A=A: ndi.distance_transform_edt(~A.mask, return_indices=True), repeats)
         avg = best_of(lambda A=A, B=B: metric_average(A, B, 0.5), repeats)
-        print(f"| {name} | {avg:.3f} | {edt:.3f} | {avg / edt:.2f} |")
+        own = best_of(lambda A=A: feature_transform(A.mask, grid.spacing), repeats)
+        print(f"| {name} | {avg:.3f} | {edt:.3f} | {avg / edt:.2f} | {own:.3f} |")
 
 
 def properties(count):

@@ -45,6 +45,8 @@ def feature_transform(mask, spacing):
     [1.0, 2.2360680103302, 4.123105525970459, 6.082762718200684]
     """
     mask = np.ascontiguousarray(mask, dtype=bool)
+    if not mask.flags.writeable:  # the kernel is compiled for writeable arrays only (Sections' masks are not)
+        mask = mask.copy()
     if mask.ndim != 2 or not mask.any():
         raise ValueError("feature_transform: a 2D mask with at least one pixel is needed")
     if mask.size >= 2**31:

@@ -407,7 +407,7 @@ def _join_positions(v):
     """Index of each row of ``v`` (N, 3) float32 among its distinct rows,
     bit for bit (as STL readers join corners), numbered in order of first
     appearance, and the first row of each: ``(index (N,), first (D,))``."""
-    bits = np.ascontiguousarray(v, dtype=np.float32).view(np.uint32)
+    bits = np.array(v, dtype=np.float32, order="C", copy=not v.flags.writeable).view(np.uint32)
     return _join_kernel(bits, 1 << max(int(2 * len(bits)).bit_length(), 4))
 
 

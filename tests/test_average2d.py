@@ -310,3 +310,13 @@ def test_a_speck_averages_near_itself():
     for t in WEIGHTS:
         C = metric_average(A, B, t)
         assert not (C.mask & ~corridor.mask).any()
+
+
+def test_a_set_that_fills_its_grid_is_averaged():
+    # The box of the models is then the whole grid, and the mask itself
+    # (read-only, as every Section's) goes to the feature transform.
+    grid = Grid.covering((-1.0, -1.0, 1.0, 1.0), 0.05)
+    full = Section(np.ones(grid.shape, bool), grid)
+    disc = sec(Point(0, 0).buffer(0.5), grid)
+    half = metric_average(full, disc, 0.5)
+    assert half.mask[disc.mask].all() and not half.mask.all() and half.mask.sum() > disc.mask.sum()

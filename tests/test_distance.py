@@ -72,6 +72,16 @@ def test_a_large_grid_matches_scipy():
     np.testing.assert_allclose(distance, ref_distance, rtol=1e-6)
 
 
+def test_a_read_only_mask_whole_or_in_part_is_taken():
+    mask = np.zeros((6, 5), bool)
+    mask[2, 3] = True
+    mask.flags.writeable = False
+    for view in (mask, mask[1:, :], mask[:, 1:]):
+        nearest, distance = feature_transform(view, (1.0, 1.0))
+        rows, cols = np.divmod(nearest, view.shape[1])
+        assert view[rows, cols].all() and distance.min() == 0.0
+
+
 @pytest.mark.parametrize("mask", [np.zeros((3, 3), bool), np.ones(4, bool)])
 def test_an_empty_or_flat_mask_is_refused(mask):
     with pytest.raises(ValueError, match="2D mask with at least one pixel"):

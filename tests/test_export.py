@@ -89,7 +89,9 @@ def test_joined_positions_match_the_brute_force_join(v):
     # Few distinct values: many rows share x and y, some share all three (and 0.0 is not -0.0, bit for bit).
     first = {}
     brute = [first.setdefault(row.tobytes(), len(first)) for row in v]
-    joined, first = _join_positions(np.ascontiguousarray(v))
+    v = np.ascontiguousarray(v)
+    v.flags.writeable = False  # as read from a file by some readers
+    joined, first = _join_positions(v)
     assert np.array_equal(joined[first], np.arange(len(first)))
     assert len(set(joined.tolist())) == len(first)
     assert all((joined[a] == joined[b]) == (brute[a] == brute[b]) for a in range(len(v)) for b in range(len(v)))
