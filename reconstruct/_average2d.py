@@ -62,6 +62,7 @@ import functools
 from typing import NamedTuple
 
 import edt
+import numba
 import numpy as np
 from scipy import ndimage as ndi
 from scipy import special
@@ -363,6 +364,15 @@ class _Boundary:
         # nearest is the model's own, shared by its views: its width, not the view's.
         return ri, rj, self.nearest.take((ri + self.origin[0]) * self.nearest.shape[1] + (rj + self.origin[1]))
 
+    def _kernel_args(self, pi, pj):
+        """What the compiled lookups read of points (fractional indices, or
+        pixels): the points as float64, whether they are pixels already,
+        and the model's nearest places and boundary pixels in its frame."""
+        pixels = pi.dtype.kind in "iu"
+        return (np.ascontiguousarray(pi, np.float64), np.ascontiguousarray(pj, np.float64), pixels, self.nearest,
+                self.origin[0],
+                self.origin[1], self.shape[0], self.shape[1], self.row, self.col)
+
     def inside(self, pi, pj, relax=1.0):
         """Whether points (fractional indices) are inside the set; ``relax``
         above 1 lets in points up to a little outside."""
@@ -373,17 +383,16 @@ class _Boundary:
         # keeps the sub-pixel position that the pixels alone have lost.
         # Inside the set the normal is zero, and the test passes.
         dy, dx = self.spacing
-        ri, rj, k = self._places(pi, pj)
-        beyond = (pi - self.row[k]) * dy * self.normal_y[k] + (pj - self.col[k]) * dx * self.normal_x[k]
         slack = tol.PULL_MEMBERSHIP_DEPTH * (relax - 1.0) * max(dy, dx)
         # The tangent line stands for the boundary near its centre only: the
         # boundary lies within a grid step of its centres, so a point whose
         # pixel is two pixels from the set is outside (a speck's tangent
         # line would take in a half-plane).
-        out = (beyond <= self.depth[k] + slack) & (self.distance[ri, rj] <= 2.0 * max(dy, dx) + slack)
+        out, fails = _tangent_side(*self._kernel_args(pi, pj), self.normal_y, self.normal_x, self.depth,
+                                   self.tangent_fails, self.distance, dy, dx, slack, 2.0 * max(dy, dx) + slack)
         # At corners the tangent line cuts a convex corner off, and cuts
         # into the set beside a concave one.
-        at = np.flatnonzero(self.tangent_fails[k])
+        at = np.flatnonzero(fails)
         if at.size:
             out[at] = self._smoothed_inside(pi[at], pj[at], relax)
         return out
@@ -409,24 +418,10 @@ class _Boundary:
         Points whose pixel is inside the set get a gap of at most zero.
         """
         dy, dx = self.spacing
-        ri, rj, k = self._places(pi, pj)
+        k, fi, fj, gap, ny, nx, length = _foot_base(*self._kernel_args(pi, pj), self.normal_y, self.normal_x,
+                                                    self.depth, self.corner, self.exact, dy, dx,
+                                                    tol.PULL_CORNER_MIN_DISTANCE * max(dy, dx))
         interior = k == len(self.row) - 1
-        bi = np.where(interior, ri, self.row[k])
-        bj = np.where(interior, rj, self.col[k])
-        ny = self.normal_y[k]
-        nx = self.normal_x[k]
-        depth = self.depth[k]
-        fi = bi + depth * ny / dy
-        fj = bj + depth * nx / dx
-        uy = (pi - fi) * dy
-        ux = (pj - fj) * dx
-        along = uy * ny + ux * nx
-        length = np.hypot(uy, ux)
-        corner = self.corner[k] & (length >= tol.PULL_CORNER_MIN_DISTANCE * max(dy, dx))
-        safe = np.where(corner, length, 1.0)
-        gap = np.where(corner, length, along)
-        ny = np.where(corner, uy / safe, ny)
-        nx = np.where(corner, ux / safe, nx)
         # Towards a centre of curvature the nearest centre is a poor guess
         # of the foot (see PULL_FOCAL): the nearest true boundary point, and
         # the direction from it, where it is nearer.
@@ -442,15 +437,93 @@ class _Boundary:
             focal, gi, gj, vy, vx, near = (v[nearer] for v in (focal, gi, gj, vy, vx, near))
             fi[focal], fj[focal], gap[focal] = gi, gj, near
             ny[focal], nx[focal] = vy / near, vx / near
-        # A point may lie outside the true boundary in front of its own
-        # (boundary) pixel: with known depths its gap is the signed one.
-        inside = interior if self.exact else interior | ((bi == ri) & (bj == rj))
-        return np.where(inside, np.minimum(gap, 0.0), gap), (ny, nx), (fi, fj)
+        return gap, (ny, nx), (fi, fj)
 
     def distance_to(self, pi, pj, fi, fj):
         """Physical distance between points given in fractional indices."""
         dy, dx = self.spacing
         return np.hypot((pi - fi) * dy, (pj - fj) * dx)
+
+
+# The lookups of _Boundary compiled (numba), each one loop over the points
+# instead of a dozen array passes. They repeat the numpy expressions they
+# stand for in the same precision, float32 where numpy keeps float32 (an
+# array of float32 times a Python float stays float32, and a comparison of
+# float32 with a Python float is made in float32), so the decisions are
+# the same bit for bit; tests/test_average2d.py keeps the numpy
+# expressions as the reference. Compiled when imported, as
+# reconstruct._distance's kernel is.
+_LOOKUP = "f8[::1], f8[::1], b1, i4[:, ::1], i8, i8, i8, i8, i8[::1], i8[::1], f4[::1], f4[::1], f4[::1]"
+
+
+@numba.njit("Tuple((i4[::1], f8[::1], f8[::1], f8[::1], f8[::1], f8[::1], f8[::1]))(" + _LOOKUP
+            + ", b1[::1], b1, f8, f8, f8)", cache=True, nogil=True)
+def _foot_base(pi, pj, pixels, nearest, oy, ox, h, w, row, col, normal_y, normal_x, depth, corner, exact, dy, dx,
+               corner_min):
+    """The base of :meth:`_Boundary.foot`: the places, the feet in front of
+    the nearest centres, the gaps (signed, at most zero inside) and the
+    directions, and the distances to those feet."""
+    n = pi.size
+    places = np.empty(n, np.int32)
+    fi, fj = np.empty(n), np.empty(n)
+    gap, uny, unx, length = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    last = row.size - 1
+    fdy, fdx = np.float32(dy), np.float32(dx)
+    width = nearest.shape[1]
+    flat = nearest.ravel()
+    for p in range(n):
+        if pixels:
+            ri, rj = np.int64(pi[p]), np.int64(pj[p])
+        else:
+            ri = min(max(np.int64(np.rint(pi[p])), 0), h - 1)
+            rj = min(max(np.int64(np.rint(pj[p])), 0), w - 1)
+        k = flat[(ri + oy) * width + rj + ox]
+        places[p] = k
+        interior = k == last
+        bi = ri if interior else row[k]
+        bj = rj if interior else col[k]
+        ny32, nx32, d32 = normal_y[k], normal_x[k], depth[k]
+        f_i = np.float64(bi) + np.float64((d32 * ny32) / fdy)
+        f_j = np.float64(bj) + np.float64((d32 * nx32) / fdx)
+        uy = (pi[p] - f_i) * dy
+        ux = (pj[p] - f_j) * dx
+        along = uy * np.float64(ny32) + ux * np.float64(nx32)
+        size = np.hypot(uy, ux)
+        if corner[k] and size >= corner_min:
+            g, ny, nx = size, uy / size, ux / size
+        else:
+            g, ny, nx = along, np.float64(ny32), np.float64(nx32)
+        # A point may lie outside the true boundary in front of its own
+        # (boundary) pixel: with known depths its gap is the signed one.
+        if interior or (not exact and bi == ri and bj == rj):
+            g = min(g, 0.0)
+        fi[p], fj[p], gap[p], uny[p], unx[p], length[p] = f_i, f_j, g, ny, nx, size
+    return places, fi, fj, gap, uny, unx, length
+
+
+@numba.njit("Tuple((b1[::1], b1[::1]))(" + _LOOKUP + ", b1[::1], f4[:, :], f8, f8, f8, f8)", cache=True,
+            nogil=True)
+def _tangent_side(pi, pj, pixels, nearest, oy, ox, h, w, row, col, normal_y, normal_x, depth, tangent_fails,
+                  distance, dy, dx, slack, reach):
+    """The tangent-line test of :meth:`_Boundary.inside` with known depths,
+    and where the tangent line fails (a corner or a bend)."""
+    n = pi.size
+    out = np.empty(n, np.bool_)
+    fails = np.empty(n, np.bool_)
+    slack32, reach32 = np.float32(slack), np.float32(reach)
+    width = nearest.shape[1]
+    flat = nearest.ravel()
+    for p in range(n):
+        if pixels:
+            ri, rj = np.int64(pi[p]), np.int64(pj[p])
+        else:
+            ri = min(max(np.int64(np.rint(pi[p])), 0), h - 1)
+            rj = min(max(np.int64(np.rint(pj[p])), 0), w - 1)
+        k = flat[(ri + oy) * width + rj + ox]
+        beyond = (pi[p] - row[k]) * dy * np.float64(normal_y[k]) + (pj[p] - col[k]) * dx * np.float64(normal_x[k])
+        out[p] = beyond <= np.float64(depth[k] + slack32) and distance[ri, rj] <= reach32
+        fails[p] = tangent_fails[k]
+    return out, fails
 
 
 def _pulled_part(source, target, t, candidates, *, relax=1.0, feet_of=None):

@@ -320,3 +320,79 @@ def test_a_set_that_fills_its_grid_is_averaged():
     disc = sec(Point(0, 0).buffer(0.5), grid)
     half = metric_average(full, disc, 0.5)
     assert half.mask[disc.mask].all() and not half.mask.all() and half.mask.sum() > disc.mask.sum()
+
+
+# --- the compiled lookups against the numpy expressions they stand for ---------------------
+
+
+def _foot_reference(model, pi, pj):
+    """The base of _Boundary.foot in numpy: ``(places, fi, fj, gap, ny, nx, length)``."""
+    from reconstruct import _tolerances as tol
+
+    dy, dx = model.spacing
+    if pi.dtype.kind in "iu":
+        ri, rj = pi, pj
+    else:
+        ri = np.clip(np.rint(pi).astype(np.intp), 0, model.shape[0] - 1)
+        rj = np.clip(np.rint(pj).astype(np.intp), 0, model.shape[1] - 1)
+    k = model.nearest.take((ri + model.origin[0]) * model.nearest.shape[1] + (rj + model.origin[1]))
+    interior = k == len(model.row) - 1
+    bi = np.where(interior, ri, model.row[k])
+    bj = np.where(interior, rj, model.col[k])
+    ny, nx, depth = model.normal_y[k], model.normal_x[k], model.depth[k]
+    fi = bi + depth * ny / dy
+    fj = bj + depth * nx / dx
+    uy, ux = (pi - fi) * dy, (pj - fj) * dx
+    along = uy * ny + ux * nx
+    length = np.hypot(uy, ux)
+    corner = model.corner[k] & (length >= tol.PULL_CORNER_MIN_DISTANCE * max(dy, dx))
+    safe = np.where(corner, length, 1.0)
+    gap = np.where(corner, length, along)
+    ny, nx = np.where(corner, uy / safe, ny), np.where(corner, ux / safe, nx)
+    inside = interior if model.exact else interior | ((bi == ri) & (bj == rj))
+    return k, fi, fj, np.where(inside, np.minimum(gap, 0.0), gap), ny, nx, length
+
+
+def _tangent_reference(model, pi, pj, relax):
+    """The tangent-line test of _Boundary.inside in numpy: ``(out, fails)``."""
+    from reconstruct import _tolerances as tol
+
+    dy, dx = model.spacing
+    if pi.dtype.kind in "iu":
+        ri, rj = pi, pj
+    else:
+        ri = np.clip(np.rint(pi).astype(np.intp), 0, model.shape[0] - 1)
+        rj = np.clip(np.rint(pj).astype(np.intp), 0, model.shape[1] - 1)
+    k = model.nearest.take((ri + model.origin[0]) * model.nearest.shape[1] + (rj + model.origin[1]))
+    beyond = (pi - model.row[k]) * dy * model.normal_y[k] + (pj - model.col[k]) * dx * model.normal_x[k]
+    slack = tol.PULL_MEMBERSHIP_DEPTH * (relax - 1.0) * max(dy, dx)
+    out = (beyond <= model.depth[k] + slack) & (model.distance[ri, rj] <= 2.0 * max(dy, dx) + slack)
+    return out, model.tangent_fails[k]
+
+
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("known", [True, False], ids=["depths", "pixels"])
+def test_the_compiled_lookups_are_the_numpy_ones_bit_for_bit(seed, known):
+    from reconstruct import _tolerances as tol
+    from reconstruct._average2d import _Boundary, _foot_base, _tangent_side
+
+    rng = np.random.default_rng(seed)
+    A = sec(random_blob_with_holes(rng) if seed % 2 else random_star(rng))
+    box = (slice(20, 190), slice(10, 200))
+    edge = A._known_edge() if known else None
+    model = _Boundary(A.mask[box], GRID.spacing, None if edge is None else edge.in_box(GRID.shape, box))
+    for m in (model, model.view((slice(7, 150), slice(3, 181)))):
+        dy, dx = m.spacing
+        pixels = (rng.integers(0, m.shape[0], 3000), rng.integers(0, m.shape[1], 3000))
+        points = (rng.uniform(-3, m.shape[0] + 3, 3000), rng.uniform(-3, m.shape[1] + 3, 3000))
+        for pi, pj in (pixels, points):
+            got = _foot_base(*m._kernel_args(pi, pj), m.normal_y, m.normal_x, m.depth, m.corner, m.exact, dy, dx,
+                             tol.PULL_CORNER_MIN_DISTANCE * max(dy, dx))
+            for a, b in zip(got, _foot_reference(m, pi, pj)):
+                assert a.dtype == b.dtype and np.array_equal(a, b)
+            for relax in (1.0, tol.PULL_RELAX):
+                slack = tol.PULL_MEMBERSHIP_DEPTH * (relax - 1.0) * max(dy, dx)
+                got = _tangent_side(*m._kernel_args(pi, pj), m.normal_y, m.normal_x, m.depth, m.tangent_fails,
+                                    m.distance, dy, dx, slack, 2.0 * max(dy, dx) + slack)
+                for a, b in zip(got, _tangent_reference(m, pi, pj, relax)):
+                    assert np.array_equal(a, b)
