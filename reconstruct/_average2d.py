@@ -306,7 +306,7 @@ class _Boundary:
         out.__dict__.update(self.__dict__)
         oy, ox = box[0].start, box[1].start
         out.shape = (box[0].stop - oy, box[1].stop - ox)
-        # Lookups shift into this model's frame (see _places).
+        # Lookups shift into this model's frame (see _kernel_args).
         out.origin = (self.origin[0] + oy, self.origin[1] + ox)
         out.row = self.row - oy
         out.col = self.col - ox
@@ -353,25 +353,15 @@ class _Boundary:
         _, k = tree.query(np.column_stack([(pi + si) * dy, (pj + sj) * dx]))
         return keep[k]
 
-    def _places(self, pi, pj):
-        """The pixels of points (fractional indices; clipped to the box) and
-        the places of their nearest boundary pixels: ``(ri, rj, place)``."""
-        if pi.dtype.kind in "iu":  # pixels already
-            ri, rj = pi, pj
-        else:
-            ri = np.clip(np.rint(pi).astype(np.intp), 0, self.shape[0] - 1)
-            rj = np.clip(np.rint(pj).astype(np.intp), 0, self.shape[1] - 1)
-        # nearest is the model's own, shared by its views: its width, not the view's.
-        return ri, rj, self.nearest.take((ri + self.origin[0]) * self.nearest.shape[1] + (rj + self.origin[1]))
-
     def _kernel_args(self, pi, pj):
-        """What the compiled lookups read of points (fractional indices, or
-        pixels): the points as float64, whether they are pixels already,
-        and the model's nearest places and boundary pixels in its frame."""
+        """What the compiled lookups read of points (fractional indices,
+        clipped to the box, or pixels): the points as float64, whether they
+        are pixels already, and the model's nearest places (the model's own,
+        shared by its views: its width and the view's origin in it) and its
+        boundary pixels in the view's frame."""
         pixels = pi.dtype.kind in "iu"
         return (np.ascontiguousarray(pi, np.float64), np.ascontiguousarray(pj, np.float64), pixels, self.nearest,
-                self.origin[0],
-                self.origin[1], self.shape[0], self.shape[1], self.row, self.col)
+                self.origin[0], self.origin[1], self.shape[0], self.shape[1], self.row, self.col)
 
     def inside(self, pi, pj, relax=1.0):
         """Whether points (fractional indices) are inside the set; ``relax``
@@ -456,6 +446,18 @@ class _Boundary:
 _LOOKUP = "f8[::1], f8[::1], b1, i4[:, ::1], i8, i8, i8, i8, i8[::1], i8[::1], f4[::1], f4[::1], f4[::1]"
 
 
+@numba.njit(cache=True, inline="always")
+def _place(i, j, pixels, flat, width, oy, ox, h, w):
+    """A point's pixel (rounded half to even and clipped to the box, unless
+    it is a pixel already) and the place of its nearest boundary pixel."""
+    if pixels:
+        ri, rj = np.int64(i), np.int64(j)
+    else:
+        ri = min(max(np.int64(np.rint(i)), 0), h - 1)
+        rj = min(max(np.int64(np.rint(j)), 0), w - 1)
+    return ri, rj, flat[(ri + oy) * width + rj + ox]
+
+
 @numba.njit("Tuple((i4[::1], f8[::1], f8[::1], f8[::1], f8[::1], f8[::1], f8[::1]))(" + _LOOKUP
             + ", b1[::1], b1, f8, f8, f8)", cache=True, nogil=True)
 def _foot_base(pi, pj, pixels, nearest, oy, ox, h, w, row, col, normal_y, normal_x, depth, corner, exact, dy, dx,
@@ -469,15 +471,9 @@ def _foot_base(pi, pj, pixels, nearest, oy, ox, h, w, row, col, normal_y, normal
     gap, uny, unx, length = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
     last = row.size - 1
     fdy, fdx = np.float32(dy), np.float32(dx)
-    width = nearest.shape[1]
-    flat = nearest.ravel()
+    width, flat = nearest.shape[1], nearest.ravel()
     for p in range(n):
-        if pixels:
-            ri, rj = np.int64(pi[p]), np.int64(pj[p])
-        else:
-            ri = min(max(np.int64(np.rint(pi[p])), 0), h - 1)
-            rj = min(max(np.int64(np.rint(pj[p])), 0), w - 1)
-        k = flat[(ri + oy) * width + rj + ox]
+        ri, rj, k = _place(pi[p], pj[p], pixels, flat, width, oy, ox, h, w)
         places[p] = k
         interior = k == last
         bi = ri if interior else row[k]
@@ -511,15 +507,9 @@ def _tangent_side(pi, pj, pixels, nearest, oy, ox, h, w, row, col, normal_y, nor
     out = np.empty(n, np.bool_)
     fails = np.empty(n, np.bool_)
     slack32, reach32 = np.float32(slack), np.float32(reach)
-    width = nearest.shape[1]
-    flat = nearest.ravel()
+    width, flat = nearest.shape[1], nearest.ravel()
     for p in range(n):
-        if pixels:
-            ri, rj = np.int64(pi[p]), np.int64(pj[p])
-        else:
-            ri = min(max(np.int64(np.rint(pi[p])), 0), h - 1)
-            rj = min(max(np.int64(np.rint(pj[p])), 0), w - 1)
-        k = flat[(ri + oy) * width + rj + ox]
+        ri, rj, k = _place(pi[p], pj[p], pixels, flat, width, oy, ox, h, w)
         beyond = (pi[p] - row[k]) * dy * np.float64(normal_y[k]) + (pj[p] - col[k]) * dx * np.float64(normal_x[k])
         out[p] = beyond <= np.float64(depth[k] + slack32) and distance[ri, rj] <= reach32
         fails[p] = tangent_fails[k]
