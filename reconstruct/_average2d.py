@@ -62,14 +62,13 @@ import functools
 from typing import NamedTuple
 
 import edt
-import numba
 import numpy as np
 from scipy import ndimage as ndi
 from scipy import special
 from scipy.spatial import cKDTree
 
 from . import _tolerances as tol
-from ._distance import feature_transform
+from ._distance import compiled, feature_transform
 from .errors import EmptySetError
 
 
@@ -441,12 +440,11 @@ class _Boundary:
 # array of float32 times a Python float stays float32, and a comparison of
 # float32 with a Python float is made in float32), so the decisions are
 # the same bit for bit; tests/test_average2d.py keeps the numpy
-# expressions as the reference. Compiled when imported, as
-# reconstruct._distance's kernel is.
+# expressions as the reference.
 _LOOKUP = "f8[::1], f8[::1], b1, i4[:, ::1], i8, i8, i8, i8, i8[::1], i8[::1], f4[::1], f4[::1], f4[::1]"
 
 
-@numba.njit(cache=True, inline="always")
+@compiled(inline="always")
 def _place(i, j, pixels, flat, width, oy, ox, h, w):
     """A point's pixel (rounded half to even and clipped to the box, unless
     it is a pixel already) and the place of its nearest boundary pixel."""
@@ -458,8 +456,8 @@ def _place(i, j, pixels, flat, width, oy, ox, h, w):
     return ri, rj, flat[(ri + oy) * width + rj + ox]
 
 
-@numba.njit("Tuple((i4[::1], f8[::1], f8[::1], f8[::1], f8[::1], f8[::1], f8[::1]))(" + _LOOKUP
-            + ", b1[::1], b1, f8, f8, f8)", cache=True, nogil=True)
+@compiled("Tuple((i4[::1], f8[::1], f8[::1], f8[::1], f8[::1], f8[::1], f8[::1]))(" + _LOOKUP
+          + ", b1[::1], b1, f8, f8, f8)")
 def _foot_base(pi, pj, pixels, nearest, oy, ox, h, w, row, col, normal_y, normal_x, depth, corner, exact, dy, dx,
                corner_min):
     """The base of :meth:`_Boundary.foot`: the places, the feet in front of
@@ -497,8 +495,7 @@ def _foot_base(pi, pj, pixels, nearest, oy, ox, h, w, row, col, normal_y, normal
     return places, fi, fj, gap, uny, unx, length
 
 
-@numba.njit("Tuple((b1[::1], b1[::1]))(" + _LOOKUP + ", b1[::1], f4[:, :], f8, f8, f8, f8)", cache=True,
-            nogil=True)
+@compiled("Tuple((b1[::1], b1[::1]))(" + _LOOKUP + ", b1[::1], f4[:, :], f8, f8, f8, f8)")
 def _tangent_side(pi, pj, pixels, nearest, oy, ox, h, w, row, col, normal_y, normal_x, depth, tangent_fails,
                   distance, dy, dx, slack, reach):
     """The tangent-line test of :meth:`_Boundary.inside` with known depths,

@@ -16,6 +16,23 @@ import numba
 import numpy as np
 
 
+def compiled(signature=None, **options):
+    """``numba.njit(signature, cache=True, nogil=True, **options)``: with a
+    signature it compiles when the module is imported (a signal that
+    arrives while numba compiles is lost, so no command compiles). The
+    machine code is cached on disk where numba can write (beside the
+    module, else in the user's cache); where it can write nowhere (a
+    read-only install and no home), it is compiled in memory instead."""
+    def wrap(fn):
+        try:
+            return numba.njit(signature, cache=True, nogil=True, **options)(fn)
+        except RuntimeError as exc:
+            if "cannot cache" not in str(exc):
+                raise
+            return numba.njit(signature, nogil=True, **options)(fn)
+    return wrap
+
+
 def feature_transform(mask, spacing):
     """The nearest pixel of ``mask`` to every pixel, and the distance to it.
 
@@ -57,9 +74,7 @@ def feature_transform(mask, spacing):
     return nearest, distance
 
 
-# Compiled when imported (from the cache after the first time): a signal
-# that arrives while numba compiles is lost, so no command compiles.
-@numba.njit("void(b1[:, ::1], f8, f8, i4[:, ::1], f4[:, ::1])", cache=True, nogil=True)
+@compiled("void(b1[:, ::1], f8, f8, i4[:, ::1], f4[:, ::1])")
 def _feature_kernel(mask, dy2, dx2, nearest, distance):
     ny, nx = mask.shape
     # Down the columns: the nearest row of the set in each pixel's column

@@ -9,10 +9,10 @@ import secrets
 import tempfile
 import warnings
 
-import numba
 import numpy as np
 import trimesh
 
+from ._distance import compiled
 from ._slabs import edge_uses, signed_volume
 from .errors import InputError
 
@@ -411,8 +411,7 @@ def _join_positions(v):
     return _join_kernel(bits, 1 << max(int(2 * len(bits)).bit_length(), 4))
 
 
-# Compiled when imported, as reconstruct._distance's kernel is.
-@numba.njit("Tuple((i8[::1], i8[::1]))(u4[:, ::1], i8)", cache=True, nogil=True)
+@compiled("Tuple((i8[::1], i8[::1]))(u4[:, ::1], i8)")
 def _join_kernel(bits, size):
     # An open-addressing hash table of the distinct rows (size a power of
     # two, at least twice their number): one pass in order, no sort.

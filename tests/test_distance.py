@@ -86,3 +86,26 @@ def test_a_read_only_mask_whole_or_in_part_is_taken():
 def test_an_empty_or_flat_mask_is_refused(mask):
     with pytest.raises(ValueError, match="2D mask with at least one pixel"):
         feature_transform(mask, (1.0, 1.0))
+
+
+def test_kernels_compile_in_memory_where_no_cache_can_be_written(monkeypatch):
+    import numba
+
+    from reconstruct._distance import compiled
+
+    real = numba.njit
+
+    def no_cache(*args, cache=False, **options):
+        if cache:  # what numba says for a read-only install without a home
+            raise RuntimeError("cannot cache function 'f': no locator available for file 'x.py'")
+        return real(*args, **options)
+
+    def broken(*args, **options):
+        raise RuntimeError("something else")
+
+    monkeypatch.setattr(numba, "njit", no_cache)
+    twice = compiled("i8(i8)")(lambda n: 2 * n)
+    assert twice(21) == 42
+    monkeypatch.setattr(numba, "njit", broken)
+    with pytest.raises(RuntimeError, match="something else"):  # any other failure is not hidden
+        compiled("i8(i8)")(lambda n: n)
