@@ -325,17 +325,22 @@ def test_a_set_that_fills_its_grid_is_averaged():
 # --- the compiled lookups against the numpy expressions they stand for ---------------------
 
 
-def _foot_reference(model, pi, pj):
-    """The base of _Boundary.foot in numpy: ``(places, fi, fj, gap, ny, nx, length)``."""
-    from reconstruct import _tolerances as tol
-
-    dy, dx = model.spacing
+def _place_reference(model, pi, pj):
+    """Points' pixels (clipped to the box, unless pixels already) and the places of their nearest boundary pixels."""
     if pi.dtype.kind in "iu":
         ri, rj = pi, pj
     else:
         ri = np.clip(np.rint(pi).astype(np.intp), 0, model.shape[0] - 1)
         rj = np.clip(np.rint(pj).astype(np.intp), 0, model.shape[1] - 1)
-    k = model.nearest.take((ri + model.origin[0]) * model.nearest.shape[1] + (rj + model.origin[1]))
+    return ri, rj, model.nearest.take((ri + model.origin[0]) * model.nearest.shape[1] + (rj + model.origin[1]))
+
+
+def _foot_reference(model, pi, pj):
+    """The base of _Boundary.foot in numpy: ``(places, fi, fj, gap, ny, nx, length)``."""
+    from reconstruct import _tolerances as tol
+
+    dy, dx = model.spacing
+    ri, rj, k = _place_reference(model, pi, pj)
     interior = k == len(model.row) - 1
     bi = np.where(interior, ri, model.row[k])
     bj = np.where(interior, rj, model.col[k])
@@ -358,12 +363,7 @@ def _tangent_reference(model, pi, pj, relax):
     from reconstruct import _tolerances as tol
 
     dy, dx = model.spacing
-    if pi.dtype.kind in "iu":
-        ri, rj = pi, pj
-    else:
-        ri = np.clip(np.rint(pi).astype(np.intp), 0, model.shape[0] - 1)
-        rj = np.clip(np.rint(pj).astype(np.intp), 0, model.shape[1] - 1)
-    k = model.nearest.take((ri + model.origin[0]) * model.nearest.shape[1] + (rj + model.origin[1]))
+    ri, rj, k = _place_reference(model, pi, pj)
     beyond = (pi - model.row[k]) * dy * model.normal_y[k] + (pj - model.col[k]) * dx * model.normal_x[k]
     slack = tol.PULL_MEMBERSHIP_DEPTH * (relax - 1.0) * max(dy, dx)
     out = (beyond <= model.depth[k] + slack) & (model.distance[ri, rj] <= 2.0 * max(dy, dx) + slack)
