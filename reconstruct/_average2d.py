@@ -410,12 +410,13 @@ class _Boundary:
         k, fi, fj, gap, ny, nx, length = _foot_base(*self._kernel_args(pi, pj), self.normal_y, self.normal_x,
                                                     self.depth, self.corner, self.exact, dy, dx,
                                                     tol.PULL_CORNER_MIN_DISTANCE * max(dy, dx))
-        interior = k == len(self.row) - 1
+        if not refine:
+            return gap, (ny, nx), (fi, fj)
         # Towards a centre of curvature the nearest centre is a poor guess
         # of the foot (see PULL_FOCAL): the nearest true boundary point, and
         # the direction from it, where it is nearer.
-        focal = (np.flatnonzero(~interior & ~self.tangent_fails[k] & (gap >= tol.PULL_FOCAL * max(dy, dx)))
-                 if refine else np.zeros(0, np.intp))
+        interior = k == len(self.row) - 1
+        focal = np.flatnonzero(~interior & ~self.tangent_fails[k] & (gap >= tol.PULL_FOCAL * max(dy, dx)))
         if focal.size:
             q = self._nearest_place(pi[focal], pj[focal])
             gi = self.row[q] + self.depth[q] * self.normal_y[q] / dy
