@@ -115,7 +115,7 @@ def _has_loo(ev):
 
 
 def overlay_plot(name, input_stack, mesh, count=4):
-    from .mesh import mesh_section
+    from .mesh import mesh_sections
 
     plt = _plt()
     idx = [i for i, s in enumerate(input_stack.sections) if s is not None and not s.is_empty]
@@ -123,10 +123,10 @@ def overlay_plot(name, input_stack, mesh, count=4):
     fig, axes = plt.subplots(1, len(pick), figsize=(3.4 * len(pick), 3.4), squeeze=False)
     g = input_stack.grid
     extent = (g.bounds[0], g.bounds[2], g.bounds[1], g.bounds[3])
-    for ax, i in zip(axes[0], pick):
+    cuts = mesh_sections(mesh, [input_stack.z[i] for i in pick])  # one sort of the faces for every plane
+    for ax, i, geom in zip(axes[0], pick, cuts):
         S = input_stack.sections[i]
         ax.imshow(S.mask, origin="lower", extent=extent, cmap="Greys", vmin=0, vmax=2.5, interpolation="nearest")
-        geom = mesh_section(mesh, input_stack.z[i])
         for poly in getattr(geom, "geoms", [geom]):
             if poly.is_empty:
                 continue
