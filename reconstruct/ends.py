@@ -893,7 +893,16 @@ def _with_samples(refined, stack, found):
     gaps = np.diff(z)
     apart = 0.01 * float(np.min(gaps)) if gaps.size else 0.0
     wanted = set().union(*(_wanted(stack, end, z) for end in found))
-    extra = sorted(v for v in wanted if np.min(np.abs(z - v)) > apart)
+    # Apart from the refined sections and from each other: two parts' tips
+    # can fall within a float32 step, and sections that close would be
+    # slivers the stored mesh collapses.
+    # Input z first: an end's own section is matched by its z.
+    inputs = {float(v) for v in stack.z}
+    extra = []
+    for v in sorted(wanted, key=lambda v: (v not in inputs, v)):
+        if np.min(np.abs(z - v)) > apart and all(abs(v - w) > apart for w in extra):
+            extra.append(v)
+    extra.sort()
     if not extra:
         return refined
     z_out = z.tolist() + extra

@@ -351,6 +351,10 @@ def _polygon_part(x, y, log_r, sides):
 # 0.003 of a pixel high, slivers that 32-bit floats collapse.
 @example(sections=[[(0.0, 0.0, 0.40625, 4)], [(0.0, 3.0, -1.0, 3), (2.0, 1.0, -1.0, 3)]], pixel=0.1,
          scheme="chaikin")
+# Two small parts that end inside a run with tips 2e-8 apart: their sample
+# sections must not both be added (slivers again).
+@example(sections=[[(0.0, 0.0, 0.0, 3)], [(0.0, 0.0, 0.0, 3), (0.0, 1.0, -0.875, 6), (1.625, 0.0, -0.8125, 9)]],
+         pixel=0.05, scheme="chaikin")
 def test_random_multi_part_stacks_never_fail_internally(sections, pixel, scheme, tmp_path_factory, capsys):
     """Success or one clean line naming the file, whatever the parts: a stack that reads is never an internal error."""
     from shapely.geometry import Polygon
