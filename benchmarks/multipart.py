@@ -33,12 +33,13 @@ AXES = {0: (1, 2, 0), 1: (2, 0, 1), 2: (0, 1, 2)}
 
 
 def measure(turned, stack, scheme, *, samples=20_000):
-    """``(bodies, specks, mean surface distance, seconds)`` of one scheme."""
+    """``(bodies, specks, detached, mean surface distance, seconds)`` of one scheme."""
     t0 = time.perf_counter()
     result = reconstruct(stack, scheme=scheme)
     seconds = time.perf_counter() - t0
     distance = surface_distance(result.mesh, exact_distance(turned), padded_box(turned, stack), samples=samples)
-    return result.report.mesh.components, result.report.ends.specks, distance.mean, seconds
+    ends = result.report.ends
+    return result.report.mesh.components, ends.specks, ends.detached, distance.mean, seconds
 
 
 def main(argv=None):
@@ -46,16 +47,16 @@ def main(argv=None):
     parser.add_argument("--planes", type=int, nargs="+", default=[40, 120])
     parser.add_argument("--axes", type=int, nargs="+", default=[0, 1, 2])
     args = parser.parse_args(argv)
-    print("| axis | planes | scheme | bodies (truth 6) | specks not meshed | mean distance | s |")
-    print("|---|---|---|---|---|---|---|")
+    print("| axis | planes | scheme | bodies (truth 6) | specks not meshed | detached | mean distance | s |")
+    print("|---|---|---|---|---|---|---|---|")
     mesh = bundled("ant.ply")
     for planes in args.planes:
         for axis in args.axes:
             turned, stack = sliced(mesh, planes, order=AXES[axis])
             for scheme in SCHEMES:
-                bodies, specks, mean, seconds = measure(turned, stack, scheme)
-                print(f"| {axis} | {planes} | {scheme} | {bodies} | {specks} | {mean:.4f} | {seconds:.1f} |",
-                      flush=True)
+                bodies, specks, detached, mean, seconds = measure(turned, stack, scheme)
+                print(f"| {axis} | {planes} | {scheme} | {bodies} | {specks} | {detached} | {mean:.4f} "
+                      f"| {seconds:.1f} |", flush=True)
 
 
 if __name__ == "__main__":

@@ -95,8 +95,10 @@ def _cmd_mesh(args, workers, also=()):
     for name, r in results.items():
         m, volumes = r.report.mesh, r.report.ends.volume
         others = ", ".join(f"{k} {_number(v, '-', '.6g')}" for k, v in volumes.items() if k != args.ends)
-        specks = r.report.ends.specks
-        dropped = f"; {specks} speck(s) not meshed (below the grid's resolution)" if specks else ""
+        specks, detached = r.report.ends.specks, r.report.ends.detached
+        dropped = (f"; {specks} speck(s) not meshed (below the grid's resolution)" if specks else "") + (
+            f"; {detached} detached bod{'y' if detached == 1 else 'ies'} not meshed (meeting no input section)"
+            if detached else "")
         print(f"{labels[name]}: {m.faces} faces, watertight: {m.watertight}, volume {m.volume:.6g}{units} "
               f"(ends {args.ends}; {others}), {m.components} component(s): {m.genus_counts()}{dropped}")
     extra = [str(p) for p in planned if str(p) != args.output]

@@ -391,16 +391,24 @@ def cap_ends(refined, stack, *, ends="close", link_distance=None, samples=8):
 
 
 def drop_specks(refined, stack, *, jobs=None):
-    """The refined stack without its specks, and how many there were.
+    """The refined stack without its specks and detached bodies, and how
+    many there were.
 
     A speck is a body of the stack (its parts joined across consecutive
     sections where they overlap, as the mesh joins them) of less volume
     than ``SPECK_PIXELS`` pixels over the input's smallest spacing: a part
     of a section or two about a pixel wide, such as the tip of a leg that a
     section grazes, and what the averages and caps make of it. The grid
-    does not resolve it as a body, and meshed it is debris. When every
-    body is one, none is dropped. A cavity of the same size (holes joined
-    across sections, enclosed by the object) is a speck too, and is filled.
+    does not resolve it as a body, and meshed it is debris. A cavity of the
+    same size (holes joined across sections, enclosed by the object) is a
+    speck too, and is filled.
+
+    A detached body meets no part of an input section: none of its parts
+    in the refined sections at or either side of an input section's z
+    overlaps that section. No input shows it; it is what an approximating
+    scheme makes of a part that ends, dragged towards another body and
+    apart from the part's own closing. When every body is a speck or
+    detached, none is dropped.
 
     Parameters
     ----------
@@ -416,7 +424,9 @@ def drop_specks(refined, stack, *, jobs=None):
     -------
     cleaned : SliceStack
     specks : int
-        The bodies dropped and the cavities filled.
+        The speck bodies dropped and the cavities filled.
+    detached : int
+        The detached bodies dropped (specks not counted).
 
     Examples
     --------
@@ -426,23 +436,33 @@ def drop_specks(refined, stack, *, jobs=None):
     >>> body = Point(0, 0).buffer(0.5)
     >>> grain = body.union(Point(0.8, 0.8).buffer(0.03))  # one pixel
     >>> stack = SliceStack([0.0, 1.0], [Section.from_geometry(g, grid) for g in (grain, body)])
-    >>> cleaned, specks = drop_specks(stack, stack)
-    >>> specks, [s.n_components() for s in cleaned.sections]
-    (1, [1, 1])
+    >>> cleaned, specks, detached = drop_specks(stack, stack)
+    >>> specks, detached, [s.n_components() for s in cleaned.sections]
+    (1, 0, [1, 1])
     >>> bubble = body.difference(Point(0, 0).buffer(0.03))  # a pixel's cavity inside
     >>> stack = SliceStack([0.0, 0.5, 1.0], [Section.from_geometry(g, grid) for g in (body, bubble, body)])
-    >>> cleaned, specks = drop_specks(stack, stack)
+    >>> cleaned, specks, _ = drop_specks(stack, stack)
     >>> specks, [len(s.holes()) for s in cleaned.sections]
     (1, [0, 0, 0])
+    >>> ghost = body.union(Point(0.65, 0.65).buffer(0.25))  # between the sections only
+    >>> stack = SliceStack([0.0, 1.0], [Section.from_geometry(body, grid)] * 2)
+    >>> refined = SliceStack([0.0, 0.5, 1.0], [Section.from_geometry(g, grid) for g in (body, ghost, body)])
+    >>> drop_specks(refined, stack)[2]
+    1
     """
     if len(stack) < 2 or not len(refined):
-        return refined, 0
+        return refined, 0, 0
     least = SPECK_PIXELS * float(np.diff(stack.z).min())
     z = np.asarray(refined.z, float)
     slab = np.diff(np.concatenate([z[:1], (z[1:] + z[:-1]) / 2, z[-1:]]))  # each section stands for its slab
     sections = list(refined.sections)
+    shown = [None] * len(sections)  # for each refined section: the input it is compared with, if any
+    for zi, section in zip(stack.z, stack.sections):
+        for k in {int(np.searchsorted(z, zi, "right")) - 1, int(np.searchsorted(z, zi, "left"))}:
+            if 0 <= k < len(z):
+                shown[k] = section.mask if shown[k] is None else shown[k] | section.mask
     with Workers.of(jobs) as workers:
-        graph = _speck_graphs(sections, workers)
+        graph = _speck_graphs(sections, shown, workers)
     bodies = _speck_bodies(graph, slab, least)
     cavities = _speck_cavities(graph, slab, least)
     for k, (gone, filled) in enumerate(zip(bodies.per_section, cavities.per_section)):
@@ -454,22 +474,25 @@ def drop_specks(refined, stack, *, jobs=None):
                 labels = hole_labels(sections[k].mask)[0]
                 mask = mask | np.isin(labels, filled)
             sections[k] = Section(mask, sections[k].grid)
-    count = bodies.count + cavities.count
-    return (SliceStack(refined.z, sections), count) if count else (refined, 0)
+    specks = bodies.count + cavities.count
+    if not specks and not bodies.detached:
+        return refined, 0, 0
+    return SliceStack(refined.z, sections), specks, bodies.detached
 
 
 class _Specks(NamedTuple):
     count: int
-    per_section: list  #: for each section, the parts (0-based) or hole labels that are specks
+    per_section: list  #: for each section, the parts (0-based) or hole labels that are dropped or filled
+    detached: int = 0  #: of the bodies dropped, those that are detached and not specks
 
 
-def _speck_graphs(sections, workers):
+def _speck_graphs(sections, shown, workers):
     """The graphs of :func:`_speck_bodies` and :func:`_speck_cavities`, one
     range of consecutive sections per task (each also reads the section
     before its range, for the links to it)."""
     masks = [s.mask for s in sections]
     ranges = workers.split(len(masks), len(masks) * masks[0].size)
-    tasks = [(masks[max(a - 1, 0):b], a > 0) for a, b in ranges]
+    tasks = [(masks[max(a - 1, 0):b], shown[max(a - 1, 0):b], a > 0) for a, b in ranges]
     if len(tasks) > 1:
         return [g for chunk in workers.map(_speck_graph, tasks) for g in chunk]
     return _speck_graph(tasks[0])
@@ -479,10 +502,11 @@ def _speck_graph(task):
     """For each mask of a range (after the one before it, if given): the
     areas of its parts and the links ``(part here, part before)`` of those
     that overlap; the sizes of its holes and the links of the complements
-    that overlap, holes numbered from 1 and the outside 0."""
-    masks, after_one = task
+    that overlap, holes numbered from 1 and the outside 0; the parts that
+    overlap its input mask (None: it has none)."""
+    masks, shown, after_one = task
     out, previous = [], None
-    for k, mask in enumerate(masks):
+    for k, (mask, inp) in enumerate(zip(masks, shown)):
         parts = parts_of(mask)
         labels, inner, sizes = hole_labels(mask)
         index = np.zeros(int(labels.max()) + 1, np.int64)  # label -> hole number (0: outside or the set)
@@ -493,19 +517,22 @@ def _speck_graph(task):
         else:
             links = cavity_links = []
         if k > 0 or not after_one:
-            out.append((parts.area.tolist(), links, inner, sizes[inner].astype(float).tolist(), cavity_links))
+            out.append((parts.area.tolist(), links, inner, sizes[inner].astype(float).tolist(), cavity_links,
+                        None if inp is None else _parts_meeting(parts, inp)))
         previous = parts, (labels, index)
     return out
 
 
 def _speck_bodies(graph, slab, least):
-    """The bodies of less volume than ``least`` (none if every body is one)."""
+    """The bodies of less volume than ``least``, and the detached ones
+    (none if every body is one or the other)."""
     # Nodes: the parts of every section, numbered section by section.
-    first, area, section_of, links = [0], [], [], []
-    for k, (areas, part_links, *_) in enumerate(graph):
+    first, area, section_of, links, met = [0], [], [], [], []
+    for k, (areas, part_links, *_, meeting) in enumerate(graph):
         area += areas
         section_of += [k] * len(areas)
         links += [(first[-1] + i, first[-2] + j) for i, j in part_links]
+        met += [first[-1] + i for i in meeting or ()]
         first.append(first[-1] + len(areas))
     none = _Specks(0, [[] for _ in graph])
     if first[-1] == 0:
@@ -515,11 +542,20 @@ def _speck_bodies(graph, slab, least):
     np.add.at(volume, roots, np.asarray(area) * slab[section_of])
     bodies = np.unique(roots)
     speck = volume[bodies] < least
-    if not speck.any() or speck.all():
+    detached = ~np.isin(bodies, roots[met]) & ~speck
+    gone = speck | detached
+    if not gone.any() or gone.all():
         return none
-    dropped = np.isin(roots, bodies[speck])
+    dropped = np.isin(roots, bodies[gone])
     return _Specks(int(speck.sum()), [np.flatnonzero(dropped[first[k]:first[k + 1]]).tolist()
-                                      for k in range(len(graph))])
+                                      for k in range(len(graph))], int(detached.sum()))
+
+
+def _parts_meeting(parts, mask):
+    """The parts (0-based) that overlap a bool mask on the grid."""
+    (r0, c0), (h, w) = parts.box, parts.label.shape
+    labels = parts.label[mask[r0:r0 + h, c0:c0 + w]]
+    return (np.unique(labels[labels > 0]) - 1).tolist()
 
 
 def _speck_cavities(graph, slab, least):
@@ -530,7 +566,7 @@ def _speck_cavities(graph, slab, least):
     # Node 0 is the outside; the holes of every section follow, numbered
     # section by section.
     ids, area, section_of, links, base = [], [0.0], [-1], [], []
-    for k, (_, _, inner, sizes, cavity_links) in enumerate(graph):
+    for k, (_, _, inner, sizes, cavity_links, _) in enumerate(graph):
         base.append(len(area) - 1)  # hole number h of section k is node base[k] + h
         area += sizes
         section_of += [k] * inner.size

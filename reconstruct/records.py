@@ -156,6 +156,9 @@ class Ends(Record):
     #: bodies (not meshed) and cavities (filled) below the grid's resolution
     #: (:func:`reconstruct.ends.drop_specks`)
     specks: int = 0
+    #: bodies (not meshed) that meet no part of an input section
+    #: (:func:`reconstruct.ends.drop_specks`)
+    detached: int = 0
 
     @classmethod
     def of(cls, mode, caps, inside=()):

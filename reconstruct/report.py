@@ -311,9 +311,15 @@ def _ends_html(ends):
             "where the refined sections part. "
             "Only the meshed model's volume is measured on the mesh; the others are the mesh's "
             f"volume plus the difference of what the models add, from their cap sections.{more}"
-            f"{_specks_note(ends.specks)}</p>"
+            f"{_specks_note(ends.specks)}{_detached_note(ends.detached)}</p>"
             + volumes + _table(rows, ["run", "end", "part", "section z", "area", "tip z (close)", "rule",
                                       "added (close)", "added (half)"]))
+
+
+def _detached_note(detached):
+    return (f" {detached} detached bod{'y was' if detached == 1 else 'ies were'} not meshed: no part of "
+            f"{'it' if detached == 1 else 'them'} overlaps an input section at or next to its z (what an "
+            "approximating scheme makes of a part that ends, dragged towards another body)." if detached else "")
 
 
 def _specks_note(specks):

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 import shapely
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from scipy import ndimage as ndi
 from shapely.geometry import Point
@@ -134,6 +134,10 @@ _disc = st.tuples(st.floats(-1.4, 1.4), st.floats(-0.6, 0.6), st.floats(0.08, 0.
 @settings(max_examples=8, deadline=None)
 @given(st.lists(st.lists(_disc, min_size=1, max_size=4), min_size=3, max_size=5),
        st.sampled_from(["chaikin", "cubic", "linear", "bspline3"]))
+# A part of the middle section that ends: the scheme's remnant of it,
+# dragged towards the next section's disc, outlived the part's closing.
+@example([[(0.0, 0.0, 0.25)], [(0.0, 0.0, 0.25), (-0.83984375, 0.375, 0.21875), (-0.453125, 0.53125, 0.203125)],
+          [(0.03125, -0.4765625, 0.298828125)]], "bspline3")
 def test_every_body_meets_an_input_part(sections, scheme):
     """Random stacks of several discs per section, parts that end, start,
     merge and split: no body of the mesh lies between sections without
