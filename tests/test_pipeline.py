@@ -152,6 +152,21 @@ def test_every_body_meets_an_input_part(sections, scheme):
     assert result.report.mesh.components >= 1
 
 
+def test_the_remnant_of_a_part_that_ends_is_not_meshed():
+    """bspline3 drags its version of a part of the middle section that
+    nothing continues towards the next section's disc, beyond the part's
+    own closing: a body that no input section shows."""
+    grid = Grid.covering((-1.8, -1.0, 1.8, 1.0), 0.04)
+    discs = [[(0.0, 0.0, 0.25)], [(0.0, 0.0, 0.25), (-0.84, 0.375, 0.219), (-0.453, 0.531, 0.203)],
+             [(0.031, -0.477, 0.299)]]
+    stack = SliceStack(np.arange(3) * 0.15, [
+        Section.from_geometry(shapely.union_all([Point(x, y).buffer(r) for x, y, r in d]), grid) for d in discs])
+    result = reconstruct(stack, scheme="bspline3", levels=2, jobs=1)
+    assert result.report.ends.detached == 1
+    assert bodies_meeting_no_input(result.stack, stack) == []
+    assert result.report.mesh.components == 2 and result.report.mesh.watertight
+
+
 def test_the_check_finds_a_body_between_sections():
     grid = Grid.covering((-1, -1, 1, 1), 0.05)
     body = Section.from_geometry(Point(-0.4, 0).buffer(0.3), grid)

@@ -104,3 +104,11 @@ def test_the_page_says_how_many_specks_were_not_meshed():
 
     assert _specks_note(0) == ""
     assert "3 speck(s) were not meshed" in _specks_note(3)
+
+
+def test_the_page_says_how_many_detached_bodies_were_not_meshed():
+    from reconstruct.report import _detached_note
+
+    assert _detached_note(0) == ""
+    assert _detached_note(1).startswith(" 1 detached body was not meshed: no part of it overlaps")
+    assert _detached_note(2).startswith(" 2 detached bodies were not meshed: no part of them overlaps")
