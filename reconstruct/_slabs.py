@@ -15,6 +15,7 @@ from scipy.sparse.csgraph import connected_components
 from skimage import measure
 
 from . import _manifold
+from ._distance import compiled
 from ._workers import Workers
 from .errors import MeshError
 from .volume import far_distance, layer_plan, padded_origin, slab_volume
@@ -345,6 +346,30 @@ def signed_volumes(vertices, faces):
     (their sum is the enclosed volume of a closed mesh)."""
     (x0, y0, z0), (x1, y1, z1), (x2, y2, z2) = (vertices[faces[:, k]].T for k in range(3))
     return (x0 * (y1 * z2 - z1 * y2) - y0 * (x1 * z2 - z1 * x2) + z0 * (x1 * y2 - y1 * x2)) / 6.0
+
+
+def volumes_and_area(vertices, faces):
+    """:func:`signed_volumes` (the same numbers) and the total area of the
+    faces, in one pass over them."""
+    # The kernel's signature takes writeable arrays: a read-only one is copied.
+    return _volumes_and_area(np.require(vertices, np.float64, "CW"), np.require(faces, np.int64, "CW"))
+
+
+@compiled("Tuple((float64[:], float64))(float64[:, ::1], int64[:, ::1])")
+def _volumes_and_area(vertices, faces):
+    volumes = np.empty(faces.shape[0])
+    area = 0.0
+    for f in range(faces.shape[0]):
+        a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
+        x0, y0, z0 = vertices[a, 0], vertices[a, 1], vertices[a, 2]
+        x1, y1, z1 = vertices[b, 0], vertices[b, 1], vertices[b, 2]
+        x2, y2, z2 = vertices[c, 0], vertices[c, 1], vertices[c, 2]
+        volumes[f] = (x0 * (y1 * z2 - z1 * y2) - y0 * (x1 * z2 - z1 * x2) + z0 * (x1 * y2 - y1 * x2)) / 6.0
+        ux, uy, uz = x1 - x0, y1 - y0, z1 - z0
+        vx, vy, vz = x2 - x0, y2 - y0, z2 - z0
+        cx, cy, cz = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
+        area += 0.5 * np.sqrt(cx * cx + cy * cy + cz * cz)
+    return volumes, area
 
 
 def signed_volume(vertices, faces, chunk=1 << 18):

@@ -107,7 +107,8 @@ def mesh_figures(mesh):
     used = np.zeros(n_vertices, bool)
     used[faces.reshape(-1)] = True
     face_label = label[faces[:, 0]]
-    volume = np.bincount(face_label, _slabs.signed_volumes(vertices, faces), count)
+    volumes, area = _slabs.volumes_and_area(vertices, faces)
+    volume = np.bincount(face_label, volumes, count)
     n_faces = np.bincount(face_label, minlength=count)
     n_edges = np.bincount(label[lo], minlength=count)
     n_verts = np.bincount(label[used], minlength=count)
@@ -119,7 +120,12 @@ def mesh_figures(mesh):
         per.append(Component(faces=int(n_faces[k]), volume=float(volume[k]), euler=euler, genus=(2 - euler) // 2))
     return MeshFigures(vertices=int(n_vertices), faces=int(len(faces)), watertight=watertight,
                        winding_consistent=consistent, volume=float(volume.sum()),
-                       area=float(mesh.area), bounds=mesh.bounds.tolist(), components=len(per), per_component=per)
+                       area=float(area), bounds=_bounds(vertices[used]), components=len(per), per_component=per)
+
+
+def _bounds(vertices):
+    """The (2, 3) list of the lowest and highest coordinates (None for no vertices)."""
+    return [vertices.min(axis=0).tolist(), vertices.max(axis=0).tolist()] if len(vertices) else None
 
 
 def smooth_mesh(mesh, *, method="taubin", iterations=10):

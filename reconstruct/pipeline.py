@@ -260,14 +260,23 @@ def input_fidelity(stack, mesh, *, jobs=None):
         One :class:`~reconstruct.records.SectionError` per non-empty input
         section, their max and mean.
     """
-    from .average import hausdorff
     from .mesh import mesh_sections
-    from .section import Section
 
     shown = [(z, s) for z, s in stack if not (s is None or s.is_empty)]
-    cuts = mesh_sections(mesh, [z for z, _ in shown], jobs=jobs)
-    return Fidelity.of([SectionError(float(z), float(hausdorff(Section.from_geometry(cut, s.grid), s)))
-                        for (z, s), cut in zip(shown, cuts)])
+    with Workers.of(jobs) as workers:
+        cuts = mesh_sections(mesh, [z for z, _ in shown], jobs=workers)
+        pairs = [(cut, s.mask, s.grid) for (_, s), cut in zip(shown, cuts)]
+        ranges = workers.split(len(pairs), sum(m.size for _, m, _ in pairs))
+        errors = [e for chunk in workers.map(_fidelity_errors, [pairs[a:b] for a, b in ranges]) for e in chunk]
+    return Fidelity.of([SectionError(float(z), e) for (z, _), e in zip(shown, errors)])
+
+
+def _fidelity_errors(pairs):
+    """The Hausdorff distance of every ``(mesh cut, input mask, grid)``."""
+    from .average import hausdorff
+    from .section import Section
+
+    return [float(hausdorff(Section.from_geometry(cut, grid), Section(mask, grid))) for cut, mask, grid in pairs]
 
 
 def _check_float32_detail(stack):

@@ -305,8 +305,24 @@ def test_mesh_figures_agree_with_trimesh(name):
     assert (fig.watertight, fig.winding_consistent) == (m.is_watertight, m.is_winding_consistent)
     assert fig.faces == len(m.faces) and fig.vertices == len(m.vertices)
     assert sum(c.faces for c in fig.per_component) == len(m.faces)
+    assert fig.area == pytest.approx(m.area, rel=1e-12) and fig.bounds == m.bounds.tolist()
     euler = sum(c.euler for c in fig.per_component)
     assert euler == len(m.vertices) - len(m.edges_unique) + len(m.faces)
     if m.is_watertight and m.is_winding_consistent:
         assert fig.volume == pytest.approx(m.volume, rel=1e-9)
         assert fig.components == len(m.split(only_watertight=False))
+
+
+def test_the_compiled_volumes_are_the_numpy_ones_bit_for_bit():
+    from reconstruct._slabs import signed_volumes, volumes_and_area
+
+    rng = np.random.default_rng(3)
+    vertices = rng.normal(size=(500, 3)) * 40 + 1000
+    faces = rng.integers(0, 500, size=(2000, 3))
+    volumes, area = volumes_and_area(vertices, faces)
+    assert np.array_equal(volumes, signed_volumes(vertices, faces))
+    vertices.flags.writeable = faces.flags.writeable = False  # as a certified mesh's arrays are
+    assert np.array_equal(volumes_and_area(vertices, faces)[0], volumes)
+    triangles = vertices[faces]
+    cross = np.cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0])
+    assert area == pytest.approx(0.5 * np.linalg.norm(cross, axis=1).sum(), rel=1e-12)
