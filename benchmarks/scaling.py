@@ -18,7 +18,8 @@ comes (manifold3d's own threads then use the other cores in part of the
 meshing), and all cores, in turn, ``--repeats`` times each, and the ratios
 of the best times (on a shared machine the same 2-job run took 30 s and
 46 s within ten minutes; the best is the least disturbed). These runs are
-timed without the memory sampler.
+timed without the memory sampler. Every case runs with
+``NUMPY_MADVISE_HUGEPAGE=0`` unless it is set, as the command runs.
 """
 
 import argparse
@@ -94,6 +95,9 @@ def main(argv=None):
     if args.run:
         run_one(*args.run, args.jobs, args.one_core)
         return
+    # The cases run as the command runs them (reconstruct.cli.run): without
+    # numpy's huge pages, unless the caller has set it.
+    os.environ.setdefault("NUMPY_MADVISE_HUGEPAGE", "0")
     extra = ["--jobs", str(args.jobs)] if args.jobs else []
     by_pixels, by_sections = [], []
     for side in (int(s) for s in args.sides.split(",") if s):
