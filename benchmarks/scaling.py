@@ -2,13 +2,16 @@
 
 Usage: python3 benchmarks/scaling.py [--sides 256,362,512,724,1024,1448,2048]
                                      [--counts 25,50,100,200] [--jobs N]
-                                     [--speedup 101]
+                                     [--speedup 101] [--repeats 3]
 
 The solid torus, reconstructed end to end (Chaikin, refine, mesh, STL
 written) in a fresh process per case. First the pixels per section double
 from row to row (9 sections, 3 levels), then the number of sections doubles
-(512 x 512 grid, 2 levels). Every row gives the time ratio to the row above
-(target: at most 2.2 per doubling) and the peak memory (all processes of
+(512 x 512 grid, 2 levels). Every case runs ``--repeats`` times, all
+cases in turn, and its row has the best time and the largest peak memory.
+Every row gives the time ratio to the row above (target: at most 2.2 per
+doubling), the last line the ratio per doubling fitted over all rows, and
+the peak memory (all processes of
 the job together, sampled) against the size of the float32 volume of the
 refined stack, which is never held (target: at most 2x that plus 300 MB).
 Last, the speed-up of all cores over one on the large stack (``--speedup``
@@ -79,6 +82,12 @@ def table(title, rows, key):
               f"{r['seconds']:.2f} ({r['refine_s']:.2f} + {r['mesh_s']:.2f}) | {ratio} | {r['peak_mb']:.0f} | "
               f"{r['volume_mb']:.0f} | {r['peak_mb'] / bound:.2f} | {r['faces']:,} |")
         previous = r
+    if len(rows) > 1:
+        import numpy as np
+
+        # Least squares of log2(seconds) on log2(size): the time ratio per doubling over all rows.
+        slope = np.polyfit(np.log2([r[key] for r in rows]), np.log2([r["seconds"] for r in rows]), 1)[0]
+        print(f"\nFitted over all rows: {2 ** slope:.2f} per doubling of the {key}")
 
 
 def main(argv=None):
@@ -87,7 +96,7 @@ def main(argv=None):
     parser.add_argument("--counts", default="25,50,100,200")
     parser.add_argument("--jobs", type=int, default=None)
     parser.add_argument("--speedup", type=int, default=101, help="sections of the speed-up stack (0: skip)")
-    parser.add_argument("--repeats", type=int, default=3, help="runs of each speed-up case (best counts)")
+    parser.add_argument("--repeats", type=int, default=3, help="runs of each case (the best time counts)")
     parser.add_argument("--json", help="also write the rows here")
     parser.add_argument("--run", nargs=3, type=int, metavar=("SIDE", "SECTIONS", "LEVELS"), help=argparse.SUPPRESS)
     parser.add_argument("--one-core", action="store_true", help=argparse.SUPPRESS)
@@ -100,14 +109,20 @@ def main(argv=None):
     os.environ.setdefault("NUMPY_MADVISE_HUGEPAGE", "0")
     extra = ["--jobs", str(args.jobs)] if args.jobs else []
     by_pixels, by_sections = [], []
-    for side in (int(s) for s in args.sides.split(",") if s):
-        print(f"grid {side}^2 ...", file=sys.stderr, flush=True)
-        r = measured([__file__, "--run", str(side), "9", "3", *extra])
+    cases = [("pixels", f"grid {side}^2", [str(side), "9", "3"]) for side in args.sides.split(",") if side]
+    cases += [("sections", f"{count} sections", ["512", count, "2"]) for count in args.counts.split(",") if count]
+    runs = {}
+    # Every case once per round, in turn, so that the machine's drift falls
+    # on all alike; a row is the best time of its case (the least
+    # disturbed run) with the largest peak memory of its runs.
+    for repeat in range(args.repeats):
+        for _, name, case in cases:
+            print(f"{name}, run {repeat + 1} ...", file=sys.stderr, flush=True)
+            runs.setdefault(name, []).append(measured([__file__, "--run", *case, *extra]))
+    for key, name, _ in cases:
+        r = dict(min(runs[name], key=lambda r: r["seconds"]), peak_mb=max(r["peak_mb"] for r in runs[name]))
         r["pixels"] = r["grid"][0] * r["grid"][1]
-        by_pixels.append(r)
-    for count in (int(s) for s in args.counts.split(",") if s):
-        print(f"{count} sections ...", file=sys.stderr, flush=True)
-        by_sections.append(measured([__file__, "--run", "512", str(count), "2", *extra]))
+        (by_pixels if key == "pixels" else by_sections).append(r)
     speedup = []
     if args.speedup:
         cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
