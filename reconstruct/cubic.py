@@ -490,7 +490,8 @@ class _Chains:
             kept.append(ok.any() or radial.size > 0)
         if not any(kept):
             return base
-        geom = _valid(nest_rings([shapely.linearrings(r) for r in moved], tolerance=0.0))
+        # Smoothed rings have no straight runs to simplify.
+        geom = _valid(nest_rings([shapely.linearrings(r) for r in moved], tolerance=None))
         out = from_geometry_near(geom, self.grid, base.mask, _band(self.grid, rings, moved))
         # The curves move boundaries by fractions of a pixel to a few; the
         # topology is the linear scheme's (a part a pixel or two wide that

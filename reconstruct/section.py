@@ -334,11 +334,14 @@ def nest_rings(rings, tolerance):
 
     A ring inside an even number of rings is a shell; inside an odd number,
     a hole of the smallest ring around it. Rings from marching squares
-    never cross, so one vertex tells what contains a ring.
+    never cross, so one vertex tells what contains a ring. ``tolerance``
+    simplifies the rings first (None: they stay as they are).
     """
-    # Drop the collinear midpoints of straight runs; the tolerance is far
-    # below the 0.35 pixel clearance between the contour and any centre.
-    rings = shapely.simplify(np.array(rings), tolerance)
+    rings = np.array(rings)
+    if tolerance is not None:
+        # Drop the collinear midpoints of straight runs; the tolerance is far
+        # below the 0.35 pixel clearance between the contour and any centre.
+        rings = shapely.simplify(rings, tolerance)
     polys = shapely.polygons(rings)
     inner, outer = shapely.STRtree(polys).query(shapely.get_point(rings, 0), predicate="within")
     depth = np.bincount(inner, minlength=len(polys))
