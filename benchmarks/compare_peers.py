@@ -1,11 +1,14 @@
 """This project against the tools users would otherwise pick, in one run.
 
-Usage: python3 benchmarks/compare_peers.py [--cases shell-0.005,...] [--jobs N]
-                                           [--markdown docs/benchmarks.md]
+Usage: python3 benchmarks/compare_peers.py [--cases shell-0.005,...]
+                                           [--methods chaikin,cubic,...] [--jobs N]
+                                           [--plot PNG] [--json FILE]
 
 On the same inputs and the same grid, every method runs in a fresh
-process: this project's Chaikin and linear schemes (refine, mesh, write the
-STL), signed-distance interpolation (``--scheme sdf``, the same meshing),
+process, with ``NUMPY_MADVISE_HUGEPAGE=0`` unless it is set, as the command
+runs: this project's schemes (by default Chaikin and linear; ``cubic``
+too on request; refine, mesh, write the STL), signed-distance
+interpolation (``--scheme sdf``, the same meshing),
 and ITK's MorphologicalContourInterpolator (``pip install
 'reconstruct[peers]'``; skipped with a message when it is missing) filling
 the same number of layers between the inputs. ITK's time is the
@@ -156,7 +159,8 @@ def main(argv=None):
     parser.add_argument("--cases", default=",".join(CASES))
     parser.add_argument("--methods", default=",".join(METHODS))
     parser.add_argument("--jobs", type=int, default=None, help="worker processes for this project (default: all)")
-    parser.add_argument("--plot", default=os.path.join(ROOT, "docs", "img", "benchmarks.png"))
+    parser.add_argument("--plot", help="write the plot here (default: docs/img/benchmarks.png, when every case "
+                        "and method runs, so that a partial run leaves the docs' plot alone)")
     parser.add_argument("--json", help="also write the rows here")
     parser.add_argument("--run", nargs=2, metavar=("CASE", "METHOD"), help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
@@ -166,6 +170,7 @@ def main(argv=None):
         # ITK 5.4 with numpy 2.4 can abort in the interpreter's teardown
         # (malloc_consolidate), after the row is printed: skip the teardown.
         os._exit(0)
+    os.environ.setdefault("NUMPY_MADVISE_HUGEPAGE", "0")  # for every method's process alike
     methods = [m for m in args.methods.split(",") if m]
     if "itk" in methods and not _have_itk():
         print("ITK's MorphologicalContourInterpolator is not installed (pip install 'reconstruct[peers]'): "
@@ -192,9 +197,11 @@ def main(argv=None):
     if args.json:
         with open(args.json, "w") as f:
             json.dump({"machine": machine(), "rows": rows}, f, indent=1)
-    if args.plot:
-        plot(rows, args.plot)
-        print(f"\nplot: {os.path.relpath(args.plot, ROOT)}")
+    whole = args.cases == ",".join(CASES) and methods == list(METHODS)
+    path = args.plot or (os.path.join(ROOT, "docs", "img", "benchmarks.png") if whole else None)
+    if path:
+        plot(rows, path)
+        print(f"\nplot: {os.path.relpath(path, ROOT)}")
 
 
 if __name__ == "__main__":
