@@ -6,7 +6,8 @@ import time
 import numpy as np
 
 from ._tolerances import Z_MATCH
-from .average import hausdorff
+from .average import hausdorff, link_distance_of
+from .ends import check_ends, close_between, drop_specks
 from .errors import InputError
 from .pipeline import refine, scheme_average
 from .records import Convergence, ConvergenceRow, DroppedSection, LeaveOneOut, MeshToTruth, SectionError, TruthSections
@@ -36,14 +37,20 @@ def _support(scheme):
     return scheme_degree(scheme) + 1
 
 
-def leave_one_out(stack, *, scheme="cubic", levels=3, max_sections=8, average=None):
+def leave_one_out(stack, *, scheme="cubic", levels=3, max_sections=8, average=None, ends="close"):
     """Drop each interior section, reconstruct from the others, compare at its z.
 
     Only the sections within the scheme's support (m + 1 on each side of
-    the dropped one) are refined: farther ones do not reach its z. When a
-    stack has more interior sections than ``max_sections``, an evenly spaced
-    sample of them is dropped, and the result says so. ``average`` is the
-    scheme's, as for :func:`reconstruct.reconstruct`.
+    the dropped one) are refined: farther ones do not reach its z. The
+    refined sections then go through the stages the mesh's do: under
+    ``ends="close"`` the holes and parts that end between two sections
+    close by their own law (:func:`reconstruct.ends.close_between`), and
+    the specks and detached bodies are dropped
+    (:func:`reconstruct.ends.drop_specks`), both on the sections kept. When
+    a stack has more interior sections than ``max_sections``, an evenly
+    spaced sample of them is dropped, and the result says so. ``average``
+    and ``ends`` are the reconstruction's, as for
+    :func:`reconstruct.reconstruct`.
 
     Returns
     -------
@@ -59,19 +66,23 @@ def leave_one_out(stack, *, scheme="cubic", levels=3, max_sections=8, average=No
     chosen = candidates
     if len(candidates) > max_sections:
         chosen = sorted({candidates[int(round(k))] for k in np.linspace(0, len(candidates) - 1, max_sections)})
+    check_ends(ends)
     average = scheme_average(average)
-    rows = [_dropped(stack, i, runs, scheme, levels, _support(scheme), average) for i in chosen]
+    rows = [_dropped(stack, i, runs, scheme, levels, _support(scheme), average, ends) for i in chosen]
     return LeaveOneOut.of(rows, sampled=len(chosen) < len(candidates), interior=len(candidates),
                           seconds=time.perf_counter() - started)
 
 
-def _dropped(stack, i, runs, scheme, levels, w, average):
+def _dropped(stack, i, runs, scheme, levels, w, average, ends):
     """Section ``i`` against the reconstruction from its ``w`` neighbours
     on each side within its run (farther ones do not reach its z)."""
     a, b = next((a, b) for a, b in runs if a <= i < b)
     keep = [k for k in range(max(a, i - w), min(b, i + w + 1)) if k != i]
     sub = SliceStack(stack.z[keep], [stack.sections[k] for k in keep])
-    F = refine(sub, scheme, levels, average=average).at(stack.z[i], average=average)
+    refined = refine(sub, scheme, levels, average=average)
+    if ends == "close":
+        refined, _ = close_between(refined, sub, link_distance=link_distance_of(average))
+    F = drop_specks(refined, sub)[0].at(stack.z[i], average=average)
     S = stack.sections[i]
     if F is None or F.is_empty:  # e.g. signed distances of sections that do not overlap
         return DroppedSection(i, float(stack.z[i]), math.inf, 0.0, True)

@@ -71,7 +71,7 @@ def evaluate_reconstruction(input_stack, result, *, scheme, levels, truth=None, 
     average = metric_average if distance is None else scheme_average(None, distance)
     t0 = time.perf_counter()
     loo = evaluate.leave_one_out(input_stack, scheme=scheme, levels=levels, max_sections=max_loo,
-                                 average=average) if loo else None
+                                 average=average, ends=result.report.settings.ends) if loo else None
     figures = None
     if truth is not None:
         spacing = spacing or float(np.min(np.diff(input_stack.z)))

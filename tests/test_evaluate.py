@@ -29,6 +29,35 @@ def test_many_sections_are_sampled_and_it_says_so():
     assert loo.sampled and len(loo.per_section) == 4 and loo.interior == 12
 
 
+@pytest.mark.parametrize("scheme", ["cubic", "linear"])
+def test_leave_one_out_closes_what_ends_as_the_mesh_does(scheme):
+    """A cavity that closes between two sections (its areas fall towards a
+    tip before the next one): dropping the section after it, the metric
+    average would leave half the hole there; the ends stage closes it, as
+    in the mesh, and leave-one-out measures that."""
+    grid = Grid.covering((-1, -1, 1, 1), 0.02)
+    holes = [0.5, 0.45, 0.3, 0.0, 0.0, 0.0]  # the cavity's tip lies before z = 3
+    stack = SliceStack(np.arange(6.0), [Section.from_geometry(annulus(r, 0.9) if r else annulus(0, 0.9), grid)
+                                       for r in holes])
+    rows = {e: {r.index: r.hausdorff for r in leave_one_out(stack, scheme=scheme, levels=2, ends=e).per_section}
+            for e in ("close", "flat")}
+    assert rows["flat"][3] >= 5 * 0.02  # the average's half hole
+    assert rows["close"][3] <= 0.02 + 1e-9
+
+
+def test_leave_one_out_drops_specks_as_the_mesh_does():
+    """A grain of a few pixels in one section, that nothing continues: the
+    average's remnant of it at the dropped z is a speck, not meshed."""
+    from shapely.geometry import Point
+
+    grid = Grid.covering((-1, -1, 1, 1), 0.02)
+    disc = Point(0, 0).buffer(0.6)
+    grain = disc.union(Point(0.85, 0.0).buffer(0.05))
+    stack = SliceStack(np.arange(5.0), [Section.from_geometry(g, grid) for g in (disc, grain, disc, disc, disc)])
+    row = {r.index: r.hausdorff for r in leave_one_out(stack, scheme="linear", levels=2).per_section}
+    assert row[2] <= 0.02 * 2 ** 0.5 + 1e-9
+
+
 def test_dice():
     a = Section.from_geometry(annulus(0, 0.5), GRID)
     assert dice(a, a) == 1.0
