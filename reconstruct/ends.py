@@ -452,6 +452,8 @@ def drop_specks(refined, stack, *, jobs=None):
     """
     if len(stack) < 2 or not len(refined):
         return refined, 0, 0
+    if refined.grid != stack.grid:
+        raise InputError("drop_specks: the refined stack and the input are on different grids")
     least = SPECK_PIXELS * float(np.diff(stack.z).min())
     z = np.asarray(refined.z, float)
     slab = np.diff(np.concatenate([z[:1], (z[1:] + z[:-1]) / 2, z[-1:]]))  # each section stands for its slab
@@ -459,7 +461,7 @@ def drop_specks(refined, stack, *, jobs=None):
     shown = [None] * len(sections)  # for each refined section: the input it is compared with, if any
     for zi, section in zip(stack.z, stack.sections):
         for k in {int(np.searchsorted(z, zi, "right")) - 1, int(np.searchsorted(z, zi, "left"))}:
-            if 0 <= k < len(z):
+            if 0 <= k < len(z) and section is not None:
                 shown[k] = section.mask if shown[k] is None else shown[k] | section.mask
     with Workers.of(jobs) as workers:
         graph = _speck_graphs(sections, shown, workers)

@@ -363,6 +363,9 @@ def test_a_body_that_meets_no_input_section_is_not_meshed():
     # When every body meets no input, none is dropped.
     alone = SliceStack([0.0, 1.0], [Section.from_geometry(beside, grid)] * 2)
     assert drop_specks(ghost, alone)[1:] == (0, 0)
+    other = Grid.covering((-1, -1, 1, 1), 0.04)
+    with pytest.raises(InputError, match="different grids"):
+        drop_specks(ghost, SliceStack([0.0, 1.0], [Section.from_geometry(body, other)] * 2))
 
 
 def test_a_cavity_below_the_grid_is_filled_and_a_real_one_kept():
