@@ -47,6 +47,7 @@ import numpy as np
 from scipy import ndimage as ndi
 
 from . import _average2d
+from ._distance import compiled
 from ._tolerances import ALIGN_MATCH, ALIGN_OVERLAP, SPECK_PIXELS
 
 _PARTS = ndi.generate_binary_structure(2, 1)
@@ -82,12 +83,26 @@ def parts_of(mask):
         return Parts(np.zeros((0, 0), np.int32), (0, 0), mask.shape, 0, np.zeros(0, np.int64), np.zeros((0, 2)))
     r0, c0 = int(rows[0]), int(cols[0])
     label, count = ndi.label(mask[r0:rows[-1] + 1, c0:cols[-1] + 1], structure=_PARTS)
-    flat = label.ravel()
-    area = np.bincount(flat, minlength=count + 1)[1:]
-    ii, jj = np.indices(label.shape)
-    centroid = np.stack([np.bincount(flat, ii.ravel(), count + 1)[1:], np.bincount(flat, jj.ravel(), count + 1)[1:]],
-                        axis=1) / area[:, None] + [r0, c0]
-    return Parts(label.astype(np.int32), (r0, c0), mask.shape, int(count), area, centroid)
+    label = np.require(label, np.int32, "C")
+    area, sums = _part_sums(label, count)
+    return Parts(label, (r0, c0), mask.shape, int(count), area, sums / area[:, None] + [r0, c0])
+
+
+@compiled("Tuple((int64[::1], float64[:, ::1]))(int32[:, ::1], int64)")
+def _part_sums(label, count):
+    # The pixels and the sums of their row and column per part, in one
+    # pass; the sums are of integers, exact in float64, so in any order
+    # they are the ones numpy's bincount gives.
+    area = np.zeros(count, np.int64)
+    sums = np.zeros((count, 2))
+    for i in range(label.shape[0]):
+        for j in range(label.shape[1]):
+            k = label[i, j] - 1
+            if k >= 0:
+                area[k] += 1
+                sums[k, 0] += i
+                sums[k, 1] += j
+    return area, sums
 
 
 def _common(pa, pb):

@@ -217,3 +217,30 @@ def test_a_thin_tilted_tube_stays_round():
     assert worst <= 2 * pixel
     plain = stack.refine("chaikin", 2, average=metric_average)
     assert max(hausdorff(F, sec(sh.section(float(z)), stack.grid)) for z, F in plain) >= 2 * worst
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.floats(0.2, 0.8))
+def test_parts_areas_and_centroids_are_numpys_bit_for_bit(seed, fill):
+    """The compiled sums against the numpy reference: bincount over the
+    labels with the pixels' rows and columns as weights."""
+    rng = np.random.default_rng(seed)
+    mask = np.zeros((70, 70), bool)
+    h, w = rng.integers(1, 60, size=2)
+    r0, c0 = rng.integers(0, 10, size=2)
+    mask[r0:r0 + h, c0:c0 + w] = rng.random((h, w)) < fill
+    parts = _links.parts_of(mask)
+    rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
+    if rows.size == 0:
+        assert parts.count == 0
+        return
+    box = mask[rows[0]:rows[-1] + 1, cols[0]:cols[-1] + 1]
+    label, count = ndi.label(box, structure=ndi.generate_binary_structure(2, 1))
+    flat = label.ravel()
+    area = np.bincount(flat, minlength=count + 1)[1:]
+    ii, jj = np.indices(label.shape)
+    centroid = np.stack([np.bincount(flat, ii.ravel(), count + 1)[1:], np.bincount(flat, jj.ravel(), count + 1)[1:]],
+                        axis=1) / area[:, None] + [rows[0], cols[0]]
+    assert parts.count == count and np.array_equal(parts.area, area)
+    assert np.array_equal(parts.centroid, centroid)
+    assert np.array_equal(parts.label, label) and np.array_equal(parts.mask(list(range(count))), mask)
