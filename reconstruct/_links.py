@@ -199,11 +199,36 @@ def overlap_links(pa, pb):
     if common is None:
         return set()
     la, lb = common
-    both = (la > 0) & (lb > 0)
-    if pa.count == pb.count == 1:
-        return {(0, 0)} if both.any() else set()
-    codes = np.unique(la[both].astype(np.int64) * (pb.count + 1) + lb[both])
+    codes = pair_codes(la, lb, pb.count + 1)
     return {(int(c // (pb.count + 1)) - 1, int(c % (pb.count + 1)) - 1) for c in codes}
+
+
+def pair_codes(la, lb, base):
+    """The distinct ``a * base + b``, sorted, of the pixels where both
+    labels ``a`` of ``la`` and ``b`` of ``lb`` (int32 arrays of one shape,
+    ``b < base``) are positive."""
+    return _pair_codes(np.require(la, np.int32), np.require(lb, np.int32), base)
+
+
+@compiled("int64[::1](int32[:, :], int32[:, :], int64)")
+def _pair_codes(la, lb, base):
+    # One pass and a set: no mask, gather or sort of the pixels. Along a
+    # row the same pair repeats, so only a change of pair meets the set.
+    seen = set()
+    last = -1
+    for i in range(la.shape[0]):
+        for j in range(la.shape[1]):
+            a, b = la[i, j], lb[i, j]
+            if a > 0 and b > 0:
+                code = a * base + b
+                if code != last:
+                    seen.add(code)
+                    last = code
+    out = np.empty(len(seen), np.int64)
+    for k, code in enumerate(seen):
+        out[k] = code
+    out.sort()
+    return out
 
 
 def _near_links(pa, pb, linked_a, linked_b, spacing, link_distance):

@@ -399,3 +399,18 @@ def test_merges_and_splits_are_reported_with_their_saddle():
     for c, sign in zip(saddles, (-1, 1)):
         assert abs(c.tip - sign * np.sqrt(0.11)) <= 0.1 / 8 and c.volume is None
     assert not reconstruct(stack, scheme="linear", levels=3, ends="flat").report.ends.inside
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(0, 2**32 - 1))
+def test_the_complement_links_are_numpys(seed):
+    """The compiled pairs of hole numbers against the numpy reference."""
+    from reconstruct.ends import _complement_links
+
+    rng = np.random.default_rng(seed)
+    la, lb = (rng.integers(0, 6, size=(30, 40)).astype(np.int32) for _ in range(2))
+    ia, ib = (np.concatenate([[0], rng.integers(0, 3, size=5)]).astype(np.int64) for _ in range(2))
+    na, nb = ia[la], ib[lb]
+    both = (la > 0) & (lb > 0) & ((na > 0) | (nb > 0))
+    expected = [(int(a), int(b)) for a, b in np.unique(np.stack([na[both], nb[both]], axis=1), axis=0)]
+    assert _complement_links((la, ia), (lb, ib)) == expected

@@ -244,3 +244,17 @@ def test_parts_areas_and_centroids_are_numpys_bit_for_bit(seed, fill):
     assert parts.count == count and np.array_equal(parts.area, area)
     assert np.array_equal(parts.centroid, centroid)
     assert np.array_equal(parts.label, label) and np.array_equal(parts.mask(list(range(count))), mask)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(0, 2**32 - 1))
+def test_the_overlap_pairs_are_numpys(seed):
+    """The compiled pairs against the numpy reference: the unique codes of
+    the pixels where both labels are set, on views as the boxes give them."""
+    rng = np.random.default_rng(seed)
+    la = rng.integers(0, rng.integers(1, 6), size=(40, 50)).astype(np.int32)
+    lb = rng.integers(0, rng.integers(1, 6), size=(40, 50)).astype(np.int32)
+    va, vb = la[3:, 5:-2], lb[:-3, 7:]
+    base = int(lb.max()) + 1
+    both = (va > 0) & (vb > 0)
+    assert np.array_equal(_links.pair_codes(va, vb, base), np.unique(va[both].astype(np.int64) * base + vb[both]))
