@@ -134,6 +134,16 @@ def test_stored_mesh_is_checked_as_read_back(mesh, tmp_path, suffix, damage):
         assert not path.exists() and not list(tmp_path.iterdir())
 
 
+@pytest.mark.parametrize("suffix", [".stl", ".ply"])
+def test_a_mesh_turned_inside_out_is_refused(mesh, tmp_path, suffix):
+    """Every face flipped: closed and consistent, but of negative volume."""
+    inverted = trimesh.Trimesh(vertices=mesh.vertices, faces=mesh.faces[:, ::-1], process=False)
+    path = tmp_path / f"m{suffix}"
+    with pytest.raises(InputError, match="reads back inside out"):
+        write_mesh(inverted, path)
+    assert not list(tmp_path.iterdir())
+
+
 def test_stored_check_follows_the_brute_force_reference(mesh, tmp_path):
     rng = np.random.default_rng(5)
     for k in range(20):
