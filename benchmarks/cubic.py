@@ -5,7 +5,9 @@
     python benchmarks/cubic.py --cost [--repeats 3]
 
 ``--order``: the maximal section error over the interior (ball |z| <= 0.8,
-shell [0.125, 0.8125]) at three spacings, and the order fitted to them. A
+shell [0.125, 0.8125]; and the ball over |z| <= 0.4 at spacings 0.4, 0.2
+and 0.1, clear of the end gaps at every spacing) at three spacings, and
+the order fitted to them. A
 section's error is measured on its sub-pixel boundary (each boundary
 pixel's centre moved out by its depth, exact for the polygons a section is
 made from): the largest distance from those points to the true boundary,
@@ -52,24 +54,30 @@ def section_error(section, truth, keep=None):
     return max(out, missed)
 
 
-def interior_error(shape, refined, keep=None):
-    lo, hi = shape.interior(None)
+def interior_error(shape, refined, keep=None, interior=None):
+    lo, hi = interior or shape.interior(None)
     return max(section_error(F, shape.section(z), keep) for z, F in refined
                if lo - 1e-9 <= z <= hi + 1e-9 and not F.is_empty)
 
 
 def order(pixel):
     arcs = lambda p: p[:, 1] < -0.05  # noqa: E731
-    cases = [("ball", [0.2, 0.1, 0.05], None, "all"), ("shell", [0.125, 0.0625, 0.03125], None, "all"),
-             ("shell", [0.125, 0.0625, 0.03125], arcs, "arcs")]
+    # The ball's last row keeps to |z| <= 0.4 at spacings 0.4, 0.2, 0.1: at
+    # every spacing its gaps then take both tangents from chains through
+    # interior sections, none from an end section's closing.
+    cases = [("ball", [0.2, 0.1, 0.05], None, "all", None),
+             ("shell", [0.125, 0.0625, 0.03125], None, "all", None),
+             ("shell", [0.125, 0.0625, 0.03125], arcs, "arcs", None),
+             ("ball", [0.4, 0.2, 0.1], None, "z<.4", (-0.4, 0.4))]
     print(f"pixel {pixel}; errors in pixels, fitted order of the max over the spacings")
     print(f"{'shape':<6} {'part':<5} {'scheme':<7} " + " ".join(f"{'h=' + str(h):>11}" for h in cases[1][1])
           + f" {'order':>6}")
-    for name, spacings, keep, part in cases:
+    for name, spacings, keep, part, interior in cases:
         shape = analytic.shape(name)
         grid = shape.grid(pixel)
         for scheme in ("linear", "cubic"):
-            errors = [interior_error(shape, refine(shape.stack(h, grid=grid), scheme, 2), keep) for h in spacings]
+            errors = [interior_error(shape, refine(shape.stack(h, grid=grid), scheme, 2), keep, interior)
+                      for h in spacings]
             fit = np.polyfit(np.log(spacings), np.log(errors), 1)[0]
             print(f"{name:<6} {part:<5} {scheme:<7} " + " ".join(f"{e / pixel:11.3f}" for e in errors)
                   + f" {fit:6.2f}", flush=True)
