@@ -199,31 +199,33 @@ def overlap_links(pa, pb):
     if common is None:
         return set()
     la, lb = common
-    codes = pair_codes(la, lb, pb.count + 1)
-    return {(int(c // (pb.count + 1)) - 1, int(c % (pb.count + 1)) - 1) for c in codes}
+    return {(a - 1, b - 1) for a, b in label_pairs(la, lb, np.arange(pa.count + 1), np.arange(pb.count + 1))}
 
 
-def pair_codes(la, lb, base):
-    """The distinct ``a * base + b``, sorted, of the pixels where both
-    labels ``a`` of ``la`` and ``b`` of ``lb`` (int32 arrays of one shape,
-    ``b < base``) are positive."""
-    return _pair_codes(np.require(la, np.int32), np.require(lb, np.int32), base)
+def label_pairs(la, lb, ia, ib):
+    """The distinct pairs ``(ia[a], ib[b])``, sorted, of the pixels where
+    both labels, ``a`` of ``la`` and ``b`` of ``lb`` (int arrays of one
+    shape), are positive, and one of the two numbers is: ``ia`` and ``ib``
+    are int arrays indexed by label (``np.arange``: the labels themselves)."""
+    base = int(ib.max(initial=0)) + 1
+    codes = _pair_codes(np.require(la, np.int32), np.require(lb, np.int32), np.require(ia, np.int64, "C"),
+                        np.require(ib, np.int64, "C"), base)
+    return [(int(c // base), int(c % base)) for c in codes]
 
 
-@compiled("int64[::1](int32[:, :], int32[:, :], int64)")
-def _pair_codes(la, lb, base):
+@compiled("int64[::1](int32[:, :], int32[:, :], int64[::1], int64[::1], int64)")
+def _pair_codes(la, lb, ia, ib, base):
     # One pass and a set: no mask, gather or sort of the pixels. Along a
     # row the same pair repeats, so only a change of pair meets the set.
     seen = set()
     last = -1
     for i in range(la.shape[0]):
         for j in range(la.shape[1]):
-            a, b = la[i, j], lb[i, j]
-            if a > 0 and b > 0:
-                code = a * base + b
-                if code != last:
-                    seen.add(code)
-                    last = code
+            if la[i, j] > 0 and lb[i, j] > 0:
+                a, b = ia[la[i, j]], ib[lb[i, j]]
+                if (a > 0 or b > 0) and a * base + b != last:
+                    last = a * base + b
+                    seen.add(last)
     out = np.empty(len(seen), np.int64)
     for k, code in enumerate(seen):
         out[k] = code

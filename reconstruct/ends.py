@@ -37,8 +37,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy import ndimage as ndi
 
-from ._distance import compiled
-from ._links import LINK_DISTANCE, UnionFind, branches, groups, overlap_links, parts_of
+from ._links import LINK_DISTANCE, UnionFind, branches, groups, label_pairs, overlap_links, parts_of
 from ._tolerances import END_STAR_LEAK, SPECK_PIXELS, TIP_MARGIN, TIP_MIN, TIP_SLACK
 from ._workers import Workers
 from .errors import InputError
@@ -597,30 +596,7 @@ def _complement_links(previous, current):
     """Pairs of hole numbers (0: the outside) of two consecutive sections'
     complements that overlap, where one of them is a hole."""
     (la, ia), (lb, ib) = previous, current
-    base = int(ib.max()) + 1
-    codes = _complement_codes(np.require(la, np.int32, "C"), np.require(lb, np.int32, "C"),
-                              np.require(ia, np.int64, "C"), np.require(ib, np.int64, "C"), base)
-    return [(int(c // base), int(c % base)) for c in codes]
-
-
-@compiled("int64[::1](int32[:, ::1], int32[:, ::1], int64[::1], int64[::1], int64)")
-def _complement_codes(la, lb, ia, ib, base):
-    # The distinct codes a * base + b, sorted, of the hole numbers a, b of
-    # the pixels in both complements where one of them is in a hole.
-    seen = set()
-    last = -1
-    for i in range(la.shape[0]):
-        for j in range(la.shape[1]):
-            if la[i, j] > 0 and lb[i, j] > 0:
-                a, b = ia[la[i, j]], ib[lb[i, j]]
-                if (a > 0 or b > 0) and a * base + b != last:
-                    last = a * base + b
-                    seen.add(last)
-    out = np.empty(len(seen), np.int64)
-    for k, code in enumerate(seen):
-        out[k] = code
-    out.sort()
-    return out
+    return label_pairs(la, lb, ia, ib)
 
 
 def _roots(count, links):

@@ -255,6 +255,6 @@ def test_the_overlap_pairs_are_numpys(seed):
     la = rng.integers(0, rng.integers(1, 6), size=(40, 50)).astype(np.int32)
     lb = rng.integers(0, rng.integers(1, 6), size=(40, 50)).astype(np.int32)
     va, vb = la[3:, 5:-2], lb[:-3, 7:]
-    base = int(lb.max()) + 1
     both = (va > 0) & (vb > 0)
-    assert np.array_equal(_links.pair_codes(va, vb, base), np.unique(va[both].astype(np.int64) * base + vb[both]))
+    expected = [(int(a), int(b)) for a, b in np.unique(np.stack([va[both], vb[both]], axis=1), axis=0)]
+    assert _links.label_pairs(va, vb, np.arange(la.max() + 1), np.arange(lb.max() + 1)) == expected
