@@ -341,16 +341,10 @@ def edge_uses(faces, n_vertices):
     return keys, uses, bool((directed[1:] == directed[:-1]).any())
 
 
-def signed_volumes(vertices, faces):
-    """The signed volume of the tetrahedron from the origin to every face
-    (their sum is the enclosed volume of a closed mesh)."""
-    (x0, y0, z0), (x1, y1, z1), (x2, y2, z2) = (vertices[faces[:, k]].T for k in range(3))
-    return (x0 * (y1 * z2 - z1 * y2) - y0 * (x1 * z2 - z1 * x2) + z0 * (x1 * y2 - y1 * x2)) / 6.0
-
-
 def volumes_and_area(vertices, faces):
-    """:func:`signed_volumes` (the same numbers) and the total area of the
-    faces, in one pass over them."""
+    """The signed volume of the tetrahedron from the origin to every face
+    (their sum is the enclosed volume of a closed mesh) and the total area
+    of the faces, in one pass over them."""
     # The kernel's signature takes writeable arrays: a read-only one is copied.
     return _volumes_and_area(np.require(vertices, np.float64, "CW"), np.require(faces, np.int64, "CW"))
 
@@ -372,6 +366,6 @@ def _volumes_and_area(vertices, faces):
     return volumes, area
 
 
-def signed_volume(vertices, faces, chunk=1 << 18):
-    """The sum of :func:`signed_volumes`, a chunk of faces at a time."""
-    return float(sum(signed_volumes(vertices, faces[a:a + chunk]).sum() for a in range(0, len(faces), chunk)))
+def signed_volume(vertices, faces):
+    """The enclosed volume of a closed mesh (see :func:`volumes_and_area`)."""
+    return float(volumes_and_area(vertices, faces)[0].sum())

@@ -13,7 +13,7 @@ import numpy as np
 import trimesh
 
 from ._distance import compiled
-from ._slabs import edge_uses, volumes_and_area
+from ._slabs import edge_uses, signed_volume
 from .errors import InputError
 
 __all__ = ["MESH_FORMATS", "write_mesh", "write_mesh_bytes", "write_bytes", "write_files", "mesh_check",
@@ -460,7 +460,7 @@ def _open_or_inverted(vertices, corner_faces, faces):
     if unpaired:
         return f"open ({unpaired} edges without an opposite twin)"
     v = np.asarray(vertices, dtype=np.float64)
-    volume = float(volumes_and_area(v - v[0], corner_faces)[0].sum())  # about a vertex: far out, products cancel
+    volume = signed_volume(v - v[0], corner_faces)  # about a vertex of the body: far out, products cancel
     if not volume > 0:
         return f"inside out (volume {volume:.3g})"
     return ""

@@ -313,8 +313,14 @@ def test_mesh_figures_agree_with_trimesh(name):
         assert fig.components == len(m.split(only_watertight=False))
 
 
+def signed_volumes(vertices, faces):
+    """The reference: each face's tetrahedron from the origin, in numpy."""
+    (x0, y0, z0), (x1, y1, z1), (x2, y2, z2) = (vertices[faces[:, k]].T for k in range(3))
+    return (x0 * (y1 * z2 - z1 * y2) - y0 * (x1 * z2 - z1 * x2) + z0 * (x1 * y2 - y1 * x2)) / 6.0
+
+
 def test_the_compiled_volumes_are_the_numpy_ones_bit_for_bit():
-    from reconstruct._slabs import signed_volumes, volumes_and_area
+    from reconstruct._slabs import volumes_and_area
 
     rng = np.random.default_rng(3)
     vertices = rng.normal(size=(500, 3)) * 40 + 1000
