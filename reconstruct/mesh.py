@@ -257,10 +257,7 @@ def mesh_sections(mesh, zs, *, jobs=None):
         used, inverse = np.unique(faces, return_inverse=True)
         planes.append((z, vertices[used], inverse.reshape(-1, 3)))
     with Workers.of(jobs) as workers:
-        ranges = workers.split(len(planes), sum(len(f) for _, _, f in planes))
-        if len(ranges) > 1:
-            return [cut for chunk in workers.map(_sections_of, [planes[a:b] for a, b in ranges]) for cut in chunk]
-    return _sections_of(planes)
+        return workers.map_batches(_sections_of, planes, sum(len(f) for _, _, f in planes))
 
 
 def _sections_of(planes):

@@ -266,8 +266,7 @@ def input_fidelity(stack, mesh, *, jobs=None):
     with Workers.of(jobs) as workers:
         cuts = mesh_sections(mesh, [z for z, _ in shown], jobs=workers)
         pairs = [(cut, s.mask, s.grid) for (_, s), cut in zip(shown, cuts)]
-        ranges = workers.split(len(pairs), sum(m.size for _, m, _ in pairs))
-        errors = [e for chunk in workers.map(_fidelity_errors, [pairs[a:b] for a, b in ranges]) for e in chunk]
+        errors = workers.map_batches(_fidelity_errors, pairs, sum(m.size for _, m, _ in pairs))
     return Fidelity.of([SectionError(float(z), e) for (z, _), e in zip(shown, errors)])
 
 

@@ -38,6 +38,18 @@ def test_split_keeps_small_work_here_and_covers_every_item():
     assert w.split(0, work=1 << 40) == []
 
 
+def _squares(batch):
+    return [x * x for x in batch]
+
+
+def test_batches_give_every_item_in_order_wherever_they_run():
+    items = list(range(11))
+    with Workers.of(2) as w:
+        assert w.map_batches(_squares, items, work=1 << 40) == [x * x for x in items]  # two batches, two processes
+    assert Workers(1).map_batches(_squares, items, work=1 << 40) == [x * x for x in items]
+    assert Workers(2).map_batches(_squares, [], work=1 << 40) == []
+
+
 @pytest.mark.parametrize("bad", [0, -1, 1.5, True, "2"])
 def test_bad_jobs(bad):
     with pytest.raises(ValueError, match="jobs must be a positive integer or an executor"):
