@@ -665,7 +665,11 @@ def _reflected_pct(x, hole, side, k):
     far = -1 if side == "left" else 0  # the sample farthest from the PCT
     span = sorted([g[far], h[far]])
     p = np.polynomial.Polynomial.fit(ys, np.concatenate([xs, xs]), 2 * k - 1)
-    candidates = p.deriv().roots()
+    # Symmetric samples make the odd coefficients rounding noise: a leading
+    # coefficient that small puts one root far out and leaves the other to
+    # the eigenvalue solver's error at that scale (hundredths here).
+    slope = p.deriv()
+    candidates = slope.trim(tol.INTERP_ROOT_IMAG * np.abs(slope.coef).max()).roots()
     candidates = candidates[np.abs(candidates.imag) <= tol.INTERP_ROOT_IMAG].real
     candidates = np.concatenate([candidates[(candidates >= span[0]) & (candidates <= span[1])], span])
     values = p(candidates)
