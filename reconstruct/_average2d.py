@@ -149,6 +149,68 @@ def _boundary_kernels(spacing):
     return kernels, (ry, rx)
 
 
+def _distance_normals(flat, shape, depth, ny, nx, spacing):
+    """The outward normals of boundary pixels whose depths are known
+    distances to the boundary: the negated gradient of the distance, fitted
+    to the depths of the neighbouring boundary pixels on the same side
+    (normals that agree). The boundary model's normals, from the smoothed
+    pixels, tilt by up to several degrees, and a point moved by its depth
+    along a tilted normal falls short of the boundary; the distance's
+    gradient is exact along a straight boundary. Where the fit is poorly
+    posed (fewer than two independent neighbours) or strays from the
+    model's normal, that normal stays."""
+    width = shape[1]
+    rows, cols = np.divmod(flat, width)
+    dy, dx = spacing
+    a = np.zeros((flat.size, 2, 2))
+    b = np.zeros((flat.size, 2))
+    for di, dj in _NEIGHBOURS:
+        r, c = rows + di, cols + dj
+        inside = (r >= 0) & (r < shape[0]) & (c >= 0) & (c < width)
+        target = r * width + c
+        at = np.minimum(np.searchsorted(flat, target), flat.size - 1)
+        use = inside & (flat[at] == target) & (ny * ny[at] + nx * nx[at] > _SAME_SIDE)
+        step = np.array([di * dy, dj * dx])
+        change = np.where(use, depth[at] - depth, 0.0)
+        a += np.where(use, 1.0, 0.0)[:, None, None] * np.outer(step, step)
+        b -= change[:, None] * step
+    det = a[:, 0, 0] * a[:, 1, 1] - a[:, 0, 1] * a[:, 1, 0]
+    posed = det > 0.5 * (dy * dx) ** 2
+    safe = np.where(posed, det, 1.0)
+    gy = (a[:, 1, 1] * b[:, 0] - a[:, 0, 1] * b[:, 1]) / safe
+    gx = (a[:, 0, 0] * b[:, 1] - a[:, 1, 0] * b[:, 0]) / safe
+    # Neighbours on one line (a run along an axis or a diagonal) give the
+    # gradient along that line; its unit length gives the rest, on the
+    # side of the model's normal.
+    trace = a[:, 0, 0] + a[:, 1, 1]
+    line = ~posed & (trace > 0)
+    first = a[:, 0, 0] >= a[:, 1, 1]
+    uy = np.where(first, a[:, 0, 0], a[:, 1, 0])
+    ux = np.where(first, a[:, 0, 1], a[:, 1, 1])
+    norm = np.maximum(np.hypot(uy, ux), 1e-300)
+    uy, ux = uy / norm, ux / norm
+    along = (b[:, 0] * uy + b[:, 1] * ux) / np.where(line, trace, 1.0)
+    line &= np.abs(along) < 1.0
+    across = np.sqrt(np.maximum(1.0 - along * along, 0.0)) * np.where(-ux * ny + uy * nx >= 0, 1.0, -1.0)
+    gy = np.where(line, along * uy - across * ux, gy)
+    gx = np.where(line, along * ux + across * uy, gx)
+    size = np.hypot(gy, gx)
+    keep = (posed | line) & (np.abs(size - 1.0) < _GRADIENT_SLACK)
+    size = np.where(keep, size, 1.0)
+    gy, gx = gy / size, gx / size
+    keep &= gy * ny + gx * nx > _SAME_SIDE_FIT
+    return np.where(keep, gy, ny), np.where(keep, gx, nx)
+
+
+#: _distance_normals: neighbours whose normals agree this much (cosine)
+#: are on the same side of the boundary; a fitted normal is kept when it
+#: agrees with the model's this much and its gradient is of unit length
+#: within the slack.
+_SAME_SIDE = 0.7
+_SAME_SIDE_FIT = 0.94
+_GRADIENT_SLACK = 0.2
+
+
 def _boundary_pixels(mask):
     """Rows and columns of the pixels of ``mask`` with a 4-neighbour outside:
     only they can be nearest to a point outside the set."""
@@ -228,12 +290,19 @@ def boundary_points(mask, edge, spacing):
         ei, ej = np.unravel_index(edge.flat, mask.shape)
         depth, ny, nx = edge.depth.astype(np.float64), edge.normal_y.astype(np.float64), edge.normal_x.astype(
             np.float64)
+        ny, nx = _distance_normals(edge.flat, mask.shape, depth, ny, nx, spacing)
+        # A known depth is the distance to the boundary, which a boundary
+        # centre's outside neighbour bounds; the grid step along the normal,
+        # which bounds an estimate, is up to a tenth of a pixel short of it
+        # where the normal tilts from the axes.
+        reach = np.hypot(*spacing)
     else:
         ei, ej = _boundary_pixels(mask)
         smooth, ny, nx, _ = _boundary_normals(mask, ei, ej, spacing)
         u = np.clip(smooth, tol.INDICATOR_CLIP, 1 - tol.INDICATOR_CLIP)
         depth = tol.PULL_SMOOTHING * max(spacing) * special.ndtri(u)
-    depth = np.clip(depth, 0.0, _normal_step(ny, nx, spacing))
+        reach = _normal_step(ny, nx, spacing)
+    depth = np.clip(depth, 0.0, reach)
     return ei, ej, ei + depth * ny / spacing[0], ej + depth * nx / spacing[1], ny, nx
 
 

@@ -478,9 +478,10 @@ class _Chains:
             # ring, as the ring itself is: each vertex's partners are found
             # on their own, and on drawn contours the departures of
             # neighbouring vertices scatter; where the curves stop, it
-            # tapers off. The chord's own offset from c stays as it is: it
-            # is what places c, a staircase's vertex, on the boundary.
-            place = np.einsum("ij,ij->i", chord - ring, normal)
+            # tapers off. The chord's own offset from c is not smoothed: it
+            # is what places c, a staircase's vertex, on the boundary (where
+            # the normal meets the chord points' polyline, see _crossing).
+            place = _crossing(ring, normal, chord, ok, np.einsum("ij,ij->i", chord - ring, normal))
             bend = np.einsum("ij,ij->i", cubic - chord, normal)
             shift = np.where(ok, place, 0.0) + _smoothed(np.where(ok, bend, 0.0))
             rings.append(ring)
@@ -529,6 +530,37 @@ def _facing(na, nb):
     outside of a section where the hole has closed (a change of topology)
     faces the other way."""
     return np.einsum("ij,ij->i", na, nb) > 0.0
+
+
+def _crossing(ring, normal, chord, ok, along):
+    """How far along its normal each ring vertex meets the polyline through
+    the chord points of its neighbours (``ok`` ones, in ring order), the
+    crossing nearest ``along`` (the chord point's own offset along the
+    normal, kept where no segment nearby crosses). The chord points lie
+    on the linear scheme's surface but up to a pixel aside from their
+    vertex, and the normals tilt by degrees: the offset along the normal
+    alone would carry the tilt times that pixel."""
+    best = along.copy()
+    gap = np.full(len(ring), np.inf)
+    for j in range(-_CROSSING_REACH, _CROSSING_REACH):
+        p, q = np.roll(chord, -j, 0), np.roll(chord, -j - 1, 0)
+        both = ok & np.roll(ok, -j) & np.roll(ok, -j - 1)
+        d = q - p
+        rel = p - ring
+        det = normal[:, 0] * d[:, 1] - normal[:, 1] * d[:, 0]
+        length = np.linalg.norm(d, axis=1)
+        good = both & (np.abs(det) > 1e-3 * length) & (length > 0)
+        safe = np.where(good, det, 1.0)
+        s = (rel[:, 0] * d[:, 1] - rel[:, 1] * d[:, 0]) / safe
+        u = (rel[:, 0] * normal[:, 1] - rel[:, 1] * normal[:, 0]) / safe
+        good &= (u >= 0.0) & (u <= 1.0)
+        nearer = good & (np.abs(s - along) < gap)
+        best[nearer], gap[nearer] = s[nearer], np.abs(s - along)[nearer]
+    return best
+
+
+#: Chord segments on each side of a ring vertex that _crossing looks at.
+_CROSSING_REACH = 3
 
 
 def _valid(geom):

@@ -33,6 +33,25 @@ def test_winding_does_not_matter():
     assert Section.from_geometry(geom, GRID) == Section.from_geometry(reversed_, GRID)
 
 
+@pytest.mark.parametrize("name", ["disk", "annulus", "ellipse"])
+def test_boundary_points_of_a_polygon_section_lie_on_the_polygon(name):
+    """A section made from polygons knows its boundary centres' distances;
+    moved by them along the distance's gradient, they land on the
+    polygon (measured 1e-4 pixel; along the smoothed pixels' normals, which
+    tilt by up to 6 degrees, 0.006 to 0.01)."""
+    from shapely import affinity
+    from shapely.geometry import Point
+
+    from reconstruct.section import boundary_points
+
+    geom = {"disk": Point(0.1, 0.05).buffer(0.8, quad_segs=256),
+            "annulus": Point(0, 0).buffer(0.9, quad_segs=256).difference(Point(0.1, 0).buffer(0.4, quad_segs=256)),
+            "ellipse": affinity.rotate(affinity.scale(Point(0, 0).buffer(0.5, quad_segs=256), 1.6, 0.7), 30)}[name]
+    points, normals, _ = boundary_points(Section.from_geometry(geom, GRID))
+    assert shapely.distance(shapely.points(points), geom.boundary).max() <= 0.001 * H
+    np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0)
+
+
 def test_boundary_points_are_inside():
     g = Grid((5, 5), (1.0, 1.0), (0.0, 0.0))
     S = Section.from_geometry(box(1, 1, 3, 3), g)
