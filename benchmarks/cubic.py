@@ -6,7 +6,7 @@
 
 ``--order``: the maximal section error over the interior (ball |z| <= 0.8,
 shell [0.125, 0.8125]; and the ball over |z| <= 0.4 at spacings 0.4, 0.2
-and 0.1, clear of the end gaps at every spacing) at three spacings, and
+and 0.1 and at 0.2, 0.1 and 0.05, clear of the end gaps at every spacing) at three spacings, and
 the order fitted to them. A
 section's error is measured on its sub-pixel boundary (each boundary
 pixel's centre moved out by its depth, exact for the polygons a section is
@@ -62,13 +62,15 @@ def interior_error(shape, refined, keep=None, interior=None):
 
 def order(pixel):
     arcs = lambda p: p[:, 1] < -0.05  # noqa: E731
-    # The ball's last row keeps to |z| <= 0.4 at spacings 0.4, 0.2, 0.1: at
-    # every spacing its gaps then take both tangents from chains through
-    # interior sections, none from an end section's closing.
+    # The ball's last rows keep to |z| <= 0.4: at every spacing its gaps
+    # then take both tangents from chains through interior sections, none
+    # from an end section's closing. At 0.4 those chains reach z = ±0.8,
+    # where the third derivative of the radius is 17 times that at ±0.4.
     cases = [("ball", [0.2, 0.1, 0.05], None, "all", None),
              ("shell", [0.125, 0.0625, 0.03125], None, "all", None),
              ("shell", [0.125, 0.0625, 0.03125], arcs, "arcs", None),
-             ("ball", [0.4, 0.2, 0.1], None, "z<.4", (-0.4, 0.4))]
+             ("ball", [0.4, 0.2, 0.1], None, "z<.4", (-0.4, 0.4)),
+             ("ball", [0.2, 0.1, 0.05], None, "z<.4", (-0.4, 0.4))]
     print(f"pixel {pixel}; errors in pixels, fitted order of the max over the spacings")
     print(f"{'shape':<6} {'part':<5} {'scheme':<7} " + " ".join(f"{'h=' + str(h):>11}" for h in cases[1][1])
           + f" {'order':>6}")
