@@ -56,17 +56,17 @@ def run(shape, schemes, pixel, folder, reuse=False):
     return json.loads(report.read_text())
 
 
-def rows(shape, doc):
+def rows(shape, doc, schemes):
     truth = analytic.shape(shape)
     exact = getattr(truth, "volume_between", None)
     volume = exact(*truth.z_range) if exact else None
     # One structure, keyed by scheme (by the structure's name when one
-    # scheme ran), in the order of the comparison's rows.
-    for row, s in zip(doc["comparison"], doc["structures"].values()):
+    # scheme ran), in the order of the comparison's rows and the schemes.
+    for scheme, row, s in zip(schemes.split(","), doc["comparison"], doc["structures"].values()):
         rec = s["reconstruction"]
         mesh = rec["mesh"]
         yield {
-            "shape": shape, "scheme": row["scheme"],
+            "shape": shape, "scheme": scheme,
             "truth": _or_inf(row["truth_max_interior"]),
             "mesh": row["mesh_hausdorff_interior"],
             "fid": rec["input_fidelity"]["max"],
@@ -102,7 +102,7 @@ def main():
         print("| shape | scheme | truth | mesh | fid | bodies | vol % |")
         print("|---|---|---|---|---|---|---|")
         for shape in args.shapes.split(","):
-            for r in rows(shape, run(shape, args.schemes, args.pixel, folder, args.reuse)):
+            for r in rows(shape, run(shape, args.schemes, args.pixel, folder, args.reuse), args.schemes):
                 table.append(r)
                 print(f"| {shape} | {r['scheme']} | {fmt(r['truth'])} | {fmt(r['mesh'])} | {fmt(r['fid'])} | "
                       f"{r['bodies']} ({r['truth_bodies']}) | {fmt(r['vol'], '+.2f')} |", flush=True)

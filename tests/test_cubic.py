@@ -62,7 +62,7 @@ def test_ball_interior_error_falls_at_third_order():
     """The ball over |z| <= 0.4, cut every 0.2 and every 0.1 (pixel 0.004,
     levels 2): the tangents come from chains through interior sections
     only, and the error falls by 2^3 or more when the spacing halves
-    (measured 0.085 and 0.0091 pixel, 9.3x)."""
+    (measured 0.085 and 0.0091 pixel, 9.3 times)."""
     shape = analytic.shape("ball")
     grid = shape.grid(0.004)
     coarse, fine = (_interior_error(shape, refine(shape.stack(h, grid=grid), "cubic", 2), -0.4, 0.4)
