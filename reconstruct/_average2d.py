@@ -156,9 +156,9 @@ def _distance_normals(flat, shape, depth, ny, nx, spacing):
     (normals that agree). The boundary model's normals, from the smoothed
     pixels, tilt by up to several degrees, and a point moved by its depth
     along a tilted normal falls short of the boundary; the distance's
-    gradient is exact along a straight boundary. Where the fit is poorly
-    posed (fewer than two independent neighbours) or strays from the
-    model's normal, that normal stays."""
+    gradient is exact along a straight boundary. Where no neighbour is on
+    the same side, or the fit strays from the model's normal or from unit
+    length, that normal stays."""
     width = shape[1]
     rows, cols = np.divmod(flat, width)
     dy, dx = spacing

@@ -549,6 +549,8 @@ def _crossing(ring, normal, chord, ok, along):
         rel = p - ring
         det = normal[:, 0] * d[:, 1] - normal[:, 1] * d[:, 0]
         length = np.linalg.norm(d, axis=1)
+        # A segment along the normal (within a milliradian) has no crossing
+        # that says where the surface is.
         good = both & (np.abs(det) > 1e-3 * length) & (length > 0)
         safe = np.where(good, det, 1.0)
         s = (rel[:, 0] * d[:, 1] - rel[:, 1] * d[:, 0]) / safe
