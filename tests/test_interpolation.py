@@ -237,7 +237,7 @@ def test_elliptic_hole_pct_and_error_orders():
         error_orders.append(observed_order(deltas, errors))
         assert pct_orders[-1] >= k - 0.5 - 0.25, (k, pct_orders)
         assert error_orders[-1] >= min(4 / 2 + 0.5, 3, k / 2), (k, error_orders)
-    # measured over these N: PCT orders 1.94, 2.53, 3.77; error orders 1.44, 3.01, 3.80
+    # measured over these N: PCT orders 1.46, 2.53, 3.77; error orders 1.40, 3.01, 3.80
     assert pct_orders[0] < pct_orders[1] < pct_orders[2]
 
 
