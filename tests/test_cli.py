@@ -555,8 +555,12 @@ def _signalled(tmp_path, sig, *, group, delay=4.0, when_writing=False):
     # Writing: a smaller job without a report, so that the write comes soon.
     options = ["--pixel-size", "0.005"] if when_writing else ["--pixel-size", "0.0025", "--report",
                                                                str(out / "r.json")]
+    # A shell without job control starts a background command with SIGINT
+    # ignored, and the job would inherit that: as from a terminal, it has
+    # the default action.
     job = subprocess.Popen([sys.executable, "-m", "reconstruct", "mesh", str(SAMPLES / "shell.json"), *options,
                             "-o", str(out / "s.stl"), "--quiet", "--jobs", "2"], stdout=subprocess.PIPE,
+                           preexec_fn=_default_interrupt,
                            stderr=subprocess.PIPE, text=True, start_new_session=True, cwd=ROOT)
     if when_writing:
         deadline = time.monotonic() + 120
@@ -579,6 +583,12 @@ def _signalled(tmp_path, sig, *, group, delay=4.0, when_writing=False):
             break
         time.sleep(0.1)
     return job.returncode, err, left, sorted(p.name for p in out.iterdir())
+
+
+def _default_interrupt():
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def _group(pgid):
