@@ -81,6 +81,12 @@ def test_compare_and_convergence_commands(tmp_path, capsys):
                  "-o", str(tmp_path / "conv.png"), "--quiet"]) == 0
     out = capsys.readouterr().out
     assert "fitted order" in out and (tmp_path / "conv.png").stat().st_size > 5000
+    # The cubic scheme's maxima are one pixel at both spacings: the output
+    # says that the fit shows the pixel, not the scheme; linear's are not.
+    assert "every max is at most one pixel (0.04)" in out
+    assert main(["convergence", "ball", "--spacings", "0.5,0.25", "--pixel-size", "0.04", "--levels", "1",
+                 "--scheme", "linear", "-o", str(tmp_path / "linear.png"), "--quiet", "--force"]) == 0
+    assert "at most one pixel" not in capsys.readouterr().out
 
 
 @pytest.mark.slow
