@@ -542,16 +542,18 @@ def _crossing(ring, normal, chord, ok, along):
     alone would carry the tilt times that pixel."""
     best = along.copy()
     gap = np.full(len(ring), np.inf)
+    # The chord points and their flags shifted by j along the ring: point i
+    # of a shift is point i + j.
+    shifted = {j: (np.roll(chord, -j, 0), np.roll(ok, -j))
+               for j in range(-_CROSSING_REACH, _CROSSING_REACH + 1)}
     for j in range(-_CROSSING_REACH, _CROSSING_REACH):
-        p, q = np.roll(chord, -j, 0), np.roll(chord, -j - 1, 0)
-        both = ok & np.roll(ok, -j) & np.roll(ok, -j - 1)
+        (p, p_ok), (q, q_ok) = shifted[j], shifted[j + 1]
         d = q - p
         rel = p - ring
         det = normal[:, 0] * d[:, 1] - normal[:, 1] * d[:, 0]
-        length = np.linalg.norm(d, axis=1)
-        # A segment along the normal (within a milliradian) has no crossing
-        # that says where the surface is.
-        good = both & (np.abs(det) > 1e-3 * length) & (length > 0)
+        # A segment along the normal (within a milliradian), or of no
+        # length, has no crossing that says where the surface is.
+        good = ok & p_ok & q_ok & (np.abs(det) > 1e-3 * np.linalg.norm(d, axis=1))
         safe = np.where(good, det, 1.0)
         s = (rel[:, 0] * d[:, 1] - rel[:, 1] * d[:, 0]) / safe
         u = (rel[:, 0] * normal[:, 1] - rel[:, 1] * normal[:, 0]) / safe

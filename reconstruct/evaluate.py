@@ -6,6 +6,7 @@ import time
 import numpy as np
 
 from ._tolerances import Z_MATCH
+from ._workers import Workers
 from .average import hausdorff, link_distance_of
 from .ends import check_ends, close_between, drop_specks
 from .errors import InputError
@@ -68,21 +69,23 @@ def leave_one_out(stack, *, scheme="cubic", levels=3, max_sections=8, average=No
         chosen = sorted({candidates[int(round(k))] for k in np.linspace(0, len(candidates) - 1, max_sections)})
     check_ends(ends)
     average = scheme_average(average)
-    rows = [_dropped(stack, i, runs, scheme, levels, _support(scheme), average, ends) for i in chosen]
+    # One set of workers for every dropped section's refinement and specks.
+    with Workers.of(None) as workers:
+        rows = [_dropped(stack, i, runs, scheme, levels, _support(scheme), average, ends, workers) for i in chosen]
     return LeaveOneOut.of(rows, sampled=len(chosen) < len(candidates), interior=len(candidates),
                           seconds=time.perf_counter() - started)
 
 
-def _dropped(stack, i, runs, scheme, levels, w, average, ends):
+def _dropped(stack, i, runs, scheme, levels, w, average, ends, workers):
     """Section ``i`` against the reconstruction from its ``w`` neighbours
     on each side within its run (farther ones do not reach its z)."""
     a, b = next((a, b) for a, b in runs if a <= i < b)
     keep = [k for k in range(max(a, i - w), min(b, i + w + 1)) if k != i]
     sub = SliceStack(stack.z[keep], [stack.sections[k] for k in keep])
-    refined = refine(sub, scheme, levels, average=average)
+    refined = refine(sub, scheme, levels, average=average, jobs=workers)
     if ends == "close":
         refined, _ = close_between(refined, sub, link_distance=link_distance_of(average))
-    F = drop_specks(refined, sub)[0].at(stack.z[i], average=average)
+    F = drop_specks(refined, sub, jobs=workers)[0].at(stack.z[i], average=average)
     S = stack.sections[i]
     if F is None or F.is_empty:  # e.g. signed distances of sections that do not overlap
         return DroppedSection(i, float(stack.z[i]), math.inf, 0.0, True)
