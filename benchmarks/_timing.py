@@ -19,6 +19,20 @@ def best_of(fn, repeats):
     return min(times)
 
 
+def best_of_each(fns, repeats):
+    """The shortest of ``repeats`` runs of each of ``fns``, in seconds, the
+    runs taken in turn (one of each, then again): a ratio of two of them
+    then compares runs from the same moments of a shared machine, whose
+    speed drifts by tens of percent from one second to the next."""
+    best = [float("inf")] * len(fns)
+    for _ in range(repeats):
+        for k, fn in enumerate(fns):
+            start = time.perf_counter()
+            fn()
+            best[k] = min(best[k], time.perf_counter() - start)
+    return best
+
+
 #: The line a measured child prints when its timed part is over; memory
 #: after it (checking the result) does not count.
 TIMED_PART_DONE = "--timed part done--"

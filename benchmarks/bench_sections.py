@@ -1,6 +1,6 @@
 """One 2D metric average against one Euclidean feature transform, in one run.
 
-Usage: python3 benchmarks/bench_sections.py [--size 1024] [--repeats 5]
+Usage: python3 benchmarks/bench_sections.py [--size 1024] [--repeats 9]
                                             [--properties 1000]
 
 The target (issue 21): one metric average on an N x N grid costs at most
@@ -26,7 +26,7 @@ sys.path.insert(0, os.path.join(ROOT, "tests"))
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 from _shapes import annulus, half_annulus  # noqa: E402
-from _timing import best_of  # noqa: E402
+from _timing import best_of_each  # noqa: E402
 
 from reconstruct import Grid, Section, metric_average  # noqa: E402
 from reconstruct._distance import feature_transform  # noqa: E402
@@ -46,9 +46,9 @@ def speed(n, repeats):
     print("|---|---|---|---|---|")
     for name, (ga, gb) in cases.items():
         A, B = Section.from_geometry(ga, grid), Section.from_geometry(gb, grid)
-        edt = best_of(lambda A=A: ndi.distance_transform_edt(~A.mask, return_indices=True), repeats)
-        avg = best_of(lambda A=A, B=B: metric_average(A, B, 0.5), repeats)
-        own = best_of(lambda A=A: feature_transform(A.mask, grid.spacing), repeats)
+        edt, avg, own = best_of_each([lambda A=A: ndi.distance_transform_edt(~A.mask, return_indices=True),
+                                      lambda A=A, B=B: metric_average(A, B, 0.5),
+                                      lambda A=A: feature_transform(A.mask, grid.spacing)], repeats)
         print(f"| {name} | {avg:.3f} | {edt:.3f} | {avg / edt:.2f} | {own:.3f} |")
 
 
@@ -76,7 +76,7 @@ def properties(count):
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--size", type=int, default=1024)
-    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--repeats", type=int, default=9)
     parser.add_argument("--properties", type=int, default=0)
     args = parser.parse_args(argv)
     speed(args.size, args.repeats)

@@ -69,6 +69,7 @@ from scipy.spatial import cKDTree
 
 from . import _tolerances as tol
 from ._distance import compiled, feature_transform
+from ._label import label
 from .errors import EmptySetError
 
 
@@ -784,7 +785,7 @@ def _tidy(out, a, b):
     left to :func:`reconstruct.ends.drop_specks`, which sees them in 3D: a
     small part of one section may be a bridge between bodies.)
     """
-    labels, n = ndi.label(~out, structure=_SQUARE)
+    labels, n = label(~out, diagonal=True)
     if n > 1:
         sizes = np.bincount(labels.ravel())
         # A crack: none of its pixels more than a pixel from the set.
@@ -799,7 +800,7 @@ def _tidy(out, a, b):
 
 def _holes(mask):
     """The pixels of a mask's holes (8-connected, not meeting the border)."""
-    labels, n = ndi.label(~mask, structure=_SQUARE)
+    labels, n = label(~mask, diagonal=True)
     return ~_outside(labels, n)[labels]
 
 

@@ -48,9 +48,8 @@ from scipy import ndimage as ndi
 
 from . import _average2d
 from ._distance import compiled
+from ._label import label as components
 from ._tolerances import ALIGN_MATCH, ALIGN_OVERLAP, SPECK_PIXELS
-
-_PARTS = ndi.generate_binary_structure(2, 1)
 
 #: The default of every ``link_distance`` option: a part that overlaps
 #: nothing in the next section continues in the nearest part there when
@@ -82,8 +81,7 @@ def parts_of(mask):
     if rows.size == 0:
         return Parts(np.zeros((0, 0), np.int32), (0, 0), mask.shape, 0, np.zeros(0, np.int64), np.zeros((0, 2)))
     r0, c0 = int(rows[0]), int(cols[0])
-    label, count = ndi.label(mask[r0:rows[-1] + 1, c0:cols[-1] + 1], structure=_PARTS)
-    label = np.require(label, np.int32, "C")
+    label, count = components(mask[r0:rows[-1] + 1, c0:cols[-1] + 1], diagonal=False)
     area, sums = _part_sums(label, count)
     return Parts(label, (r0, c0), mask.shape, int(count), area, sums / area[:, None] + [r0, c0])
 

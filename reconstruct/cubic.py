@@ -31,11 +31,11 @@ three in the interior, where the linear scheme's are of order two at best
 (``docs/cubic.md`` has the measurements).
 """
 
+import contourpy
 import numpy as np
 import shapely
 from scipy import ndimage as ndi
 from scipy.spatial import cKDTree
-from skimage import measure
 
 from ._links import LINK_DISTANCE, branches, groups, is_aligned, parts_of
 from ._tolerances import CUBIC_CHORD, CUBIC_CHORD_RELATIVE, CUBIC_MUTUAL, CUBIC_SAME
@@ -605,8 +605,7 @@ def _rings(mask, grid):
     r0, c0 = rows[0] - 1, cols[0] - 1
     window = np.pad(mask, 1)[r0 + 1:rows[-1] + 3, c0 + 1:cols[-1] + 3].astype(np.float32)
     out = []
-    for c in measure.find_contours(window, 0.5, fully_connected="low"):
-        c = c[:-1]
+    for c in _contour_rings(window):
         if len(c) < 3:
             continue
         c = _smoothed(c)
@@ -622,6 +621,16 @@ def _rings(mask, grid):
             normal = -normal
         out.append((points, normal))
     return out
+
+
+def _contour_rings(image):
+    """The closed contours at level 1/2 of an image that is 0 on its
+    border, as ``(n, 2)`` (row, column) arrays without the repeated first
+    vertex: the rings of ``skimage.measure.find_contours(image, 0.5,
+    fully_connected="low")``, in its order and orientation (each may start
+    at another vertex), from contourpy's compiled marching squares."""
+    lines = contourpy.contour_generator(z=image, name="serial", line_type="Separate").lines(0.5)
+    return [line[:-1, ::-1] for line in lines]
 
 
 def _smoothed(values):

@@ -37,6 +37,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy import ndimage as ndi
 
+from ._label import label
 from ._links import LINK_DISTANCE, UnionFind, branches, groups, label_pairs, overlap_links, parts_of
 from ._tolerances import END_STAR_LEAK, SPECK_PIXELS, TIP_MARGIN, TIP_MIN, TIP_SLACK
 from ._workers import Workers
@@ -878,7 +879,7 @@ def _between(z, z0, z1):
 
 def _pieces(mask):
     """Parts of a mask of ``SPECK_PIXELS`` or more."""
-    labels, n = ndi.label(mask)
+    labels, n = label(mask, diagonal=False)
     return int(np.count_nonzero(np.bincount(labels.ravel(), minlength=n + 1)[1:] >= SPECK_PIXELS))
 
 
@@ -985,7 +986,7 @@ def _replaced(section, part, shrunk):
     """``section`` without its pieces that lie inside ``part``'s footprint,
     with ``shrunk`` put in."""
     footprint = ndi.binary_dilation(part, iterations=_FOOTPRINT_MARGIN)
-    labels, n = ndi.label(section.mask)
+    labels, n = label(section.mask, diagonal=False)
     mask = section.mask.copy()
     if n:
         outside = np.unique(labels[~footprint])

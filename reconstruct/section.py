@@ -9,22 +9,21 @@ section is exact, and the outgoing polygon keeps holes and islands.
 
 import numpy as np
 import shapely
-from scipy import ndimage as ndi
 from skimage import measure
 
 from . import _average2d, _kernels, _links
 from ._average2d import Edge
+from ._label import label
 from ._tolerances import RING_SIMPLIFY
 from .errors import InputError
 from .grid import Grid
 
 __all__ = ["Section", "nest_rings"]
 
-# Foreground is 4-connected and background 8-connected, the pairing that
-# makes components and holes of a pixel set well defined, and the one
-# marching squares uses with ``fully_connected="low"``.
-_FOREGROUND = ndi.generate_binary_structure(2, 1)
-_BACKGROUND = ndi.generate_binary_structure(2, 2)
+# Foreground is 4-connected and background 8-connected (``label``'s
+# ``diagonal``), the pairing that makes components and holes of a pixel set
+# well defined, and the one marching squares uses with
+# ``fully_connected="low"``.
 
 
 class Section:
@@ -203,7 +202,7 @@ class Section:
         -------
         int
         """
-        return int(ndi.label(self._mask, structure=_FOREGROUND)[1])
+        return label(self._mask, diagonal=False)[1]
 
     def holes(self):
         """Components of the complement that do not touch the grid border.
@@ -263,7 +262,7 @@ def topology(mask):
         return 0, 0
     box = np.pad(mask[rows[0]:rows[-1] + 1, cols[0]:cols[-1] + 1], 1)
     # The padding is one ring of background: the outside, and all else holes.
-    return int(ndi.label(box, structure=_FOREGROUND)[1]), int(ndi.label(~box, structure=_BACKGROUND)[1]) - 1
+    return label(box, diagonal=False)[1], label(~box, diagonal=True)[1] - 1
 
 
 def hole_labels(mask):
@@ -279,7 +278,7 @@ def hole_labels(mask):
     sizes : (n + 1,) int64
         Pixels of every label.
     """
-    labels, n = ndi.label(~mask, structure=_BACKGROUND)
+    labels, n = label(~mask, diagonal=True)
     if n == 0:
         return labels, np.zeros(0, dtype=np.int64), np.zeros(1, dtype=np.int64)
     border = np.unique(np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]]))

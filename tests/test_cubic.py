@@ -8,10 +8,12 @@ import pytest
 import shapely
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from scipy import ndimage as ndi
 from shapely.geometry import Point
+from skimage import measure
 
 from reconstruct import Grid, IntervalSet, Section, SliceStack, analytic, reconstruct
-from reconstruct.cubic import _derivative_weights, _hermite, refine_cubic
+from reconstruct.cubic import _contour_rings, _derivative_weights, _hermite, refine_cubic
 from reconstruct.errors import InputError
 from reconstruct.pipeline import refine
 from reconstruct.section import boundary_points
@@ -227,3 +229,22 @@ def test_a_split_keeps_the_linear_sections_and_makes_no_handle():
     linear, cubic = refine(pair, "linear", 3), refine(pair, "cubic", 3)
     assert all(np.array_equal(L.mask, C.mask) for L, C in zip(linear.sections, cubic.sections))
     assert [c.genus for c in reconstruct(pair, ends="flat").report.mesh.per_component] == [0]
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.integers(3, 40), st.integers(3, 40), st.floats(0.2, 0.8), st.booleans(), st.integers(0, 2**32 - 1))
+def test_contour_rings_are_skimages(ny, nx, density, opened, seed):
+    # Saddles included: random masks have many.
+    mask = np.random.default_rng(seed).random((ny, nx)) < density
+    if opened:
+        mask = ndi.binary_opening(mask)
+    image = np.pad(mask, 1).astype(np.float32)
+
+    def rotated(ring):  # from its least vertex: the rings may start anywhere
+        return np.roll(ring, -int(np.lexsort((ring[:, 1], ring[:, 0]))[0]), 0)
+
+    expected = [rotated(c[:-1]) for c in measure.find_contours(image, 0.5, fully_connected="low")]
+    found = [rotated(c) for c in _contour_rings(image)]
+    assert len(found) == len(expected)
+    for f, e in zip(found, expected):
+        np.testing.assert_array_equal(f, e)
