@@ -18,7 +18,7 @@ from . import _manifold
 from ._distance import compiled
 from ._workers import Workers
 from .errors import MeshError
-from .volume import far_distance, layer_plan, padded_origin, slab_volume
+from .volume import far_distance, layer_plan, mesh_volume, padded_origin
 
 
 def mesh_slabs(stack, *, jobs, slab_voxels, piece_faces):
@@ -154,14 +154,16 @@ def _mesh_slab(task, spacing, origin, far, piece_faces):
     masks, z = task
     if all(m is None for m in masks):
         return None
-    volume = slab_volume(masks, spacing, far)
-    if not (volume.min() < 0.0 < volume.max()):
+    volume, read = mesh_volume(masks, spacing, far)
+    if not read.any():
         return None
     # In index space, so that a vertex on a grid plane has its integer
     # coordinate exactly; scaled below as scikit-image scales (float64).
+    # Only the cubes the surface crosses make faces: the mask lets
+    # scikit-image pass over the others.
     verts, faces, _, _ = measure.marching_cubes(volume, level=0.0, gradient_direction="ascent",
-                                                allow_degenerate=False)
-    del volume
+                                                allow_degenerate=False, mask=read)
+    del volume, read
     verts = verts.astype(np.float64)
     z = np.asarray(z, dtype=np.float64)
     layer = verts[:, 0]

@@ -11,6 +11,7 @@ with flat caps exactly there.
 import edt
 import numpy as np
 
+from ._distance import compiled
 from .errors import EmptySetError, InputError, MeshError
 from .section import Section
 
@@ -55,10 +56,13 @@ def _signed_distance(mask, spacing, far, box=None):
 def _distance(mask, spacing):
     """float32 distance from every pixel to the nearest false one (inf if
     there is none), by the ``edt`` package: the same numbers as scipy's
-    ``distance_transform_edt`` to float32 rounding, several times faster."""
-    return edt.edt(np.require(mask, requirements="CW"),  # it takes no read-only buffer
-                   anisotropy=tuple(float(s) for s in spacing),
-                   black_border=False, parallel=1)
+    ``distance_transform_edt`` to float32 rounding, several times faster.
+    On a square grid, ``float32(sqrt(n)) * float32(step)`` for the squared
+    distance n in pixels, which :func:`_band_distances` gives too."""
+    mask = np.require(mask, requirements="CW")  # it takes no read-only buffer
+    if spacing[0] == spacing[1]:
+        return edt.edt(mask, black_border=False, parallel=1) * np.float32(spacing[0])
+    return edt.edt(mask, anisotropy=tuple(float(s) for s in spacing), black_border=False, parallel=1)
 
 
 def far_distance(grid):
@@ -134,6 +138,133 @@ def slab_volume(masks, spacing, far):
         if m is not None:
             volume[k, 1:-1, 1:-1] = _signed_distance(m, spacing, far, box)
     return volume
+
+
+def mesh_volume(masks, spacing, far):
+    """:func:`slab_volume` where marching cubes reads it.
+
+    Returns
+    -------
+    volume : (K, ny + 2, nx + 2) float32
+        :func:`slab_volume`'s value at every voxel that ``read`` holds, and
+        one of its sign (``±far``) elsewhere.
+    read : (K, ny + 2, nx + 2) bool
+        The corners of the cubes the surface crosses (whose corners are not
+        all on one side): marching cubes with ``mask=read`` makes the same
+        mesh from this volume as from :func:`slab_volume`'s.
+
+    Notes
+    -----
+    Between two close sections the surface crosses a thin shell of cubes,
+    and the voxels there lie within a few pixels of the other side: a
+    search of the pixels around them costs less than the two distance
+    transforms of the layer. A layer where they do not (the caps, a part
+    that ends) takes the transforms. On a grid whose steps differ, every
+    layer does.
+    """
+    present = [m for m in masks if m is not None]
+    if not present:
+        raise EmptySetError("mesh_volume: no sections")
+    shape = present[0].shape
+    inside = np.zeros((len(masks), shape[0] + 2, shape[1] + 2), bool)
+    for k, m in enumerate(masks):
+        if m is not None:
+            inside[k, 1:-1, 1:-1] = m
+    read = _crossed_corners(inside)
+    box = _box(np.logical_or.reduce(present) if len(present) > 1 else present[0])
+    if spacing[0] != spacing[1] or box is None:
+        return slab_volume(masks, spacing, far), read
+    volume = np.where(inside, np.float32(-far), np.float32(far))
+    inner = (slice(box[0].start + 1, box[0].stop + 1), slice(box[1].start + 1, box[1].stop + 1))
+    step, cap = np.float32(spacing[0]), np.float32(far)
+    for k, m in enumerate(masks):
+        if m is None:
+            continue
+        need = read[k][inner]
+        count = int(np.count_nonzero(need))
+        if count == 0:
+            continue
+        if count <= need.size // _BAND_SHARE:
+            band = _band_distances(np.ascontiguousarray(m[box]), np.ascontiguousarray(need), step, cap,
+                                   _BAND_REACH)
+            if band is not None:
+                volume[k][inner][need] = band[need]
+                continue
+        volume[k, 1:-1, 1:-1] = _signed_distance(m, spacing, far, box)
+    return volume, read
+
+
+#: A layer where marching cubes reads at most one pixel of its box in
+#: _BAND_SHARE has those pixels searched around; with more, the two
+#: transforms cost less. The search looks _BAND_REACH pixels around each.
+_BAND_SHARE = 4
+_BAND_REACH = 8
+
+
+def _band_distances(mask, need, step, far, reach):
+    """The signed distances of :func:`_signed_distance` at the pixels
+    ``need`` of a box, bit for bit, or None if one of them has no pixel of
+    the other side within ``reach`` pixels."""
+    out, found = _band_kernel(mask, need, step, far, reach)
+    return out if found else None
+
+
+@compiled("Tuple((f4[:, ::1], b1))(b1[:, ::1], b1[:, ::1], f4, f4, i8)")
+def _band_kernel(mask, need, step, far, reach):
+    ny, nx = mask.shape
+    out = np.zeros((ny, nx), np.float32)
+    for i in range(ny):
+        for j in range(nx):
+            if not need[i, j]:
+                continue
+            side = mask[i, j]
+            best = -1
+            r = 1
+            # Every pixel not yet looked at is more than r - 1 pixels away
+            # along a row or a column, so its squared distance is at least
+            # r * r: the nearest one found is final once within it.
+            while r <= reach and (best < 0 or best > r * r):
+                for ii in range(max(i - r, 0), min(i + r, ny - 1) + 1):
+                    di = ii - i
+                    ring = abs(di) == r
+                    jj = max(j - r, 0)
+                    while jj <= min(j + r, nx - 1):
+                        if mask[ii, jj] != side:
+                            n = di * di + (jj - j) * (jj - j)
+                            if best < 0 or n < best:
+                                best = n
+                        # Off the ring's top and bottom rows, only its two ends.
+                        if ring or jj == j + r:
+                            jj += 1
+                        else:
+                            jj = j + r
+                r += 1
+            if best < 0 or best > r * r:
+                return out, False
+            d = np.float32(np.sqrt(np.float64(best))) * step
+            out[i, j] = -min(d, far) if side else d
+    return out, True
+
+
+@compiled("b1[:, :, ::1](b1[:, :, ::1])")
+def _crossed_corners(inside):
+    nz, ny, nx = inside.shape
+    out = np.zeros((nz, ny, nx), np.bool_)
+    count = np.empty(nx, np.int8)
+    for z in range(nz - 1):
+        for y in range(ny - 1):
+            # The corners inside of each column of cubes' faces, then the
+            # cubes as pairs of neighbouring columns.
+            for x in range(nx):
+                count[x] = inside[z, y, x] + inside[z, y + 1, x] + inside[z + 1, y, x] + inside[z + 1, y + 1, x]
+            for x in range(nx - 1):
+                c = count[x] + count[x + 1]
+                if c != 0 and c != 8:
+                    for dz in range(2):
+                        for dy in range(2):
+                            out[z + dz, y + dy, x] = True
+                            out[z + dz, y + dy, x + 1] = True
+    return out
 
 
 def _box(mask):

@@ -3,9 +3,14 @@
 import numpy as np
 import pytest
 from _shapes import disk
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy import ndimage as ndi
+from skimage import measure
 
 from reconstruct import Grid, Section, SliceStack
-from reconstruct.volume import signed_distance, stack_volume
+from reconstruct import volume as volume_module
+from reconstruct.volume import far_distance, mesh_volume, signed_distance, slab_volume, stack_volume
 
 GRID = Grid.covering((-1, -1, 1, 1), 0.05)
 
@@ -51,3 +56,62 @@ def test_nothing_to_mesh():
         stack_volume(stack)
     with pytest.raises(ValueError, match="the stack holds no Sections"):
         stack_volume(SliceStack([0.0, 1.0], [1.0, 2.0]))
+
+
+@st.composite
+def slabs(draw):
+    """Layers of a slab as meshing gets them: masks that drift (close
+    sections), jump (a part that ends) or are None (outside), on a grid
+    whose steps may differ, some touching the grid's border."""
+    ny, nx = draw(st.integers(3, 30)), draw(st.integers(3, 30))
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    base = ndi.binary_opening(rng.random((ny, nx)) < draw(st.floats(0.3, 0.9)))
+    masks = []
+    for _ in range(draw(st.integers(2, 6))):
+        kind = draw(st.sampled_from(["drift", "drift", "new", "none", "empty"]))
+        if kind == "drift":
+            flip = rng.random((ny, nx)) < 0.05
+            base = ndi.binary_dilation(base) & ~flip if rng.random() < 0.5 else ndi.binary_erosion(base) | flip
+            masks.append(base.copy())
+        elif kind == "new":
+            base = rng.random((ny, nx)) < 0.5
+            masks.append(base.copy())
+        else:
+            masks.append(None if kind == "none" else np.zeros((ny, nx), bool))
+    if all(m is None for m in masks):
+        masks[0] = base.copy()
+    spacing = draw(st.sampled_from([(1.0, 1.0), (0.005, 0.005), (0.3, 0.3), (0.2, 0.5)]))
+    return masks, spacing
+
+
+@settings(max_examples=200, deadline=None)
+@given(slabs())
+def test_the_meshing_volume_is_the_volume_where_marching_cubes_reads_it(slab):
+    masks, spacing = slab
+    far = 1e3
+    full = slab_volume(masks, spacing, far)
+    volume, read = mesh_volume(masks, spacing, far)
+    np.testing.assert_array_equal(volume[read], full[read])  # bit for bit
+    np.testing.assert_array_equal(volume < 0, full < 0)
+    if not read.any():
+        return
+    expected = measure.marching_cubes(full, 0.0, gradient_direction="ascent", allow_degenerate=False)
+    found = measure.marching_cubes(volume, 0.0, gradient_direction="ascent", allow_degenerate=False, mask=read)
+    np.testing.assert_array_equal(found[0], expected[0])
+    np.testing.assert_array_equal(found[1], expected[1])
+
+
+def test_the_meshing_volume_searches_thin_shells_and_transforms_caps(monkeypatch):
+    # Close sections of a disc: the layers between are searched, and the
+    # caps (the layers beside the outside ones), read whole, are transformed.
+    grid = Grid.covering((-1, -1, 1, 1), 0.02)
+    masks = [None] + [Section.from_geometry(disk(r), grid).mask for r in (0.50, 0.51, 0.52, 0.53)] + [None]
+    full = slab_volume(masks, grid.spacing, far_distance(grid))
+    transformed = []
+    signed = volume_module._signed_distance
+    monkeypatch.setattr(volume_module, "_signed_distance",
+                        lambda m, *args: transformed.append(int(m.sum())) or signed(m, *args))
+    volume, read = mesh_volume(masks, grid.spacing, far_distance(grid))
+    np.testing.assert_array_equal(volume[read], full[read])
+    assert read[1][1:-1, 1:-1][masks[1]].all() and read[4][1:-1, 1:-1][masks[4]].all()
+    assert transformed == [int(masks[1].sum()), int(masks[4].sum())]
