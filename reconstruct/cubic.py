@@ -31,12 +31,14 @@ three in the interior, where the linear scheme's are of order two at best
 (``docs/cubic.md`` has the measurements).
 """
 
+import functools
+
 import contourpy
 import numpy as np
 import shapely
-from scipy import ndimage as ndi
 from scipy.spatial import cKDTree
 
+from ._distance import compiled
 from ._links import LINK_DISTANCE, branches, groups, is_aligned, parts_of
 from ._tolerances import CUBIC_CHORD, CUBIC_CHORD_RELATIVE, CUBIC_MUTUAL, CUBIC_SAME
 from ._workers import Workers
@@ -516,12 +518,19 @@ def _band(grid, rings, moved):
     i, j = grid.to_index(*np.concatenate([before[shift > 0], after[shift > 0]]).T)
     i = np.clip(np.rint(i).astype(int), 0, grid.shape[0] - 1)
     j = np.clip(np.rint(j).astype(int), 0, grid.shape[1] - 1)
-    box = (slice(max(i.min() - r, 0), min(i.max() + r + 1, grid.shape[0])),
-           slice(max(j.min() - r, 0), min(j.max() + r + 1, grid.shape[1])))
-    seeds = np.zeros((box[0].stop - box[0].start, box[1].stop - box[1].start), bool)
-    seeds[i - box[0].start, j - box[1].start] = True
-    band[box] = ndi.maximum_filter(seeds, size=2 * r + 1, mode="constant")
+    seeds = np.unique(i * grid.shape[1] + j)
+    _mark_squares(band, seeds // grid.shape[1], seeds % grid.shape[1], r)
     return band
+
+
+@compiled("void(b1[:, ::1], i8[::1], i8[::1], i8)")
+def _mark_squares(band, rows, cols, r):
+    # The squares of 2r + 1 pixels about the seeds, cut at the grid's edge.
+    ny, nx = band.shape
+    for k in range(rows.size):
+        for a in range(max(rows[k] - r, 0), min(rows[k] + r + 1, ny)):
+            for b in range(max(cols[k] - r, 0), min(cols[k] + r + 1, nx)):
+                band[a, b] = True
 
 
 def _facing(na, nb):
@@ -603,7 +612,7 @@ def _rings(mask, grid):
         return []
     cols = np.flatnonzero(mask.any(axis=0))
     r0, c0 = rows[0] - 1, cols[0] - 1
-    window = np.pad(mask, 1)[r0 + 1:rows[-1] + 3, c0 + 1:cols[-1] + 3].astype(np.float32)
+    window = np.pad(mask, 1)[r0 + 1:rows[-1] + 3, c0 + 1:cols[-1] + 3]
     out = []
     for c in _contour_rings(window):
         if len(c) < 3:
@@ -629,8 +638,29 @@ def _contour_rings(image):
     vertex: the rings of ``skimage.measure.find_contours(image, 0.5,
     fully_connected="low")``, in its order and orientation (each may start
     at another vertex), from contourpy's compiled marching squares."""
-    lines = contourpy.contour_generator(z=image, name="serial", line_type="Separate").lines(0.5)
+    # Zeros below and to the right add no contour and keep the order of
+    # the others; on a few sizes, the pixels' coordinates are made once
+    # (contourpy makes them at every call otherwise, most of its time).
+    ny, nx = image.shape
+    padded = np.zeros((-(-ny // _CONTOUR_BLOCK) * _CONTOUR_BLOCK, -(-nx // _CONTOUR_BLOCK) * _CONTOUR_BLOCK))
+    padded[:ny, :nx] = image
+    x, y = _pixel_coordinates(padded.shape)
+    lines = contourpy.contour_generator(x, y, padded, name="serial", line_type="Separate").lines(0.5)
     return [line[:-1, ::-1] for line in lines]
+
+
+#: The sizes of the images :func:`_contour_rings` contours: multiples of
+#: this many pixels.
+_CONTOUR_BLOCK = 32
+
+
+@functools.lru_cache(maxsize=16)
+def _pixel_coordinates(shape):
+    """The column and row of every pixel of a grid of ``shape`` (float64,
+    read-only, shared)."""
+    x, y = np.meshgrid(np.arange(shape[1], dtype=np.float64), np.arange(shape[0], dtype=np.float64))
+    x.flags.writeable = y.flags.writeable = False
+    return x, y
 
 
 def _smoothed(values):

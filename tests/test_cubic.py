@@ -13,7 +13,7 @@ from shapely.geometry import Point
 from skimage import measure
 
 from reconstruct import Grid, IntervalSet, Section, SliceStack, analytic, reconstruct
-from reconstruct.cubic import _contour_rings, _derivative_weights, _hermite, refine_cubic
+from reconstruct.cubic import _band, _contour_rings, _derivative_weights, _hermite, refine_cubic
 from reconstruct.errors import InputError
 from reconstruct.pipeline import refine
 from reconstruct.section import boundary_points
@@ -248,3 +248,25 @@ def test_contour_rings_are_skimages(ny, nx, density, opened, seed):
     assert len(found) == len(expected)
     for f, e in zip(found, expected):
         np.testing.assert_array_equal(f, e)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.floats(0.0, 4.0))
+def test_the_band_is_the_dilation_of_the_moved_vertices(seed, most):
+    # The reference: a maximum filter of the seeds' pixels on their box.
+    rng = np.random.default_rng(seed)
+    grid = Grid((30, 40), (0.1, 0.1), (0.0, 0.0))
+    before = [rng.uniform([-0.2, -0.2], [4.1, 3.1], (rng.integers(1, 30), 2))]
+    moved = [before[0] + rng.uniform(-1, 1, before[0].shape) * most * 0.1 * (rng.random((len(before[0]), 1)) < 0.7)]
+    band = _band(grid, before, moved)
+    shift = np.linalg.norm(moved[0] - before[0], axis=1)
+    expected = np.zeros(grid.shape, bool)
+    if (shift > 0).any():
+        r = int(np.ceil(shift.max() / 0.1)) + 2
+        i, j = grid.to_index(*np.concatenate([before[0][shift > 0], moved[0][shift > 0]]).T)
+        i = np.clip(np.rint(i).astype(int), 0, grid.shape[0] - 1)
+        j = np.clip(np.rint(j).astype(int), 0, grid.shape[1] - 1)
+        seeds = np.zeros(grid.shape, bool)
+        seeds[i, j] = True
+        expected = ndi.maximum_filter(seeds, size=2 * r + 1, mode="constant")
+    np.testing.assert_array_equal(band, expected)
