@@ -142,3 +142,70 @@ def _feature_kernel(mask, dy2, dx2, nearest, distance):
             di = np.float32((i - r) * (i - r))
             dj = np.float32((j - q) * (j - q))
             distance[i, j] = np.sqrt(di * f32_dy2 + dj * f32_dx2)
+
+
+def squared_distances_near(mask, need, reach):
+    """For the pixels ``need`` of a box, the squared distance in pixels to
+    the nearest pixel of the box on the other side of ``mask``, found by a
+    search of the pixels around each; None if one of them has none within
+    ``reach`` pixels along a row or a column.
+
+    Parameters
+    ----------
+    mask, need : (ny, nx) bool
+    reach : int
+
+    Returns
+    -------
+    (ny, nx) int64 or None
+        Exact squared distances at ``need`` (0 elsewhere): the same n as
+        the distance transforms' ``sqrt(n)``, where few pixels are asked
+        for and all lie near the other side.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> mask = np.zeros((3, 5), bool); mask[:, 3:] = True
+    >>> squared_distances_near(mask, ~mask, 4)[1].tolist()
+    [9, 4, 1, 0, 0]
+    >>> squared_distances_near(mask, ~mask, 2) is None
+    True
+    """
+    out = np.zeros(mask.shape, np.int64)
+    found = _near_kernel(np.ascontiguousarray(mask, bool), np.ascontiguousarray(need, bool), int(reach), out)
+    return out if found else None
+
+
+@compiled("b1(b1[:, ::1], b1[:, ::1], i8, i8[:, ::1])")
+def _near_kernel(mask, need, reach, out):
+    ny, nx = mask.shape
+    for i in range(ny):
+        for j in range(nx):
+            if not need[i, j]:
+                continue
+            side = mask[i, j]
+            best = -1
+            r = 1
+            # Every pixel not yet looked at is more than r - 1 pixels away
+            # along a row or a column, so its squared distance is at least
+            # r * r: the nearest one found is final once within it.
+            while r <= reach and (best < 0 or best > r * r):
+                for ii in range(max(i - r, 0), min(i + r, ny - 1) + 1):
+                    di = ii - i
+                    ring = abs(di) == r
+                    jj = max(j - r, 0)
+                    while jj <= min(j + r, nx - 1):
+                        if mask[ii, jj] != side:
+                            n = di * di + (jj - j) * (jj - j)
+                            if best < 0 or n < best:
+                                best = n
+                        # Off the ring's top and bottom rows, only its two ends.
+                        if ring or jj == j + r:
+                            jj += 1
+                        else:
+                            jj = j + r
+                r += 1
+            if best < 0 or best > r * r:
+                return False
+            out[i, j] = best
+    return True

@@ -11,7 +11,7 @@ with flat caps exactly there.
 import edt
 import numpy as np
 
-from ._distance import compiled
+from ._distance import compiled, squared_distances_near
 from .errors import EmptySetError, InputError, MeshError
 from .section import Section
 
@@ -205,45 +205,11 @@ def _band_distances(mask, need, step, far, reach):
     """The signed distances of :func:`_signed_distance` at the pixels
     ``need`` of a box, bit for bit, or None if one of them has no pixel of
     the other side within ``reach`` pixels."""
-    out, found = _band_kernel(mask, need, step, far, reach)
-    return out if found else None
-
-
-@compiled("Tuple((f4[:, ::1], b1))(b1[:, ::1], b1[:, ::1], f4, f4, i8)")
-def _band_kernel(mask, need, step, far, reach):
-    ny, nx = mask.shape
-    out = np.zeros((ny, nx), np.float32)
-    for i in range(ny):
-        for j in range(nx):
-            if not need[i, j]:
-                continue
-            side = mask[i, j]
-            best = -1
-            r = 1
-            # Every pixel not yet looked at is more than r - 1 pixels away
-            # along a row or a column, so its squared distance is at least
-            # r * r: the nearest one found is final once within it.
-            while r <= reach and (best < 0 or best > r * r):
-                for ii in range(max(i - r, 0), min(i + r, ny - 1) + 1):
-                    di = ii - i
-                    ring = abs(di) == r
-                    jj = max(j - r, 0)
-                    while jj <= min(j + r, nx - 1):
-                        if mask[ii, jj] != side:
-                            n = di * di + (jj - j) * (jj - j)
-                            if best < 0 or n < best:
-                                best = n
-                        # Off the ring's top and bottom rows, only its two ends.
-                        if ring or jj == j + r:
-                            jj += 1
-                        else:
-                            jj = j + r
-                r += 1
-            if best < 0 or best > r * r:
-                return out, False
-            d = np.float32(np.sqrt(np.float64(best))) * step
-            out[i, j] = -min(d, far) if side else d
-    return out, True
+    n = squared_distances_near(mask, need, reach)
+    if n is None:
+        return None
+    d = np.sqrt(n.astype(np.float64)).astype(np.float32) * step
+    return np.where(mask, -np.minimum(d, far), d)
 
 
 @compiled("b1[:, :, ::1](b1[:, :, ::1])")

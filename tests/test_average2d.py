@@ -15,7 +15,7 @@ from scipy import ndimage as ndi
 from scipy.spatial.distance import directed_hausdorff as brute_directed
 from shapely.geometry import MultiPolygon, Point, box
 
-from reconstruct import Grid, Section, directed_hausdorff, hausdorff, metric_average, minkowski_average
+from reconstruct import Grid, Section, _average2d, directed_hausdorff, hausdorff, metric_average, minkowski_average
 
 H = 0.01
 GRID = Grid.covering((-1.0, -1.0, 1.0, 1.0), H)
@@ -396,3 +396,35 @@ def test_the_compiled_lookups_are_the_numpy_ones_bit_for_bit(seed, known):
                                     m.distance, dy, dx, slack, 2.0 * max(dy, dx) + slack)
                 for a, b in zip(got, _tangent_reference(m, pi, pj, relax)):
                     assert np.array_equal(a, b)
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.sampled_from([1.0, 0.005, 0.3]), st.sampled_from(["near", "far", "random"]))
+def test_directed_hausdorff_by_search_is_the_transforms(seed, step, kind):
+    # Two masks that differ by a pixel or two (the search), far apart or
+    # unrelated (the transform): the same number bit for bit either way,
+    # and the brute force's to float32 rounding.
+    rng = np.random.default_rng(seed)
+    ny, nx = rng.integers(4, 40, 2)
+    a = ndi.binary_opening(rng.random((ny, nx)) < 0.6)
+    if kind == "near":
+        b = ndi.binary_dilation(a) if rng.random() < 0.5 else ndi.binary_erosion(a)
+        b ^= rng.random((ny, nx)) < 0.02
+    elif kind == "far":
+        b = np.zeros_like(a)
+        b[rng.integers(0, ny), rng.integers(0, nx)] = True
+    else:
+        b = rng.random((ny, nx)) < 0.5
+    if not (a.any() and b.any()):
+        return
+    spacing = (step, step)
+    found = _average2d.directed_hausdorff(a, b, spacing)
+    share = _average2d._SEARCH_SHARE
+    try:
+        _average2d._SEARCH_SHARE = a.size + 1  # never search
+        transformed = _average2d.directed_hausdorff(a, b, spacing)
+    finally:
+        _average2d._SEARCH_SHARE = share
+    assert found == transformed
+    pa, pb = np.argwhere(a) * step, np.argwhere(b) * step
+    assert found == pytest.approx(brute_directed(pa, pb)[0], rel=1e-6)
