@@ -6,7 +6,6 @@ import errno
 import os
 import pathlib
 import secrets
-import tempfile
 import warnings
 
 import numpy as np
@@ -73,10 +72,12 @@ def write_files(files, *, overwrite=False):
     for path, _, _ in files:
         if _taken(path) and not overwrite:
             raise InputError(f"{path}: the file exists", hint="overwrite")
+    # A temporary file's name is on this list before the file exists, so
+    # that a signal at any moment leaves nothing behind.
     staged = []
     try:
         for path, data, check in files:
-            staged.append(_stage(path, data, check))
+            _stage(path, data, check, staged)
         _publish_all([path for path, _, _ in files], staged, overwrite)
     finally:
         for tmp in staged:
@@ -104,25 +105,30 @@ def _taken(path):
     return path.exists() or path.is_symlink()  # a dangling link is a name taken too
 
 
-def _stage(path, data, check):
-    """``data`` written to a new temporary file beside ``path``, checked;
-    its name (short, whatever the length of ``path``'s)."""
+def _stage(path, data, check, staged):
+    """``data`` written to a new temporary file beside ``path`` (a short
+    name, whatever the length of ``path``'s) and checked. Its name is
+    appended to ``staged`` before the file is made; the caller removes it."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".reconstruct-", suffix=".part")
-    try:
+    for _ in range(100):
+        tmp = str(path.parent / f".reconstruct-{secrets.token_hex(6)}.part")
+        staged.append(tmp)
         try:
-            with os.fdopen(fd, "wb") as f:
-                for chunk in [data] if isinstance(data, (bytes, bytearray, memoryview)) else data:
-                    f.write(chunk)
-        except OSError as exc:  # a full disk: say which file
-            raise OSError(exc.errno, exc.strerror, str(path)) from None
-        if check is not None:
-            check(tmp)
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes it private; a written file is not
-    except BaseException:
-        os.unlink(tmp)
-        raise
-    return tmp
+            fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+            break
+        except FileExistsError:  # another's file: not ours to remove
+            staged.pop()
+    else:
+        raise OSError(errno.EEXIST, "no free name for a temporary file", str(path))
+    try:
+        with os.fdopen(fd, "wb") as f:
+            for chunk in [data] if isinstance(data, (bytes, bytearray, memoryview)) else data:
+                f.write(chunk)
+    except OSError as exc:  # a full disk: say which file
+        raise OSError(exc.errno, exc.strerror, str(path)) from None
+    if check is not None:
+        check(tmp)
+    os.chmod(tmp, 0o666 & ~_umask())  # made private; a written file is not
 
 
 def _publish(tmp, path, overwrite):
