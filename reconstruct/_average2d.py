@@ -61,14 +61,13 @@ about one average in 150 of sharp random stars).
 import functools
 from typing import NamedTuple
 
-import edt
 import numpy as np
 from scipy import ndimage as ndi
 from scipy import special
 from scipy.spatial import cKDTree
 
 from . import _tolerances as tol
-from ._distance import compiled, feature_transform, squared_distances_near
+from ._distance import compiled, distances, feature_transform, from_squared, squared_distances_near
 from ._label import label
 from .errors import EmptySetError
 
@@ -954,28 +953,18 @@ def directed_hausdorff(mask_a, mask_b, spacing):
         return float("inf")
     box = _crop(mask_a, mask_b)
     a, b = mask_a[box], mask_b[box]
-    if spacing[0] != spacing[1]:
-        # The distance transform of the edt package: float32, as scipy's to
-        # rounding, several times faster (reports take many of these).
-        dist = edt.edt(np.ascontiguousarray(~b), anisotropy=tuple(float(s) for s in spacing),
-                       black_border=False, parallel=1)
-        return float(dist[a].max())
-    # On a square grid: float32(sqrt(n)) * float32(step) for the largest
-    # squared distance n in pixels. Only the pixels of A outside B are
-    # farther than 0; where they are few and near B (two sections of one
-    # object), a search around each finds n, else the transform does.
+    # Only the pixels of A outside B are farther than 0. On a square grid,
+    # where they are few and near B (two sections of one object), a search
+    # around each finds the largest squared distance; else the transform.
     only = a & ~b
     count = int(np.count_nonzero(only))
     if count == 0:
         return 0.0
-    n = None
-    if count <= only.size // _SEARCH_SHARE:
+    if spacing[0] == spacing[1] and count <= only.size // _SEARCH_SHARE:
         near = squared_distances_near(b, only, _SEARCH_REACH)
-        n = None if near is None else int(near.max())
-    if n is None:
-        dist = edt.edt(np.ascontiguousarray(~b), black_border=False, parallel=1)
-        return float(dist[only].max() * np.float32(spacing[0]))
-    return float(np.float32(np.sqrt(np.float64(n))) * np.float32(spacing[0]))
+        if near is not None:
+            return float(from_squared(near.max(), spacing[0]))
+    return float(distances(~b, spacing)[only].max())
 
 
 #: Where at most one pixel in _SEARCH_SHARE of the box lies in A but not in

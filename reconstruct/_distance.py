@@ -12,6 +12,7 @@ Where two pixels of the set are equally near, either may be named (scipy
 may name the other one); the distance is the same.
 """
 
+import edt
 import numba
 import numpy as np
 
@@ -209,3 +210,22 @@ def _near_kernel(mask, need, reach, out):
                 return False
             out[i, j] = best
     return True
+
+
+def distances(mask, spacing):
+    """float32 distance from every pixel to the nearest false one (inf if
+    there is none), by the ``edt`` package: the same numbers as scipy's
+    ``distance_transform_edt`` to float32 rounding, several times faster.
+    On a square grid, :func:`from_squared` of the squared distance in
+    pixels, which :func:`squared_distances_near` gives too."""
+    mask = np.require(mask, requirements="CW")  # it takes no read-only buffer
+    if spacing[0] == spacing[1]:
+        # edt in pixels is float32(sqrt(n)), exactly.
+        return edt.edt(mask, black_border=False, parallel=1) * np.float32(spacing[0])
+    return edt.edt(mask, anisotropy=tuple(float(s) for s in spacing), black_border=False, parallel=1)
+
+
+def from_squared(n, step):
+    """The distance ``float32(sqrt(n)) * float32(step)`` of squared
+    distances ``n`` in pixels on a square grid of that step."""
+    return np.sqrt(np.asarray(n, np.float64)).astype(np.float32) * np.float32(step)

@@ -8,10 +8,9 @@ placed at the same z as its first and last section, so the surface closes
 with flat caps exactly there.
 """
 
-import edt
 import numpy as np
 
-from ._distance import compiled, squared_distances_near
+from ._distance import compiled, distances, from_squared, squared_distances_near
 from .errors import EmptySetError, InputError, MeshError
 from .section import Section
 
@@ -49,20 +48,8 @@ def _signed_distance(mask, spacing, far, box=None):
         # ring is outside and at least as close.
         # No centre outside in the box (the set fills the grid there): the
         # padding ring outside the grid closes the surface instead.
-        out[box] = _distance(~m, spacing) - np.minimum(_distance(m, spacing), far)
+        out[box] = distances(~m, spacing) - np.minimum(distances(m, spacing), far)
     return out
-
-
-def _distance(mask, spacing):
-    """float32 distance from every pixel to the nearest false one (inf if
-    there is none), by the ``edt`` package: the same numbers as scipy's
-    ``distance_transform_edt`` to float32 rounding, several times faster.
-    On a square grid, ``float32(sqrt(n)) * float32(step)`` for the squared
-    distance n in pixels, which :func:`_band_distances` gives too."""
-    mask = np.require(mask, requirements="CW")  # it takes no read-only buffer
-    if spacing[0] == spacing[1]:
-        return edt.edt(mask, black_border=False, parallel=1) * np.float32(spacing[0])
-    return edt.edt(mask, anisotropy=tuple(float(s) for s in spacing), black_border=False, parallel=1)
 
 
 def far_distance(grid):
@@ -208,7 +195,7 @@ def _band_distances(mask, need, step, far, reach):
     n = squared_distances_near(mask, need, reach)
     if n is None:
         return None
-    d = np.sqrt(n.astype(np.float64)).astype(np.float32) * step
+    d = from_squared(n, step)
     return np.where(mask, -np.minimum(d, far), d)
 
 
