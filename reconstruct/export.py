@@ -110,16 +110,8 @@ def _stage(path, data, check, staged):
     name, whatever the length of ``path``'s) and checked. Its name is
     appended to ``staged`` before the file is made; the caller removes it."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    for _ in range(100):
-        tmp = str(path.parent / f".reconstruct-{secrets.token_hex(6)}.part")
-        staged.append(tmp)
-        try:
-            fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
-            break
-        except FileExistsError:  # another's file: not ours to remove
-            staged.pop()
-    else:
-        raise OSError(errno.EEXIST, "no free name for a temporary file", str(path))
+    tmp, fd = _claim(path, ".part", lambda name: os.open(name, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600),
+                     staged, what="a temporary file")
     try:
         with os.fdopen(fd, "wb") as f:
             for chunk in [data] if isinstance(data, (bytes, bytearray, memoryview)) else data:
@@ -160,14 +152,24 @@ def _publish(tmp, path, overwrite):
 
 def _backup(path):
     """A second name for the file at ``path`` (a hard link), to put it back."""
+    return _claim(path, ".old", lambda name: os.link(path, name, follow_symlinks=False), what="a backup")[0]
+
+
+def _claim(path, suffix, make, names=None, *, what):
+    """A new random name ``.reconstruct-*<suffix>`` beside ``path``, taken by
+    ``make(name)`` (which raises FileExistsError where the name is taken):
+    ``(name, what make returned)``. The name is appended to ``names`` before
+    it is taken, and removed from it again if another's file has it."""
     for _ in range(100):
-        name = path.parent / f".reconstruct-{secrets.token_hex(6)}.old"
+        name = str(path.parent / f".reconstruct-{secrets.token_hex(6)}{suffix}")
+        if names is not None:
+            names.append(name)
         try:
-            os.link(path, name, follow_symlinks=False)
-            return name
-        except FileExistsError:
-            continue
-    raise OSError(errno.EEXIST, "no free name for a backup", str(path))
+            return name, make(name)
+        except FileExistsError:  # another's file: not ours to remove
+            if names is not None:
+                names.pop()
+    raise OSError(errno.EEXIST, f"no free name for {what}", str(path))
 
 
 def _unpublish(path, backup):
