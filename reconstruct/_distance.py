@@ -173,7 +173,9 @@ def squared_distances_near(mask, need, reach):
     True
     """
     out = np.zeros(mask.shape, np.int64)
-    found = _near_kernel(np.ascontiguousarray(mask, bool), np.ascontiguousarray(need, bool), int(reach), out)
+    # The kernel is compiled for writeable arrays only (Sections' masks are not).
+    mask, need = (np.require(m, bool, ["C", "W"]) for m in (mask, need))
+    found = _near_kernel(mask, need, int(reach), out)
     return out if found else None
 
 

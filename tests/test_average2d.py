@@ -426,5 +426,7 @@ def test_directed_hausdorff_by_search_is_the_transforms(seed, step, kind):
     finally:
         _average2d._SEARCH_SHARE = share
     assert found == transformed
+    a.flags.writeable = b.flags.writeable = False  # as Sections' masks are
+    assert _average2d.directed_hausdorff(a, b, spacing) == found
     pa, pb = np.argwhere(a) * step, np.argwhere(b) * step
     assert found == pytest.approx(brute_directed(pa, pb)[0], rel=1e-6)
