@@ -7,6 +7,7 @@ output, temporary file or worker left). The jobs are in
 """
 
 import contextlib
+import gc
 import json
 import os
 import pathlib
@@ -306,6 +307,9 @@ def run():
     # setting stands.
     os.environ.setdefault("NUMPY_MADVISE_HUGEPAGE", "0")
     code = main()
+    # The interpreter's last collections would walk every object of the
+    # libraries (numba's most of all) only to free them at exit anyway.
+    gc.freeze()
     if code in (130, 143):
         for stream in (sys.stdout, sys.stderr):
             with contextlib.suppress(Exception):
