@@ -257,7 +257,13 @@ def mesh_sections(mesh, zs, *, jobs=None):
         used, inverse = np.unique(faces, return_inverse=True)
         planes.append((z, vertices[used], inverse.reshape(-1, 3)))
     with Workers.of(jobs) as workers:
-        return workers.map_batches(_sections_of, planes, sum(len(f) for _, _, f in planes))
+        return workers.map_batches(_sections_of, planes, _WORK_PER_FACE * sum(len(f) for _, _, f in planes))
+
+
+#: The work of cutting one face, in the units :class:`Workers` weighs
+#: (pixels times sets of an average): a face cut costs some microseconds
+#: in trimesh, a pixel of an average a fraction of one.
+_WORK_PER_FACE = 32
 
 
 def _sections_of(planes):
