@@ -41,6 +41,7 @@ from ._label import label
 from ._links import LINK_DISTANCE, UnionFind, branches, groups, label_pairs, overlap_links, parts_of
 from ._tolerances import END_STAR_LEAK, SPECK_PIXELS, TIP_MARGIN, TIP_MIN, TIP_SLACK
 from ._workers import Workers
+from .average import linked_average
 from .errors import InputError
 from .records import EndCap, Ends
 from .section import Section, hole_labels
@@ -330,7 +331,7 @@ def _law(stack, core, chain, mask, bound, *, pair=False):
     return law
 
 
-def cap_ends(refined, stack, *, ends="close", link_distance=None, samples=8):
+def cap_ends(refined, stack, *, ends="close", link_distance=None, samples=8, jobs=None):
     """The refined stack with every run's ends modelled (see the module notes).
 
     Parameters
@@ -349,6 +350,10 @@ def cap_ends(refined, stack, *, ends="close", link_distance=None, samples=8):
     samples : int, optional
         Sections of each closing cap, from the end section (excluded) to the
         tip (included).
+    jobs : int or concurrent.futures.Executor, optional
+        Where the interpolants that the ends inside a run are modelled on
+        are formed (see :meth:`SliceStack.refine`). The result does not
+        depend on it.
 
     Returns
     -------
@@ -376,7 +381,7 @@ def cap_ends(refined, stack, *, ends="close", link_distance=None, samples=8):
         raise InputError("cap_ends: the refined stack and the input are on different grids")
     inner = []
     if ends == "close":  # first: what ends inside a run can part a run, and the caps go on the runs that are left
-        refined, inner = close_between(refined, stack, link_distance=link_distance)
+        refined, inner = close_between(refined, stack, link_distance=link_distance, jobs=jobs)
     input_ends = {(float(stack.z[end.index]), end.side): end for end in _ends_of(stack)}
     caps, pieces = [], []
     for a, b in refined.runs():
@@ -801,7 +806,7 @@ def _ending(stack, link_distance, parts_at):
     return out
 
 
-def close_between(refined, stack, *, link_distance=None):
+def close_between(refined, stack, *, link_distance=None, jobs=None):
     """The refined sections between two input sections where a hole, or a
     part, ends, with it closing by its own law (see :func:`cap_ends`).
 
@@ -813,6 +818,7 @@ def close_between(refined, stack, *, link_distance=None):
     towards its core put in. This runs from the section that shows it up
     to the one that does not, and on to the next when that one shows
     nothing there either (an approximating scheme's remnant can linger).
+    ``jobs`` as for :func:`cap_ends`.
 
     Returns
     -------
@@ -828,7 +834,7 @@ def close_between(refined, stack, *, link_distance=None):
     found = _ending(stack, link_distance, parts_at)
     if not found:
         return refined, saddles
-    refined = _with_samples(refined, stack, found)
+    refined = _with_samples(refined, stack, found, jobs)
     sections = list(refined.sections)
     pixel = float(np.prod(stack.grid.spacing))
     records = []
@@ -916,7 +922,7 @@ def _reach(stack, end):
     return end.other
 
 
-def _with_samples(refined, stack, found):
+def _with_samples(refined, stack, found, jobs):
     """The refined stack with a section at the input z of every hole or
     part that ends, and at its cap's samples where fewer than four refined
     sections lie between the section and the tip, where it has none: the
@@ -940,9 +946,33 @@ def _with_samples(refined, stack, found):
     if not extra:
         return refined
     z_out = z.tolist() + extra
-    s_out = list(refined.sections) + [refined.at(v) for v in extra]
+    s_out = list(refined.sections) + _interpolants(refined, extra, jobs)
     order = np.argsort(z_out, kind="stable")
     return SliceStack([z_out[k] for k in order], [s_out[k] for k in order])
+
+
+def _interpolants(refined, zs, jobs):
+    """``[refined.at(z) for z in zs]`` (each z strictly between two refined
+    sections), the averages as tasks on ``jobs``: in this process they
+    would be serial."""
+    items, out = [], []
+    for z in zs:
+        i = int(np.searchsorted(refined.z, z, side="right")) - 1
+        a, b = refined.sections[i], refined.sections[i + 1]
+        if a is None or b is None or a.is_empty or b.is_empty:
+            out.append(refined.empty_section())
+        else:
+            out.append(len(items))
+            items.append((a, b, float((refined.z[i + 1] - z) / (refined.z[i + 1] - refined.z[i]))))
+    with Workers.of(jobs) as workers:
+        made = workers.map_batches(_averages, items, len(items) * refined.grid.shape[0] * refined.grid.shape[1])
+    return [made[k] if isinstance(k, int) else k for k in out]
+
+
+def _averages(items):
+    """``linked_average(a, b, t)`` of every ``(a, b, t)``, as
+    :meth:`SliceStack.at` forms it."""
+    return [linked_average(a, b, t) for a, b, t in items]
 
 
 def _wanted(stack, end, z):

@@ -84,7 +84,7 @@ def _dropped(stack, i, runs, scheme, levels, w, average, ends, workers):
     sub = SliceStack(stack.z[keep], [stack.sections[k] for k in keep])
     refined = refine(sub, scheme, levels, average=average, jobs=workers)
     if ends == "close":
-        refined, _ = close_between(refined, sub, link_distance=link_distance_of(average))
+        refined, _ = close_between(refined, sub, link_distance=link_distance_of(average), jobs=workers)
     F = drop_specks(refined, sub, jobs=workers)[0].at(stack.z[i], average=average)
     S = stack.sections[i]
     if F is None or F.is_empty:  # e.g. signed distances of sections that do not overlap

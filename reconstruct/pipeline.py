@@ -138,7 +138,8 @@ def reconstruct(stack, *, scheme="cubic", levels=None, degree=None, z_step=None,
         timings["refine"] = time.perf_counter() - t0
 
         t0 = time.perf_counter()
-        refined, end_report = cap_ends(refined, stack, ends=ends, link_distance=link_distance_of(average))
+        refined, end_report = cap_ends(refined, stack, ends=ends, link_distance=link_distance_of(average),
+                                       jobs=workers)
         refined, specks, detached = drop_specks(refined, stack, jobs=workers)
         end_report = dataclasses.replace(end_report, specks=specks, detached=detached)
         timings["ends"] = time.perf_counter() - t0
