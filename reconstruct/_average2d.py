@@ -652,21 +652,27 @@ def metric_average(a, b, t, spacing):
     return metric_average_pairs([a, b], t, spacing)[0]
 
 
-def metric_average_pairs(sets, t, spacing):
+def metric_average_pairs(sets, t, spacing, *, before=None, after=None):
     """The metric averages ``sets[i] ⊕_t sets[i + 1]`` of consecutive
     pixel sets, as subdivision forms them: every set takes part in two
-    averages, and its boundary model (on a box that holds both) is built
-    once. ``sets`` holds ``(mask, edge)`` pairs as for
-    :func:`metric_average`; returns a list of ``len(sets) - 1`` of them.
+    averages, and its boundary model (on the box that holds it and its
+    neighbours) is built once. ``sets`` holds ``(mask, edge)`` pairs as
+    for :func:`metric_average`; returns a list of ``len(sets) - 1`` of
+    them. ``before`` and ``after``: the masks of the sets beside the first
+    and the last in the sequence they come from (None: none), so that
+    their models have the boxes they would have in a call on the whole
+    sequence.
     """
     masks = [m for m, _ in sets]
     _check_nonempty(*masks)
     shape = masks[0].shape
     boxes = [_bbox(m) for m in masks]
+    # around[j + 1] is the box of set j; the ends are the neighbours beyond.
+    around = [None if before is None else _bbox(before)] + boxes + [None if after is None else _bbox(after)]
 
     def model(j):
         mask, edge = sets[j]
-        box = _box(shape, *boxes[max(j - 1, 0):j + 2])
+        box = _box(shape, *around[j:j + 3])
         return box, _Boundary(mask[box], spacing, None if edge is None else edge.in_box(shape, box))
 
     out, cached = [], None

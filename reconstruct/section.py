@@ -539,9 +539,14 @@ def _metric_spline_step(sets, m, workers=None, link_distance=None):
     :class:`~reconstruct._workers.Workers`), each task every round for one
     span of ``_SPAN`` output sets, from the input sets that span needs: the
     sets between the rounds stay in the task, neither sent back nor waited
-    for. The spans are the same however many workers there are, so the
-    result is too. Spans start at an input set, so for Chaikin no average
-    is computed in two tasks. A set paired with itself is its own average,
+    for. Every set's boundary model is built on the box of its neighbours
+    in the span (in the first round, the input sets beside the span too),
+    and ties between equidistant nearest points can fall the other way on
+    another box; so for the rounds after the first the spans are the same
+    however many workers there are, and the result is too. A linear step
+    has no later round, and its spans share the pairs evenly among the
+    workers. Spans start at an input set, so for Chaikin no average is
+    computed in two tasks. A set paired with itself is its own average,
     and an input set that comes out is the same object.
     """
     first = sets[0]
@@ -556,18 +561,25 @@ def _metric_spline_step(sets, m, workers=None, link_distance=None):
     for i, s in enumerate(sets):
         ids.append(ids[-1] if i and s is sets[i - 1] else i)
     # Spans of a fixed length, wherever and on however many workers they
-    # run: a set's boundary model is built on the box of its neighbours in
-    # the span, and ties between equidistant nearest points can fall the
-    # other way on another box, so cuts that followed the workers would
-    # make the result depend on them.
+    # run, but for a linear step (see above).
+    work = n * first.grid.shape[0] * first.grid.shape[1]
     cuts = list(range(0, count, _SPAN)) + [count]
+    if m == 1 and n > 1:
+        # A linear step is one round, whose models see the input sets
+        # beside their task: its result does not depend on the cuts, which
+        # then share the pairs evenly among the workers.
+        pairs = n - 1
+        share = len(workers.split(pairs, work)) if workers is not None else 1
+        pieces = -(-pairs // (_SPAN // 2))
+        pieces = min(-(-pieces // share) * share, pairs)
+        cuts = [2 * round(k * pairs / pieces) for k in range(pieces)] + [count]
     if workers is not None:
         Section._measure_edges(sets, workers)
     tasks = []
     for p, q in zip(cuts, cuts[1:]):
         lo, hi = p // 2, (q + m - 1) // 2 + 1  # the input sets of output positions [p, q)
-        tasks.append(([(s.mask, s._known_edge()) for s in sets[lo:hi]], p - 2 * lo, q - p, ids[lo:hi]))
-    work = n * first.grid.shape[0] * first.grid.shape[1]
+        beside = [sets[k].mask if 0 <= k < n else None for k in (lo - 1, hi)]
+        tasks.append(([(s.mask, s._known_edge()) for s in sets[lo:hi]], p - 2 * lo, q - p, ids[lo:hi], *beside))
     parallel = workers is not None and len(workers.split(len(tasks), work)) > 1
     run = workers.map if parallel else lambda fn, ts, *a: [fn(x, *a) for x in ts]
     results = run(_metric_spline_span, tasks, m, first.grid.spacing, link_distance)
@@ -588,11 +600,11 @@ def _metric_spline_span(task, m, spacing, link_distance):
     """Every round of one spline step for output positions ``[start,
     start + length)`` of the task's input sets (see
     :func:`_metric_spline_step`), as ``(key, (mask, edge) or None)``."""
-    items, start, length, ids = task
+    items, start, length, ids, before, after = task
     values = {("in", i): item for i, item in zip(ids, items)}
     keys = [("in", i) for i in ids]
     parts = {}
-    halves = _metric_round(values, keys, ("h",), spacing, link_distance, parts)
+    halves = _metric_round(values, keys, ("h",), spacing, link_distance, parts, (before, after))
     keys = [k for pair in zip(keys, halves) for k in pair] + keys[-1:]
     keys = keys[start:start + length + m - 1]
     for r in range(1, m):
@@ -618,13 +630,15 @@ def _linked_into(values, keys, out, j, spacing, link_distance, parts):
     return linked is not None
 
 
-def _metric_round(values, keys, tag, spacing, link_distance, parts):
+def _metric_round(values, keys, tag, spacing, link_distance, parts, beside=(None, None)):
     """Averages of consecutive sets named by ``keys`` (a name repeated is
     one set, its own average), added to ``values``; their names. A pair
     whose parts need links is averaged part by part; runs of the other
     consecutive pairs go to the kernel together, which builds every set's
-    boundary model once for both of its pairs. ``parts`` caches each
-    set's connected parts by name."""
+    boundary model once for both of its pairs (on the box of the set and
+    its neighbours in ``keys``, and ``beside``, the masks of the sets
+    beyond its ends, or None). ``parts`` caches each set's connected parts
+    by name."""
     out = [k if k == keys[j + 1] else tag + (keys[j], keys[j + 1]) for j, k in enumerate(keys[:-1])]
     todo = [j for j, k in enumerate(out) if k not in values and not _linked_into(values, keys, out, j, spacing,
                                                                                  link_distance, parts)]
@@ -635,7 +649,10 @@ def _metric_round(values, keys, tag, spacing, link_distance, parts):
         else:
             runs.append([j])
     for run in runs:
-        averages = _average2d.metric_average_pairs([values[keys[j]] for j in run + [run[-1] + 1]], 0.5, spacing)
+        before = values[keys[run[0] - 1]][0] if run[0] > 0 else beside[0]
+        after = values[keys[run[-1] + 2]][0] if run[-1] + 2 < len(keys) else beside[1]
+        averages = _average2d.metric_average_pairs([values[keys[j]] for j in run + [run[-1] + 1]], 0.5, spacing,
+                                                   before=before, after=after)
         for j, value in zip(run, averages):
             values[out[j]] = value
     return out

@@ -166,3 +166,31 @@ def test_an_interrupt_stops_the_workers_and_their_manager_thread():
         raise KeyboardInterrupt
     assert not any(p.is_alive() for p in processes)
     assert [t.name for t in set(threading.enumerate()) - before if t.is_alive()] == []
+
+
+@pytest.mark.parametrize("span", [2, 4, 64])
+def test_a_linear_step_does_not_depend_on_its_cuts(monkeypatch, span):
+    """A linear step's tasks see the input sets beside them, so every
+    model has the box it has in one task over the whole stack: any cut,
+    serial or on workers, gives the same sets and edges bit for bit. Here
+    the average of the first two sets changes by a pixel (a tie between
+    equidistant nearest pixels) when the second one's model is made on a
+    box without the third; the disk is a part that needs links."""
+    from shapely.geometry import box
+
+    from reconstruct import section as section_module
+
+    a = box(-0.38, -0.33, 0.44, 0.18).difference(box(-0.09, 0.0, 0.05, 0.07))
+    b, c = box(-0.46, -0.53, 0.2, 0.11), box(-0.11, -0.55, 0.18, 0.5)
+    shapes = [a, b, c, b.union(disk(0.1, (0.75, 0.75))), a.union(disk(0.12, (0.7, 0.7))), c]
+    stack = SliceStack(np.arange(len(shapes), dtype=float), [Section.from_geometry(g, GRID) for g in shapes])
+    whole = stack.refine("linear", 1, jobs=1)
+    monkeypatch.setattr(section_module, "_SPAN", span)
+    with Workers(2, local_work=0) as workers:
+        cut = [stack.refine("linear", 1, jobs=1), stack.refine("linear", 1, jobs=workers)]
+    for other in cut:
+        for x, y in zip(whole.sections, other.sections):
+            assert np.array_equal(x.mask, y.mask)
+            ex, ey = x._known_edge(), y._known_edge()  # none for an average part by part
+            assert (ex is None) == (ey is None)
+            assert ex is None or all(np.array_equal(u, v) for u, v in zip(ex, ey))
