@@ -333,14 +333,58 @@ def certified_whole(vertices, faces, merge=True):
 
 
 def edge_uses(faces, n_vertices):
-    """The edges of triangles ``faces`` (F, 3) int64 on ``n_vertices``:
+    """The edges of triangles ``faces`` (F, 3) int on ``n_vertices``:
     the undirected ones as sorted unique keys ``lo * n_vertices + hi``, the
     number of faces using each, and whether a directed edge is used twice
     (two faces running it the same way)."""
-    heads, tails = faces.reshape(-1), faces[:, [1, 2, 0]].reshape(-1)
-    keys, uses = np.unique(np.minimum(heads, tails) * n_vertices + np.maximum(heads, tails), return_counts=True)
-    directed = np.sort(heads * n_vertices + tails)
-    return keys, uses, bool((directed[1:] == directed[:-1]).any())
+    # The kernel's signature takes writeable arrays: a read-only one is copied.
+    keys, uses, twice = _edge_uses(np.require(faces, np.int64, "CW"), int(n_vertices))
+    return keys, uses, bool(twice)
+
+
+@compiled("Tuple((i8[::1], i8[::1], b1))(i8[:, ::1], i8)")
+def _edge_uses(faces, n):
+    # Every directed edge listed under its lower vertex (a counting sort):
+    # a vertex has a handful, sorted in place, so no sort of all the edges
+    # is needed. Each entry is 2 * (higher vertex) + (1 if it runs down).
+    start = np.zeros(n + 1, np.int64)
+    for f in range(faces.shape[0]):
+        for c in range(3):
+            start[min(faces[f, c], faces[f, (c + 1) % 3]) + 1] += 1
+    for v in range(n):
+        start[v + 1] += start[v]
+    fill = start[:n].copy()
+    entry = np.empty(3 * faces.shape[0], np.int64)
+    for f in range(faces.shape[0]):
+        for c in range(3):
+            a, b = faces[f, c], faces[f, (c + 1) % 3]
+            lo = min(a, b)
+            entry[fill[lo]] = 2 * max(a, b) + (1 if a > b else 0)
+            fill[lo] += 1
+    keys = np.empty(entry.size, np.int64)
+    uses = np.empty(entry.size, np.int64)
+    count = 0
+    twice = False
+    for v in range(n):
+        s, e = start[v], start[v + 1]
+        for i in range(s + 1, e):
+            x = entry[i]
+            j = i - 1
+            while j >= s and entry[j] > x:
+                entry[j + 1] = entry[j]
+                j -= 1
+            entry[j + 1] = x
+        i = s
+        while i < e:
+            j = i + 1
+            while j < e and entry[j] >> 1 == entry[i] >> 1:
+                twice = twice or entry[j] == entry[j - 1]
+                j += 1
+            keys[count] = v * n + (entry[i] >> 1)
+            uses[count] = j - i
+            count += 1
+            i = j
+    return keys[:count].copy(), uses[:count].copy(), twice
 
 
 def volumes_and_area(vertices, faces):

@@ -403,9 +403,9 @@ def _joins_as_trimesh(corners, joined):
     size = np.abs(corners)
     if not joined.size or not size.max() * 10.0 ** digits < 2.0**62:
         return False
-    small = (size < 0.5).any(axis=1)
-    if not small.any():
+    if size.min() >= 0.5:  # one pass, where the test per corner takes several
         return True
+    small = (size < 0.5).any(axis=1)
     index = joined.reshape(-1)[small]
     unique, _ = trimesh.grouping.unique_rows(corners[small].astype(np.float64), digits=digits)
     return len(unique) == len(np.unique(index))

@@ -120,7 +120,8 @@ def mesh_figures(mesh):
         per.append(Component(faces=int(n_faces[k]), volume=float(volume[k]), euler=euler, genus=(2 - euler) // 2))
     return MeshFigures(vertices=int(n_vertices), faces=int(len(faces)), watertight=watertight,
                        winding_consistent=consistent, volume=float(volume.sum()),
-                       area=float(area), bounds=_bounds(vertices[used]), components=len(per), per_component=per)
+                       area=float(area), bounds=_bounds(vertices if used.all() else vertices[used]),
+                       components=len(per), per_component=per)
 
 
 def _bounds(vertices):

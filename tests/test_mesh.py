@@ -4,6 +4,8 @@ import numpy as np
 import pytest
 import trimesh
 from _shapes import random_blob_with_holes
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from reconstruct import Grid, Section, SliceStack, _manifold, hausdorff, reconstruct
 from reconstruct.analytic import Ball, FlatTorus, Shell
@@ -332,3 +334,35 @@ def test_the_compiled_volumes_are_the_numpy_ones_bit_for_bit():
     triangles = vertices[faces]
     cross = np.cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0])
     assert area == pytest.approx(0.5 * np.linalg.norm(cross, axis=1).sum(), rel=1e-12)
+
+
+def edge_uses_by_sorting(faces, n_vertices):
+    """The reference: the undirected edges by np.unique, the directed ones
+    twice by a sort."""
+    heads, tails = faces.reshape(-1), faces[:, [1, 2, 0]].reshape(-1)
+    keys, uses = np.unique(np.minimum(heads, tails) * n_vertices + np.maximum(heads, tails), return_counts=True)
+    directed = np.sort(heads * n_vertices + tails)
+    return keys, uses, bool((directed[1:] == directed[:-1]).any())
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.integers(1, 40), st.integers(0, 60), st.integers(0, 2**32 - 1), st.booleans())
+def test_the_compiled_edge_uses_are_the_sorts(n, count, seed, closed):
+    """Over random triangles (repeated, reversed and degenerate ones among
+    them) and closed meshes, read-only too: the same keys, in the same
+    order, the same uses and the same verdict on directed edges."""
+    from reconstruct._slabs import edge_uses
+
+    rng = np.random.default_rng(seed)
+    if closed:
+        mesh = trimesh.creation.icosphere(subdivisions=rng.integers(0, 3))
+        faces, n = np.asarray(mesh.faces, np.int64), len(mesh.vertices)
+        faces = faces[rng.permutation(len(faces))]
+    else:
+        faces = rng.integers(0, n, size=(count, 3))
+        if count and rng.random() < 0.5:
+            faces = np.concatenate([faces, faces[: count // 2, ::-1], faces[: count // 3]])
+    expected = edge_uses_by_sorting(faces, n)
+    faces.flags.writeable = False
+    keys, uses, twice = edge_uses(faces, n)
+    assert np.array_equal(keys, expected[0]) and np.array_equal(uses, expected[1]) and twice == expected[2]
