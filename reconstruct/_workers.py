@@ -118,14 +118,20 @@ class Workers:
         if manager is not None:
             manager.join(timeout=5)
 
-    def split(self, n, work):
+    def split(self, n, work, *, most=None):
         """Cut ``n`` consecutive items into ranges ``(start, stop)``, one per
-        task: one range when the work is small or there is one worker."""
+        task: one range when the work is small or there is one worker.
+        ``most``: items per range at most, where a range's items cost
+        unevenly; the ranges are then as many as a multiple of the
+        workers, which take them as they finish."""
         if n == 0:
             return []
         if self.count == 1 or work < self.local_work:
             return [(0, n)]
-        tasks = min(n, self.count * _TASKS_PER_WORKER)
+        tasks = self.count * _TASKS_PER_WORKER
+        if most is not None:
+            tasks *= -(-n // (most * tasks))
+        tasks = min(n, tasks)
         bounds = [round(k * n / tasks) for k in range(tasks + 1)]
         return [(a, b) for a, b in zip(bounds, bounds[1:]) if b > a]
 

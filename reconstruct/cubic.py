@@ -61,6 +61,11 @@ _TANGENT_REACH = 2.0
 #: Sections on each side of a section that its tangents use.
 _REACH = 1
 
+#: Gaps per task of the correction at most: sections differ in cost, and
+#: workers that take many short tasks as they finish share them evenly; a
+#: task builds the boundaries of _REACH sections beyond its gaps again.
+_GAPS_PER_TASK = 8
+
 #: At a run's end section, the area's parabola through the three sections
 #: there may rise this much (a fraction) above the larger area of the end
 #: gap for its law to be used: a ball cut by three sections needs up to
@@ -127,7 +132,7 @@ def refine_cubic(stack, levels=3, *, average=linked_average, jobs=None):
                 if 0.0 < tau < 1.0:
                     gaps[k].append((i, tau))
             work = (b - a) * first.mask.size
-            for g0, g1 in workers.split(len(gaps), work):
+            for g0, g1 in workers.split(len(gaps), work, most=_GAPS_PER_TASK):
                 # A gap's tangents use the sections up to _REACH beyond it.
                 lo, hi = max(g0 - _REACH, 0), min(g1 + 1 + _REACH, b - a)
                 tasks.append((z[lo:hi].tolist(), list(stack.sections[a + lo:a + hi]), (lo == 0, hi == b - a),

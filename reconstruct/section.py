@@ -568,11 +568,8 @@ def _metric_spline_step(sets, m, workers=None, link_distance=None):
         # A linear step is one round, whose models see the input sets
         # beside their task: its result does not depend on the cuts, which
         # then share the pairs evenly among the workers.
-        pairs = n - 1
-        share = len(workers.split(pairs, work)) if workers is not None else 1
-        pieces = -(-pairs // (_SPAN // 2))
-        pieces = min(-(-pieces // share) * share, pairs)
-        cuts = [2 * round(k * pairs / pieces) for k in range(pieces)] + [count]
+        pieces = [(0, n - 1)] if workers is None else workers.split(n - 1, work, most=_SPAN // 2)
+        cuts = [2 * a for a, _ in pieces] + [count]
     if workers is not None:
         Section._measure_edges(sets, workers)
     tasks = []

@@ -36,6 +36,11 @@ def test_split_keeps_small_work_here_and_covers_every_item():
     assert len(ranges) == 2 and ranges[0][0] == 0 and ranges[-1][1] == 10
     assert all(a[1] == b[0] for a, b in zip(ranges, ranges[1:]))
     assert w.split(0, work=1 << 40) == []
+    for n, most, count in [(97, 8, 14), (8, 8, 2), (3, 8, 2), (1, 8, 1), (17, 1, 18)]:
+        ranges = w.split(n, work=1 << 40, most=most)
+        assert len(ranges) == min(count, n) and ranges[0][0] == 0 and ranges[-1][1] == n
+        assert all(a[1] == b[0] for a, b in zip(ranges, ranges[1:])) and all(b - a <= max(most, 1) for a, b in ranges)
+    assert w.split(97, work=1000, most=8) == [(0, 97)]
 
 
 def _squares(batch):
