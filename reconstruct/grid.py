@@ -94,10 +94,14 @@ class Grid:
             mx = my = margin
         # Snap to the lattice of pixel-size multiples; tiny slack keeps a
         # bound that is itself a multiple from rounding onto the next pixel.
-        j0 = math.floor((xmin - mx) / dx + GRID_SNAP)
-        j1 = math.ceil((xmax + mx) / dx - GRID_SNAP)
-        i0 = math.floor((ymin - my) / dy + GRID_SNAP)
-        i1 = math.ceil((ymax + my) / dy - GRID_SNAP)
+        steps = ((xmin - mx) / dx, (xmax + mx) / dx, (ymin - my) / dy, (ymax + my) / dy)
+        if not all(math.isfinite(v) for v in steps):
+            raise InputError(f"Grid.covering: bounds {(xmin, ymin, xmax, ymax)!r} are too far out for pixels of "
+                             f"{pixel_size!r} (more pixels than a float counts)")
+        j0 = math.floor(steps[0] + GRID_SNAP)
+        j1 = math.ceil(steps[1] - GRID_SNAP)
+        i0 = math.floor(steps[2] + GRID_SNAP)
+        i1 = math.ceil(steps[3] - GRID_SNAP)
         return cls((i1 - i0 + 1, j1 - j0 + 1), (dy, dx), (i0 * dy, j0 * dx))
 
     @property

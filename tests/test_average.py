@@ -50,8 +50,8 @@ class _SerialWorkers:
         self._cut = Workers(count, local_work=0)
         self.count = count
 
-    def split(self, n, work):
-        return self._cut.split(n, work)
+    def split(self, n, work, **options):
+        return self._cut.split(n, work, **options)
 
     def map(self, fn, tasks, *args):
         from reconstruct._workers import _from_bits, _OnBits, _to_bits

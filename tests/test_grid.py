@@ -58,3 +58,7 @@ def test_bad_covering():
         Grid.covering((0, 0, 1, 1), 0)
     with pytest.raises(ValueError, match="margin must be finite and >= 0"):
         Grid.covering((0, 0, 1, 1), 0.1, margin=-1)
+    with pytest.raises(ValueError, match="too far out for pixels of 0.25"):
+        Grid.covering((0, 0, 4.49423283715579e+307, 1), 0.25)
+    with pytest.raises(ValueError, match="too far out"):
+        Grid.covering((-1e308, 0, 1, 1), 1e-10)
