@@ -103,10 +103,20 @@ def measured(args, *, poll=0.1, memory=True):
 def command(args, *, poll=0.1):
     """Run a command and measure it whole: ``(seconds, peak MiB, stdout,
     stderr)``, the peak being the largest sum of the PSS of the process and
-    its children (worker processes), sampled every ``poll`` seconds."""
+    its children (worker processes), sampled every ``poll`` seconds.
+
+    The command runs twice: once timed, alone, and once sampled, for the
+    peak. Reading a process's smaps holds up its memory mappings and takes
+    a core's share, which slows a job that keeps both cores busy by a
+    tenth or more."""
     import psutil
 
     start = time.perf_counter()
+    timed = subprocess.run(args, capture_output=True, text=True)
+    seconds = time.perf_counter() - start
+    if timed.returncode:
+        raise RuntimeError(f"{' '.join(map(str, args))} failed with exit code {timed.returncode}: "
+                           f"{timed.stderr.strip()}")
     child = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     proc = psutil.Process(child.pid)
     peak = [0]
@@ -125,12 +135,11 @@ def command(args, *, poll=0.1):
 
     sampler = threading.Thread(target=sample, daemon=True)
     sampler.start()
-    out, err = child.communicate()
-    seconds = time.perf_counter() - start
+    child.communicate()
     sampler.join()
     if child.returncode:
-        raise RuntimeError(f"{' '.join(map(str, args))} failed with exit code {child.returncode}: {err.strip()}")
-    return seconds, peak[0] / 2**20, out, err
+        raise RuntimeError(f"{' '.join(map(str, args))} failed with exit code {child.returncode} when sampled")
+    return seconds, peak[0] / 2**20, timed.stdout, timed.stderr
 
 
 def timing_starts():

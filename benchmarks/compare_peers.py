@@ -89,6 +89,7 @@ def run_one(case, method, jobs):
     """In the child: one method on one case; prints its figures as JSON."""
     import numpy as np
 
+    from reconstruct._workers import Workers
     from reconstruct.evaluate import truth_sections
     from reconstruct.export import mesh_bytes, write_bytes
     from reconstruct.mesh import mesh_stack
@@ -102,8 +103,9 @@ def run_one(case, method, jobs):
         if method == "itk":
             refined = itk_fill(stack, levels)
         else:
-            refined = refine(stack, method, levels, jobs=jobs)
-            mesh = mesh_stack(refined, jobs=jobs)
+            with Workers(jobs) as workers:  # one pool for the job, as reconstruct() has
+                refined = refine(stack, method, levels, jobs=workers)
+                mesh = mesh_stack(refined, jobs=workers)
             write_bytes(os.path.join(tmp, "mesh.stl"), mesh_bytes(mesh, ".stl"))
             faces = int(len(mesh.faces))
         seconds = time.perf_counter() - t0

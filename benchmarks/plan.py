@@ -6,7 +6,8 @@ faces, and the pixel size and levels the data chose.
 Each ROI runs as ``reconstruct mesh PLAN --roi NAME -o x.stl`` in a fresh
 process, one after another (each uses the machine's cores for its own
 work). Memory is the peak of the summed PSS of the process and its
-workers.
+workers, from a second run of the same command (``_timing.command``: the
+sampling would slow the timed one).
 
 ``--half``: each ROI again at half the chosen pixel size (the same
 levels), and the difference of the two volumes: the accuracy check of the
@@ -66,7 +67,7 @@ def main():
         print(f"{'sum of ROIs':<16} {'':>6} {'':>6} {total:>7.1f}")
         if args.whole:
             seconds, peak, _, _ = command([sys.executable, "-m", "reconstruct", "mesh", args.plan, "-o",
-                                           str(pathlib.Path(tmp) / "plan.glb")])
+                                           str(pathlib.Path(tmp) / "plan.glb"), "--force"])
             print(f"{'whole plan':<16} {'':>6} {'':>6} {seconds:>7.1f} {peak:>9.0f}")
 
 
