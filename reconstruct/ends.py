@@ -41,7 +41,6 @@ from ._label import label
 from ._links import LINK_DISTANCE, UnionFind, branches, groups, label_pairs, overlap_links, parts_of
 from ._tolerances import END_STAR_LEAK, SPECK_PIXELS, TIP_MARGIN, TIP_MIN, TIP_SLACK
 from ._workers import Workers
-from .average import linked_average
 from .errors import InputError
 from .records import EndCap, Ends
 from .section import Section, hole_labels
@@ -952,27 +951,20 @@ def _with_samples(refined, stack, found, jobs):
 
 
 def _interpolants(refined, zs, jobs):
-    """``[refined.at(z) for z in zs]`` (each z strictly between two refined
-    sections), the averages as tasks on ``jobs``: in this process they
-    would be serial."""
-    items, out = [], []
+    """``[refined.at(z) for z in zs]``, as tasks on ``jobs``, each on the
+    two refined sections about its z: in this process they would be
+    serial."""
+    items = []
     for z in zs:
-        i = int(np.searchsorted(refined.z, z, side="right")) - 1
-        a, b = refined.sections[i], refined.sections[i + 1]
-        if a is None or b is None or a.is_empty or b.is_empty:
-            out.append(refined.empty_section())
-        else:
-            out.append(len(items))
-            items.append((a, b, float((refined.z[i + 1] - z) / (refined.z[i + 1] - refined.z[i]))))
+        i = min(int(np.searchsorted(refined.z, z, side="right")) - 1, len(refined) - 2)
+        items.append((SliceStack(refined.z[i:i + 2], refined.sections[i:i + 2]), z))
     with Workers.of(jobs) as workers:
-        made = workers.map_batches(_averages, items, len(items) * refined.grid.shape[0] * refined.grid.shape[1])
-    return [made[k] if isinstance(k, int) else k for k in out]
+        return workers.map_batches(_interpolated, items, len(items) * refined.grid.shape[0] * refined.grid.shape[1])
 
 
-def _averages(items):
-    """``linked_average(a, b, t)`` of every ``(a, b, t)``, as
-    :meth:`SliceStack.at` forms it."""
-    return [linked_average(a, b, t) for a, b, t in items]
+def _interpolated(items):
+    """``stack.at(z)`` of every ``(stack, z)``."""
+    return [stack.at(z) for stack, z in items]
 
 
 def _wanted(stack, end, z):

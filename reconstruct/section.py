@@ -563,13 +563,14 @@ def _metric_spline_step(sets, m, workers=None, link_distance=None):
     # Spans of a fixed length, wherever and on however many workers they
     # run, but for a linear step (see above).
     work = n * first.grid.shape[0] * first.grid.shape[1]
-    cuts = list(range(0, count, _SPAN)) + [count]
     if m == 1 and n > 1:
         # A linear step is one round, whose models see the input sets
         # beside their task: its result does not depend on the cuts, which
         # then share the pairs evenly among the workers.
         pieces = [(0, n - 1)] if workers is None else workers.split(n - 1, work, most=_SPAN // 2)
         cuts = [2 * a for a, _ in pieces] + [count]
+    else:
+        cuts = list(range(0, count, _SPAN)) + [count]
     if workers is not None:
         Section._measure_edges(sets, workers)
     tasks = []
