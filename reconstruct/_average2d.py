@@ -431,6 +431,11 @@ class _Boundary:
         return (np.ascontiguousarray(pi, np.float64), np.ascontiguousarray(pj, np.float64), pixels, self.nearest,
                 self.origin[0], self.origin[1], self.shape[0], self.shape[1], self.row, self.col)
 
+    def _arrays(self):
+        """What :func:`_pull_kernel` reads of the model (see _MODEL)."""
+        return (self.nearest, self.origin[0], self.origin[1], self.shape[0], self.shape[1], self.row, self.col,
+                self.normal_y, self.normal_x, self.depth, self.corner, self.tangent_fails, self.distance, self.exact)
+
     def inside(self, pi, pj, relax=1.0):
         """Whether points (fractional indices) are inside the set; ``relax``
         above 1 lets in points up to a little outside."""
@@ -526,6 +531,32 @@ def _place(i, j, pixels, flat, width, oy, ox, h, w):
     return ri, rj, flat[(ri + oy) * width + rj + ox]
 
 
+@compiled(inline="always")
+def _foot_one(pi, pj, pixels, flat, width, oy, ox, h, w, row, col, normal_y, normal_x, depth, corner, exact, dy, dx,
+              corner_min):
+    """One point of :func:`_foot_base`: ``(place, fi, fj, gap, ny, nx, length)``."""
+    ri, rj, k = _place(pi, pj, pixels, flat, width, oy, ox, h, w)
+    interior = k == row.size - 1
+    bi = ri if interior else row[k]
+    bj = rj if interior else col[k]
+    ny32, nx32, d32 = normal_y[k], normal_x[k], depth[k]
+    f_i = np.float64(bi) + np.float64((d32 * ny32) / np.float32(dy))
+    f_j = np.float64(bj) + np.float64((d32 * nx32) / np.float32(dx))
+    uy = (pi - f_i) * dy
+    ux = (pj - f_j) * dx
+    along = uy * np.float64(ny32) + ux * np.float64(nx32)
+    size = np.hypot(uy, ux)
+    if corner[k] and size >= corner_min:
+        g, ny, nx = size, uy / size, ux / size
+    else:
+        g, ny, nx = along, np.float64(ny32), np.float64(nx32)
+    # A point may lie outside the true boundary in front of its own
+    # (boundary) pixel: with known depths its gap is the signed one.
+    if interior or (not exact and bi == ri and bj == rj):
+        g = min(g, 0.0)
+    return k, f_i, f_j, g, ny, nx, size
+
+
 @compiled("Tuple((i4[::1], f8[::1], f8[::1], f8[::1], f8[::1], f8[::1], f8[::1]))(" + _LOOKUP
           + ", b1[::1], b1, f8, f8, f8)")
 def _foot_base(pi, pj, pixels, nearest, oy, ox, h, w, row, col, normal_y, normal_x, depth, corner, exact, dy, dx,
@@ -537,32 +568,21 @@ def _foot_base(pi, pj, pixels, nearest, oy, ox, h, w, row, col, normal_y, normal
     places = np.empty(n, np.int32)
     fi, fj = np.empty(n), np.empty(n)
     gap, uny, unx, length = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
-    last = row.size - 1
-    fdy, fdx = np.float32(dy), np.float32(dx)
     width, flat = nearest.shape[1], nearest.ravel()
     for p in range(n):
-        ri, rj, k = _place(pi[p], pj[p], pixels, flat, width, oy, ox, h, w)
-        places[p] = k
-        interior = k == last
-        bi = ri if interior else row[k]
-        bj = rj if interior else col[k]
-        ny32, nx32, d32 = normal_y[k], normal_x[k], depth[k]
-        f_i = np.float64(bi) + np.float64((d32 * ny32) / fdy)
-        f_j = np.float64(bj) + np.float64((d32 * nx32) / fdx)
-        uy = (pi[p] - f_i) * dy
-        ux = (pj[p] - f_j) * dx
-        along = uy * np.float64(ny32) + ux * np.float64(nx32)
-        size = np.hypot(uy, ux)
-        if corner[k] and size >= corner_min:
-            g, ny, nx = size, uy / size, ux / size
-        else:
-            g, ny, nx = along, np.float64(ny32), np.float64(nx32)
-        # A point may lie outside the true boundary in front of its own
-        # (boundary) pixel: with known depths its gap is the signed one.
-        if interior or (not exact and bi == ri and bj == rj):
-            g = min(g, 0.0)
-        fi[p], fj[p], gap[p], uny[p], unx[p], length[p] = f_i, f_j, g, ny, nx, size
+        places[p], fi[p], fj[p], gap[p], uny[p], unx[p], length[p] = _foot_one(
+            pi[p], pj[p], pixels, flat, width, oy, ox, h, w, row, col, normal_y, normal_x, depth, corner, exact, dy, dx,
+            corner_min)
     return places, fi, fj, gap, uny, unx, length
+
+
+@compiled(inline="always")
+def _side_one(pi, pj, pixels, flat, width, oy, ox, h, w, row, col, normal_y, normal_x, depth, tangent_fails, distance,
+              dy, dx, slack32, reach32):
+    """One point of :func:`_tangent_side`: ``(inside, fails)``."""
+    ri, rj, k = _place(pi, pj, pixels, flat, width, oy, ox, h, w)
+    beyond = (pi - row[k]) * dy * np.float64(normal_y[k]) + (pj - col[k]) * dx * np.float64(normal_x[k])
+    return beyond <= np.float64(depth[k] + slack32) and distance[ri, rj] <= reach32, tangent_fails[k]
 
 
 @compiled("Tuple((b1[::1], b1[::1]))(" + _LOOKUP + ", b1[::1], f4[:, :], f8, f8, f8, f8)")
@@ -576,11 +596,93 @@ def _tangent_side(pi, pj, pixels, nearest, oy, ox, h, w, row, col, normal_y, nor
     slack32, reach32 = np.float32(slack), np.float32(reach)
     width, flat = nearest.shape[1], nearest.ravel()
     for p in range(n):
-        ri, rj, k = _place(pi[p], pj[p], pixels, flat, width, oy, ox, h, w)
-        beyond = (pi[p] - row[k]) * dy * np.float64(normal_y[k]) + (pj[p] - col[k]) * dx * np.float64(normal_x[k])
-        out[p] = beyond <= np.float64(depth[k] + slack32) and distance[ri, rj] <= reach32
-        fails[p] = tangent_fails[k]
+        out[p], fails[p] = _side_one(pi[p], pj[p], pixels, flat, width, oy, ox, h, w, row, col, normal_y, normal_x,
+                                     depth, tangent_fails, distance, dy, dx, slack32, reach32)
     return out, fails
+
+
+#: What :func:`_pull_kernel` reads of one model (:meth:`_Boundary._arrays`).
+_MODEL = "i4[:, ::1], i8, i8, i8, i8, i8[::1], i8[::1], f4[::1], f4[::1], f4[::1], b1[::1], b1[::1], f4[:, :], b1"
+
+
+@compiled(inline="always")
+def _smoothed_one(pi, pj, member, h, w, level32):
+    """One point of :meth:`_Boundary._smoothed_inside` (``member`` padded)."""
+    i0 = min(max(np.int64(np.floor(pi)) + 1, 0), h)
+    j0 = min(max(np.int64(np.floor(pj)) + 1, 0), w)
+    fi = np.float32(min(max(pi + 1 - i0, 0.0), 1.0))
+    fj = np.float32(min(max(pj + 1 - j0, 0.0), 1.0))
+    one = np.float32(1.0)
+    top = member[i0, j0] * (one - fj) + member[i0, j0 + 1] * fj
+    bottom = member[i0 + 1, j0] * (one - fj) + member[i0 + 1, j0 + 1] * fj
+    return top * (one - fi) + bottom * fi >= level32
+
+
+@compiled(inline="always")
+def _inside_one(pi, pj, flat, width, oy, ox, h, w, row, col, normal_y, normal_x, depth, tangent_fails, distance, exact,
+                member, has_member, dy, dx, slack32, reach32, level32):
+    """One point of :meth:`_Boundary.inside`: ``(inside, known)``, not
+    known where the smoothed indicator decides and ``member`` is not given."""
+    if exact:
+        ok, fails = _side_one(pi, pj, False, flat, width, oy, ox, h, w, row, col, normal_y, normal_x, depth,
+                              tangent_fails, distance, dy, dx, slack32, reach32)
+        if not fails:
+            return ok, True
+    if not has_member:
+        return False, False
+    return _smoothed_one(pi, pj, member, h, w, level32), True
+
+
+@compiled("Tuple((b1[::1], f8[::1], b1[::1]))(f8[::1], f8[::1], b1, " + _MODEL + ", " + _MODEL
+          + ", f4[:, ::1], b1, f8, f8, f8, f8, f8, f8, f8, f8, f8, f8, f8)")
+def _pull_kernel(ci, cj, pixels, t_nearest, t_oy, t_ox, t_h, t_w, t_row, t_col, t_ny, t_nx, t_depth, t_corner, t_fails,
+                 t_distance, t_exact, s_nearest, s_oy, s_ox, s_h, s_w, s_row, s_col, s_ny, s_nx, s_depth, s_corner,
+                 s_fails, s_distance, s_exact, s_member, has_member, dy, dx, corner_min, beyond_t, seam, relative,
+                 near_slack, relax, side_slack, side_reach, level):
+    """:func:`_pull` without feet from the true boundary points, in one
+    loop: ``(inside, gap, deferred)``. A candidate whose membership test
+    needs the source's smoothed indicator (``s_member``, padded, if
+    ``has_member``) when it is not given is ``deferred``. The expressions
+    are :func:`_pull_arrays`', in its order."""
+    n = ci.size
+    inside = np.zeros(n, np.bool_)
+    gaps = np.empty(n)
+    deferred = np.zeros(n, np.bool_)
+    t_width, t_flat = t_nearest.shape[1], t_nearest.ravel()
+    s_width, s_flat = s_nearest.shape[1], s_nearest.ravel()
+    slack32, reach32, level32 = np.float32(side_slack), np.float32(side_reach), np.float32(level)
+    for p in range(n):
+        _, fi, fj, gap, ny, nx, _ = _foot_one(ci[p], cj[p], pixels, t_flat, t_width, t_oy, t_ox, t_h, t_w, t_row,
+                                              t_col, t_ny, t_nx, t_depth, t_corner, t_exact, dy, dx, corner_min)
+        gap = max(gap, 0.0)
+        gaps[p] = gap
+        step = gap * beyond_t
+        ai = ci[p] + step * ny / dy
+        aj = cj[p] + step * nx / dx
+        ok, known = _inside_one(ai, aj, s_flat, s_width, s_oy, s_ox, s_h, s_w, s_row, s_col, s_ny, s_nx, s_depth,
+                                s_fails, s_distance, s_exact, s_member, has_member, dy, dx, slack32, reach32, level32)
+        if not known:
+            deferred[p] = True
+            continue
+        if not ok:
+            look = relax * (seam + relative * step / max(dy, dx))
+            ok, known = _inside_one(ai + look * ny, aj + look * nx, s_flat, s_width, s_oy, s_ox, s_h, s_w, s_row, s_col,
+                                    s_ny, s_nx, s_depth, s_fails, s_distance, s_exact, s_member, has_member, dy, dx,
+                                    slack32, reach32, level32)
+            if not known:
+                deferred[p] = True
+                continue
+            if not ok:
+                continue
+        via_f = np.hypot((ai - fi) * dy, (aj - fj) * dx)
+        slack = relax * (near_slack + relative * step)
+        if not via_f > slack:
+            inside[p] = True
+            continue
+        _, gi, gj, _, _, _, _ = _foot_one(ai, aj, False, t_flat, t_width, t_oy, t_ox, t_h, t_w, t_row, t_col, t_ny,
+                                          t_nx, t_depth, t_corner, t_exact, dy, dx, corner_min)
+        inside[p] = np.hypot((ai - gi) * dy, (aj - gj) * dx) >= via_f - slack
+    return inside, gaps, deferred
 
 
 def _pulled_part(source, target, t, candidates, *, relax=1.0, feet_of=None):
@@ -609,6 +711,35 @@ def _pulled_part(source, target, t, candidates, *, relax=1.0, feet_of=None):
 
 def _pull(source, target, t, ci, cj, relax, feet_of, refine):
     """The test of :func:`_pulled_part`: ``(inside, gap)`` over the candidates."""
+    if feet_of is not None or refine:
+        return _pull_arrays(source, target, t, ci, cj, relax, feet_of, refine)
+    dy, dx = target.spacing
+    pixel = max(dy, dx)
+    slack = tol.PULL_MEMBERSHIP_DEPTH * (relax - 1.0) * pixel  # as source.inside has them
+
+    def run(ci, cj, member):
+        pi, pj, pixels = target._kernel_args(ci, cj)[:3]
+        return _pull_kernel(pi, pj, pixels, *target._arrays(), *source._arrays(),
+                            _NO_MEMBER if member is None else member, member is not None, dy, dx,
+                            tol.PULL_CORNER_MIN_DISTANCE * pixel, 1.0 / t - 1.0, tol.PULL_SEAM / t,
+                            tol.PULL_NEAREST_RELATIVE, tol.PULL_NEAREST * pixel, relax, slack, 2.0 * pixel + slack,
+                            0.5 - tol.PULL_MEMBERSHIP * (relax - 1.0))
+
+    # With known depths the smoothed indicator decides at corners only:
+    # it is made when a candidate first needs it.
+    inside, gap, deferred = run(ci, cj, source._member if source.exact else source.member)
+    k = np.flatnonzero(deferred)
+    if k.size:
+        inside[k], gap[k], _ = run(ci[k], cj[k], source.member)
+    return inside, gap
+
+
+_NO_MEMBER = np.zeros((1, 1), np.float32)
+
+
+def _pull_arrays(source, target, t, ci, cj, relax, feet_of, refine):
+    """:func:`_pull` in array passes: the reference of its kernel, and the
+    cases the kernel leaves to it."""
     dy, dx = target.spacing
     if feet_of is None:
         gap, (ny, nx), (fi, fj) = target.foot(ci, cj, refine)

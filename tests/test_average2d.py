@@ -6,6 +6,8 @@ the annulus with radii (t r1 + (1-t) r2, t R1 + (1-t) R2), and the same
 holds for the survey shell's half-annuli.
 """
 
+import itertools
+
 import numpy as np
 import pytest
 from _shapes import annulus, annulus_perimeter, disk, half_annulus, random_blob_with_holes, random_star
@@ -396,6 +398,37 @@ def test_the_compiled_lookups_are_the_numpy_ones_bit_for_bit(seed, known):
                                     m.distance, dy, dx, slack, 2.0 * max(dy, dx) + slack)
                 for a, b in zip(got, _tangent_reference(m, pi, pj, relax)):
                     assert np.array_equal(a, b)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_compiled_pull_is_the_array_passes_bit_for_bit(seed):
+    # Sources and targets with and without known depths; candidates as
+    # pixels (the first round) and as points (the bisection of depths), in
+    # both frames of a shared model.
+    from reconstruct import _tolerances as tol
+    from reconstruct._average2d import _Boundary, _pull, _pull_arrays
+
+    rng = np.random.default_rng(seed)
+    A, B = (sec(random_blob_with_holes(rng) if seed % 2 else random_star(rng)) for _ in range(2))
+    box = (slice(20, 190), slice(10, 200))
+
+    def models(S):
+        return [_Boundary(S.mask[box], GRID.spacing, S._known_edge().in_box(GRID.shape, box)),
+                _Boundary(S.mask[box], GRID.spacing)]
+
+    view = (slice(7, 150), slice(3, 181))
+    for source, target in itertools.product(models(A), models(B)):
+        for s, g in ((source, target), (source.view(view), target.view(view))):
+            pixels = (rng.integers(0, s.shape[0], 4000), rng.integers(0, s.shape[1], 4000))
+            points = (rng.uniform(-3, s.shape[0] + 3, 4000), rng.uniform(-3, s.shape[1] + 3, 4000))
+            for ci, cj in (pixels, points):
+                for t in (0.25, 0.5, 0.8):
+                    for relax in (1.0, tol.PULL_RELAX):
+                        got = _pull(s, g, t, ci, cj, relax, None, False)
+                        want = _pull_arrays(s, g, t, ci, cj, relax, None, False)
+                        assert got[0].any() and not got[0].all()
+                        for a, b in zip(got, want):
+                            assert a.dtype == b.dtype and np.array_equal(a, b)
 
 
 @settings(max_examples=150, deadline=None)
