@@ -224,6 +224,7 @@ class _Chains:
         spacing = self.grid.spacing
         self.links = [_group_ids(self.bounds[k].parts, self.bounds[k + 1].parts, spacing, link_distance)
                       for k in range(len(sections) - 1)]
+        self._partners = {}  # (j, k): see _partners_of
         self.next = {}  # (k, j): the first chain step from section k to j = k ± 1
         self.radial = {}  # (k, label): (centre, A'/(2A)) of an end part that closes by its area law
         self._inner = {}  # (k, label): the same at the section next to it
@@ -277,14 +278,23 @@ class _Chains:
             out[redo] = -1 if tree is None else dst.facing(x[redo], normal[redo], keep, tree)
         return np.maximum(out, 0), out >= 0
 
+    def _partners_of(self, j, k):
+        """:meth:`partner` in section j of every boundary point of section
+        k: each pair of sections is asked both ways, by the chain steps
+        from either side and by their steps back."""
+        if (j, k) not in self._partners:
+            b = self.bounds[k]
+            self._partners[j, k] = self.partner(j, k, b.points, b.normals)
+        return self._partners[j, k]
+
     def _step(self, k, j, idx, ok):
         """Chain step from points ``idx`` of section k to section j = k ± 1:
         their partners there, and where the step holds (linked parts, and
         the partner's partner back lands where it started)."""
         src, dst = self.bounds[k], self.bounds[j]
         x = src.points[idx]
-        nxt, found = self.partner(j, k, x, src.normals[idx])
-        back, _ = self.partner(k, j, dst.points[nxt], dst.normals[nxt])
+        nxt, found = (v[idx] for v in self._partners_of(j, k))
+        back = self._partners_of(k, j)[0][nxt]
         step = np.linalg.norm(dst.points[nxt] - x, axis=1)
         mutual = np.linalg.norm(src.points[back] - x, axis=1) <= np.maximum(CUBIC_MUTUAL * self.pixel, 0.5 * step)
         lo = min(j, k)
@@ -554,26 +564,33 @@ def _crossing(ring, normal, chord, ok, along):
     on the linear scheme's surface but up to a pixel aside from their
     vertex, and the normals tilt by degrees: the offset along the normal
     alone would carry the tilt times that pixel."""
+    return _crossing_kernel(*(np.ascontiguousarray(v, np.float64) for v in (ring, normal, chord)),
+                            np.ascontiguousarray(ok, np.bool_), np.ascontiguousarray(along, np.float64),
+                            _CROSSING_REACH)
+
+
+@compiled("f8[::1](f8[:, ::1], f8[:, ::1], f8[:, ::1], b1[::1], f8[::1], i8)")
+def _crossing_kernel(ring, normal, chord, ok, along, reach):
+    # The segments from the chord point j places along the ring to the
+    # next, j from -reach to reach - 1, in that order: a later segment
+    # replaces a crossing only if it is strictly nearer ``along``.
+    n = ring.shape[0]
     best = along.copy()
-    gap = np.full(len(ring), np.inf)
-    # The chord points and their flags shifted by j along the ring: point i
-    # of a shift is point i + j.
-    shifted = {j: (np.roll(chord, -j, 0), np.roll(ok, -j))
-               for j in range(-_CROSSING_REACH, _CROSSING_REACH + 1)}
-    for j in range(-_CROSSING_REACH, _CROSSING_REACH):
-        (p, p_ok), (q, q_ok) = shifted[j], shifted[j + 1]
-        d = q - p
-        rel = p - ring
-        det = normal[:, 0] * d[:, 1] - normal[:, 1] * d[:, 0]
-        # A segment along the normal (within a milliradian), or of no
-        # length, has no crossing that says where the surface is.
-        good = ok & p_ok & q_ok & (np.abs(det) > 1e-3 * np.linalg.norm(d, axis=1))
-        safe = np.where(good, det, 1.0)
-        s = (rel[:, 0] * d[:, 1] - rel[:, 1] * d[:, 0]) / safe
-        u = (rel[:, 0] * normal[:, 1] - rel[:, 1] * normal[:, 0]) / safe
-        good &= (u >= 0.0) & (u <= 1.0)
-        nearer = good & (np.abs(s - along) < gap)
-        best[nearer], gap[nearer] = s[nearer], np.abs(s - along)[nearer]
+    for i in range(n):
+        gap = np.inf
+        for j in range(-reach, reach):
+            a, b = (i + j) % n, (i + j + 1) % n
+            d0, d1 = chord[b, 0] - chord[a, 0], chord[b, 1] - chord[a, 1]
+            r0, r1 = chord[a, 0] - ring[i, 0], chord[a, 1] - ring[i, 1]
+            det = normal[i, 0] * d1 - normal[i, 1] * d0
+            # A segment along the normal (within a milliradian), or of no
+            # length, has no crossing that says where the surface is.
+            if not (ok[i] and ok[a] and ok[b] and abs(det) > 1e-3 * np.sqrt(d0 * d0 + d1 * d1)):
+                continue
+            s = (r0 * d1 - r1 * d0) / det
+            u = (r0 * normal[i, 1] - r1 * normal[i, 0]) / det
+            if 0.0 <= u <= 1.0 and abs(s - along[i]) < gap:
+                best[i], gap = s, abs(s - along[i])
     return best
 
 
@@ -669,12 +686,25 @@ def _pixel_coordinates(shape):
 
 
 def _smoothed(values):
-    """Values along a closed ring smoothed by ``_RING_PASSES`` binomial
-    passes (1-4-6-4-1)."""
+    """Values along a closed ring, (n,) or (n, m), smoothed by
+    ``_RING_PASSES`` binomial passes (1-4-6-4-1)."""
+    values = np.asarray(values, np.float64)
+    flat = np.ascontiguousarray(values.reshape(len(values), -1))
     for _ in range(_RING_PASSES):
-        values = (np.roll(values, 2, 0) + 4 * np.roll(values, 1, 0) + 6 * values + 4 * np.roll(values, -1, 0)
-                  + np.roll(values, -2, 0)) / 16
-    return values
+        flat = _binomial_pass(flat)
+    return flat.reshape(values.shape)
+
+
+@compiled("f8[:, ::1](f8[:, ::1])")
+def _binomial_pass(values):
+    n, m = values.shape
+    out = np.empty_like(values)
+    for i in range(n):
+        a, b, d, e = (i - 2) % n, (i - 1) % n, (i + 1) % n, (i + 2) % n
+        for c in range(m):
+            out[i, c] = (values[a, c] + 4.0 * values[b, c] + 6.0 * values[i, c] + 4.0 * values[d, c]
+                         + values[e, c]) / 16.0
+    return out
 
 
 def _derivative_weights(nodes, k):

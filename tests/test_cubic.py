@@ -270,3 +270,54 @@ def test_the_band_is_the_dilation_of_the_moved_vertices(seed, most):
         seeds[i, j] = True
         expected = ndi.maximum_filter(seeds, size=2 * r + 1, mode="constant")
     np.testing.assert_array_equal(band, expected)
+
+
+def _smoothed_reference(values):
+    """The ring smoothing in numpy: two binomial passes (1-4-6-4-1) by rolls."""
+    for _ in range(2):
+        values = (np.roll(values, 2, 0) + 4 * np.roll(values, 1, 0) + 6 * values + 4 * np.roll(values, -1, 0)
+                  + np.roll(values, -2, 0)) / 16
+    return values
+
+
+def _crossing_reference(ring, normal, chord, ok, along, reach=3):
+    """The crossings of _crossing in numpy, by rolls of the chord points."""
+    best = along.copy()
+    gap = np.full(len(ring), np.inf)
+    shifted = {j: (np.roll(chord, -j, 0), np.roll(ok, -j)) for j in range(-reach, reach + 1)}
+    for j in range(-reach, reach):
+        (p, p_ok), (q, q_ok) = shifted[j], shifted[j + 1]
+        d = q - p
+        rel = p - ring
+        det = normal[:, 0] * d[:, 1] - normal[:, 1] * d[:, 0]
+        good = ok & p_ok & q_ok & (np.abs(det) > 1e-3 * np.linalg.norm(d, axis=1))
+        safe = np.where(good, det, 1.0)
+        s = (rel[:, 0] * d[:, 1] - rel[:, 1] * d[:, 0]) / safe
+        u = (rel[:, 0] * normal[:, 1] - rel[:, 1] * normal[:, 0]) / safe
+        good &= (u >= 0.0) & (u <= 1.0)
+        nearer = good & (np.abs(s - along) < gap)
+        best[nearer], gap[nearer] = s[nearer], np.abs(s - along)[nearer]
+    return best
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(1, 40), st.integers(0, 2**32 - 1))
+def test_the_compiled_ring_kernels_are_the_numpy_ones_bit_for_bit(n, seed):
+    # Rings down to one vertex (the rolls wrap around more than once), a
+    # noisy circle's chord points beside it, and some segments along the
+    # normal or of no length.
+    from reconstruct.cubic import _crossing, _smoothed
+
+    rng = np.random.default_rng(seed)
+    angle = np.sort(rng.uniform(0, 2 * np.pi, n))
+    ring = np.column_stack([np.cos(angle), np.sin(angle)]) * 10
+    normal = ring / 10 + rng.normal(0, 0.05, (n, 2))
+    normal /= np.linalg.norm(normal, axis=1)[:, None]
+    chord = ring + normal * rng.normal(0, 0.5, (n, 1)) + rng.normal(0, 0.2, (n, 2))
+    chord[rng.random(n) < 0.1] = chord[0]
+    ok = rng.random(n) < 0.8
+    along = np.einsum("ij,ij->i", chord - ring, normal)
+    for values in (ring, along):
+        assert np.array_equal(_smoothed(values), _smoothed_reference(values))
+    got = _crossing(ring, normal, chord, ok, along)
+    assert np.array_equal(got, _crossing_reference(ring, normal, chord, ok, along))
