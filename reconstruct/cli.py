@@ -210,9 +210,7 @@ def _cmd_convergence(args, workers):
     for r in study.rows:
         print(f"{r.spacing:>10g} {r.max:>10.4g} {r.mean:>10.4g} {_number(r.order, '', '.2f'):>7}")
     print(f"fitted order (log max error against log spacing): {_number(study.fit_order, 'undefined', '.2f')}")
-    if all(r.max <= args.pixel_size * (1 + 1e-9) for r in study.rows):
-        # Pixel Hausdorff distances come in steps of the pixel: below one,
-        # the maxima cannot fall and the fit says nothing of the scheme.
+    if study.within_a_pixel:
         print(f"every max is at most one pixel ({args.pixel_size:g}), where a pixel Hausdorff distance stops "
               "falling: a finer --pixel-size shows the order")
     write_outputs({args.output: convergence_png(study)}, [], overwrite=args.force)

@@ -352,6 +352,13 @@ class Convergence(Record):
     rows: list
     fit_order: float = None
 
+    @property
+    def within_a_pixel(self):
+        """Whether every maximal error is at most one pixel, where a pixel
+        Hausdorff distance stops falling: the fit then says nothing of the
+        scheme, and a finer pixel shows its order."""
+        return all(r.max <= self.pixel_size * (1 + 1e-9) for r in self.rows)
+
 
 # --- a job's report ------------------------------------------------------------------
 

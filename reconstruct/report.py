@@ -192,10 +192,14 @@ def convergence_plot(study):
     ax.loglog(h, [r.mean for r in study.rows], "s--", label="mean")
     ref = study.rows[0].max * (np.array(h) / h[0])
     ax.loglog(h, ref, ":", color="gray", label="order 1")
+    ax.axhline(study.pixel_size, color="tab:red", linewidth=0.8, label="one pixel")
     ax.set_xlabel("slice spacing h")
     ax.set_ylabel("Hausdorff distance to the truth")
     fit = "undefined" if study.fit_order is None else f"{study.fit_order:.2f}"
-    ax.set_title(f"{study.shape}, {study.scheme}: fitted order {fit}")
+    title = f"{study.shape}, {study.scheme}: fitted order {fit}"
+    if study.within_a_pixel:
+        title += "\nevery max within one pixel: a finer pixel shows the order"
+    ax.set_title(title, fontsize=10)
     ax.legend(fontsize=8)
     return _png(fig)
 

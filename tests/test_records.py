@@ -11,6 +11,8 @@ from reconstruct import records
 from reconstruct.records import (
     ComparisonRow,
     Component,
+    Convergence,
+    ConvergenceRow,
     Fidelity,
     LeaveOneOut,
     MeshFigures,
@@ -57,3 +59,11 @@ def test_figures_derived_from_rows():
     assert loo.max == math.inf and loo.empties == 1 and loo.mean_dice == pytest.approx(0.45)
     assert Fidelity.of([]).max is None
     assert ComparisonRow("x", 1.0, None, None, 0).to_json()["truth_max_interior"] is None
+
+
+def test_a_convergence_study_knows_when_every_max_is_within_a_pixel():
+    def study(maxima):
+        return Convergence("ball", "cubic", 3, 0.01, [ConvergenceRow(h, m, m / 2) for h, m in zip((0.5, 0.25), maxima)])
+
+    assert study((0.01, 0.01)).within_a_pixel and study((0.01, 0.003)).within_a_pixel
+    assert not study((0.04, 0.01)).within_a_pixel
