@@ -38,7 +38,7 @@ def _support(scheme):
     return scheme_degree(scheme) + 1
 
 
-def leave_one_out(stack, *, scheme="cubic", levels=3, max_sections=8, average=None, ends="close"):
+def leave_one_out(stack, *, scheme="cubic", levels=3, max_sections=8, average=None, ends="close", jobs=None):
     """Drop each interior section, reconstruct from the others, compare at its z.
 
     Only the sections within the scheme's support (m + 1 on each side of
@@ -51,7 +51,9 @@ def leave_one_out(stack, *, scheme="cubic", levels=3, max_sections=8, average=No
     a stack has more interior sections than ``max_sections``, an evenly
     spaced sample of them is dropped, and the result says so. ``average``
     and ``ends`` are the reconstruction's, as for
-    :func:`reconstruct.reconstruct`.
+    :func:`reconstruct.reconstruct`; ``jobs`` says where the dropped
+    sections' reconstructions run, one task each (see
+    :func:`reconstruct.reconstruct`).
 
     Returns
     -------
@@ -69,27 +71,40 @@ def leave_one_out(stack, *, scheme="cubic", levels=3, max_sections=8, average=No
         chosen = sorted({candidates[int(round(k))] for k in np.linspace(0, len(candidates) - 1, max_sections)})
     check_ends(ends)
     average = scheme_average(average)
-    # One set of workers for every dropped section's refinement and specks.
-    with Workers.of(None) as workers:
-        rows = [_dropped(stack, i, runs, scheme, levels, _support(scheme), average, ends, workers) for i in chosen]
+    w = _support(scheme)
+    tasks = []
+    for i in chosen:
+        a, b = next((a, b) for a, b in runs if a <= i < b)
+        keep = [k for k in range(max(a, i - w), min(b, i + w + 1)) if k != i]
+        tasks.append((i, float(stack.z[i]), stack.sections[i],
+                      SliceStack(stack.z[keep], [stack.sections[k] for k in keep])))
+    # A dropped section's reconstruction is a few sections' work: the
+    # workers take one each (all stay here when they are small).
+    work = sum(len(sub) * sub.grid.shape[0] * sub.grid.shape[1] << levels for *_, sub in tasks)
+    with Workers.of(jobs) as workers:
+        spans = workers.split(len(tasks), work, most=1)
+        rows = [r for done in workers.map(_dropped, [tasks[a:b] for a, b in spans], scheme, levels, average, ends)
+                for r in done]
     return LeaveOneOut.of(rows, sampled=len(chosen) < len(candidates), interior=len(candidates),
                           seconds=time.perf_counter() - started)
 
 
-def _dropped(stack, i, runs, scheme, levels, w, average, ends, workers):
-    """Section ``i`` against the reconstruction from its ``w`` neighbours
-    on each side within its run (farther ones do not reach its z)."""
-    a, b = next((a, b) for a, b in runs if a <= i < b)
-    keep = [k for k in range(max(a, i - w), min(b, i + w + 1)) if k != i]
-    sub = SliceStack(stack.z[keep], [stack.sections[k] for k in keep])
-    refined = refine(sub, scheme, levels, average=average, jobs=workers)
-    if ends == "close":
-        refined, _ = close_between(refined, sub, link_distance=link_distance_of(average), jobs=workers)
-    F = drop_specks(refined, sub, jobs=workers)[0].at(stack.z[i], average=average)
-    S = stack.sections[i]
-    if F is None or F.is_empty:  # e.g. signed distances of sections that do not overlap
-        return DroppedSection(i, float(stack.z[i]), math.inf, 0.0, True)
-    return DroppedSection(i, float(stack.z[i]), float(hausdorff(F, S)), float(dice(F, S)), False)
+def _dropped(tasks, scheme, levels, average, ends):
+    """Each section ``i`` at ``z`` against the reconstruction from ``sub``,
+    its neighbours on each side within its run (farther ones do not reach
+    its z): ``tasks`` holds ``(i, z, section, sub)``. Returns a
+    :class:`~reconstruct.records.DroppedSection` for each."""
+    out = []
+    for i, z, S, sub in tasks:
+        refined = refine(sub, scheme, levels, average=average, jobs=1)
+        if ends == "close":
+            refined, _ = close_between(refined, sub, link_distance=link_distance_of(average), jobs=1)
+        F = drop_specks(refined, sub, jobs=1)[0].at(z, average=average)
+        if F is None or F.is_empty:  # e.g. signed distances of sections that do not overlap
+            out.append(DroppedSection(i, z, math.inf, 0.0, True))
+        else:
+            out.append(DroppedSection(i, z, float(hausdorff(F, S)), float(dice(F, S)), False))
+    return out
 
 
 def truth_sections(refined, shape, spacing):
@@ -131,14 +146,13 @@ def _against_truth(z, F, shape, grid):
 
 
 def mesh_to_truth(mesh, shape, spacing, *, samples=60_000):
-    """Two-sided mesh-to-surface distances, over the whole object and its interior."""
-    from .surface import surface_distance
+    """Two-sided mesh-to-surface distances, over the whole object and its
+    interior (on the same sample points)."""
+    from .surface import sampled_distances
 
     lo, hi = shape.interior(spacing)
-    whole = surface_distance(mesh, shape.sdf, shape.box3d(), samples=samples)
-    inner = surface_distance(mesh, shape.sdf, shape.box3d(), samples=samples,
-                             keep=lambda p: (p[:, 2] >= lo) & (p[:, 2] <= hi))
-    return MeshToTruth(whole, inner, [lo, hi])
+    measured = sampled_distances(mesh, shape.sdf, shape.box3d(), samples=samples)
+    return MeshToTruth(measured.within(), measured.within(lambda p: (p[:, 2] >= lo) & (p[:, 2] <= hi)), [lo, hi])
 
 
 def convergence(shape, spacings, *, scheme="cubic", levels=3, pixel_size=0.005):

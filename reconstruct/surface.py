@@ -8,7 +8,7 @@ from ._tolerances import GRADIENT_FLOOR, SURFACE_BAND
 from .errors import InputError
 from .records import Distances, SurfaceDistance
 
-__all__ = ["project_to_surface", "surface_distance"]
+__all__ = ["project_to_surface", "surface_distance", "sampled_distances", "SampledDistances"]
 
 
 def _gradient(sdf, p, eps):
@@ -75,14 +75,52 @@ def surface_distance(mesh, sdf, bounds, *, samples=200_000, keep=None, seed=0):
         sides), ``mesh_to_surface`` and ``surface_to_mesh`` (max, mean and
         the number of points measured on each side).
     """
+    return sampled_distances(mesh, sdf, bounds, samples=samples, seed=seed).within(keep)
+
+
+class SampledDistances:
+    """The points of both sides of :func:`surface_distance` and their
+    distances, from which any part is measured: ``on_mesh`` (n, 3) and
+    ``d_mesh`` (n,), ``on_surface`` (m, 3) and ``d_surface`` (m,)."""
+
+    def __init__(self, on_mesh, d_mesh, on_surface, d_surface):
+        self.on_mesh, self.d_mesh, self.on_surface, self.d_surface = on_mesh, d_mesh, on_surface, d_surface
+
+    def within(self, keep=None):
+        """The :class:`~reconstruct.records.SurfaceDistance` of the points
+        that ``keep`` keeps (None: all)."""
+        d_mesh, d_surface = self.d_mesh, self.d_surface
+        if keep is not None:
+            d_mesh, d_surface = d_mesh[keep(self.on_mesh)], d_surface[keep(self.on_surface)]
+        if len(d_surface) == 0 or len(d_mesh) == 0:
+            raise InputError("surface_distance: no points to measure (check bounds and keep)")
+        return SurfaceDistance(float(max(d_mesh.max(), d_surface.max())),
+                               float(np.concatenate([d_mesh, d_surface]).mean()),
+                               Distances(float(d_mesh.max()), float(d_mesh.mean()), int(len(d_mesh))),
+                               Distances(float(d_surface.max()), float(d_surface.mean()), int(len(d_surface))))
+
+
+def sampled_distances(mesh, sdf, bounds, *, samples=200_000, seed=0):
+    """The sampling of :func:`surface_distance` (same parameters), kept so
+    that several parts of one mesh are measured on the same points with
+    one projection and one search: a :class:`SampledDistances`.
+
+    Examples
+    --------
+    >>> import numpy as np, trimesh
+    >>> mesh = trimesh.creation.icosphere(subdivisions=4)
+    >>> measured = sampled_distances(mesh, lambda p: np.linalg.norm(p, axis=1) - 1.0, [[-1.2] * 3, [1.2] * 3],
+    ...                              samples=5000)
+    >>> whole, top = measured.within(), measured.within(lambda p: p[:, 2] > 0.5)
+    >>> bool(whole.hausdorff < 0.01), top.mesh_to_surface.points < whole.mesh_to_surface.points
+    (True, True)
+    """
     rng = np.random.default_rng(seed)
     bounds = np.asarray(bounds, dtype=np.float64)
     on_mesh, _ = trimesh.sample.sample_surface(mesh, samples, seed=int(rng.integers(2**31)))
-    if keep is not None:
-        on_mesh = on_mesh[keep(on_mesh)]
-    foot = project_to_surface(sdf, on_mesh)
-    d_mesh = np.linalg.norm(on_mesh - foot, axis=1)
-    d_mesh = d_mesh[np.isfinite(d_mesh)]
+    d_mesh = np.linalg.norm(on_mesh - project_to_surface(sdf, on_mesh), axis=1)
+    finite = np.isfinite(d_mesh)
+    on_mesh, d_mesh = on_mesh[finite], d_mesh[finite]
 
     # Points near the exact surface: rejection-sample a thin shell around it.
     band = SURFACE_BAND * float(np.max(bounds[1] - bounds[0]))
@@ -94,12 +132,8 @@ def surface_distance(mesh, sdf, bounds, *, samples=200_000, keep=None, seed=0):
         tries += 1
     on_surface = project_to_surface(sdf, np.concatenate(near)[:samples])
     on_surface = on_surface[np.all(np.isfinite(on_surface), axis=1)]
-    if keep is not None:
-        on_surface = on_surface[keep(on_surface)]
-    if len(on_surface) == 0 or len(d_mesh) == 0:
-        raise InputError("surface_distance: no points to measure (check bounds and keep)")
-    cloud = pv.PolyData(on_surface)
-    d_surface = np.abs(cloud.compute_implicit_distance(pv.wrap(mesh))["implicit_distance"])
-    return SurfaceDistance(float(max(d_mesh.max(), d_surface.max())), float(np.concatenate([d_mesh, d_surface]).mean()),
-                           Distances(float(d_mesh.max()), float(d_mesh.mean()), int(len(d_mesh))),
-                           Distances(float(d_surface.max()), float(d_surface.mean()), int(len(d_surface))))
+    d_surface = np.zeros(0)
+    if len(on_surface):
+        cloud = pv.PolyData(on_surface)
+        d_surface = np.abs(cloud.compute_implicit_distance(pv.wrap(mesh))["implicit_distance"])
+    return SampledDistances(on_mesh, d_mesh, on_surface, d_surface)

@@ -24,6 +24,19 @@ def test_leave_one_out_of_a_linear_family_is_pixel_accurate():
     assert loo.max <= 2 * 0.01 and loo.mean_dice > 0.97 and not loo.sampled
 
 
+@pytest.mark.parametrize("scheme", ["cubic", "chaikin"])
+def test_leave_one_out_on_workers_is_the_serial_one(scheme):
+    # The dropped sections' reconstructions as tasks of two workers, one
+    # each, against all of them in this process.
+    from reconstruct._workers import Workers
+
+    stack = linear_family(6)
+    serial = leave_one_out(stack, scheme=scheme, levels=2, jobs=1)
+    with Workers(2, local_work=0) as workers:
+        parallel = leave_one_out(stack, scheme=scheme, levels=2, jobs=workers)
+    assert len(serial.per_section) == 4 and parallel.per_section == serial.per_section
+
+
 def test_many_sections_are_sampled_and_it_says_so():
     loo = leave_one_out(linear_family(14), scheme="linear", levels=1, max_sections=4)
     assert loo.sampled and len(loo.per_section) == 4 and loo.interior == 12
