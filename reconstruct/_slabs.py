@@ -184,13 +184,53 @@ def _mesh_slab(task, spacing, origin, far, piece_faces):
 
 def _open_edges(faces, n, *, among=None):
     """The edges of ``faces`` (on ``n`` vertices) that no face runs the
-    other way; only those between vertices ``among``, if given."""
-    edges = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2).astype(np.int64)
+    other way, as ``(E, 2)`` int64 in the faces' order; only those between
+    vertices ``among``, if given."""
+    on = np.ones(n, bool)
     if among is not None:
-        on = np.zeros(n, bool)
+        on[:] = False
         on[among] = True
-        edges = edges[on[edges[:, 0]] & on[edges[:, 1]]]
-    return edges[~_within(edges[:, 1] * n + edges[:, 0], edges[:, 0] * n + edges[:, 1])]
+    return _open_edges_kernel(np.require(faces, np.int64, "CW"), on)
+
+
+@compiled("i8[:, ::1](i8[:, ::1], b1[::1])")
+def _open_edges_kernel(faces, on):
+    # Every directed edge between vertices ``on`` listed under its tail (a
+    # counting sort): a vertex has a handful, so the edge back from the
+    # head is found among the head's few.
+    n = on.size
+    start = np.zeros(n + 1, np.int64)
+    for f in range(faces.shape[0]):
+        for c in range(3):
+            a, b = faces[f, c], faces[f, (c + 1) % 3]
+            if on[a] and on[b]:
+                start[a + 1] += 1
+    for v in range(n):
+        start[v + 1] += start[v]
+    fill = start[:n].copy()
+    heads = np.empty(start[n], np.int64)
+    for f in range(faces.shape[0]):
+        for c in range(3):
+            a, b = faces[f, c], faces[f, (c + 1) % 3]
+            if on[a] and on[b]:
+                heads[fill[a]] = b
+                fill[a] += 1
+    out = np.empty((start[n], 2), np.int64)
+    count = 0
+    for f in range(faces.shape[0]):
+        for c in range(3):
+            a, b = faces[f, c], faces[f, (c + 1) % 3]
+            if not (on[a] and on[b]):
+                continue
+            back = False
+            for k in range(start[b], start[b + 1]):
+                if heads[k] == a:
+                    back = True
+                    break
+            if not back:
+                out[count, 0], out[count, 1] = a, b
+                count += 1
+    return out[:count].copy()
 
 
 def _within(keys, among):

@@ -366,3 +366,37 @@ def test_the_compiled_edge_uses_are_the_sorts(n, count, seed, closed):
     faces.flags.writeable = False
     keys, uses, twice = edge_uses(faces, n)
     assert np.array_equal(keys, expected[0]) and np.array_equal(uses, expected[1]) and twice == expected[2]
+
+
+def open_edges_by_sorting(faces, n, among=None):
+    """The reference: the directed edges whose reverse is not among them, by np.isin."""
+    edges = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2).astype(np.int64)
+    if among is not None:
+        on = np.zeros(n, bool)
+        on[among] = True
+        edges = edges[on[edges[:, 0]] & on[edges[:, 1]]]
+    return edges[~np.isin(edges[:, 1] * n + edges[:, 0], edges[:, 0] * n + edges[:, 1])]
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.integers(1, 40), st.integers(0, 60), st.integers(0, 2**32 - 1), st.booleans(), st.booleans())
+def test_the_compiled_open_edges_are_the_sorted_ones(n, count, seed, closed, some):
+    """Over random triangles (repeated, reversed and degenerate ones among
+    them) and closed meshes with faces taken away, all vertices or some:
+    the same edges in the same order."""
+    from reconstruct._slabs import _open_edges
+
+    rng = np.random.default_rng(seed)
+    if closed:
+        mesh = trimesh.creation.icosphere(subdivisions=rng.integers(0, 3))
+        faces, n = np.asarray(mesh.faces, np.int64), len(mesh.vertices)
+        faces = faces[rng.permutation(len(faces))[: max(1, len(faces) - count)]]
+    else:
+        faces = rng.integers(0, n, size=(count, 3))
+        if count and rng.random() < 0.5:
+            faces = np.concatenate([faces, faces[: count // 2, ::-1], faces[: count // 3]])
+    among = rng.choice(n, size=rng.integers(0, n + 1), replace=False) if some else None
+    expected = open_edges_by_sorting(faces, n, among)
+    faces.flags.writeable = False
+    got = _open_edges(faces, n, among=among)
+    assert got.dtype == np.int64 and np.array_equal(got.reshape(-1, 2), expected.reshape(-1, 2))
