@@ -186,10 +186,8 @@ def _open_edges(faces, n, *, among=None):
     """The edges of ``faces`` (on ``n`` vertices) that no face runs the
     other way, as ``(E, 2)`` int64 in the faces' order; only those between
     vertices ``among``, if given."""
-    on = np.ones(n, bool)
-    if among is not None:
-        on[:] = False
-        on[among] = True
+    on = np.zeros(n, bool)
+    on[slice(None) if among is None else among] = True
     return _open_edges_kernel(np.require(faces, np.int64, "CW"), on)
 
 
