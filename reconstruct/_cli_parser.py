@@ -173,7 +173,7 @@ def _job_options(p, *, scheme):
                        help=f"comma-separated schemes, each one of: {SCHEMES_HELP} (default cubic,chaikin,linear,sdf)")
     p.add_argument("--levels", type=_levels,
                    help="refinement levels: each doubles the sections between two inputs (0 to 8; default: the "
-                        "data's, which bring the refined spacing to about the pixel size, at most 3)")
+                        "data's, which bring the refined spacing down to one to two pixels, at most 3)")
     p.add_argument("--link-distance", type=_non_negative, metavar="RADII",
                    help="a part that overlaps nothing in the next section continues in the nearest part there when "
                         "the gap is at most this many of its equivalent radii; else it ends between them (default 1.5; "

@@ -57,7 +57,7 @@ def _read(args, progress):
         progress.note(note)
     if args.levels is None and inp.stacks:
         levels = _each({name: stack.default_levels() for name, stack in inp.stacks.items()})
-        progress.note(f"levels {levels} (from the data: refined sections about a pixel apart, at most 3 levels; "
+        progress.note(f"levels {levels} (from the data: refined sections one to two pixels apart, at most 3 levels; "
                       "set it with --levels)")
     return inp
 

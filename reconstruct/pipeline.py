@@ -73,7 +73,7 @@ def reconstruct(stack, *, scheme="cubic", levels=None, degree=None, z_step=None,
     levels : int, optional
         Refinement levels. By default the data's
         (:meth:`~reconstruct.SliceStack.default_levels`): those that bring
-        the sections' spacing to about the pixel size, at most 3.
+        the sections' spacing down to one to two pixels, at most 3.
     degree : int, optional
         Spline degree instead of a scheme name.
     z_step : float, optional

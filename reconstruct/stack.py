@@ -19,10 +19,14 @@ MOST_LEVELS = 3
 
 
 def default_levels(z, pixel_size, *, most=MOST_LEVELS):
-    """The refinement levels that bring the spacing of ``z`` to about the
-    pixel size: ``round(log2(spacing / pixel_size))``, from 0 to ``most``.
+    """The refinement levels that bring the spacing of ``z`` down to the
+    pixel size and no finer: ``floor(log2(spacing / pixel_size))``, from 0
+    to ``most``, so that the refined spacing is from one to two pixels.
 
-    Finer sections than pixels add cost and no detail; the spacing is the
+    Finer sections than pixels add cost and no accuracy: on the analytic
+    shapes, one level more than this lowers the mesh's largest error
+    against the truth by at most 0.06 pixel and its mean by at most 0.03,
+    and raises them about as often (docs/meshing.md). The spacing is the
     median gap between consecutive sections.
 
     Parameters
@@ -39,9 +43,9 @@ def default_levels(z, pixel_size, *, most=MOST_LEVELS):
     Examples
     --------
     >>> default_levels([0.0, 3.0, 6.0], 1.0)
-    2
-    >>> default_levels([0.0, 3.0, 6.0], 2.0)
     1
+    >>> default_levels([0.0, 3.0, 6.0], 0.75)
+    2
     >>> default_levels([0.0, 0.25, 0.5], 0.005)
     3
     """
@@ -51,7 +55,10 @@ def default_levels(z, pixel_size, *, most=MOST_LEVELS):
     ratio = float(np.median(gaps)) / pixel_size
     if not ratio > 1:
         return 0
-    return int(min(most, math.floor(math.log2(ratio) + 0.5)))
+    # the tolerance keeps a spacing of 2**k pixels at k levels where the
+    # gaps between decimal z round below it (z = 0.1, 2.7, 5.3 over pixels
+    # of 0.65: 3.999... pixels apart)
+    return int(min(most, math.floor(math.log2(ratio) + 1e-9)))
 
 
 def _is_empty(s):

@@ -83,14 +83,16 @@ def test_interval_sets_stack_and_refine():
     np.testing.assert_allclose([s.measure() for s in refined.sections], measures.sections, atol=1e-12)
 
 
-@pytest.mark.parametrize("spacing, pixel, levels", [(3.0, 1.0, 2), (3.0, 2.0, 1), (3.0, 0.2, 3), (1.0, 1.0, 0),
-                                                    (0.5, 1.0, 0), (3.0, 0.7, 2), (3.0, 0.3, 3)])
-def test_default_levels_bring_the_refined_spacing_to_about_the_pixel(spacing, pixel, levels):
+@pytest.mark.parametrize("spacing, pixel, levels", [(3.0, 1.0, 1), (3.0, 2.0, 0), (3.0, 0.2, 3), (1.0, 1.0, 0),
+                                                    (0.5, 1.0, 0), (3.0, 0.7, 2), (3.0, 0.3, 3), (3.0, 0.75, 2),
+                                                    (3.0, 1.5, 1), (2.6, 0.65, 2)])
+def test_default_levels_bring_the_refined_spacing_to_the_pixel_and_no_finer(spacing, pixel, levels):
     from reconstruct.stack import default_levels
 
-    assert default_levels([0.0, spacing, 2 * spacing], pixel) == levels
+    z = 0.1 + spacing * np.arange(3)  # decimal z, whose gaps round in floats
+    assert default_levels(z, pixel) == levels
     refined = spacing / 2 ** levels
-    assert levels == 3 or 1 / np.sqrt(2) <= refined / pixel <= np.sqrt(2) or (levels == 0 and spacing <= pixel)
+    assert levels == 3 or 1 <= refined / pixel < 2 or (levels == 0 and spacing < 2 * pixel)
 
 
 def test_the_pipeline_records_levels_chosen_from_the_data():
