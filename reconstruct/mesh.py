@@ -282,17 +282,56 @@ def _section_of(z, vertices, faces):
     lines = trimesh.intersections.mesh_plane(part, plane_normal=[0.0, 0.0, 1.0], plane_origin=[0.0, 0.0, z])
     if len(lines) == 0:
         return shapely.Polygon()
+    curves = _closed_curves(lines[:, :, :2])
+    return _polygons_of(_path_curves(lines, z) if curves is None else curves)
+
+
+def _polygons_of(curves):
+    """The set that closed curves (coordinate arrays) bound: nested by
+    depth (even: outline, odd: hole), as Sections polygonise (trimesh's
+    own nesting would need rtree), and made valid."""
+    import shapely
+
+    from .section import nest_rings
+
+    rings = [shapely.linearrings(c) for c in curves if len(c) >= 4]
+    if not rings:
+        return shapely.Polygon()
+    valid = shapely.make_valid(nest_rings(rings, tolerance=0.0))
+    parts = [g for g in shapely.get_parts(valid) if g.geom_type in ("Polygon", "MultiPolygon")]
+    return shapely.union_all(parts) if parts else shapely.Polygon()
+
+
+def _closed_curves(segments):
+    """The closed curves that plane-cut ``segments`` (S, 2, 2) join into,
+    as coordinate arrays, or None where a curve stays open (a mesh that is
+    not closed): :func:`_path_curves` finds the curves there.
+
+    Ends are joined as trimesh's paths join them (rounded to
+    ``tol_path.merge_digits``, each taking the first of its group's
+    coordinates) and chained by shapely's line merge, several times faster
+    than trimesh's path graph. Where curves touch at a point (four
+    segments meet) the merge may run through it into one curve that
+    touches itself, which the even-odd nesting and ``make_valid`` of
+    :func:`_polygons_of` part again; trimesh's graph leaves a curve open
+    there.
+    """
+    import shapely
+
+    points = segments.reshape(-1, 2)
+    first, group = trimesh.grouping.unique_rows(points, digits=trimesh.constants.tol_path.merge_digits)
+    joined = points[first][group].reshape(-1, 2, 2)
+    merged = shapely.get_parts(shapely.line_merge(shapely.multilinestrings(shapely.linestrings(joined))))
+    if not shapely.is_closed(merged).all():
+        return None
+    return [shapely.get_coordinates(curve) for curve in merged]
+
+
+def _path_curves(lines, z):
+    """The closed curves of plane-cut ``lines`` (S, 2, 3) at ``z``, as
+    trimesh's path finds them (the cycles of the graph of their ends)."""
     path = trimesh.load_path(lines)
     to_plane = np.eye(4)
     to_plane[2, 3] = -z
     planar, _ = path.to_2D(to_2D=to_plane)
-    # Closed curves nested by depth (even: outline, odd: hole), as Sections
-    # polygonise; trimesh's own nesting would need rtree.
-    rings = [shapely.linearrings(c) for c in planar.discrete if len(c) >= 4]
-    if not rings:
-        return shapely.Polygon()
-    from .section import nest_rings
-
-    valid = shapely.make_valid(nest_rings(rings, tolerance=0.0))
-    parts = [g for g in shapely.get_parts(valid) if g.geom_type in ("Polygon", "MultiPolygon")]
-    return shapely.union_all(parts) if parts else shapely.Polygon()
+    return planar.discrete

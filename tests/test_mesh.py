@@ -274,6 +274,53 @@ def test_mesh_sections_cut_like_the_whole_mesh(name, h, pixel):
                               Section.from_geometry(reference, stack.grid).mask), z
 
 
+def test_curves_that_touch_cut_into_the_sets_they_bound():
+    """Two unit boxes that share an edge, cut at z = 0.1: the squares touch
+    at a corner, where four segments meet (trimesh's path graph leaves one
+    curve open there and joins the rest into a figure of eight); apart,
+    two squares."""
+    import shapely
+    import trimesh
+
+    from reconstruct.mesh import _closed_curves, mesh_sections
+
+    for offset in ([1, 1, 0], [2, 0, 0]):
+        boxes = trimesh.util.concatenate([trimesh.creation.box(), trimesh.creation.box().apply_translation(offset)])
+        lines = trimesh.intersections.mesh_plane(boxes, [0.0, 0.0, 1.0], [0.0, 0.0, 0.1])
+        assert _closed_curves(lines[:, :, :2]) is not None
+        (cut,) = mesh_sections(boxes, [0.1])
+        assert cut.is_valid and cut.area == pytest.approx(2.0) and len(shapely.get_parts(cut)) == 2
+
+
+def test_a_hole_that_touches_its_outline_stays_a_hole():
+    """A square's outline and a diamond hole touching it at (1, 0), as cut
+    segments in any order: a square with a hole."""
+    import shapely
+
+    from reconstruct.mesh import _closed_curves, _polygons_of
+
+    outline = [(0, 0), (1, 0), (2, 0), (2, 2), (0, 2), (0, 0)]
+    hole = [(1, 0), (1.5, 0.5), (1, 1), (0.5, 0.5), (1, 0)]
+    segments = np.array([[a, b] for ring in (outline, hole) for a, b in zip(ring, ring[1:])], float)
+    for seed in range(4):
+        order = np.random.default_rng(seed).permutation(len(segments))
+        cut = _polygons_of(_closed_curves(segments[order]))
+        assert cut.is_valid and cut.area == pytest.approx(4 - 0.5)
+        assert shapely.equals(cut, shapely.Polygon(outline).difference(shapely.Polygon(hole)))
+
+
+def test_open_curves_are_left_to_trimesh():
+    import trimesh
+
+    from reconstruct.mesh import _closed_curves, mesh_sections
+
+    box = trimesh.creation.box()
+    opened = trimesh.Trimesh(box.vertices, box.faces[2:], process=False)
+    lines = trimesh.intersections.mesh_plane(opened, [0.0, 0.0, 1.0], [0.0, 0.0, 0.1])
+    assert _closed_curves(lines[:, :, :2]) is None
+    mesh_sections(opened, [0.1])  # trimesh's path graph takes it
+
+
 def test_sphere_volume_with_closed_ends():
     """The default end model closes the ball beyond its sections at ±0.95:
     the whole ball's volume, caps included, within 2 % (flat: the volume
