@@ -20,7 +20,6 @@ rim of a round object closes as the paper's holes do.
 import numpy as np
 
 from . import _tolerances as tol
-from .interpolation import interpolate_sections
 from .intervals import IntervalSet
 from .section import Section
 
@@ -75,6 +74,8 @@ def _refined_z(z, steps):
 
 def _refine_row(rows, z, fine, at_input, out, grid, method):
     """One grid row: ``rows`` (n, nx) bool along z, written into ``out`` (len(fine), nx)."""
+    from .interpolation import interpolate_sections  # scipy.interpolate, which only these schemes need
+
     filled = rows.any(axis=1)
     if not filled.any():
         return
