@@ -309,8 +309,8 @@ def _closed_curves(segments):
 
     Ends are joined as trimesh's paths join them (rounded to
     ``tol_path.merge_digits``, each taking the first of its group's
-    coordinates) and chained by shapely's line merge, several times faster
-    than trimesh's path graph. Where curves touch at a point (four
+    coordinates) and chained by shapely's line merge, which costs a
+    fraction of trimesh's path graph. Where curves touch at a point (four
     segments meet) the merge may run through it into one curve that
     touches itself, which the even-odd nesting and ``make_valid`` of
     :func:`_polygons_of` part again; trimesh's graph leaves a curve open
