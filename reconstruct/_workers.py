@@ -35,6 +35,12 @@ _LOCAL_WORK = 1 << 19
 #: Tasks per worker, so that uneven tasks still keep every worker busy.
 _TASKS_PER_WORKER = 1
 
+#: Items per batch of :meth:`Workers.map_batches` at most: items cost
+#: unevenly (a plane that cuts more faces, a section with a longer
+#: boundary), and workers that take short batches as they finish share
+#: them evenly.
+_ITEMS_PER_BATCH = 8
+
 
 class Workers:
     """Runs batches of independent tasks.
@@ -135,11 +141,12 @@ class Workers:
         bounds = [round(k * n / tasks) for k in range(tasks + 1)]
         return [(a, b) for a, b in zip(bounds, bounds[1:]) if b > a]
 
-    def map_batches(self, fn, items, work):
+    def map_batches(self, fn, items, work, *, most=_ITEMS_PER_BATCH):
         """``fn(batch)`` of consecutive batches of ``items`` (cut by
-        :meth:`split`, ``work`` as there), each returning a list with one
-        result per item: the results of all the items, in order."""
-        batches = [items[a:b] for a, b in self.split(len(items), work)]
+        :meth:`split`, ``work`` and ``most`` as there), each returning a
+        list with one result per item: the results of all the items, in
+        order."""
+        batches = [items[a:b] for a, b in self.split(len(items), work, most=most)]
         return [r for chunk in self.map(fn, batches) for r in chunk]
 
     def map(self, fn, tasks, *args):

@@ -150,12 +150,10 @@ class Section:
         pending = list({id(s): s for s in sections if s._edge is None and s._polygon is not None}.values())
         if not pending:
             return
-        tasks = [pending[a:b] for a, b in workers.split(len(pending), sum(s._mask.size for s in pending))]
-        done = workers.map(_polygon_edges, [[(s._mask, s._polygon) for s in task] for task in tasks],
-                           pending[0]._grid)
-        for task, edges in zip(tasks, done):
-            for s, edge in zip(task, edges):
-                s._set_edge(edge)
+        edges = workers.map_batches(_polygon_edges, [(s._mask, s._polygon, s._grid) for s in pending],
+                                    sum(s._mask.size for s in pending))
+        for s, edge in zip(pending, edges):
+            s._set_edge(edge)
 
     @property
     def mask(self):
@@ -474,9 +472,9 @@ def _polygon_edge(mask, polygon, grid):
     return Edge.of(mask, depth, grid.spacing)
 
 
-def _polygon_edges(items, grid):
-    """``[_polygon_edge(mask, polygon, grid) for mask, polygon in items]``."""
-    return [_polygon_edge(mask, polygon, grid) for mask, polygon in items]
+def _polygon_edges(items):
+    """``[_polygon_edge(mask, polygon, grid) for mask, polygon, grid in items]``."""
+    return [_polygon_edge(*item) for item in items]
 
 # --- kernels: what reconstruct.average dispatches to for Sections ----------------
 
