@@ -141,12 +141,12 @@ class Workers:
         bounds = [round(k * n / tasks) for k in range(tasks + 1)]
         return [(a, b) for a, b in zip(bounds, bounds[1:]) if b > a]
 
-    def map_batches(self, fn, items, work, *, most=_ITEMS_PER_BATCH):
+    def map_batches(self, fn, items, work):
         """``fn(batch)`` of consecutive batches of ``items`` (cut by
-        :meth:`split`, ``work`` and ``most`` as there), each returning a
-        list with one result per item: the results of all the items, in
-        order."""
-        batches = [items[a:b] for a, b in self.split(len(items), work, most=most)]
+        :meth:`split`, ``work`` as there, at most ``_ITEMS_PER_BATCH``
+        each), each returning a list with one result per item: the results
+        of all the items, in order."""
+        batches = [items[a:b] for a, b in self.split(len(items), work, most=_ITEMS_PER_BATCH)]
         return [r for chunk in self.map(fn, batches) for r in chunk]
 
     def map(self, fn, tasks, *args):
