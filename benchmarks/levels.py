@@ -10,8 +10,8 @@ for every number of levels, the faces, the time relative to the default
 levels' (``SliceStack.default_levels``: the refined spacing one to two
 pixels), and the mesh's two-sided Hausdorff and mean distance to the exact
 surface (``evaluate.mesh_to_truth``), in pixels. Each shape is sliced at
-its sample's spacing (``reconstruct sample``), so the pixel is that over
-the ratio.
+its sample's spacing (``shape.spacing``), so the pixel is that over the
+ratio.
 """
 
 import argparse
@@ -27,9 +27,6 @@ from reconstruct import analytic, reconstruct  # noqa: E402
 from reconstruct.evaluate import mesh_to_truth  # noqa: E402
 from reconstruct.stack import default_levels  # noqa: E402
 
-#: The spacing each shape's sample has (``reconstruct sample``'s defaults).
-SPACING = {"torus": 0.0625, "twoballs": 0.1, "tube": 0.1, "branch": 0.1}
-
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -43,7 +40,7 @@ def main():
     for ratio in map(float, args.ratios.split(",")):
         for name in args.shapes.split(","):
             shape = analytic.shape(name)
-            spacing = SPACING.get(name, 0.125)
+            spacing = shape.spacing  # its sample's (``reconstruct sample``'s default)
             pixel = spacing / ratio
             stack = shape.stack(spacing, grid=shape.grid(pixel))
             chosen = default_levels(stack.z, pixel)
