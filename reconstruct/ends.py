@@ -412,8 +412,10 @@ def drop_specks(refined, stack, *, jobs=None):
     in the refined sections at or either side of an input section's z
     overlaps that section. No input shows it; it is what an approximating
     scheme makes of a part that ends, dragged towards another body and
-    apart from the part's own closing. When every body is a speck or
-    detached, none is dropped.
+    apart from the part's own closing. Detached bodies are dropped while a
+    body that meets an input is left, and specks while a body that is
+    neither is left: an input drawn in specks keeps them, without the
+    bodies that no input shows.
 
     Parameters
     ----------
@@ -532,7 +534,8 @@ def _speck_graph(task):
 
 def _speck_bodies(graph, slab, least):
     """The bodies of less volume than ``least``, and the detached ones
-    (none if every body is one or the other)."""
+    (see :func:`drop_specks` for what is left when every body is one or
+    the other)."""
     # Nodes: the parts of every section, numbered section by section.
     first, area, section_of, links, met = [0], [], [], [], []
     for k, (areas, part_links, *_, meeting) in enumerate(graph):
@@ -550,6 +553,10 @@ def _speck_bodies(graph, slab, least):
     bodies = np.unique(roots)
     speck = volume[bodies] < least
     detached = ~np.isin(bodies, roots[met]) & ~speck
+    if (speck | detached).all():
+        # Only specks are left to mesh: keep those that an input shows.
+        speck[:] = False
+        detached = ~np.isin(bodies, roots[met])
     gone = speck | detached
     if not gone.any() or gone.all():
         return none

@@ -138,6 +138,9 @@ _disc = st.tuples(st.floats(-1.4, 1.4), st.floats(-0.6, 0.6), st.floats(0.08, 0.
 # dragged towards the next section's disc, outlived the part's closing.
 @example([[(0.0, 0.0, 0.25)], [(0.0, 0.0, 0.25), (-0.83984375, 0.375, 0.21875), (-0.453125, 0.53125, 0.203125)],
           [(0.03125, -0.4765625, 0.298828125)]], "bspline3")
+# Every body a speck or detached: the end discs' bodies are specks, and the
+# middle disc's remnant, dragged towards them, meets no input.
+@example([[(0.0, 0.0, 0.125)], [(1.0, 0.0, 0.0859375)], [(0.0, 0.0, 0.125)]], "chaikin")
 def test_every_body_meets_an_input_part(sections, scheme):
     """Random stacks of several discs per section, parts that end, start,
     merge and split: no body of the mesh lies between sections without
