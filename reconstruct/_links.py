@@ -66,6 +66,7 @@ class Parts(NamedTuple):
     count: int
     area: np.ndarray  #: (count,) pixels of each part
     centroid: np.ndarray  #: (count, 2) float, row and column of each part's centroid in the grid
+    extent: np.ndarray  #: (count, 4) int, each part's first and last row and column in the grid
 
     def mask(self, parts):
         """The bool mask (on the grid) of the parts numbered ``parts`` (0-based)."""
@@ -79,20 +80,26 @@ def parts_of(mask):
     """The :class:`Parts` of a bool mask."""
     rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
     if rows.size == 0:
-        return Parts(np.zeros((0, 0), np.int32), (0, 0), mask.shape, 0, np.zeros(0, np.int64), np.zeros((0, 2)))
+        return Parts(np.zeros((0, 0), np.int32), (0, 0), mask.shape, 0, np.zeros(0, np.int64), np.zeros((0, 2)),
+                     np.zeros((0, 4), np.int64))
     r0, c0 = int(rows[0]), int(cols[0])
     label, count = components(mask[r0:rows[-1] + 1, c0:cols[-1] + 1], diagonal=False)
-    area, sums = _part_sums(label, count)
-    return Parts(label, (r0, c0), mask.shape, int(count), area, sums / area[:, None] + [r0, c0])
+    area, sums, extent = _part_sums(label, count)
+    return Parts(label, (r0, c0), mask.shape, int(count), area, sums / area[:, None] + [r0, c0],
+                 extent + [r0, r0, c0, c0])
 
 
-@compiled("Tuple((int64[::1], float64[:, ::1]))(int32[:, ::1], int64)")
+@compiled("Tuple((int64[::1], float64[:, ::1], int64[:, ::1]))(int32[:, ::1], int64)")
 def _part_sums(label, count):
-    # The pixels and the sums of their row and column per part, in one
-    # pass; the sums are of integers, exact in float64, so in any order
-    # they are the ones numpy's bincount gives.
+    # The pixels, the sums of their row and column, and their first and
+    # last row and column per part, in one pass; the sums are of integers,
+    # exact in float64, so in any order they are the ones numpy's bincount
+    # gives.
     area = np.zeros(count, np.int64)
     sums = np.zeros((count, 2))
+    extent = np.empty((count, 4), np.int64)
+    extent[:, 0] = extent[:, 2] = label.shape[0] + label.shape[1]
+    extent[:, 1] = extent[:, 3] = -1
     for i in range(label.shape[0]):
         for j in range(label.shape[1]):
             k = label[i, j] - 1
@@ -100,7 +107,11 @@ def _part_sums(label, count):
                 area[k] += 1
                 sums[k, 0] += i
                 sums[k, 1] += j
-    return area, sums
+                extent[k, 0] = min(extent[k, 0], i)
+                extent[k, 1] = max(extent[k, 1], i)
+                extent[k, 2] = min(extent[k, 2], j)
+                extent[k, 3] = max(extent[k, 3], j)
+    return area, sums, extent
 
 
 def _common(pa, pb):
@@ -187,8 +198,8 @@ def _speck_groups(pa, pb, roots):
 
 def _part_box(parts, i):
     """``(low, high)`` corners (row, column) of part ``i``'s pixels in the grid."""
-    rows, cols = np.nonzero(parts.label == i + 1)
-    return (np.array([rows.min(), cols.min()]) + parts.box, np.array([rows.max(), cols.max()]) + parts.box)
+    first_row, last_row, first_col, last_col = parts.extent[i]
+    return np.array([first_row, first_col]), np.array([last_row, last_col])
 
 
 def overlap_links(pa, pb):

@@ -221,9 +221,10 @@ def test_a_thin_tilted_tube_stays_round():
 
 @settings(max_examples=30, deadline=None)
 @given(st.integers(0, 2**32 - 1), st.floats(0.2, 0.8))
-def test_parts_areas_and_centroids_are_numpys_bit_for_bit(seed, fill):
+def test_parts_areas_centroids_and_extents_are_numpys_bit_for_bit(seed, fill):
     """The compiled sums against the numpy reference: bincount over the
-    labels with the pixels' rows and columns as weights."""
+    labels with the pixels' rows and columns as weights, and scipy's
+    ``find_objects`` for the parts' extents."""
     rng = np.random.default_rng(seed)
     mask = np.zeros((70, 70), bool)
     h, w = rng.integers(1, 60, size=2)
@@ -243,6 +244,9 @@ def test_parts_areas_and_centroids_are_numpys_bit_for_bit(seed, fill):
                         axis=1) / area[:, None] + [rows[0], cols[0]]
     assert parts.count == count and np.array_equal(parts.area, area)
     assert np.array_equal(parts.centroid, centroid)
+    extent = [(r.start + rows[0], r.stop - 1 + rows[0], c.start + cols[0], c.stop - 1 + cols[0])
+              for r, c in ndi.find_objects(label)]
+    assert np.array_equal(parts.extent, np.array(extent, np.int64).reshape(-1, 4))
     assert np.array_equal(parts.label, label) and np.array_equal(parts.mask(list(range(count))), mask)
 
 
