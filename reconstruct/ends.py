@@ -780,7 +780,19 @@ def _parts_of_sections(stack):
     return parts_at
 
 
-def _ending(stack, link_distance, parts_at):
+def _groups_of_sections(stack, link_distance, parts_at):
+    """``groups_at(i, j)``: :func:`~reconstruct._links.groups` of input
+    sections i and j, in that order, each found once."""
+    found = {}
+
+    def groups_at(i, j):
+        if (i, j) not in found:
+            found[i, j] = groups(parts_at(i), parts_at(j), stack.grid.spacing, link_distance)
+        return found[i, j]
+    return groups_at
+
+
+def _ending(stack, link_distance, parts_at, groups_at):
     """Every hole, and with links every part, that ends between two
     consecutive sections of a run."""
     holes = {}
@@ -801,8 +813,8 @@ def _ending(stack, link_distance, parts_at):
                 out.append(_Between(r, here, there, hole, core, law, "hole"))
         if link_distance is None:
             continue
-        pa, pb = parts_at(here), parts_at(there)
-        for ga, gb in groups(pa, pb, spacing, link_distance):
+        pa = parts_at(here)
+        for ga, gb in groups_at(here, there):
             if gb or not ga or pa.area[ga].max() < SPECK_PIXELS:
                 continue
             part = pa.mask(ga)
@@ -836,8 +848,9 @@ def close_between(refined, stack, *, link_distance=None, jobs=None):
         z): ``tip`` is where the refined sections part, ``volume`` None.
     """
     parts_at = _parts_of_sections(stack)
-    saddles = [] if link_distance is None else _saddles(refined, stack, link_distance, parts_at)
-    found = _ending(stack, link_distance, parts_at)
+    groups_at = _groups_of_sections(stack, link_distance, parts_at)
+    saddles = [] if link_distance is None else _saddles(refined, stack, parts_at, groups_at)
+    found = _ending(stack, link_distance, parts_at, groups_at)
     if not found:
         return refined, saddles
     refined = _with_samples(refined, stack, found, jobs)
@@ -854,17 +867,17 @@ def close_between(refined, stack, *, link_distance=None, jobs=None):
     return SliceStack(refined.z, sections), records + saddles
 
 
-def _saddles(refined, stack, link_distance, parts_at):
+def _saddles(refined, stack, parts_at, groups_at):
     """A record of every merge and split between two sections of a run
     (:func:`reconstruct._links.branches`), with its saddle: the middle of
     the last refined section between them where the part is still one and
     the first where it is in pieces, from the joined side."""
-    spacing, pixel = stack.grid.spacing, float(np.prod(stack.grid.spacing))
+    pixel = float(np.prod(stack.grid.spacing))
     out = []
     for r, (start, stop) in enumerate(stack.runs()):
         for i in range(start, stop - 1):
             pa, pb = parts_at(i), parts_at(i + 1)
-            for ga, gb in groups(pa, pb, spacing, link_distance):
+            for ga, gb in groups_at(i, i + 1):
                 branch = branches(pa, pb, ga, gb)
                 if branch is None:
                     continue
