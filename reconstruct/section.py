@@ -297,10 +297,13 @@ def from_geometry_near(geom, grid, mask, band):
     if not geom.is_valid:
         raise InputError(f"from_geometry_near: invalid polygon: {shapely.is_valid_reason(geom)}")
     out = mask & ~band
-    rows, cols = np.nonzero(band)
+    rows, cols = np.flatnonzero(band.any(axis=1)), np.flatnonzero(band.any(axis=0))
     if rows.size and not geom.is_empty:
-        shapely.prepare(geom)
-        out[rows, cols] = shapely.intersects_xy(geom, *grid.to_xy(rows, cols))
+        # By scanlines over the band's box: its rows and the contour's
+        # crossings cost less than a point-in-polygon test at every centre.
+        box = slice(rows[0], rows[-1] + 1), slice(cols[0], cols[-1] + 1)
+        x, y = grid.to_xy(np.arange(box[0].start, box[0].stop), np.arange(box[1].start, box[1].stop))
+        out[box] |= _covered(geom, x, y) & band[box]
     section = Section._wrap(out, grid)
     if not geom.is_empty:
         section._polygon = geom

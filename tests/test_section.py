@@ -196,3 +196,23 @@ def test_scanlines_cover_what_shapely_covers_on_a_sections_own_contour(seed, den
     assume(not geom.is_empty)
     x, y = grid.to_xy(np.arange(40)[:, None], np.arange(50)[None, :])
     assert np.array_equal(_covered(geom, x[0], y[:, 0]), shapely.intersects_xy(geom, x, y))
+
+
+@given(st.integers(0, 2**32 - 1), st.floats(0.0, 0.6))
+@settings(max_examples=40, deadline=None)
+def test_a_band_rasterised_near_a_mask_is_the_polygons_own(seed, shift):
+    """Within the band, from_geometry_near takes the centres in the
+    polygons (shapely's point-in-polygon, the reference); outside it, the
+    mask's."""
+    from reconstruct.section import from_geometry_near
+
+    rng = np.random.default_rng(seed)
+    geom = shapely.affinity.translate(random_blob_with_holes(rng), shift * H, -shift * H)
+    mask = rng.random(GRID.shape) < 0.5
+    band = np.zeros(GRID.shape, bool)
+    r0, c0 = rng.integers(0, GRID.shape[0] - 60, size=2)
+    band[r0:r0 + rng.integers(1, 60), c0:c0 + rng.integers(1, 60)] = True
+    band[rng.integers(0, GRID.shape[0], 40), rng.integers(0, GRID.shape[1], 40)] = True
+    out = from_geometry_near(geom, GRID, mask, band)
+    x, y = GRID.to_xy(*np.indices(GRID.shape))
+    assert np.array_equal(out.mask, np.where(band, shapely.intersects_xy(geom, x, y), mask))
