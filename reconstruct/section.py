@@ -13,6 +13,7 @@ from skimage import measure
 
 from . import _average2d, _kernels, _links
 from ._average2d import Edge
+from ._distance import compiled
 from ._label import label
 from ._tolerances import RING_SIMPLIFY
 from .errors import InputError
@@ -461,18 +462,107 @@ def _polygon_edge(mask, polygon, grid):
     rings = shapely.get_parts(polygon.boundary)
     coords, ring = shapely.get_coordinates(rings, return_index=True)
     same = ring[1:] == ring[:-1]
-    # The distance to the nearest edge, found through a tree of the edges:
-    # several times faster than the distance to the whole boundary.
-    edges = shapely.STRtree(shapely.linestrings(np.stack([coords[:-1][same], coords[1:][same]], axis=1)))
+    starts, ends = np.ascontiguousarray(coords[:-1][same]), np.ascontiguousarray(coords[1:][same])
+    reach = float(max(grid.spacing))
 
     def depth(ei, ej, ny, nx):
-        (which, _), d = edges.query_nearest(shapely.points(*grid.to_xy(ei, ej)), return_distance=True,
-                                            all_matches=False)
-        out = np.empty(ei.size)
-        out[which] = d
+        x, y = grid.to_xy(ei, ej)
+        out = _edge_distances(np.ascontiguousarray(x), np.ascontiguousarray(y), starts, ends, reach)
+        far = np.flatnonzero(np.isnan(out))
+        if far.size:
+            # Beyond the reach of the cells (a centre at the grid's border
+            # of a polygon that goes on past it): through a tree of the edges.
+            edges = shapely.STRtree(shapely.linestrings(np.stack([starts, ends], axis=1)))
+            (which, _), d = edges.query_nearest(shapely.points(x[far], y[far]), return_distance=True,
+                                                all_matches=False)
+            out[far[which]] = d
         return out
 
     return Edge.of(mask, depth, grid.spacing)
+
+
+@compiled("f8(f8, f8, f8, f8, f8, f8)")
+def _point_to_segment(px, py, ax, ay, bx, by):
+    # GEOS's Distance::pointToSegment, operation for operation.
+    if ax == bx and ay == by:
+        return np.sqrt((px - ax) * (px - ax) + (py - ay) * (py - ay))
+    len2 = (bx - ax) * (bx - ax) + (by - ay) * (by - ay)
+    r = ((px - ax) * (bx - ax) + (py - ay) * (by - ay)) / len2
+    if r <= 0.0:
+        return np.sqrt((px - ax) * (px - ax) + (py - ay) * (py - ay))
+    if r >= 1.0:
+        return np.sqrt((px - bx) * (px - bx) + (py - by) * (py - by))
+    s = ((ay - py) * (bx - ax) - (ax - px) * (by - ay)) / len2
+    return abs(s) * np.sqrt(len2)
+
+
+@compiled("void(f8[:, ::1], f8[:, ::1], f8, f8, i8, i8, f8, i8[::1], i8[::1], b1)")
+def _list_edges(starts, ends, x0, y0, nx, ny, reach, count, members, fill):
+    # Every edge in the cells its samples fall in, at most ``reach`` apart
+    # along its part within the cells: counted (``count[cell + 1]``), or
+    # with ``fill``, listed in ``members`` from the cells' starts in
+    # ``count``, which it moves on.
+    x1, y1 = x0 + nx * reach, y0 + ny * reach
+    for e in range(starts.shape[0]):
+        ax, ay, bx, by = starts[e, 0], starts[e, 1], ends[e, 0], ends[e, 1]
+        lo, hi = 0.0, 1.0  # the edge's part within the cells (Liang-Barsky)
+        for a, d, low, high in ((ax, bx - ax, x0, x1), (ay, by - ay, y0, y1)):
+            if d == 0.0:
+                if a < low or a > high:
+                    hi = -1.0
+            else:
+                t0, t1 = (low - a) / d, (high - a) / d
+                lo, hi = max(lo, min(t0, t1)), min(hi, max(t0, t1))
+        if lo > hi:
+            continue
+        steps = int(np.ceil(np.hypot(bx - ax, by - ay) * (hi - lo) / reach))
+        last = -1
+        for k in range(steps + 1):
+            f = lo + (hi - lo) * (k / steps if steps else 0.0)
+            cx = int(np.floor((ax + f * (bx - ax) - x0) / reach))
+            cy = int(np.floor((ay + f * (by - ay) - y0) / reach))
+            if cx < 0 or cy < 0 or cx >= nx or cy >= ny or cy * nx + cx == last:
+                continue
+            last = cy * nx + cx
+            if fill:
+                members[count[last]] = e
+                count[last] += 1
+            else:
+                count[last + 1] += 1
+
+
+@compiled("f8[::1](f8[::1], f8[::1], f8[:, ::1], f8[:, ::1], f8)")
+def _edge_distances(x, y, starts, ends, reach):
+    # The distance from every point to its nearest edge, where that is at
+    # most ``reach`` (NaN elsewhere), in GEOS's arithmetic, so that it is
+    # what shapely measures bit for bit. An edge within ``reach`` of a
+    # point has a sample within 1.5 ``reach`` of it: in the 5 x 5 cells
+    # (of side ``reach``) about the point's.
+    out = np.full(x.size, np.nan)
+    if x.size == 0 or starts.shape[0] == 0:
+        return out
+    x0, y0 = x.min() - 2.0 * reach, y.min() - 2.0 * reach
+    nx = int((x.max() + 2.0 * reach - x0) / reach) + 1
+    ny = int((y.max() + 2.0 * reach - y0) / reach) + 1
+    start = np.zeros(ny * nx + 1, np.int64)
+    _list_edges(starts, ends, x0, y0, nx, ny, reach, start, start[:0], False)
+    for c in range(ny * nx):
+        start[c + 1] += start[c]
+    members = np.empty(start[ny * nx], np.int64)
+    fill = start[:-1].copy()
+    _list_edges(starts, ends, x0, y0, nx, ny, reach, fill, members, True)
+    for p in range(x.size):
+        px, py = x[p], y[p]
+        cx, cy = int(np.floor((px - x0) / reach)), int(np.floor((py - y0) / reach))
+        best = np.inf
+        for gy in range(max(cy - 2, 0), min(cy + 3, ny)):
+            for gx in range(max(cx - 2, 0), min(cx + 3, nx)):
+                for m in range(start[gy * nx + gx], start[gy * nx + gx + 1]):
+                    e = members[m]
+                    best = min(best, _point_to_segment(px, py, starts[e, 0], starts[e, 1], ends[e, 0], ends[e, 1]))
+        if best <= reach:
+            out[p] = best
+    return out
 
 
 def _polygon_edges(items):

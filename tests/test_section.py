@@ -216,3 +216,34 @@ def test_a_band_rasterised_near_a_mask_is_the_polygons_own(seed, shift):
     out = from_geometry_near(geom, GRID, mask, band)
     x, y = GRID.to_xy(*np.indices(GRID.shape))
     assert np.array_equal(out.mask, np.where(band, shapely.intersects_xy(geom, x, y), mask))
+
+
+@given(st.integers(0, 2**32 - 1), st.sampled_from([(0.01, 0.01), (0.0137, 0.0137), (0.01, 0.023)]),
+       st.sampled_from([1.0, 1.6]))
+@settings(max_examples=40, deadline=None)
+def test_the_depths_of_a_polygon_section_are_shapelys_distances_bit_for_bit(seed, spacing, scale):
+    """The compiled search of the nearest edges against shapely's distance
+    to the whole boundary (the reference), at every boundary centre: also
+    on anisotropic pixels, and (``scale``) where the polygon runs past the
+    grid, so that centres on the grid's border are far from its boundary."""
+    from reconstruct._average2d import _boundary_pixels
+    from reconstruct.section import _edge_distances, _polygon_edge
+
+    rng = np.random.default_rng(seed)
+    geom = shapely.affinity.scale(random_blob_with_holes(rng), scale, scale, origin=(0, 0))
+    geom = shapely.union(geom, box(-0.2, 0.5, 0.9, 0.52))  # long edges
+    grid = Grid.covering((-1.2, -1.2, 1.2, 1.2), spacing[0])
+    grid = Grid(grid.shape, spacing, grid.origin)
+    mask = Section.from_geometry(geom, grid).mask
+    edge = _polygon_edge(mask, geom, grid)
+    ei, ej = _boundary_pixels(mask)
+    x, y = grid.to_xy(ei, ej)
+    want = shapely.distance(shapely.points(x, y), geom.boundary)
+    assert np.array_equal(edge.flat, np.ravel_multi_index((ei, ej), mask.shape))
+    assert np.array_equal(edge.depth, want.astype(np.float32))
+    coords, ring = shapely.get_coordinates(shapely.get_parts(geom.boundary), return_index=True)
+    same = ring[1:] == ring[:-1]
+    reach = max(spacing)
+    near = _edge_distances(x, y, coords[:-1][same].copy(), coords[1:][same].copy(), reach)
+    found = ~np.isnan(near)
+    assert np.array_equal(near[found], want[found]) and (want[~found] > reach).all()
