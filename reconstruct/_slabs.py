@@ -59,13 +59,34 @@ def slab_meshes(stack, *, jobs, slab_voxels, piece_faces):
         # slab at a time, and no worker holds more than one slab's mesh.
         args = grid.spacing, padded_origin(grid), far_distance(grid), piece_faces
         if len(workers.split(len(tasks), work)) > 1:
-            pieces = workers.map(_mesh_slab, tasks, *args)
+            # The costliest first, so that no worker is left with a cap
+            # (its faces a whole section's area) while the others wait.
+            order = np.argsort(-_surface_pixels(tasks), kind="stable")
+            pieces = [None] * len(tasks)
+            for k, piece in zip(order, workers.map(_mesh_slab, [tasks[k] for k in order], *args)):
+                pieces[k] = piece
         else:
             pieces = [_mesh_slab(task, *args) for task in tasks]
         # Meshing is the last step that needs worker processes: let their
         # memory go before the largest step that follows.
         workers.release_processes()
     return list(pieces)
+
+
+def _surface_pixels(tasks):
+    """For every slab task ``(masks, z)``: the pixels its surface crosses,
+    about what its faces number: those that change from each layer to the
+    next, and those beside a pixel of the other side within a layer (a
+    None mask is empty)."""
+    out = np.zeros(len(tasks), np.int64)
+    for t, (masks, _) in enumerate(tasks):
+        for k, m in enumerate(masks):
+            if m is None:
+                continue
+            out[t] += np.count_nonzero(m[1:] != m[:-1]) + np.count_nonzero(m[:, 1:] != m[:, :-1])
+            for other in masks[k - 1:k] + masks[k + 1:k + 2]:
+                out[t] += np.count_nonzero(m) if other is None else np.count_nonzero(m != other)
+    return out
 
 
 #: At least this many slabs, while each keeps _SLAB_LAYERS layers (the
