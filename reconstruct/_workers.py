@@ -146,20 +146,33 @@ class Workers:
         :meth:`split`, ``work`` as there, at most ``_ITEMS_PER_BATCH``
         each), each returning a list with one result per item: the results
         of all the items, in order."""
+        return self.start_batches(fn, items, work)()
+
+    def start_batches(self, fn, items, work):
+        """:meth:`map_batches` started, not awaited: returns a function of
+        no arguments that waits for the results and returns them. Work
+        that stays in this process runs when it is called."""
         batches = [items[a:b] for a, b in self.split(len(items), work, most=_ITEMS_PER_BATCH)]
-        return [r for chunk in self.map(fn, batches) for r in chunk]
+        results = self.start(fn, batches)
+        return lambda: [r for chunk in results() for r in chunk]
 
     def map(self, fn, tasks, *args):
         """``[fn(task, *args) for task in tasks]``, in parallel when there is
         more than one task; bool arrays in the tasks and results (through
         lists and tuples) travel as bits."""
+        return self.start(fn, tasks, *args)()
+
+    def start(self, fn, tasks, *args):
+        """:meth:`map` started, not awaited: returns a function of no
+        arguments that waits for the results and returns them. A single
+        task runs in this process, when it is called."""
         tasks = list(tasks)
         if len(tasks) <= 1:
-            return [fn(task, *args) for task in tasks]
+            return lambda: [fn(task, *args) for task in tasks]
         executor = self._pool()
         call, args = _OnBits(fn), _to_bits(args, {})
         futures = [executor.submit(call, _to_bits(task, {}), *args) for task in tasks]
-        return [_from_bits(f.result(), {}) for f in futures]
+        return lambda: [_from_bits(f.result(), {}) for f in futures]
 
     def _pool(self):
         if self._given is not None:

@@ -229,6 +229,17 @@ def mesh_sections(mesh, zs, *, jobs=None):
     -------
     list of shapely Polygon or MultiPolygon
     """
+    planes = plane_pieces(mesh, zs)
+    with Workers.of(jobs) as workers:
+        return workers.map_batches(_sections_of, planes, cut_work(planes))
+
+
+def plane_pieces(mesh, zs):
+    """The pieces of ``mesh`` that the planes at ``zs`` cut, one per plane,
+    as ``(z, vertices, faces)`` for :func:`piece_section`: the faces that
+    reach the plane's height (found by bisection in the faces sorted by
+    their lowest corner) and their vertices. A plane on a flat cap at the
+    top or bottom moves just inside it."""
     vertices, all_faces = np.asarray(mesh.vertices), np.asarray(mesh.faces)
     corners = vertices[:, 2][all_faces]
     low, high = corners.min(axis=1), corners.max(axis=1)
@@ -257,8 +268,13 @@ def mesh_sections(mesh, zs, *, jobs=None):
         # The faces on their own: trimesh would measure every vertex of the mesh against the plane.
         used, inverse = np.unique(faces, return_inverse=True)
         planes.append((z, vertices[used], inverse.reshape(-1, 3)))
-    with Workers.of(jobs) as workers:
-        return workers.map_batches(_sections_of, planes, _WORK_PER_FACE * sum(len(f) for _, _, f in planes))
+    return planes
+
+
+def cut_work(planes):
+    """The work of cutting ``planes`` (of :func:`plane_pieces`), in the
+    units :class:`~reconstruct._workers.Workers` weighs."""
+    return _WORK_PER_FACE * sum(len(f) for _, _, f in planes)
 
 
 #: The work of cutting one face, in the units :class:`Workers` weighs
@@ -268,12 +284,13 @@ _WORK_PER_FACE = 32
 
 
 def _sections_of(planes):
-    """:func:`_section_of` of every ``(z, vertices, faces)``."""
-    return [_section_of(*plane) for plane in planes]
+    """:func:`piece_section` of every ``(z, vertices, faces)``."""
+    return [piece_section(*plane) for plane in planes]
 
 
-def _section_of(z, vertices, faces):
-    """The polygons where the plane at ``z`` cuts the faces (and vertices) of a piece of a mesh."""
+def piece_section(z, vertices, faces):
+    """The polygons where the plane at ``z`` cuts a piece of a mesh (its
+    faces and vertices, from :func:`plane_pieces`)."""
     import shapely
 
     if len(faces) == 0:

@@ -163,9 +163,13 @@ def reconstruct(stack, *, scheme="cubic", levels=None, degree=None, z_step=None,
             decimation = Decimation(target, faces_before, int(len(mesh.faces)),
                                     float(mesh.volume / before - 1.0))
         t0 = time.perf_counter()
-        fidelity = input_fidelity(stack, mesh, jobs=workers)
-        timings["fidelity"] = time.perf_counter() - t0
-    figures = mesh_figures(mesh)
+        fidelity = _start_fidelity(stack, mesh, workers)
+        started = time.perf_counter()
+        # In this process while the workers cut the planes.
+        figures = mesh_figures(mesh)
+        t1 = time.perf_counter()
+        fidelity = fidelity()
+        timings["fidelity"] = (started - t0) + (time.perf_counter() - t1)
     report = ReconstructionReport(
         settings=RunSettings(scheme if degree is None else f"degree {degree}", levels, z_step, ends,
                              _average_name(average), workers.count, link_distance_of(average), levels_from_data),
@@ -261,22 +265,31 @@ def input_fidelity(stack, mesh, *, jobs=None):
         One :class:`~reconstruct.records.SectionError` per non-empty input
         section, their max and mean.
     """
-    from .mesh import mesh_sections
+    with Workers.of(jobs) as workers:
+        return _start_fidelity(stack, mesh, workers)()
+
+
+def _start_fidelity(stack, mesh, workers):
+    """:func:`input_fidelity` started on ``workers``: returns a function of
+    no arguments that waits for it and returns it."""
+    from .mesh import cut_work, plane_pieces
 
     shown = [(z, s) for z, s in stack if not (s is None or s.is_empty)]
-    with Workers.of(jobs) as workers:
-        cuts = mesh_sections(mesh, [z for z, _ in shown], jobs=workers)
-        pairs = [(cut, s.mask, s.grid) for (_, s), cut in zip(shown, cuts)]
-        errors = workers.map_batches(_fidelity_errors, pairs, sum(m.size for _, m, _ in pairs))
-    return Fidelity.of([SectionError(float(z), e) for (z, _), e in zip(shown, errors)])
+    planes = plane_pieces(mesh, [z for z, _ in shown])
+    items = [(plane, s.mask, s.grid) for plane, (_, s) in zip(planes, shown)]
+    errors = workers.start_batches(_fidelity_errors, items, cut_work(planes) + sum(m.size for _, m, _ in items))
+    return lambda: Fidelity.of([SectionError(float(z), e) for (z, _), e in zip(shown, errors())])
 
 
-def _fidelity_errors(pairs):
-    """The Hausdorff distance of every ``(mesh cut, input mask, grid)``."""
+def _fidelity_errors(items):
+    """The Hausdorff distance between every input mask and the mesh's cut
+    of its plane, ``(piece of plane_pieces, mask, grid)``."""
     from .average import hausdorff
+    from .mesh import piece_section
     from .section import Section
 
-    return [float(hausdorff(Section.from_geometry(cut, grid), Section(mask, grid))) for cut, mask, grid in pairs]
+    return [float(hausdorff(Section.from_geometry(piece_section(*plane), grid), Section(mask, grid)))
+            for plane, mask, grid in items]
 
 
 def _check_float32_detail(stack):

@@ -55,6 +55,19 @@ def test_batches_give_every_item_in_order_wherever_they_run():
     assert Workers(2).map_batches(_squares, [], work=1 << 40) == []
 
 
+def test_started_batches_give_their_results_when_asked():
+    """start_batches hands back the map's results later: the pool's work
+    runs meanwhile, and work that stays here runs only when asked for."""
+    items = list(range(11))
+    with Workers.of(2) as w:
+        pending = w.start_batches(_squares, items, work=1 << 40)
+        assert pending() == [x * x for x in items]
+    ran = []
+    pending = Workers(1).start_batches(lambda batch: ran.append(batch) or _squares(batch), items, work=1 << 40)
+    assert ran == []
+    assert pending() == [x * x for x in items] and ran == [items]
+
+
 @pytest.mark.parametrize("bad", [0, -1, 1.5, True, "2"])
 def test_bad_jobs(bad):
     with pytest.raises(ValueError, match="jobs must be a positive integer or an executor"):
