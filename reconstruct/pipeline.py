@@ -163,12 +163,12 @@ def reconstruct(stack, *, scheme="cubic", levels=None, degree=None, z_step=None,
             decimation = Decimation(target, faces_before, int(len(mesh.faces)),
                                     float(mesh.volume / before - 1.0))
         t0 = time.perf_counter()
-        fidelity = _start_fidelity(stack, mesh, workers)
+        pending = _start_fidelity(stack, mesh, workers)
         started = time.perf_counter()
         # In this process while the workers cut the planes.
         figures = mesh_figures(mesh)
         t1 = time.perf_counter()
-        fidelity = fidelity()
+        fidelity = pending()
         timings["fidelity"] = (started - t0) + (time.perf_counter() - t1)
     report = ReconstructionReport(
         settings=RunSettings(scheme if degree is None else f"degree {degree}", levels, z_step, ends,
