@@ -163,6 +163,9 @@ class _Boundary:
         self.part = self.parts.label[pixels[:, 0] - self.parts.box[0], pixels[:, 1] - self.parts.box[1]]
         self.tree = cKDTree(self.points)
         self._outside = {}
+        # A writeable copy for the compiled side test, which is compiled for
+        # writeable arrays only (Sections' masks are not).
+        self._mask = np.require(section.mask, bool, ["C", "W"])
 
     def inside(self, x, nearest=None):
         """Whether the points ``x`` (n, 2) lie in the section: near the
@@ -171,14 +174,11 @@ class _Boundary:
         passes within the pixel); farther, on one of its pixels.
         ``nearest``: ``self.tree.query(x)`` if known."""
         grid = self.section.grid
-        i, j = grid.to_index(x[:, 0], x[:, 1])
-        i = np.clip(np.rint(i).astype(int), 0, grid.shape[0] - 1)
-        j = np.clip(np.rint(j).astype(int), 0, grid.shape[1] - 1)
-        out = self.section.mask[i, j]
         d, near = self.tree.query(x) if nearest is None else nearest
-        close = d < _TANGENT_REACH * max(grid.spacing)
-        out[close] = np.einsum("ij,ij->i", x[close] - self.points[near[close]], self.normals[near[close]]) < 0.0
-        return out
+        return _inside_kernel(np.ascontiguousarray(x, np.float64), self._mask, float(grid.origin[0]),
+                              float(grid.origin[1]), float(grid.spacing[0]), float(grid.spacing[1]),
+                              np.ascontiguousarray(d, np.float64), np.ascontiguousarray(near, np.int64),
+                              self.points, self.normals, _TANGENT_REACH * max(grid.spacing))
 
     def outside(self, key, other):
         """The points not inside ``other`` (a :class:`_Boundary`), as
@@ -208,6 +208,23 @@ class _Boundary:
                 break
             todo, count = todo[~hit], max(_CANDIDATES, 4 * count)
         return out
+
+
+@compiled("b1[::1](f8[:, ::1], b1[:, ::1], f8, f8, f8, f8, f8[::1], i8[::1], f8[:, ::1], f8[:, ::1], f8)")
+def _inside_kernel(x, mask, origin_y, origin_x, dy, dx, d, near, points, normals, reach):
+    # _Boundary.inside in one pass: within ``reach`` of the nearest
+    # boundary point ``near`` (at ``d``), the side of its tangent; farther,
+    # the pixel the point falls in (clipped to the grid).
+    out = np.empty(x.shape[0], np.bool_)
+    for p in range(x.shape[0]):
+        if d[p] < reach:
+            k = near[p]
+            out[p] = (x[p, 0] - points[k, 0]) * normals[k, 0] + (x[p, 1] - points[k, 1]) * normals[k, 1] < 0.0
+        else:
+            i = min(max(int(np.rint((x[p, 1] - origin_y) / dy)), 0), mask.shape[0] - 1)
+            j = min(max(int(np.rint((x[p, 0] - origin_x) / dx)), 0), mask.shape[1] - 1)
+            out[p] = mask[i, j]
+    return out
 
 
 class _Chains:

@@ -6,6 +6,7 @@ import math
 import numpy as np
 import pytest
 import shapely
+from _shapes import random_blob_with_holes
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import ndimage as ndi
@@ -321,3 +322,24 @@ def test_the_compiled_ring_kernels_are_the_numpy_ones_bit_for_bit(n, seed):
         assert np.array_equal(_smoothed(values), _smoothed_reference(values))
     got = _crossing(ring, normal, chord, ok, along)
     assert np.array_equal(got, _crossing_reference(ring, normal, chord, ok, along))
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_the_compiled_side_test_is_the_numpy_one(seed):
+    """_Boundary.inside against its numpy reference: the pixel a point falls
+    in, or within reach of the nearest boundary point the side of its
+    tangent line."""
+    from reconstruct.cubic import _TANGENT_REACH, _Boundary
+
+    rng = np.random.default_rng(seed)
+    grid = Grid.covering((-1.2, -1.2, 1.2, 1.2), 0.02)
+    b = _Boundary(Section.from_geometry(random_blob_with_holes(rng), grid))
+    x = rng.uniform(-1.3, 1.3, (4000, 2))
+    d, near = b.tree.query(x)
+    i, j = grid.to_index(x[:, 0], x[:, 1])
+    i = np.clip(np.rint(i).astype(int), 0, grid.shape[0] - 1)
+    j = np.clip(np.rint(j).astype(int), 0, grid.shape[1] - 1)
+    want = b.section.mask[i, j]
+    close = d < _TANGENT_REACH * max(grid.spacing)
+    want[close] = np.einsum("ij,ij->i", x[close] - b.points[near[close]], b.normals[near[close]]) < 0.0
+    assert np.array_equal(b.inside(x), want) and np.array_equal(b.inside(x, (d, near)), want)
