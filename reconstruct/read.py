@@ -747,7 +747,7 @@ def _read_array(p, source, z_spacing, pixel_spacing, label, check_grid):
         raise InputError(f"{source}: expected a (Z, Y, X) array, got shape {shape}")
     if "z" in meta:
         try:
-            z = np.asarray(meta["z"], dtype=np.float64)
+            z = _real(meta["z"])
         except (TypeError, ValueError):
             raise InputError(f"{source}: 'z' must hold numbers, got {meta['z'].dtype}") from None
         if z.shape != (shape[0],):
@@ -789,10 +789,18 @@ def _image_shape(path, source):
     return shape[:2]
 
 
+def _real(value):
+    """``value`` as float64; TypeError for complex numbers, whose imaginary
+    part the cast would drop."""
+    if np.asarray(value).dtype.kind == "c":
+        raise TypeError("complex numbers")
+    return np.asarray(value, dtype=np.float64)
+
+
 def _array_numbers(value, n, key, source):
     """``n`` finite floats from an archive's array ``key`` (one number is used for all)."""
     try:
-        values = np.broadcast_to(np.asarray(value, dtype=np.float64).reshape(-1), (n,))
+        values = np.broadcast_to(_real(value).reshape(-1), (n,))
     except (TypeError, ValueError):
         raise InputError(f"{source}: '{key}' must be {n} numbers") from None
     if not np.isfinite(values).all():

@@ -278,6 +278,19 @@ def test_npz_mutations_give_a_named_error_or_an_input(edits):
         _read_cleanly(path, z_spacing=1.0, pixel_spacing=0.5)
 
 
+@pytest.mark.parametrize("key, message", [("z", "'z' must hold numbers, got complex128"),
+                                          ("spacing", "'spacing' must be 2 numbers"),
+                                          ("origin", "'origin' must be 2 numbers")])
+def test_complex_numbers_in_an_archive_are_refused(tmp_path, key, message):
+    """A cast to float would keep the real part and drop the rest, silently."""
+    arrays = {"mask": np.ones((2, 4, 4), bool), "z": np.array([0.0, 1.0]), "spacing": np.array([0.5, 0.5]),
+              "origin": np.array([0.0, 0.0])}
+    arrays[key] = arrays[key] + 1j
+    np.savez(tmp_path / "v.npz", **arrays)
+    with pytest.raises(InputError, match=message):
+        read_input(tmp_path / "v.npz")
+
+
 _DICOM_ATTRIBUTES = ["ContourData", "ReferencedROINumber", "ROIName", "ROINumber", "ContourGeometricType",
                      "RTROIInterpretedType", "ContourSequence", "Modality"]
 #: Values as stored: bytes bypass pydicom's checks of the value's type, as a
