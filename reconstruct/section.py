@@ -497,12 +497,12 @@ def _point_to_segment(px, py, ax, ay, bx, by):
 
 
 @compiled("void(f8[:, ::1], f8[:, ::1], f8, f8, i8, i8, f8, i8[::1], i8[::1], b1)")
-def _list_edges(starts, ends, x0, y0, nx, ny, reach, count, members, fill):
-    # Every edge in the cells its samples fall in, at most ``reach`` apart
-    # along its part within the cells: counted (``count[cell + 1]``), or
-    # with ``fill``, listed in ``members`` from the cells' starts in
-    # ``count``, which it moves on.
-    x1, y1 = x0 + nx * reach, y0 + ny * reach
+def _list_edges(starts, ends, x0, y0, nx, ny, side, count, members, fill):
+    # Every edge in the cells (of ``side``) its samples fall in, at most
+    # ``side`` apart along its part within the cells: counted
+    # (``count[cell + 1]``), or with ``fill``, listed in ``members`` from
+    # the cells' starts in ``count``, which it moves on.
+    x1, y1 = x0 + nx * side, y0 + ny * side
     for e in range(starts.shape[0]):
         ax, ay, bx, by = starts[e, 0], starts[e, 1], ends[e, 0], ends[e, 1]
         lo, hi = 0.0, 1.0  # the edge's part within the cells (Liang-Barsky)
@@ -515,12 +515,12 @@ def _list_edges(starts, ends, x0, y0, nx, ny, reach, count, members, fill):
                 lo, hi = max(lo, min(t0, t1)), min(hi, max(t0, t1))
         if lo > hi:
             continue
-        steps = int(np.ceil(np.hypot(bx - ax, by - ay) * (hi - lo) / reach))
+        steps = int(np.ceil(np.hypot(bx - ax, by - ay) * (hi - lo) / side))
         last = -1
         for k in range(steps + 1):
             f = lo + (hi - lo) * (k / steps if steps else 0.0)
-            cx = int(np.floor((ax + f * (bx - ax) - x0) / reach))
-            cy = int(np.floor((ay + f * (by - ay) - y0) / reach))
+            cx = int(np.floor((ax + f * (bx - ax) - x0) / side))
+            cy = int(np.floor((ay + f * (by - ay) - y0) / side))
             if cx < 0 or cy < 0 or cx >= nx or cy >= ny or cy * nx + cx == last:
                 continue
             last = cy * nx + cx
@@ -535,25 +535,30 @@ def _list_edges(starts, ends, x0, y0, nx, ny, reach, count, members, fill):
 def _edge_distances(x, y, starts, ends, reach):
     # The distance from every point to its nearest edge, where that is at
     # most ``reach`` (NaN elsewhere), in GEOS's arithmetic, so that it is
-    # what shapely measures bit for bit. An edge within ``reach`` of a
-    # point has a sample within 1.5 ``reach`` of it: in the 5 x 5 cells
-    # (of side ``reach``) about the point's.
+    # what shapely measures bit for bit. The edges are listed in square
+    # cells of side ``cell`` (``reach``, or more where the points are few
+    # for their box, so that the cells number about four per point) by
+    # samples at most ``cell`` apart. An edge within ``reach`` of a point
+    # has a sample within 1.5 ``cell`` of it: in the 5 x 5 cells about the
+    # point's.
     out = np.full(x.size, np.nan)
     if x.size == 0 or starts.shape[0] == 0:
         return out
-    x0, y0 = x.min() - 2.0 * reach, y.min() - 2.0 * reach
-    nx = int((x.max() + 2.0 * reach - x0) / reach) + 1
-    ny = int((y.max() + 2.0 * reach - y0) / reach) + 1
+    width, height = x.max() - x.min(), y.max() - y.min()
+    cell = max(reach, np.sqrt(width * height / (4.0 * x.size)))
+    x0, y0 = x.min() - 2.0 * cell, y.min() - 2.0 * cell
+    nx = int((width + 4.0 * cell) / cell) + 1
+    ny = int((height + 4.0 * cell) / cell) + 1
     start = np.zeros(ny * nx + 1, np.int64)
-    _list_edges(starts, ends, x0, y0, nx, ny, reach, start, start[:0], False)
+    _list_edges(starts, ends, x0, y0, nx, ny, cell, start, start[:0], False)
     for c in range(ny * nx):
         start[c + 1] += start[c]
     members = np.empty(start[ny * nx], np.int64)
     fill = start[:-1].copy()
-    _list_edges(starts, ends, x0, y0, nx, ny, reach, fill, members, True)
+    _list_edges(starts, ends, x0, y0, nx, ny, cell, fill, members, True)
     for p in range(x.size):
         px, py = x[p], y[p]
-        cx, cy = int(np.floor((px - x0) / reach)), int(np.floor((py - y0) / reach))
+        cx, cy = int(np.floor((px - x0) / cell)), int(np.floor((py - y0) / cell))
         best = np.inf
         for gy in range(max(cy - 2, 0), min(cy + 3, ny)):
             for gx in range(max(cx - 2, 0), min(cx + 3, nx)):

@@ -247,3 +247,18 @@ def test_the_depths_of_a_polygon_section_are_shapelys_distances_bit_for_bit(seed
     near = _edge_distances(x, y, coords[:-1][same].copy(), coords[1:][same].copy(), reach)
     found = ~np.isnan(near)
     assert np.array_equal(near[found], want[found]) and (want[~found] > reach).all()
+
+
+def test_the_depths_of_parts_far_apart_are_shapelys():
+    """Two small discs at opposite corners of a large grid: the boundary
+    centres are few for their box, and the cells of the edges' search grow
+    to keep their number to the points'."""
+    from reconstruct._average2d import _boundary_pixels
+    from reconstruct.section import _polygon_edge
+
+    grid = Grid.covering((0, 0, 100, 100), 0.01)
+    geom = shapely.union(shapely.Point(0.5, 0.5).buffer(0.3), shapely.Point(99.3, 99.4).buffer(0.25))
+    mask = Section.from_geometry(geom, grid).mask
+    edge = _polygon_edge(mask, geom, grid)
+    x, y = grid.to_xy(*_boundary_pixels(mask))
+    assert np.array_equal(edge.depth, shapely.distance(shapely.points(x, y), geom.boundary).astype(np.float32))
