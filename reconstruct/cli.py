@@ -26,11 +26,13 @@ HINTS = {"overwrite": "use --force to overwrite it", "spacing": "give --z-spacin
 
 
 class _Progress:
-    """Progress on stderr (rich), one line per stage, silent with --quiet."""
+    """Progress on stderr, silent with --quiet: on a terminal a spinner per
+    stage (rich); notes as plain lines."""
 
     def __init__(self, quiet):
+        self.quiet = quiet
         self.console = None
-        if not quiet:
+        if not quiet and sys.stderr.isatty():  # rich's import is for the spinner alone
             from rich.console import Console
 
             self.console = Console(stderr=True)
@@ -41,6 +43,8 @@ class _Progress:
     def note(self, text):
         if self.console is not None:
             self.console.print(text, markup=False, highlight=False, soft_wrap=True)
+        elif not self.quiet:
+            print(text, file=sys.stderr, flush=True)
 
 
 def _read(args, progress):
