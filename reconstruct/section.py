@@ -399,10 +399,8 @@ def _covered(geom, xc, yc):
     left, right, span_row = x[0::2], x[1::2], row[0::2]
     c0, c1 = np.searchsorted(xc, left, "right"), np.searchsorted(xc, right, "left")  # left < x < right
     full = c0 < c1
-    toggle = np.zeros((ny, nx + 1), dtype=bool)  # spans are disjoint: each end of one toggles
-    np.logical_xor.at(toggle, (span_row[full], c0[full]), True)
-    np.logical_xor.at(toggle, (span_row[full], c1[full]), True)
-    out = np.logical_xor.accumulate(toggle, axis=1)[:, :nx]
+    out = np.zeros((ny, nx), dtype=bool)
+    _fill_spans(out, *(np.ascontiguousarray(v[full], np.int64) for v in (span_row, c0, c1)))
     # The rule settles every centre off the boundary; those that may be on
     # it are beside a crossing (the float crossing may be off by rounding),
     # at a vertex (a top or bottom one makes no crossing on its row) or on
@@ -421,6 +419,14 @@ def _covered(geom, xc, yc):
         shapely.prepare(geom)
         out[i, j] = shapely.intersects_xy(geom, xc[j], yc[i])
     return np.ascontiguousarray(out)
+
+
+@compiled("void(b1[:, ::1], i8[::1], i8[::1], i8[::1])")
+def _fill_spans(out, rows, starts, stops):
+    # The spans of a row are disjoint (they pair sorted crossings), so
+    # filling each is the even-odd rule.
+    for k in range(rows.size):
+        out[rows[k], starts[k]:stops[k]] = True
 
 
 def _ranges(start, stop):
