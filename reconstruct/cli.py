@@ -32,7 +32,8 @@ class _Progress:
     def __init__(self, quiet):
         self.quiet = quiet
         self.console = None
-        if not quiet and sys.stderr.isatty():  # rich's import is for the spinner alone
+        # rich's import is for the spinner alone; stderr is None where it was closed
+        if not quiet and sys.stderr is not None and sys.stderr.isatty():
             from rich.console import Console
 
             self.console = Console(stderr=True)
@@ -43,7 +44,7 @@ class _Progress:
     def note(self, text):
         if self.console is not None:
             self.console.print(text, markup=False, highlight=False, soft_wrap=True)
-        elif not self.quiet:
+        elif not self.quiet and sys.stderr is not None:
             print(text, file=sys.stderr, flush=True)
 
 

@@ -57,6 +57,19 @@ def test_checkout_entry_point_runs_the_same_main():
     assert "usage: reconstruct" in out.stdout
 
 
+def test_a_closed_stderr_is_no_error(tmp_path):
+    """With file descriptor 2 closed Python has no sys.stderr: the notes
+    are not printed, and the job runs as it would."""
+    import os
+
+    out = tmp_path / "shell.stl"
+    done = subprocess.run([sys.executable, "-m", "reconstruct", "mesh", str(SAMPLES / "shell.json"), "-o", str(out),
+                           "--levels", "1", "--pixel-size", "0.02"], stdout=subprocess.PIPE, text=True, cwd=ROOT,
+                          preexec_fn=lambda: os.close(2))
+    assert done.returncode == 0 and out.exists()
+    assert "watertight: True" in done.stdout and "pixel size" not in done.stdout
+
+
 @pytest.mark.parametrize("command", ["mesh", "info", "demo"])
 def test_every_subcommand_has_help_with_examples(command, capsys):
     with pytest.raises(SystemExit) as exit_:
