@@ -61,9 +61,10 @@ def _read(args, progress):
     for note in inp.notes:
         progress.note(note)
     if args.levels is None and inp.stacks:
+        from .stack import DEFAULT_LEVELS_RULE
+
         levels = _each({name: stack.default_levels() for name, stack in inp.stacks.items()})
-        progress.note(f"levels {levels} (from the data: refined sections one to two pixels apart, at most 3 levels; "
-                      "set it with --levels)")
+        progress.note(f"levels {levels} (from the data: {DEFAULT_LEVELS_RULE}; set it with --levels)")
     return inp
 
 

@@ -266,8 +266,9 @@ def _structure_html(name, ev, images):
     rec = ev.reconstruction
     timings = {**rec.timings, "evaluation": ev.evaluation_seconds}
     levels = rec.settings.levels
-    chosen = (" (from the data: refined sections one to two pixels apart, at most 3 levels)"
-              if rec.settings.levels_from_data else "")
+    from .stack import DEFAULT_LEVELS_RULE
+
+    chosen = f" (from the data: {DEFAULT_LEVELS_RULE})" if rec.settings.levels_from_data else ""
     parts = [f"<h2>{html.escape(name)}</h2>", f"<p>{levels} refinement levels{chosen}</p>", _mesh_table(rec.mesh),
              _table([[k, v] for k, v in timings.items()], ["stage", "seconds"]), _ends_html(rec.ends),
              _fidelity_html(rec.input_fidelity)]

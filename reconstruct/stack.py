@@ -16,6 +16,8 @@ __all__ = ["SliceStack", "default_levels"]
 
 #: The most refinement levels chosen by default: 8 sections per gap.
 MOST_LEVELS = 3
+#: The default levels' rule in words, as the command's note and the report give it.
+DEFAULT_LEVELS_RULE = f"refined sections one to two pixels apart, at most {MOST_LEVELS} levels"
 
 
 def default_levels(z, pixel_size, *, most=MOST_LEVELS):
