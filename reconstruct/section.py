@@ -381,10 +381,7 @@ def _covered(geom, xc, yc):
     may lie on the boundary, within ``tol`` of a crossing, of a vertex or
     of an edge as flat as ``tol``, are left to shapely's exact predicate.
     """
-    rings = shapely.get_rings(shapely.get_parts(geom))
-    coords, index = shapely.get_coordinates(rings, return_index=True)
-    same = index[1:] == index[:-1]
-    a, b = coords[:-1][same], coords[1:][same]
+    coords, a, b = _ring_edges(geom)
     ny, nx = len(yc), len(xc)
     if not len(a) or not ny or not nx:
         return np.zeros((ny, nx), dtype=bool)
@@ -418,7 +415,15 @@ def _covered(geom, xc, yc):
         i, j = np.divmod(near, nx)
         shapely.prepare(geom)
         out[i, j] = shapely.intersects_xy(geom, xc[j], yc[i])
-    return np.ascontiguousarray(out)
+    return out
+
+
+def _ring_edges(geom):
+    """The vertices of every ring of a polygonal ``geom``, (n, 2), and its
+    edges as their ``(starts, ends)``, each (e, 2) float64, C-ordered."""
+    coords, ring = shapely.get_coordinates(shapely.get_rings(shapely.get_parts(geom)), return_index=True)
+    same = ring[1:] == ring[:-1]
+    return coords, np.ascontiguousarray(coords[:-1][same]), np.ascontiguousarray(coords[1:][same])
 
 
 @compiled("void(b1[:, ::1], i8[::1], i8[::1], i8[::1])")
@@ -465,10 +470,7 @@ def _keep_small_parts(mask, geom, grid):
 def _polygon_edge(mask, polygon, grid):
     """The Edge of the section ``mask`` made from ``polygon``: the exact
     depths of its boundary centres."""
-    rings = shapely.get_parts(polygon.boundary)
-    coords, ring = shapely.get_coordinates(rings, return_index=True)
-    same = ring[1:] == ring[:-1]
-    starts, ends = np.ascontiguousarray(coords[:-1][same]), np.ascontiguousarray(coords[1:][same])
+    _, starts, ends = _ring_edges(polygon)
     reach = float(max(grid.spacing))
 
     def depth(ei, ej, ny, nx):
