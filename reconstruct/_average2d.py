@@ -414,7 +414,11 @@ class _Boundary:
             keep = np.flatnonzero(~self.tangent_fails[:-1])
             i = self.row[keep] + self.depth[keep] * self.normal_y[keep] / dy
             j = self.col[keep] + self.depth[keep] * self.normal_x[keep] / dx
-            self._points = (cKDTree(np.column_stack([i * dy, j * dx])), keep, self.origin)
+            # Sliding-midpoint cells and larger leaves: these queries lie towards
+            # centres of curvature, where many leaves are nearly as near as the
+            # nearest point, and such a tree looks into fewer of them.
+            self._points = (cKDTree(np.column_stack([i * dy, j * dx]), leafsize=32, balanced_tree=False,
+                                    compact_nodes=False), keep, self.origin)
         tree, keep, origin = self._points
         dy, dx = self.spacing
         si, sj = self.origin[0] - origin[0], self.origin[1] - origin[1]
@@ -908,9 +912,6 @@ def _average(a, b, model_a, model_b, t, spacing, offset, shape):
                         spacing, offset, shape)
 
 
-_SQUARE = ndi.generate_binary_structure(2, 2)
-
-
 def _tidy(out, a, b):
     """Fill, in place, the holes that seams leave in an average ``out`` of
     ``a`` and ``b`` below the boundary model's resolution, which would be
@@ -925,7 +926,7 @@ def _tidy(out, a, b):
     if n > 1:
         sizes = np.bincount(labels.ravel())
         # A crack: none of its pixels more than a pixel from the set.
-        deep = np.bincount(labels[~ndi.binary_dilation(out, _SQUARE)], minlength=n + 1)
+        deep = np.bincount(labels[~out & (_neighbour_count(out) == 0)], minlength=n + 1)
         fill = (sizes <= tol.PULL_PINHOLE) | (deep == 0)
         if fill[1:].any():
             fill[labels[_holes(a) | _holes(b)]] = False
