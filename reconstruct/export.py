@@ -352,9 +352,11 @@ def check_stored_mesh(path, suffix, *, name=None):
         del records
         joined, first = _join_positions(corners)
         faces = joined.reshape(-1, 3)
-        trimesh_joins_the_same = _joins_as_trimesh(corners, faces)
         # The joined vertices are corners bit for bit: the same triangles.
-        bodies = [(corners[first], faces, faces)]
+        vertices = corners[first]
+        del corners
+        trimesh_joins_the_same = _joins_as_trimesh(vertices)
+        bodies = [(vertices, faces, faces)]
     else:
         loaded = trimesh.load(str(path), file_type=kind, process=False)
         meshes = loaded.geometry.values() if isinstance(loaded, trimesh.Scene) else [loaded]
@@ -387,28 +389,29 @@ def _trimesh_reads_open(path, kind):
     return ""
 
 
-def _joins_as_trimesh(corners, joined):
-    """Whether trimesh, loading these STL corners, joins them into exactly
-    the vertices of ``joined`` (bit for bit), so that the exact check above
-    is what it would find. Its rounding to ``tol.merge`` joins every pair
-    that is equal bit for bit and may join more: distinct corners closer
-    than the tolerance, 0.0 and -0.0, or any whose rounding overflows.
+def _joins_as_trimesh(vertices):
+    """Whether trimesh, loading an STL file whose distinct corners (bit for
+    bit) are ``vertices``, joins its corners into exactly these vertices,
+    so that the exact check above is what it would find. Its rounding to
+    ``tol.merge`` joins every pair that is equal bit for bit and may join
+    more: distinct corners closer than the tolerance, 0.0 and -0.0, or any
+    whose rounding overflows. Corners equal bit for bit round alike, so it
+    joins no more exactly when the distinct ones round apart.
 
     Only coordinates below 1/2 in size can be closer than the tolerance
     and differ (32-bit floats from 1/8 up are at least 1.49e-8 apart, above
     the 1e-8 of ``tol.merge``), so trimesh's rounding is asked only of the
-    corners that have one; the others join as they are.
+    vertices that have one; the others join as they are.
     """
     digits = trimesh.util.decimal_to_digits(trimesh.tol.merge)
-    size = np.abs(corners)
-    if not joined.size or not size.max() * 10.0 ** digits < 2.0**62:
+    size = np.abs(vertices)
+    if not len(vertices) or not size.max() * 10.0 ** digits < 2.0**62:
         return False
-    if size.min() >= 0.5:  # one pass, where the test per corner takes several
+    if size.min() >= 0.5:  # one pass, where the test per vertex takes several
         return True
     small = (size < 0.5).any(axis=1)
-    index = joined.reshape(-1)[small]
-    unique, _ = trimesh.grouping.unique_rows(corners[small].astype(np.float64), digits=digits)
-    return len(unique) == len(np.unique(index))
+    unique, _ = trimesh.grouping.unique_rows(vertices[small].astype(np.float64), digits=digits)
+    return len(unique) == np.count_nonzero(small)
 
 
 def _join_positions(v):

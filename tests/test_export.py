@@ -252,9 +252,9 @@ def test_trimesh_is_skipped_only_where_it_joins_as_the_exact_join(tmp_path, scal
     path = tmp_path / "m.stl"
     m.export(path)
     corners = np.ascontiguousarray(trimesh.load(path, process=False).triangles.reshape(-1, 3), dtype=np.float32)
-    joined, _ = _join_positions(corners)
+    joined, first = _join_positions(corners)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         loaded = trimesh.load(path)
-    if _joins_as_trimesh(corners, joined):
+    if _joins_as_trimesh(corners[first]):
         assert len(loaded.vertices) == int(joined.max()) + 1
