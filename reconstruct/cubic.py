@@ -197,17 +197,46 @@ class _Boundary:
             keep, tree = np.arange(len(self.points)), self.tree
         out = np.full(len(x), -1)
         todo = np.arange(len(x))
-        count = 1  # most points' nearest agrees: one look, then more for the rest
-        while todo.size:
+        # Most points' nearest agrees: one look, then _CANDIDATES for the
+        # rest. The few left face a boundary whose nearest stretch faces
+        # the other way (a thin wall's other side), where looks at ever
+        # more neighbours would cost more than a pass over all the points.
+        for count in (1, _CANDIDATES):
+            if not todo.size:
+                return out
             count = min(count, len(keep))
             near = keep[tree.query(x[todo], k=count)[1].reshape(len(todo), count)]
             agree = np.einsum("ijk,ik->ij", self.normals[near], normal[todo]) > 0.0
             hit = agree.any(axis=1)
             out[todo[hit]] = near[hit, np.argmax(agree[hit], axis=1)]
             if count == len(keep):
-                break
-            todo, count = todo[~hit], max(_CANDIDATES, 4 * count)
+                return out
+            todo = todo[~hit]
+        if todo.size:
+            found = _nearest_facing(np.ascontiguousarray(x[todo], np.float64),
+                                    np.ascontiguousarray(normal[todo], np.float64),
+                                    np.ascontiguousarray(self.points[keep]), np.ascontiguousarray(self.normals[keep]))
+            out[todo] = np.where(found >= 0, keep[np.maximum(found, 0)], -1)
         return out
+
+
+@compiled("i8[::1](f8[:, ::1], f8[:, ::1], f8[:, ::1], f8[:, ::1])")
+def _nearest_facing(x, normal, points, normals):
+    # For every point of x: the nearest of ``points`` whose normal agrees
+    # with its own (as _facing has it), the first of equally near ones;
+    # -1 where none agrees. Squared distances as the trees sum them.
+    out = np.full(x.shape[0], -1, np.int64)
+    for p in range(x.shape[0]):
+        best = np.inf
+        for q in range(points.shape[0]):
+            if normals[q, 0] * normal[p, 0] + normals[q, 1] * normal[p, 1] > 0.0:
+                dy = x[p, 0] - points[q, 0]
+                dx = x[p, 1] - points[q, 1]
+                d = dy * dy + dx * dx
+                if d < best:
+                    best = d
+                    out[p] = q
+    return out
 
 
 @compiled("b1[::1](f8[:, ::1], b1[:, ::1], f8, f8, f8, f8, f8[::1], i8[::1], f8[:, ::1], f8[:, ::1], f8)")

@@ -10,6 +10,7 @@ from _shapes import random_blob_with_holes
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import ndimage as ndi
+from scipy.spatial import cKDTree
 from shapely.geometry import Point
 from skimage import measure
 
@@ -343,3 +344,37 @@ def test_the_compiled_side_test_is_the_numpy_one(seed):
     close = d < _TANGENT_REACH * max(grid.spacing)
     want[close] = np.einsum("ij,ij->i", x[close] - b.points[near[close]], b.normals[near[close]]) < 0.0
     assert np.array_equal(b.inside(x), want) and np.array_equal(b.inside(x, (d, near)), want)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_the_facing_search_is_the_brute_force_one(seed):
+    """_Boundary.facing against a search of every boundary point: the
+    nearest whose normal agrees (ties aside, the same distance), -1 where
+    none does; with normals that disagree with most of the boundary, so
+    that the search past the nearest candidates runs, and among a subset
+    of the points."""
+    from reconstruct.cubic import _CANDIDATES, _Boundary
+
+    rng = np.random.default_rng(seed)
+    grid = Grid.covering((-1.2, -1.2, 1.2, 1.2), 0.02)
+    b = _Boundary(Section.from_geometry(random_blob_with_holes(rng), grid))
+    x = rng.uniform(-1.3, 1.3, (3000, 2))
+    angle = rng.uniform(0, 2 * np.pi, len(x))
+    normal = np.column_stack([np.cos(angle), np.sin(angle)])
+    normal[:1000] = -b.normals[b.tree.query(x[:1000])[1]]  # their nearest boundary faces the other way
+    # Some points' nearest candidates all face the other way: the search
+    # past them runs.
+    past = b.tree.query(x[:1000], k=_CANDIDATES)[1]
+    assert (np.einsum("pck,pk->pc", b.normals[past], normal[:1000]) <= 0).all(axis=1).any()
+    subset = np.flatnonzero(rng.random(len(b.points)) < 0.3)
+    for keep in (None, subset):
+        among = np.arange(len(b.points)) if keep is None else keep
+        got = b.facing(x, normal) if keep is None else b.facing(x, normal, keep, cKDTree(b.points[keep]))
+        d2 = ((x[:, None, :] - b.points[among][None]) ** 2).sum(axis=2)
+        d2[np.einsum("qk,pk->pq", b.normals[among], normal) <= 0.0] = np.inf
+        best = d2.min(axis=1)
+        found = np.isfinite(best)
+        assert np.array_equal(got >= 0, found)
+        assert np.isin(got[found], among).all()
+        at = np.searchsorted(among, got[found])
+        assert np.array_equal(d2[np.flatnonzero(found), at], best[found])
