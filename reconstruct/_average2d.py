@@ -414,9 +414,10 @@ class _Boundary:
             keep = np.flatnonzero(~self.tangent_fails[:-1])
             i = self.row[keep] + self.depth[keep] * self.normal_y[keep] / dy
             j = self.col[keep] + self.depth[keep] * self.normal_x[keep] / dx
-            # Sliding-midpoint cells and larger leaves: these queries lie towards
-            # centres of curvature, where many leaves are nearly as near as the
-            # nearest point, and such a tree looks into fewer of them.
+            # Sliding-midpoint cells and larger leaves: these queries come from
+            # points PULL_FOCAL pixels or more from the boundary, where many
+            # leaves are nearly as near as the nearest point, and such a tree
+            # looks into fewer of them.
             self._points = (cKDTree(np.column_stack([i * dy, j * dx]), leafsize=32, balanced_tree=False,
                                     compact_nodes=False), keep, self.origin)
         tree, keep, origin = self._points
