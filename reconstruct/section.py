@@ -260,8 +260,31 @@ def topology(mask):
     if rows.size == 0:
         return 0, 0
     box = np.pad(mask[rows[0]:rows[-1] + 1, cols[0]:cols[-1] + 1], 1)
-    # The padding is one ring of background: the outside, and all else holes.
-    return label(box, diagonal=False)[1], label(~box, diagonal=True)[1] - 1
+    # The holes, 8-connected components of the background but the outside,
+    # are the parts less the Euler number of the 4-connected set: one pass
+    # over the box instead of a labelling of the background.
+    parts = label(box, diagonal=False)[1]
+    return parts, parts - _euler_number_4(box)
+
+
+@compiled("i8(b1[:, ::1])")
+def _euler_number_4(box):
+    # Gray's bit quads: (Q1 - Q3 + 2 QD) / 4 over the 2 x 2 windows, with
+    # Q1, Q3 the windows of one and three pixels of the set and QD those of
+    # two diagonal ones. Every window that meets the set lies in the box,
+    # whose border is background.
+    q1 = q3 = qd = 0
+    for i in range(box.shape[0] - 1):
+        for j in range(box.shape[1] - 1):
+            a, b, c, d = box[i, j], box[i, j + 1], box[i + 1, j], box[i + 1, j + 1]
+            n = int(a) + int(b) + int(c) + int(d)
+            if n == 1:
+                q1 += 1
+            elif n == 3:
+                q3 += 1
+            elif n == 2 and a == d:
+                qd += 1
+    return (q1 - q3 + 2 * qd) // 4
 
 
 def hole_labels(mask):
