@@ -72,7 +72,10 @@ class Parts(NamedTuple):
         """The bool mask (on the grid) of the parts numbered ``parts`` (0-based)."""
         out = np.zeros(self.shape, bool)
         h, w = self.label.shape
-        out[self.box[0]:self.box[0] + h, self.box[1]:self.box[1] + w] = np.isin(self.label, np.asarray(parts) + 1)
+        parts = np.asarray(parts) + 1
+        # One part, as most callers ask: a comparison, several times faster than isin.
+        inside = self.label == parts[0] if parts.size == 1 else np.isin(self.label, parts)
+        out[self.box[0]:self.box[0] + h, self.box[1]:self.box[1] + w] = inside
         return out
 
 
