@@ -215,7 +215,8 @@ class _Boundary:
         if todo.size:
             found = _nearest_facing(np.ascontiguousarray(x[todo], np.float64),
                                     np.ascontiguousarray(normal[todo], np.float64),
-                                    np.ascontiguousarray(self.points[keep]), np.ascontiguousarray(self.normals[keep]))
+                                    np.ascontiguousarray(self.points[keep], np.float64),
+                                    np.ascontiguousarray(self.normals[keep], np.float64))
             out[todo] = np.where(found >= 0, keep[np.maximum(found, 0)], -1)
         return out
 
