@@ -512,9 +512,11 @@ def _polygon_edge(mask, polygon, grid):
     return Edge.of(mask, depth, grid.spacing)
 
 
-@compiled("f8(f8, f8, f8, f8, f8, f8)")
+@compiled("f8(f8, f8, f8, f8, f8, f8)", error_model="numpy")
 def _point_to_segment(px, py, ax, ay, bx, by):
-    # GEOS's Distance::pointToSegment, operation for operation.
+    # GEOS's Distance::pointToSegment, operation for operation, in IEEE
+    # arithmetic as GEOS's: an edge too short for its squared length
+    # (under 1e-154) divides by zero into an infinite r.
     if ax == bx and ay == by:
         return np.sqrt((px - ax) * (px - ax) + (py - ay) * (py - ay))
     len2 = (bx - ax) * (bx - ax) + (by - ay) * (by - ay)

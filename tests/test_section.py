@@ -262,3 +262,22 @@ def test_the_depths_of_parts_far_apart_are_shapelys():
     edge = _polygon_edge(mask, geom, grid)
     x, y = grid.to_xy(*_boundary_pixels(mask))
     assert np.array_equal(edge.depth, shapely.distance(shapely.points(x, y), geom.boundary).astype(np.float32))
+
+
+@pytest.mark.parametrize("tiny", [1e-160, 1.3e-204, 5e-324])
+def test_an_edge_too_short_to_square_measures_as_shapely_does(tiny):
+    """An edge whose squared length underflows to zero divides by zero in
+    GEOS's arithmetic (an infinite ratio, not an error): the depths stay
+    shapely's."""
+    from reconstruct._average2d import _boundary_pixels
+    from reconstruct.section import _edge_distances
+
+    geom = shapely.Polygon([(0, 0), (2, 0), (tiny, 2), (0, 2)])
+    grid = Grid.covering(geom.bounds, 0.1)
+    section = Section.from_geometry(geom, grid)
+    x, y = grid.to_xy(*_boundary_pixels(section.mask))
+    want = shapely.distance(shapely.points(x, y), geom.boundary)
+    coords = shapely.get_coordinates(geom.exterior)
+    near = _edge_distances(x, y, coords[:-1].copy(), coords[1:].copy(), 1.0)
+    found = ~np.isnan(near)
+    assert found.all() and np.array_equal(near, want)
