@@ -102,24 +102,31 @@ def measured(args, *, poll=0.1, memory=True):
 
 def command(args, *, poll=0.1):
     """Run a command and measure it whole: ``(seconds, peak MiB, stdout,
-    stderr)``, the peak being the largest sum of the PSS of the process and
-    its children (worker processes), sampled every ``poll`` seconds.
+    stderr)``, the peak being :func:`peak`'s.
 
     The command runs twice: once timed, alone, and once sampled, for the
     peak. Reading a process's smaps holds up its memory mappings and takes
     a core's share, which slows a job that keeps both cores busy by a
     tenth or more."""
-    import psutil
-
     start = time.perf_counter()
     timed = subprocess.run(args, capture_output=True, text=True)
     seconds = time.perf_counter() - start
     if timed.returncode:
         raise RuntimeError(f"{' '.join(map(str, args))} failed with exit code {timed.returncode}: "
                            f"{timed.stderr.strip()}")
+    mib, _, _ = peak(args, poll=poll)
+    return seconds, mib, timed.stdout, timed.stderr
+
+
+def peak(args, *, poll=0.1):
+    """Run a command once: ``(peak MiB, stdout, stderr)``, the peak being
+    the largest sum of the PSS of the process and its children (worker
+    processes), sampled every ``poll`` seconds."""
+    import psutil
+
     child = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     proc = psutil.Process(child.pid)
-    peak = [0]
+    top = [0]
 
     def sample():
         while child.poll() is None:
@@ -130,16 +137,17 @@ def command(args, *, poll=0.1):
                     total += getattr(info, "pss", info.rss)
             except psutil.Error:
                 pass
-            peak[0] = max(peak[0], total)
+            top[0] = max(top[0], total)
             time.sleep(poll)
 
     sampler = threading.Thread(target=sample, daemon=True)
     sampler.start()
-    child.communicate()
+    stdout, stderr = child.communicate()
     sampler.join()
     if child.returncode:
-        raise RuntimeError(f"{' '.join(map(str, args))} failed with exit code {child.returncode} when sampled")
-    return seconds, peak[0] / 2**20, timed.stdout, timed.stderr
+        raise RuntimeError(f"{' '.join(map(str, args))} failed with exit code {child.returncode} when sampled: "
+                           f"{stderr.strip()}")
+    return top[0] / 2**20, stdout, stderr
 
 
 def timing_starts():

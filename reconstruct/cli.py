@@ -48,11 +48,11 @@ class _Progress:
             print(text, file=sys.stderr, flush=True)
 
 
-def _read(args, progress):
+def _read(args, progress, jobs=None):
     from .jobs import read_within
 
     with progress.stage(f"reading {args.input}"):
-        inp = read_within(args.input, max_memory=args.max_memory, levels=args.levels,
+        inp = read_within(args.input, max_memory=args.max_memory, levels=args.levels, jobs=jobs,
                           z_step=getattr(args, "z_step", None), pixel_size=args.pixel_size, z_spacing=args.z_spacing,
                           pixel_spacing=args.pixel_spacing, label=args.label, roi=args.roi, repair=args.repair)
     if inp.pixel_size_default:
@@ -91,7 +91,7 @@ def _cmd_mesh(args, workers, also=()):
     reports = report_paths(args.report) if args.report else []
     check_job([p for p in (args.output, *reports, args.sections_out) if p], [args.input], schemes=[args.scheme],
               overwrite=args.force)
-    inp = _read(args, progress)
+    inp = _read(args, progress, workers)
     results, _ = reconstruct_all(inp, schemes=[args.scheme], stage=progress.stage, max_memory=args.max_memory,
                                  levels=args.levels, z_step=args.z_step, smooth=args.smooth, decimate=args.decimate,
                                  link_distance=args.link_distance, ends=args.ends, jobs=workers)
@@ -235,7 +235,7 @@ def _cmd_compare(args, workers):
     report = args.report or pathlib.Path(f"{pathlib.Path(args.input).stem}-compare") / "report.json"
     progress, schemes, paths = _Progress(args.quiet), args.schemes, report_paths(report)
     check_job(paths, [args.input], schemes=schemes, overwrite=args.force)
-    inp = _read(args, progress)
+    inp = _read(args, progress, workers)
     results, stacks = reconstruct_all(inp, schemes=schemes, stage=progress.stage, max_memory=args.max_memory,
                                       levels=args.levels, link_distance=args.link_distance, ends=args.ends,
                                       jobs=workers)

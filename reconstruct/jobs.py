@@ -18,26 +18,67 @@ from ._tolerances import SAMPLE_FINER
 from .errors import InputError, MeshError, ReconstructError
 from .records import ComparisonRow, InputDescription, ReportDocument
 
-__all__ = ["BYTES_PER_VOXEL", "memory_need", "read_within", "reconstruct_all", "output_path", "plan_meshes",
-           "plan_sections", "check_job", "check_outputs", "write_outputs", "evaluated_report", "report_paths",
-           "plan_mesh_job", "executor", "sample_document", "sample_input", "resampled_count"]
+__all__ = ["BYTES_PER_VOXEL", "face_count", "memory_need", "read_within", "reconstruct_all", "output_path",
+           "plan_meshes", "plan_sections", "check_job", "check_outputs", "write_outputs", "evaluated_report",
+           "report_paths", "plan_mesh_job", "executor", "sample_document", "sample_input", "resampled_count"]
 
-#: Peak bytes per voxel of the meshed volume (refined sections x pixels),
-#: measured by benchmarks/bench_mesh.py, with room to spare.
-BYTES_PER_VOXEL = 48
-#: Peak bytes per face of the mesh while it is written and read back
-#: (the mesh, its STL records and the exact check of the file), with room
-#: to spare; and the faces that each section adds per pixel of its
-#: boundary (three on the shell), for sections closer than a pixel.
-BYTES_PER_FACE = 600
-FACES_PER_BOUNDARY_PIXEL = 4
+#: The memory model of a job that refines and meshes one structure: its
+#: peak beyond what the interpreter and the libraries hold (about 0.2 GiB)
+#: is at most about
+#:
+#:     BYTES_PER_VOXEL * voxels + BYTES_PER_FACE * faces
+#:     + workers * min(BYTES_PER_WORKER_PIXEL * pixels, BYTES_PER_WORKER)
+#:
+#: for the refined volume's voxels (refined sections times padded pixels),
+#: the mesh's faces (:func:`face_count`), and every local worker, which
+#: holds a few sections' work and its own copy of the pages it writes
+#: (30-60 MiB on the shared plan's ROIs and the shell). Measured by
+#: benchmarks/memory.py (docs/benchmarks.md, "Memory"), with room to spare.
+BYTES_PER_VOXEL = 4
+BYTES_PER_FACE = 400
+BYTES_PER_WORKER_PIXEL = 500
+BYTES_PER_WORKER = 64 * 2**20
+#: Faces of the mesh per pixel of boundary in every refined layer, and per
+#: pixel of area that changes between sections or caps the ends, at most
+#: (2.2-2.6 on the shared plan's ROIs and the shell).
+FACES_PER_PIXEL = 3
 #: Peak bytes per pixel of every section while an input is read and
 #: described (a decoded image, its masks, their parts and holes).
 BYTES_READ_PER_VOXEL = 4
 
 
-def memory_need(grid, n_sections, *, levels, z_step=None):
-    """Peak bytes to refine and mesh ``n_sections`` on ``grid``.
+def face_count(outline, pixel, levels, *, layers=None):
+    """About how many faces the mesh of a structure has, at most.
+
+    Parameters
+    ----------
+    outline : reconstruct.read.Outline
+    pixel : float
+    levels : int
+        Refinement levels: every gap has ``2**levels`` refined layers.
+    layers : int, optional
+        Or this many layers in all (sections resampled along z).
+
+    Returns
+    -------
+    int
+        ``FACES_PER_PIXEL`` faces per pixel of boundary in every layer,
+        and per pixel of area that changes between sections or caps the
+        ends.
+
+    Examples
+    --------
+    >>> from reconstruct.read import Outline
+    >>> face_count(Outline(boundary=100.0, change=50.0), 1.0, 2)
+    1350
+    """
+    side = outline.boundary * 2 ** levels if layers is None else outline.boundary * layers
+    return int(math.ceil(FACES_PER_PIXEL * (side / pixel + outline.change / pixel ** 2)))
+
+
+def memory_need(grid, n_sections, *, levels, z_step=None, outline=None, workers=1):
+    """Peak bytes to refine and mesh ``n_sections`` on ``grid`` (see
+    ``BYTES_PER_VOXEL``).
 
     Parameters
     ----------
@@ -48,32 +89,62 @@ def memory_need(grid, n_sections, *, levels, z_step=None):
     z_step : float, optional
         With a resampling step the refined count is bounded as if every
         input section were refined (the step is checked after reading).
+    outline : reconstruct.read.Outline, optional
+        The sections' outline, which counts the faces; without it only the
+        volume and the workers are counted (a mask image before it is
+        decoded).
+    workers : int, optional
+        Local worker processes.
 
     Returns
     -------
     need : int
-        Bytes, ``BYTES_PER_VOXEL`` per voxel of the padded volume.
+        Bytes.
     refined : int
         The refined sections counted.
 
     Examples
     --------
     >>> from reconstruct import Grid
-    >>> memory_need(Grid((98, 98), (1.0, 1.0)), 3, levels=1)
-    (3360000, 7)
+    >>> from reconstruct.read import Outline
+    >>> memory_need(Grid((98, 98), (1.0, 1.0)), 3, levels=1, outline=Outline(400.0, 2000.0))
+    (8640000, 7)
     """
     refined = (n_sections - (0 if z_step is not None else 1)) * 2 ** levels + 3
-    return BYTES_PER_VOXEL * refined * (grid.shape[0] + 2) * (grid.shape[1] + 2), refined
+    pixels = (grid.shape[0] + 2) * (grid.shape[1] + 2)
+    faces = 0 if outline is None else face_count(outline, _pixel(grid), levels)
+    need = (BYTES_PER_VOXEL * refined * pixels + BYTES_PER_FACE * faces
+            + max(workers, 1) * min(BYTES_PER_WORKER_PIXEL * pixels, BYTES_PER_WORKER))
+    return need, refined
 
 
-def read_within(path, *, max_memory, levels=None, z_step=None, meshing=True, **options):
+def _pixel(grid):
+    """A grid's pixel as one length: the side of a square of its area."""
+    return math.sqrt(grid.spacing[0] * grid.spacing[1])
+
+
+def _local_workers(jobs):
+    """How many local worker processes ``jobs`` runs (as
+    :class:`~reconstruct._workers.Workers` counts them); none for an
+    executor, whose workers are elsewhere."""
+    from ._workers import Workers
+
+    if isinstance(jobs, Workers):
+        return jobs.count if jobs.local else 0
+    if jobs is not None and not isinstance(jobs, int):
+        return 0
+    return Workers(jobs).count
+
+
+def read_within(path, *, max_memory, levels=None, z_step=None, meshing=True, jobs=None, **options):
     """:func:`reconstruct.read.read_input` within a memory limit.
 
-    A default pixel size is coarsened until each structure's volume fits
-    ``max_memory`` (each may use all of it: :func:`reconstruct_all` runs
-    structures side by side only while they fit together); a pixel size
-    the caller set that does not fit, and a mask input too large, are
-    refused, a mask image before it is decoded.
+    A default pixel size is coarsened until each structure's job fits
+    ``max_memory`` (:func:`memory_need`; each structure may use all of
+    it: :func:`reconstruct_all` runs structures side by side only while
+    they fit together); a pixel size the caller set that does not fit,
+    and a mask input too large, are refused, a mask image before it is
+    decoded by its volume alone and after by its outline too.
 
     Parameters
     ----------
@@ -89,6 +160,9 @@ def read_within(path, *, max_memory, levels=None, z_step=None, meshing=True, **o
         False to count only what reading holds (``BYTES_READ_PER_VOXEL``
         per pixel of every section, for ``reconstruct info``), not the
         refined and meshed volume.
+    jobs : int or concurrent.futures.Executor, optional
+        Where the job will run: None for one local worker per core, a
+        number of local workers, or an executor (no local workers).
     **options
         Passed to ``read_input`` (``pixel_size``, ``roi``, ...).
 
@@ -106,16 +180,18 @@ def read_within(path, *, max_memory, levels=None, z_step=None, meshing=True, **o
     from .read import read_input
     from .stack import default_levels
 
-    def need_of(grid, z):
+    workers = _local_workers(jobs)
+
+    def need_of(grid, z, outline):
         if not meshing:
             return BYTES_READ_PER_VOXEL * len(z) * grid.shape[0] * grid.shape[1], len(z)
         lv = default_levels(z, max(grid.spacing)) if levels is None else levels
-        return memory_need(grid, len(z), levels=lv, z_step=z_step)
+        return memory_need(grid, len(z), levels=lv, z_step=z_step, outline=outline, workers=workers)
 
-    def check_grid(grid, z, name, given=False):
-        need, count = need_of(grid, z)
+    def check_grid(grid, z, name, given=False, outline=None):
+        need, count = need_of(grid, z, outline)
         if need > max_memory:
-            fit = None if given else _fitting_pixel(grid, lambda g: need_of(g, z)[0], max_memory)
+            fit = None if given else _fitting_pixel(grid, lambda g: need_of(g, z, outline)[0], max_memory)
             advice = ("the image's pixels are its own: crop or downsample it" if given else
                       f"pixel size {fit:.3g} would fit" if fit is not None else
                       "no pixel size fits, the sections alone need more")
@@ -125,18 +201,20 @@ def read_within(path, *, max_memory, levels=None, z_step=None, meshing=True, **o
                 f"of {max(grid.spacing):g}, {sections}) needs about {_human(need)}, over the memory limit of "
                 f"{_human(max_memory)}; {advice}", hint="max_memory")
 
-    def fits(grid, z):
-        return need_of(grid, z)[0] <= max_memory
+    def fits(grid, z, outline):
+        return need_of(grid, z, outline)[0] <= max_memory
 
     inp = read_input(path, check_grid=check_grid, fits=fits, **options)
     if meshing and not inp.stacks:
         raise InputError(f"{path}: no structure can be meshed (" + "; ".join(
             f"{r.name}: {r.reason}" for r in inp.rois) + ")")
     for name, stack in inp.stacks.items():  # masks, and default grids that no coarsening made fit
-        check_grid(stack.grid, stack.z, name if len(inp.stacks) > 1 else None, given=inp.pixel_size is None)
+        check_grid(stack.grid, stack.z, name if len(inp.stacks) > 1 else None, given=inp.pixel_size is None,
+                   outline=inp.outlines.get(name))
     if z_step is not None:
         for name, stack in inp.stacks.items():
-            _check_resampling(path, name if len(inp.stacks) > 1 else None, stack, z_step, levels, max_memory)
+            _check_resampling(path, name if len(inp.stacks) > 1 else None, stack, z_step, levels, max_memory,
+                              inp.outlines.get(name), workers)
     return inp
 
 
@@ -175,27 +253,30 @@ def resampled_count(stack, z_step):
     return sum(math.ceil(span / z_step) + 1 if span > 0 else 1 for span in spans) + len(runs) - 1
 
 
-def _check_resampling(path, name, stack, z_step, levels, max_memory):
+def _check_resampling(path, name, stack, z_step, levels, max_memory, outline, workers):
     """Refuse a z step whose resampled stack, on top of the refinement,
-    needs more than ``max_memory``. Sections closer than a pixel make a
-    mesh of many faces per voxel: each section adds ``FACES_PER_BOUNDARY_PIXEL``
-    faces per pixel of its boundary, ``BYTES_PER_FACE`` each."""
-    import numpy as np
-    from scipy import ndimage as ndi
+    needs more than ``max_memory`` (:func:`memory_need`'s model, every
+    resampled layer making the faces of a mean section's boundary).
+    Sections closer than a pixel make a mesh of many faces per voxel."""
+    from .read import Outline
 
     g = stack.grid
-    boundary = float(np.mean([np.count_nonzero(s.mask & ~ndi.binary_erosion(s.mask)) for s in stack.sections]))
-    layer = BYTES_PER_VOXEL * (g.shape[0] + 2) * (g.shape[1] + 2) \
-        + BYTES_PER_FACE * FACES_PER_BOUNDARY_PIXEL * boundary
+    outline = Outline.of_stack(stack) if outline is None else outline
+    pixels = (g.shape[0] + 2) * (g.shape[1] + 2)
+    # Outline.boundary sums a length for each gap and each end.
+    layer = BYTES_PER_VOXEL * pixels + BYTES_PER_FACE * face_count(
+        Outline(outline.boundary / (len(stack) + 1), 0.0), _pixel(g), 0, layers=1)
+    fixed = BYTES_PER_FACE * face_count(Outline(0.0, outline.change), _pixel(g), 0) \
+        + max(workers, 1) * min(BYTES_PER_WORKER_PIXEL * pixels, BYTES_PER_WORKER)
     lv = stack.default_levels() if levels is None else levels
     count = max(resampled_count(stack, z_step), memory_need(g, len(stack), levels=lv)[1]) + 2
-    if count * layer > max_memory:
+    if fixed + count * layer > max_memory:
         extent = float(stack.z[-1] - stack.z[0])
-        fit = _round_up(1.05 * extent / max(max_memory / layer - 2 - len(stack.runs()), 1))
+        fit = _round_up(1.05 * extent / max((max_memory - fixed) / layer - 2 - len(stack.runs()), 1))
         raise InputError(
             f"{path}: {name + ': ' if name else ''}z step {z_step:g} gives about {count} sections of "
-            f"{g.shape[0]} x {g.shape[1]} pixels, about {_human(count * layer)}, over the memory limit of "
-            f"{_human(max_memory)}; a z step of {fit:.3g} would fit", hint="max_memory")
+            f"{g.shape[0]} x {g.shape[1]} pixels, about {_human(fixed + count * layer)}, over the memory limit "
+            f"of {_human(max_memory)}; a z step of {fit:.3g} would fit", hint="max_memory")
 
 
 def _human(nbytes):
@@ -241,16 +322,17 @@ def reconstruct_all(inp, *, schemes=("cubic",), stage=None, max_memory=None, **s
     for scheme in schemes:
         check_scheme(scheme)
     stage = stage or (lambda text: contextlib.nullcontext())
-    tasks = []
+    tasks, outlines = [], {}
     for name, stack in inp.stacks.items():
         for scheme in schemes:
             key = name if len(schemes) == 1 else (f"{name} / {scheme}" if len(inp.stacks) > 1 else scheme)
             what = name if len(schemes) == 1 else f"{name} with {scheme}"
             levels = settings.get("levels")
             tasks.append((key, what, stack, scheme, stack.default_levels() if levels is None else levels))
+            outlines[key] = inp.outlines.get(name)
     results = {}
     with Workers.of(settings.pop("jobs", None)) as workers:
-        for wave in _waves(tasks, workers, max_memory, settings.get("z_step")):
+        for wave in _waves(tasks, workers, max_memory, settings.get("z_step"), outlines):
             if len(wave) == 1:
                 key, what, stack, scheme, levels = wave[0]
                 with stage(f"reconstructing {what} ({len(stack)} sections, {scheme}, {levels} levels)"):
@@ -286,14 +368,23 @@ def _checked(inp, what, out):
     return out
 
 
-def _waves(tasks, workers, max_memory, z_step):
-    """The tasks in groups that run side by side: largest volume first, as
+def _waves(tasks, workers, max_memory, z_step, outlines):
+    """The tasks in groups that run side by side: largest need first (each
+    on one worker, :func:`memory_need` with its structure's outline, by
+    task key in ``outlines``), as
     many as there are local workers and as fit in ``max_memory`` together;
     one at a time without a limit, on a cluster, or with one worker."""
+    from .read import Outline
+
     local = workers.count > 1 and workers.local
     if max_memory is None or not local or len(tasks) < 2:
         return [[t] for t in tasks]
-    need = {id(t): memory_need(t[2].grid, len(t[2]), levels=t[4], z_step=z_step)[0] for t in tasks}
+    need = {}
+    for t in tasks:
+        key, what, stack, scheme, levels = t
+        outline = outlines.get(key)
+        need[id(t)] = memory_need(stack.grid, len(stack), levels=levels, z_step=z_step,
+                                  outline=Outline.of_stack(stack) if outline is None else outline)[0]
     waves, wave, used = [], [], 0
     for t in sorted(tasks, key=lambda t: -need[id(t)]):
         if wave and (len(wave) == workers.count or used + need[id(t)] > max_memory):

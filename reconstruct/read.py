@@ -23,6 +23,7 @@ import math
 import pathlib
 import re
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 import shapely
@@ -35,7 +36,7 @@ from .section import Section, topology
 from .slicejson import check_z, finite_number, load_json, parse_slice_json, polygon_geometry
 from .stack import SliceStack
 
-__all__ = ["Input", "read_input", "default_pixel_size", "point_spacing", "summary", "describe"]
+__all__ = ["Input", "Outline", "read_input", "default_pixel_size", "point_spacing", "summary", "describe"]
 
 IMAGE_SUFFIXES = (".png", ".tif", ".tiff")
 #: Labels of a label image read at once, each a mask volume of the image's
@@ -74,6 +75,8 @@ class Input:
         interpreted type), ``contours``, ``skipped`` (counts of contours
         that are not closed planar, by type), ``sections``, ``z_range``,
         ``meshable`` and, if not, the ``reason``.
+    outlines : dict of str -> Outline
+        How much surface each structure's sections make.
     """
 
     stacks: dict
@@ -87,6 +90,74 @@ class Input:
     names: list = field(default_factory=list)
     pixel_sizes: dict = field(default_factory=dict)
     rois: list = field(default_factory=list)
+    outlines: dict = field(default_factory=dict)
+
+
+class Outline(NamedTuple):
+    """How much surface a structure's sections make, whatever the pixel:
+    what the memory model (:func:`reconstruct.jobs.memory_need`) counts
+    the mesh's faces by.
+
+    Attributes
+    ----------
+    boundary : float
+        Over every gap between consecutive sections, the longer of their
+        boundaries' lengths, and the first and the last section's, summed:
+        every refined layer of a gap makes about this length's worth of
+        faces per pixel (a part that ends within the gap closes there),
+        and an end closes up to a gap beyond its section.
+    change : float
+        The areas by which consecutive sections differ, summed, and the
+        first and the last section's areas (the caps).
+
+    Examples
+    --------
+    >>> from shapely.geometry import box
+    >>> Outline.of_geometries([box(0, 0, 2, 2), box(0, 0, 2, 1)])
+    Outline(boundary=22.0, change=8.0)
+    """
+
+    boundary: float
+    change: float
+
+    @classmethod
+    def of_geometries(cls, geometries):
+        """Of sections given as shapely geometries (empty ones included),
+        in z order."""
+        g = np.asarray(geometries, dtype=object)
+        lengths, areas = shapely.length(g), shapely.area(g)
+        changed = shapely.area(shapely.symmetric_difference(g[:-1], g[1:])).sum() if len(g) > 1 else 0.0
+        return cls(_boundary(lengths), float(changed + areas[0] + areas[-1]))
+
+    @classmethod
+    def of_stack(cls, stack):
+        """Of a SliceStack of Sections, from their pixels: a boundary pixel
+        (one with a 4-neighbour outside) counts for
+        ``1 / BOUNDARY_PIXELS_PER_LENGTH`` pixels of length."""
+        pixel = math.sqrt(stack.grid.spacing[0] * stack.grid.spacing[1])
+        lengths, areas, changed, last = [], [], 0, None
+        for s in stack.sections:
+            m = s.mask
+            inner = np.zeros_like(m)
+            inner[1:-1, 1:-1] = m[1:-1, 1:-1] & m[:-2, 1:-1] & m[2:, 1:-1] & m[1:-1, :-2] & m[1:-1, 2:]
+            lengths.append(np.count_nonzero(m) - np.count_nonzero(inner))
+            areas.append(np.count_nonzero(m))
+            if last is not None:
+                changed += np.count_nonzero(m != last)
+            last = m
+        lengths = np.asarray(lengths, float) * (pixel / BOUNDARY_PIXELS_PER_LENGTH)
+        return cls(_boundary(lengths), float((changed + areas[0] + areas[-1]) * pixel * pixel))
+
+
+def _boundary(lengths):
+    """:attr:`Outline.boundary` of the sections' boundary lengths."""
+    return float(np.maximum(lengths[:-1], lengths[1:]).sum() + lengths[0] + lengths[-1])
+
+
+#: Boundary pixels (with a 4-neighbour outside) per pixel of a boundary's
+#: length: 1 along the grid's axes, 1/sqrt(2) on its diagonals, and
+#: 0.87-0.92 on the shared plan's ROIs and the shell (docs/benchmarks.md).
+BOUNDARY_PIXELS_PER_LENGTH = 0.85
 
 
 def read_input(path, *, pixel_size=None, grid=None, z_spacing=None, pixel_spacing=None, label=None, roi=None,
@@ -117,15 +188,16 @@ def read_input(path, *, pixel_size=None, grid=None, z_spacing=None, pixel_spacin
         Repair self-intersecting rings with shapely's ``make_valid`` (and
         say so in ``notes``) instead of refusing them.
     check_grid : callable, optional
-        ``check_grid(grid, z, name, given=False)`` (``z``: the structure's section
-        positions), called before polygons are rasterised at a pixel size
-        the caller set, and before mask images are decoded (with the size
-        their headers give), to refuse grids too large for memory by
-        raising; ``name`` is the structure's where the input holds several
-        or names them (an RTSTRUCT's ROI), else None; ``given`` is True for
-        a mask image, whose pixels no option changes.
+        ``check_grid(grid, z, name, given=False, outline=None)`` (``z``: the
+        structure's section positions; ``outline``: its :class:`Outline`),
+        called before polygons are rasterised at a pixel size the caller
+        set, and before mask images are decoded (with the size their
+        headers give, and no outline), to refuse grids too large for memory
+        by raising; ``name`` is the structure's where the input holds
+        several or names them (an RTSTRUCT's ROI), else None; ``given`` is
+        True for a mask image, whose pixels no option changes.
     fits : callable, optional
-        ``fits(grid, z) -> bool``: whether a default grid may be
+        ``fits(grid, z, outline) -> bool``: whether a default grid may be
         used; a coarser pixel is tried until it does.
 
     Returns
@@ -496,29 +568,34 @@ def _polygons_input(source, kind, structures, units, metadata, notes, names, cat
         if isinstance(meant, bool) or not isinstance(meant, (int, float)) or not (math.isfinite(meant) and meant > 0):
             raise InputError(f"{source}: metadata.pixel_size must be a positive number, got {meant!r}")
         meant = float(meant)
+    outlines = {}
     stacks = {name: _rasterised(source, name, items, many=len(structures) > 1, named=named, pixel_size=pixel_size,
-                                grid=grid, check_grid=check_grid, fits=fits, units=units, notes=notes, meant=meant)
+                                grid=grid, check_grid=check_grid, fits=fits, units=units, notes=notes, meant=meant,
+                                outlines=outlines)
               for name, items in structures.items()}
     sizes = {name: float(max(st.grid.spacing)) for name, st in stacks.items()}
     return Input(stacks, units, str(source), kind, metadata, min(sizes.values(), default=None),
-                 grid is None and pixel_size is None, notes, names, sizes, catalogue or [])
+                 grid is None and pixel_size is None, notes, names, sizes, catalogue or [], outlines)
 
 
-def _rasterised(source, name, items, *, many, named, pixel_size, grid, check_grid, fits, units, notes, meant):
-    """One structure's stack, on ``grid`` or a grid of its own."""
+def _rasterised(source, name, items, *, many, named, pixel_size, grid, check_grid, fits, units, notes, meant,
+                outlines):
+    """One structure's stack, on ``grid`` or a grid of its own; its
+    :class:`Outline` goes into ``outlines``."""
     where = f"{source}: {name}: " if many else f"{source}: "
     geoms = [g for _, g in items if not g.is_empty]
     if not geoms:
         raise InputError(f"{where}every section is empty; there is nothing to reconstruct")
     z = [zi for zi, _ in items]
+    outline = outlines[name] = Outline.of_geometries([geom for _, geom in items])
     g = grid if grid is not None else _own_grid(where, source, name, geoms, z, pixel_size, fits, units,
-                                                notes, meant)
+                                                notes, meant, outline)
     if check_grid is not None:
-        check_grid(g, z, name if named else None)
+        check_grid(g, z, name if named else None, outline=outline)
     return SliceStack(z, [Section.from_geometry(geom, g) for _, geom in items])
 
 
-def _own_grid(where, source, name, geoms, z, pixel_size, fits, units, notes, meant):
+def _own_grid(where, source, name, geoms, z, pixel_size, fits, units, notes, meant, outline):
     """The grid of one structure, from its sections' bounds (not their
     union, which costs far more); errors start with ``where``. By
     default its pixel is the one the file says its polygons are meant for
@@ -527,12 +604,12 @@ def _own_grid(where, source, name, geoms, z, pixel_size, fits, units, notes, mea
     if pixel_size is None and meant is None:
         meant = default_pixel_size(bounds, point_spacing(geoms))
     try:
-        return _polygon_grid(source, name, bounds, meant, z, pixel_size, fits, units, notes)
+        return _polygon_grid(source, name, bounds, meant, z, pixel_size, fits, units, notes, outline)
     except InputError as exc:
         raise InputError(f"{where}{exc}", hint=exc.hint) from None
 
 
-def _polygon_grid(source, name, bounds, default, z, pixel_size, fits, units, notes):
+def _polygon_grid(source, name, bounds, default, z, pixel_size, fits, units, notes, outline):
     """The grid at ``pixel_size``, or at ``default`` coarsened until
     ``fits`` says yes (the coarsening is noted)."""
     if pixel_size is not None:
@@ -545,7 +622,7 @@ def _polygon_grid(source, name, bounds, default, z, pixel_size, fits, units, not
     # Beyond twice the extent the grid is its margin only: what does not fit
     # then never will, and the caller's check says so.
     last = 2.0 * max(bounds[2] - bounds[0], bounds[3] - bounds[1], size)
-    while fits is not None and not fits(g, z) and size <= last:
+    while fits is not None and not fits(g, z, outline) and size <= last:
         size = _coarser(size)
         g = Grid.covering(bounds, size)
     if size != first:
@@ -618,7 +695,8 @@ def _mask_input(volume, source, kind, z, spacing, origin, units, label, notes):
             raise InputError(f"{source}: every section is empty; there is nothing to reconstruct")
         stacks[name] = stack
     names = [f"label-{v}" for v in labels] if len(labels) > 1 else []
-    return Input(stacks, units, str(source), kind, {}, None, False, notes, names)
+    return Input(stacks, units, str(source), kind, {}, None, False, notes, names,
+                 outlines={name: Outline.of_stack(stack) for name, stack in stacks.items()})
 
 
 def _spacing_options(source, z_spacing, pixel_spacing, count):

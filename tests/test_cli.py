@@ -883,7 +883,7 @@ def test_the_guard_refuses_in_seconds_and_little_memory(tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("limit, option, value", [("1MB", "--pixel-size", "0.001"), ("100KB", "--pixel-size", "0.02"),
+@pytest.mark.parametrize("limit, option, value", [("1MB", "--pixel-size", "0.001"), ("300KB", "--pixel-size", "0.02"),
                                                    ("500MB", "--z-step", "2e-5")])
 def test_what_the_guard_suggests_it_accepts(tmp_path, capsys, limit, option, value):
     """The size that the refusal names fits: the same command with it runs."""

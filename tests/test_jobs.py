@@ -5,14 +5,20 @@ import json
 import numpy as np
 import pytest
 import trimesh
-from conftest import SAMPLES
+from conftest import ROOT, SAMPLES
 
 from reconstruct.errors import InputError, ReconstructError
 from reconstruct.export import mesh_bytes
 from reconstruct.jobs import (
+    BYTES_PER_FACE,
+    BYTES_PER_VOXEL,
+    BYTES_PER_WORKER,
+    BYTES_PER_WORKER_PIXEL,
+    FACES_PER_PIXEL,
     Output,
     check_outputs,
     evaluated_report,
+    face_count,
     memory_need,
     read_within,
     reconstruct_all,
@@ -50,14 +56,41 @@ def test_outputs_are_refused_before_any_work(tmp_path):
     assert taken.read_text() == "keep"
 
 
-def test_memory_need_counts_the_padded_refined_volume():
+def test_memory_need_counts_the_volume_the_faces_and_the_workers():
     from reconstruct import Grid
+    from reconstruct.read import Outline
 
-    need, refined = memory_need(Grid((98, 98), (1.0, 1.0)), 5, levels=2)
-    assert refined == 4 * 4 + 3 and need == 48 * refined * 100 * 100
+    grid = Grid((98, 98), (1.0, 1.0))
+    need, refined = memory_need(grid, 5, levels=2)
+    assert refined == 4 * 4 + 3 and need == BYTES_PER_VOXEL * refined * 100 * 100 + BYTES_PER_WORKER_PIXEL * 100 * 100
+    outline = Outline(boundary=400.0, change=2000.0)
+    with_faces, _ = memory_need(grid, 5, levels=2, outline=outline, workers=3)
+    assert with_faces == (BYTES_PER_VOXEL * refined * 100 * 100 + BYTES_PER_FACE * face_count(outline, 1.0, 2)
+                          + 3 * BYTES_PER_WORKER_PIXEL * 100 * 100)
+    large = Grid((2998, 2998), (1.0, 1.0))
+    assert memory_need(large, 5, levels=2, workers=3)[0] == BYTES_PER_VOXEL * refined * 3000 * 3000 + 3 * BYTES_PER_WORKER
+    assert face_count(outline, 1.0, 2) == FACES_PER_PIXEL * (4 * 400 + 2000)
+    assert face_count(outline, 0.5, 2) == FACES_PER_PIXEL * (4 * 400 * 2 + 2000 * 4)
     with pytest.raises(InputError, match="pixel size .* would fit") as exc:
         read_within(SAMPLES / "shell.json", max_memory=1e6, pixel_size=0.001)
     assert exc.value.hint == "max_memory"
+
+
+@pytest.mark.parametrize("source, roi, pixel, levels", [
+    ("shell.json", None, 0.02, 1), ("shell.json", None, 0.01, 3), ("plan", "Heart", 1.0, 1),
+    ("plan", "Tumor Bed", 0.5, 2), ("plan", "Nodes", 1.0, 2)])
+def test_the_face_count_bounds_the_mesh_within_twice(source, roi, pixel, levels):
+    """What the memory model counts faces by: at least the mesh's faces,
+    from polygons and from the pixels alike, and not far above them."""
+    from reconstruct import reconstruct
+    from reconstruct.read import Outline, read_input
+
+    path = SAMPLES / source if source != "plan" else ROOT / "tests" / "data" / "rtss-anonymised-plan.dcm"
+    inp = read_input(path, roi=[roi] if roi else None, pixel_size=pixel)
+    (name, stack), = inp.stacks.items()
+    faces = len(reconstruct(stack, levels=levels, jobs=1).mesh.faces)
+    for outline in (inp.outlines[name], Outline.of_stack(stack)):
+        assert faces <= face_count(outline, pixel, levels) <= 2 * faces, (outline, faces)
 
 
 def test_the_report_document_is_typed_and_its_json_strict(tmp_path):

@@ -188,8 +188,26 @@ def test_default_pixel_size_is_coarsened_to_fit(tmp_path):
     path = make_rtstruct(tmp_path / "rs.dcm", {"PTV": [(z, [disk(40).exterior]) for z in (0.0, 2.5, 5.0)]})
     fine = read_input(path)
     assert fine.pixel_sizes == {"PTV": 0.2} and fine.pixel_size_default
-    coarse = read_input(path, fits=lambda grid, n: grid.shape[0] * grid.shape[1] <= 100 * 100)
+    coarse = read_input(path, fits=lambda grid, z, outline: grid.shape[0] * grid.shape[1] <= 100 * 100)
     assert coarse.pixel_sizes == {"PTV": 1.0} and any("finest that fits" in n for n in coarse.notes)
+
+
+def test_an_outline_measures_the_sections_boundaries_and_changes(tmp_path):
+    """From the polygons exactly; from the pixels within a tenth."""
+    from reconstruct.read import Outline
+
+    radii = (40.0, 30.0, 20.0)
+    path = make_rtstruct(tmp_path / "rs.dcm", {"PTV": [(z, [disk(r).exterior]) for z, r in zip((0.0, 2.5, 5.0),
+                                                                                            radii)]})
+    inp = read_input(path, pixel_size=0.5)
+    exact = read_input(path).outlines["PTV"]
+    lengths, areas = [disk(r).length for r in radii], [disk(r).area for r in radii]
+    # DICOM writes coordinates as decimal strings of 16 characters at most.
+    assert exact.boundary == pytest.approx(lengths[0] + lengths[1] + lengths[0] + lengths[2], rel=1e-6)
+    assert exact.change == pytest.approx(areas[0] - areas[1] + areas[1] - areas[2] + areas[0] + areas[2], rel=1e-6)
+    pixels = Outline.of_stack(inp.stacks["PTV"])
+    assert pixels.boundary == pytest.approx(exact.boundary, rel=0.1)
+    assert pixels.change == pytest.approx(exact.change, rel=0.1)
 
 
 def _as_slice_json(tmp_path, items):
