@@ -68,7 +68,8 @@ def test_memory_need_counts_the_volume_the_faces_and_the_workers():
     assert with_faces == (BYTES_PER_VOXEL * refined * 100 * 100 + BYTES_PER_FACE * face_count(outline, 1.0, 2)
                           + 3 * BYTES_PER_WORKER_PIXEL * 100 * 100)
     large = Grid((2998, 2998), (1.0, 1.0))
-    assert memory_need(large, 5, levels=2, workers=3)[0] == BYTES_PER_VOXEL * refined * 3000 * 3000 + 3 * BYTES_PER_WORKER
+    assert memory_need(large, 5, levels=2, workers=3)[0] == (BYTES_PER_VOXEL * refined * 3000 * 3000
+                                                              + 3 * BYTES_PER_WORKER)
     assert face_count(outline, 1.0, 2) == FACES_PER_PIXEL * (4 * 400 + 2000)
     assert face_count(outline, 0.5, 2) == FACES_PER_PIXEL * (4 * 400 * 2 + 2000 * 4)
     with pytest.raises(InputError, match="pixel size .* would fit") as exc:
