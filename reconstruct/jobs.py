@@ -35,7 +35,7 @@ __all__ = ["BYTES_PER_VOXEL", "face_count", "memory_need", "read_within", "recon
 #: (30-60 MiB on the shared plan's ROIs and the shell). Measured by
 #: benchmarks/memory.py (docs/benchmarks.md, "Memory"), with room to spare.
 BYTES_PER_VOXEL = 4
-BYTES_PER_FACE = 400
+BYTES_PER_FACE = 500
 BYTES_PER_WORKER_PIXEL = 1000
 BYTES_PER_WORKER = 64 * 2**20
 #: Faces of the mesh per pixel of boundary in every refined layer, and per
@@ -108,7 +108,7 @@ def memory_need(grid, n_sections, *, levels, z_step=None, outline=None, workers=
     >>> from reconstruct import Grid
     >>> from reconstruct.read import Outline
     >>> memory_need(Grid((98, 98), (1.0, 1.0)), 3, levels=1, outline=Outline(400.0, 2000.0))
-    (13640000, 7)
+    (14480000, 7)
     """
     refined = (n_sections - (0 if z_step is not None else 1)) * 2 ** levels + 3
     pixels = (grid.shape[0] + 2) * (grid.shape[1] + 2)
