@@ -61,10 +61,10 @@ def face_count(outline, pixel, levels, *, layers=None):
 
     Returns
     -------
-    int
+    int or inf
         ``FACES_PER_PIXEL`` faces per pixel of boundary in every layer,
         and per pixel of area that changes between sections or caps the
-        ends.
+        ends (inf beyond the floats).
 
     Examples
     --------
@@ -73,7 +73,8 @@ def face_count(outline, pixel, levels, *, layers=None):
     1350
     """
     side = outline.boundary * 2 ** levels if layers is None else outline.boundary * layers
-    return int(math.ceil(FACES_PER_PIXEL * (side / pixel + outline.change / pixel ** 2)))
+    faces = FACES_PER_PIXEL * (side / pixel + outline.change / pixel / pixel)
+    return math.ceil(faces) if math.isfinite(faces) else math.inf
 
 
 def memory_need(grid, n_sections, *, levels, z_step=None, outline=None, workers=1):
@@ -120,7 +121,7 @@ def memory_need(grid, n_sections, *, levels, z_step=None, outline=None, workers=
 
 def _pixel(grid):
     """A grid's pixel as one length: the side of a square of its area."""
-    return math.sqrt(grid.spacing[0] * grid.spacing[1])
+    return math.sqrt(grid.spacing[0]) * math.sqrt(grid.spacing[1])
 
 
 def _local_workers(jobs):

@@ -126,15 +126,18 @@ class Outline(NamedTuple):
         in z order."""
         g = np.asarray(geometries, dtype=object)
         lengths, areas = shapely.length(g), shapely.area(g)
-        changed = shapely.area(shapely.symmetric_difference(g[:-1], g[1:])).sum() if len(g) > 1 else 0.0
-        return cls(_boundary(lengths), float(changed + areas[0] + areas[-1]))
+        try:
+            changed = shapely.area(shapely.symmetric_difference(g[:-1], g[1:]))
+        except shapely.errors.GEOSException:  # an overlay GEOS cannot make: the most the change can be
+            changed = areas[:-1] + areas[1:]
+        return cls(_boundary(lengths), float(changed.sum() + areas[0] + areas[-1]))
 
     @classmethod
     def of_stack(cls, stack):
         """Of a SliceStack of Sections, from their pixels: a boundary pixel
         (one with a 4-neighbour outside) counts for
         ``1 / BOUNDARY_PIXELS_PER_LENGTH`` pixels of length."""
-        pixel = math.sqrt(stack.grid.spacing[0] * stack.grid.spacing[1])
+        pixel = math.sqrt(stack.grid.spacing[0]) * math.sqrt(stack.grid.spacing[1])
         lengths, areas, changed, last = [], [], 0, None
         for s in stack.sections:
             m = s.mask

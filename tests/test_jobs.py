@@ -72,6 +72,8 @@ def test_memory_need_counts_the_volume_the_faces_and_the_workers():
                                                               + 3 * BYTES_PER_WORKER)
     assert face_count(outline, 1.0, 2) == FACES_PER_PIXEL * (4 * 400 + 2000)
     assert face_count(outline, 0.5, 2) == FACES_PER_PIXEL * (4 * 400 * 2 + 2000 * 4)
+    assert face_count(outline, 1e-300, 2) == float("inf")  # no overflow: a need over any limit
+    assert memory_need(Grid((98, 98), (1e-300, 1e-300)), 5, levels=2, outline=outline)[0] == float("inf")
     with pytest.raises(InputError, match="pixel size .* would fit") as exc:
         read_within(SAMPLES / "shell.json", max_memory=1e6, pixel_size=0.001)
     assert exc.value.hint == "max_memory"

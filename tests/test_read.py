@@ -210,6 +210,19 @@ def test_an_outline_measures_the_sections_boundaries_and_changes(tmp_path):
     assert pixels.change == pytest.approx(exact.change, rel=0.1)
 
 
+def test_an_outline_bounds_a_change_that_geos_cannot_overlay(monkeypatch):
+    import shapely.errors
+
+    from reconstruct.read import Outline
+
+    def fails(a, b):
+        raise shapely.errors.GEOSException("TopologyException: side location conflict")
+
+    monkeypatch.setattr(shapely, "symmetric_difference", fails)
+    got = Outline.of_geometries([box(0, 0, 2, 2), box(0, 0, 2, 1)])
+    assert got.change == (4 + 2) + 4 + 2 and got.boundary == 22.0
+
+
 def _as_slice_json(tmp_path, items):
     path = tmp_path / "ref.json"
     path.write_text(json.dumps(geometries_to_slice_json(items)))
