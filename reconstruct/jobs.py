@@ -302,7 +302,7 @@ def reconstruct_all(inp, *, schemes=("cubic",), stage=None, max_memory=None, **s
     max_memory : float, optional
         Bytes. With it and local workers, several structures are
         reconstructed side by side, one per worker, as long as their
-        volumes (:func:`memory_need`) fit in it together; without it, one
+        needs (:func:`memory_need`) fit in it together; without it, one
         after another, each spreading its own work over the workers. The
         results are the same.
     **settings
