@@ -178,7 +178,7 @@ def read_within(path, *, max_memory, levels=None, z_step=None, meshing=True, job
         gives a pixel size that would fit), or if no structure of the
         input can be meshed.
     """
-    from .read import read_input
+    from .read import Outline, read_input
     from .stack import default_levels
 
     workers = _local_workers(jobs)
@@ -209,13 +209,17 @@ def read_within(path, *, max_memory, levels=None, z_step=None, meshing=True, job
     if meshing and not inp.stacks:
         raise InputError(f"{path}: no structure can be meshed (" + "; ".join(
             f"{r.name}: {r.reason}" for r in inp.rois) + ")")
+    if meshing:
+        for name, stack in inp.stacks.items():  # masks: measured on their pixels, once decoded
+            if name not in inp.outlines:
+                inp.outlines[name] = Outline.of_stack(stack)
     for name, stack in inp.stacks.items():  # masks, and default grids that no coarsening made fit
         check_grid(stack.grid, stack.z, name if len(inp.stacks) > 1 else None, given=inp.pixel_size is None,
                    outline=inp.outlines.get(name))
-    if z_step is not None:
+    if meshing and z_step is not None:
         for name, stack in inp.stacks.items():
             _check_resampling(path, name if len(inp.stacks) > 1 else None, stack, z_step, levels, max_memory,
-                              inp.outlines.get(name), workers)
+                              inp.outlines[name], workers)
     return inp
 
 
@@ -262,7 +266,6 @@ def _check_resampling(path, name, stack, z_step, levels, max_memory, outline, wo
     from .read import Outline
 
     g = stack.grid
-    outline = Outline.of_stack(stack) if outline is None else outline
     pixels = (g.shape[0] + 2) * (g.shape[1] + 2)
     # Outline.boundary sums a length for each gap and each end.
     layer = BYTES_PER_VOXEL * pixels + BYTES_PER_FACE * face_count(

@@ -76,7 +76,9 @@ class Input:
         that are not closed planar, by type), ``sections``, ``z_range``,
         ``meshable`` and, if not, the ``reason``.
     outlines : dict of str -> Outline
-        How much surface each structure's sections make.
+        How much surface each structure's sections make, for polygon
+        inputs (measured on the polygons, before they are rasterised);
+        :meth:`Outline.of_stack` measures a stack of masks.
     """
 
     stacks: dict
@@ -698,8 +700,7 @@ def _mask_input(volume, source, kind, z, spacing, origin, units, label, notes):
             raise InputError(f"{source}: every section is empty; there is nothing to reconstruct")
         stacks[name] = stack
     names = [f"label-{v}" for v in labels] if len(labels) > 1 else []
-    return Input(stacks, units, str(source), kind, {}, None, False, notes, names,
-                 outlines={name: Outline.of_stack(stack) for name, stack in stacks.items()})
+    return Input(stacks, units, str(source), kind, {}, None, False, notes, names)
 
 
 def _spacing_options(source, z_spacing, pixel_spacing, count):

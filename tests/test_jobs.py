@@ -79,6 +79,25 @@ def test_memory_need_counts_the_volume_the_faces_and_the_workers():
     assert exc.value.hint == "max_memory"
 
 
+def test_a_mask_image_is_refused_by_its_faces_once_decoded():
+    """Before decoding, the header gives the volume alone; after, the
+    masks' outline adds the faces, and a limit between the two refuses."""
+    from reconstruct.read import Outline, read_input
+    from reconstruct.stack import default_levels
+
+    stack = read_input(SAMPLES / "masks").stacks["mask"]
+    levels, workers = default_levels(stack.z, max(stack.grid.spacing)), 2
+    volume, _ = memory_need(stack.grid, len(stack), levels=levels, workers=workers)
+    whole, _ = memory_need(stack.grid, len(stack), levels=levels, workers=workers, outline=Outline.of_stack(stack))
+    assert whole > volume
+    inp = read_within(SAMPLES / "masks", max_memory=whole, jobs=workers)
+    assert inp.outlines == {"mask": Outline.of_stack(stack)}
+    assert read_within(SAMPLES / "masks", max_memory=whole, meshing=False).outlines == {}
+    with pytest.raises(InputError, match="masks: the grid .* over the memory limit") as exc:
+        read_within(SAMPLES / "masks", max_memory=(volume + whole) / 2, jobs=workers)
+    assert exc.value.hint == "max_memory"
+
+
 @pytest.mark.parametrize("source, roi, pixel, levels", [
     ("shell.json", None, 0.02, 1), ("shell.json", None, 0.01, 3), ("plan", "Heart", 1.0, 1),
     ("plan", "Tumor Bed", 0.5, 2), ("plan", "Nodes", 1.0, 2)])
