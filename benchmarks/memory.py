@@ -70,7 +70,7 @@ def model(case, plan, jobs):
     outline = inp.outlines[name]
     need, refined = J.memory_need(stack.grid, len(stack), levels=levels, outline=outline, workers=jobs)
     g = stack.grid
-    return need, refined * (g.shape[0] + 2) * (g.shape[1] + 2), J.face_count(outline, max(g.spacing), levels)
+    return need, refined * (g.shape[0] + 2) * (g.shape[1] + 2), J.face_count(outline, g.pixel_side, levels)
 
 
 def main():

@@ -211,7 +211,7 @@ _SAME_SIDE_FIT = 0.94
 _GRADIENT_SLACK = 0.2
 
 
-def _boundary_pixels(mask):
+def boundary_pixels(mask):
     """Rows and columns of the pixels of ``mask`` with a 4-neighbour outside:
     only they can be nearest to a point outside the set."""
     p = np.pad(mask, 1)
@@ -263,7 +263,7 @@ class Edge(NamedTuple):
         """The edge of ``mask``: ``depth_of(ei, ej, ny, nx)`` gives the depths
         of its boundary pixels; ``offset`` and ``shape`` place a box's
         mask in the grid."""
-        ei, ej = _boundary_pixels(mask)
+        ei, ej = boundary_pixels(mask)
         _, ny, nx, curvature = _boundary_normals(mask, ei, ej, spacing)
         depth = depth_of(ei, ej, ny, nx)
         flat = np.ravel_multi_index((ei + offset[0], ej + offset[1]), shape or mask.shape)
@@ -297,7 +297,7 @@ def boundary_points(mask, edge, spacing):
         # where the normal tilts from the axes.
         reach = np.hypot(*spacing)
     else:
-        ei, ej = _boundary_pixels(mask)
+        ei, ej = boundary_pixels(mask)
         smooth, ny, nx, _ = _boundary_normals(mask, ei, ej, spacing)
         u = np.clip(smooth, tol.INDICATOR_CLIP, 1 - tol.INDICATOR_CLIP)
         depth = tol.PULL_SMOOTHING * max(spacing) * special.ndtri(u)
@@ -336,7 +336,7 @@ class _Boundary:
             ei, ej, depth, ny, nx, curvature = edge
             depth = np.clip(depth, 0.0, _normal_step(ny, nx, spacing))
         else:
-            ei, ej = _boundary_pixels(mask)
+            ei, ej = boundary_pixels(mask)
             smooth, ny, nx, curvature = _boundary_normals(mask, ei, ej, spacing)
             u = np.clip(smooth, tol.INDICATOR_CLIP, 1 - tol.INDICATOR_CLIP)
             depth = np.clip(tol.PULL_SMOOTHING * max(spacing) * special.ndtri(u), 0.0,

@@ -73,7 +73,7 @@ class Parts(NamedTuple):
         out = np.zeros(self.shape, bool)
         h, w = self.label.shape
         parts = np.asarray(parts) + 1
-        # One part, as most callers ask: a comparison, several times faster than isin.
+        # One part, as most callers ask: a comparison, where isin would first look up every label.
         inside = self.label == parts[0] if parts.size == 1 else np.isin(self.label, parts)
         out[self.box[0]:self.box[0] + h, self.box[1]:self.box[1] + w] = inside
         return out

@@ -120,6 +120,12 @@ class Grid:
         return self.spacing[0] * self.spacing[1]
 
     @property
+    def pixel_side(self):
+        """float, the side of a square of one pixel's area (the geometric
+        mean of the spacing, which does not underflow where the area does)."""
+        return math.sqrt(self.spacing[0]) * math.sqrt(self.spacing[1])
+
+    @property
     def bounds(self):
         """(4,) tuple of float, ``(xmin, ymin, xmax, ymax)`` of the pixel squares."""
         (dy, dx), (y0, x0), (ny, nx) = self.spacing, self.origin, self.shape

@@ -31,23 +31,23 @@ __all__ = ["BYTES_PER_VOXEL", "face_count", "memory_need", "read_within", "recon
 #:
 #: for the refined volume's voxels (refined sections times padded pixels),
 #: the mesh's faces (:func:`face_count`), and every local worker, which
-#: holds a few sections' work and its own copy of the pages it writes
-#: (30-60 MiB on the shared plan's ROIs and the shell). Measured by
-#: benchmarks/memory.py (docs/benchmarks.md, "Memory"), with room to spare.
+#: holds a few sections' work and its own copy of the pages it writes.
+#: Measured by benchmarks/memory.py (docs/benchmarks.md, "Memory"), with
+#: room to spare.
 BYTES_PER_VOXEL = 4
 BYTES_PER_FACE = 500
 BYTES_PER_WORKER_PIXEL = 1000
 BYTES_PER_WORKER = 64 * 2**20
 #: Faces of the mesh per pixel of boundary in every refined layer, and per
 #: pixel of area that changes between sections or caps the ends, at most
-#: (2.2-2.6 on the shared plan's ROIs and the shell).
+#: (docs/benchmarks.md, "Memory", has the meshes' own).
 FACES_PER_PIXEL = 3
 #: Peak bytes per pixel of every section while an input is read and
 #: described (a decoded image, its masks, their parts and holes).
 BYTES_READ_PER_VOXEL = 4
 
 
-def face_count(outline, pixel, levels, *, layers=None):
+def face_count(outline, pixel, levels):
     """About how many faces the mesh of a structure has, at most.
 
     Parameters
@@ -56,8 +56,6 @@ def face_count(outline, pixel, levels, *, layers=None):
     pixel : float
     levels : int
         Refinement levels: every gap has ``2**levels`` refined layers.
-    layers : int, optional
-        Or this many layers in all (sections resampled along z).
 
     Returns
     -------
@@ -72,8 +70,7 @@ def face_count(outline, pixel, levels, *, layers=None):
     >>> face_count(Outline(boundary=100.0, change=50.0), 1.0, 2)
     1350
     """
-    side = outline.boundary * 2 ** levels if layers is None else outline.boundary * layers
-    faces = FACES_PER_PIXEL * (side / pixel + outline.change / pixel / pixel)
+    faces = FACES_PER_PIXEL * (outline.boundary * 2 ** levels / pixel + outline.change / pixel / pixel)
     return math.ceil(faces) if math.isfinite(faces) else math.inf
 
 
@@ -113,15 +110,14 @@ def memory_need(grid, n_sections, *, levels, z_step=None, outline=None, workers=
     """
     refined = (n_sections - (0 if z_step is not None else 1)) * 2 ** levels + 3
     pixels = (grid.shape[0] + 2) * (grid.shape[1] + 2)
-    faces = 0 if outline is None else face_count(outline, _pixel(grid), levels)
-    need = (BYTES_PER_VOXEL * refined * pixels + BYTES_PER_FACE * faces
-            + max(workers, 1) * min(BYTES_PER_WORKER_PIXEL * pixels, BYTES_PER_WORKER))
-    return need, refined
+    faces = 0 if outline is None else face_count(outline, grid.pixel_side, levels)
+    return BYTES_PER_VOXEL * refined * pixels + BYTES_PER_FACE * faces + _workers_need(pixels, workers), refined
 
 
-def _pixel(grid):
-    """A grid's pixel as one length: the side of a square of its area."""
-    return math.sqrt(grid.spacing[0]) * math.sqrt(grid.spacing[1])
+def _workers_need(pixels, workers):
+    """What the local workers hold, at ``pixels`` a padded section (one
+    worker's worth where the work stays in this process)."""
+    return max(workers, 1) * min(BYTES_PER_WORKER_PIXEL * pixels, BYTES_PER_WORKER)
 
 
 def _local_workers(jobs):
@@ -267,11 +263,12 @@ def _check_resampling(path, name, stack, z_step, levels, max_memory, outline, wo
 
     g = stack.grid
     pixels = (g.shape[0] + 2) * (g.shape[1] + 2)
-    # Outline.boundary sums a length for each gap and each end.
+    # Outline.boundary sums a length for each gap and each end; levels 0
+    # count one layer.
     layer = BYTES_PER_VOXEL * pixels + BYTES_PER_FACE * face_count(
-        Outline(outline.boundary / (len(stack) + 1), 0.0), _pixel(g), 0, layers=1)
-    fixed = BYTES_PER_FACE * face_count(Outline(0.0, outline.change), _pixel(g), 0) \
-        + max(workers, 1) * min(BYTES_PER_WORKER_PIXEL * pixels, BYTES_PER_WORKER)
+        Outline(outline.boundary / (len(stack) + 1), 0.0), g.pixel_side, 0)
+    fixed = BYTES_PER_FACE * face_count(Outline(0.0, outline.change), g.pixel_side, 0) \
+        + _workers_need(pixels, workers)
     lv = stack.default_levels() if levels is None else levels
     count = max(resampled_count(stack, z_step), memory_need(g, len(stack), levels=lv)[1]) + 2
     if fixed + count * layer > max_memory:

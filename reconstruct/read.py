@@ -28,6 +28,7 @@ from typing import NamedTuple
 import numpy as np
 import shapely
 
+from ._average2d import boundary_pixels
 from ._tolerances import CONTOUR_PLANARITY, PIXEL_STEP_RTOL
 from .errors import InputError, one_line
 from .grid import Grid
@@ -139,13 +140,11 @@ class Outline(NamedTuple):
         """Of a SliceStack of Sections, from their pixels: a boundary pixel
         (one with a 4-neighbour outside) counts for
         ``1 / BOUNDARY_PIXELS_PER_LENGTH`` pixels of length."""
-        pixel = math.sqrt(stack.grid.spacing[0]) * math.sqrt(stack.grid.spacing[1])
+        pixel = stack.grid.pixel_side
         lengths, areas, changed, last = [], [], 0, None
         for s in stack.sections:
             m = s.mask
-            inner = np.zeros_like(m)
-            inner[1:-1, 1:-1] = m[1:-1, 1:-1] & m[:-2, 1:-1] & m[2:, 1:-1] & m[1:-1, :-2] & m[1:-1, 2:]
-            lengths.append(np.count_nonzero(m) - np.count_nonzero(inner))
+            lengths.append(boundary_pixels(m)[0].size)
             areas.append(np.count_nonzero(m))
             if last is not None:
                 changed += np.count_nonzero(m != last)
@@ -161,7 +160,7 @@ def _boundary(lengths):
 
 #: Boundary pixels (with a 4-neighbour outside) per pixel of a boundary's
 #: length: 1 along the grid's axes, 1/sqrt(2) on its diagonals, and
-#: 0.87-0.92 on the shared plan's ROIs and the shell (docs/benchmarks.md).
+#: somewhat under 0.9 on the shared plan's ROIs and the shell.
 BOUNDARY_PIXELS_PER_LENGTH = 0.85
 
 

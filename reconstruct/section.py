@@ -262,7 +262,7 @@ def topology(mask):
     box = np.pad(mask[rows[0]:rows[-1] + 1, cols[0]:cols[-1] + 1], 1)
     # The holes, 8-connected components of the background but the outside,
     # are the parts less the Euler number of the 4-connected set: one pass
-    # over the box instead of a labelling of the background.
+    # over the box, with no labelling of the background.
     parts = label(box, diagonal=False)[1]
     return parts, parts - _euler_number_4(box)
 

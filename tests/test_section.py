@@ -226,7 +226,7 @@ def test_the_depths_of_a_polygon_section_are_shapelys_distances_bit_for_bit(seed
     to the whole boundary (the reference), at every boundary centre: also
     on anisotropic pixels, and (``scale``) where the polygon runs past the
     grid, so that centres on the grid's border are far from its boundary."""
-    from reconstruct._average2d import _boundary_pixels
+    from reconstruct._average2d import boundary_pixels
     from reconstruct.section import _edge_distances, _polygon_edge
 
     rng = np.random.default_rng(seed)
@@ -236,7 +236,7 @@ def test_the_depths_of_a_polygon_section_are_shapelys_distances_bit_for_bit(seed
     grid = Grid(grid.shape, spacing, grid.origin)
     mask = Section.from_geometry(geom, grid).mask
     edge = _polygon_edge(mask, geom, grid)
-    ei, ej = _boundary_pixels(mask)
+    ei, ej = boundary_pixels(mask)
     x, y = grid.to_xy(ei, ej)
     want = shapely.distance(shapely.points(x, y), geom.boundary)
     assert np.array_equal(edge.flat, np.ravel_multi_index((ei, ej), mask.shape))
@@ -253,14 +253,14 @@ def test_the_depths_of_parts_far_apart_are_shapelys():
     """Two small discs at opposite corners of a large grid: the boundary
     centres are few for their box, and the cells of the edges' search grow
     to keep their number to the points'."""
-    from reconstruct._average2d import _boundary_pixels
+    from reconstruct._average2d import boundary_pixels
     from reconstruct.section import _polygon_edge
 
     grid = Grid.covering((0, 0, 100, 100), 0.01)
     geom = shapely.union(shapely.Point(0.5, 0.5).buffer(0.3), shapely.Point(99.3, 99.4).buffer(0.25))
     mask = Section.from_geometry(geom, grid).mask
     edge = _polygon_edge(mask, geom, grid)
-    x, y = grid.to_xy(*_boundary_pixels(mask))
+    x, y = grid.to_xy(*boundary_pixels(mask))
     assert np.array_equal(edge.depth, shapely.distance(shapely.points(x, y), geom.boundary).astype(np.float32))
 
 
@@ -269,13 +269,13 @@ def test_an_edge_too_short_to_square_measures_as_shapely_does(tiny):
     """An edge whose squared length underflows to zero divides by zero in
     GEOS's arithmetic (an infinite ratio, not an error): the depths stay
     shapely's."""
-    from reconstruct._average2d import _boundary_pixels
+    from reconstruct._average2d import boundary_pixels
     from reconstruct.section import _edge_distances
 
     geom = shapely.Polygon([(0, 0), (2, 0), (tiny, 2), (0, 2)])
     grid = Grid.covering(geom.bounds, 0.1)
     section = Section.from_geometry(geom, grid)
-    x, y = grid.to_xy(*_boundary_pixels(section.mask))
+    x, y = grid.to_xy(*boundary_pixels(section.mask))
     want = shapely.distance(shapely.points(x, y), geom.boundary)
     coords = shapely.get_coordinates(geom.exterior)
     near = _edge_distances(x, y, coords[:-1].copy(), coords[1:].copy(), 1.0)
