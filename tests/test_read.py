@@ -380,7 +380,7 @@ def test_contour_points_parsed_as_stored_equal_pydicoms_values():
     """The stored decimal strings, parsed in one pass, against pydicom's value of each (the reference)."""
     import pydicom
 
-    from reconstruct.read import _contour_points
+    from reconstruct.read.rtstruct import _contour_points
 
     path = DATA / "rtss-anonymised-plan.dcm"
     raw, parsed = pydicom.dcmread(path), pydicom.dcmread(path)
