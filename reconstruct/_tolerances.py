@@ -132,6 +132,13 @@ CAP_NUDGE = 1e-6
 #: read (RTSTRUCT), in the file's millimetres: a contour whose z varies by
 #: more is not planar.
 CONTOUR_PLANARITY = 1e-3
+#: read (RTSTRUCT), relative to a contour's extent: a node of its noded
+#: edges this close to one of its vertices is that vertex (the contour
+#: touches itself there rather than crossing).
+CONTOUR_TOUCH_RTOL = 1e-9
+#: slicejson, relative to the larger of a ring's z and its extent: a
+#: point's third coordinate this close to its section's z lies in its plane.
+RING_PLANARITY_RTOL = 1e-6
 #: read, relative: a pixel size this close to a 1-2-5 step is that step.
 PIXEL_STEP_RTOL = 1e-9
 #: section.polygons, in pixels: the simplification that drops the collinear

@@ -22,6 +22,7 @@ from .errors import ReconstructError, one_line
 
 #: How the command line says what would get past an error (its ``hint``).
 HINTS = {"overwrite": "use --force to overwrite it", "spacing": "give --z-spacing and --pixel-spacing",
+         "z_spacing": "give --z-spacing", "pixel_spacing": "give --pixel-spacing",
          "repair": "pass --repair", "max_memory": "or raise --max-memory"}
 
 
@@ -108,7 +109,7 @@ def _cmd_mesh(args, workers, also=()):
             if detached else "")
         print(f"{labels[name]}: {m.faces} faces, watertight: {m.watertight}, volume {m.volume:.6g}{units} "
               f"(ends {args.ends}; {others}), {m.components} component(s): {m.genus_counts()}{dropped}")
-    extra = [str(p) for p in planned if str(p) != args.output]
+    extra = [str(p) for p in planned if str(p) not in (args.output, *labels.values())]
     if extra:
         print("also wrote " + ", ".join(extra))
     print(f"done in {time.perf_counter() - started:.1f} s")
@@ -144,7 +145,7 @@ def _print_rois(rois):
     print(f"    {'number':>6}  {'name':<20} {'type':<12} {'contours':>8} {'planes':>6}  {'z range':<21} meshable")
     for r in rois:
         z = "" if r.z_range is None else f"{r.z_range[0]:g} to {r.z_range[1]:g}"
-        print(f"    {r.number:>6}  {r.name:<20} {r.type or '-':<12} {r.contours:>8} {r.sections:>6}  {z:<21} "
+        print(f"    {r.number:>6}  {r.structure:<20} {r.type or '-':<12} {r.contours:>8} {r.sections:>6}  {z:<21} "
               + ("yes" if r.meshable else f"no: {r.reason}"))
 
 

@@ -44,7 +44,7 @@ from ._tolerances import CUBIC_CHORD, CUBIC_CHORD_RELATIVE, CUBIC_MUTUAL, CUBIC_
 from ._workers import Workers
 from .average import link_distance_of, linked_average
 from .errors import InputError
-from .section import Section, boundary_points, from_geometry_near, nest_rings, topology
+from .section import Section, boundary_points, from_geometry_near, nest_rings, topology, valid_polygons
 from .stack import SliceStack
 
 __all__ = ["refine_cubic"]
@@ -556,7 +556,7 @@ class _Chains:
         if not any(kept):
             return base
         # Smoothed rings have no straight runs to simplify.
-        geom = _valid(nest_rings([shapely.linearrings(r) for r in moved], tolerance=None))
+        geom = valid_polygons(nest_rings([shapely.linearrings(r) for r in moved], tolerance=None))
         out = from_geometry_near(geom, self.grid, base.mask, _band(self.grid, rings, moved))
         # The curves move boundaries by fractions of a pixel to a few; the
         # topology is the linear scheme's (a part a pixel or two wide that
@@ -643,15 +643,6 @@ def _crossing_kernel(ring, normal, chord, ok, along, reach):
 
 #: Chord segments on each side of a ring vertex that _crossing looks at.
 _CROSSING_REACH = 3
-
-
-def _valid(geom):
-    """``geom`` made valid, its polygonal parts only."""
-    if geom.is_valid:
-        return geom
-    fixed = shapely.make_valid(geom)
-    parts = [p for p in shapely.get_parts(fixed) if p.geom_type in ("Polygon", "MultiPolygon")]
-    return shapely.union_all(parts) if parts else shapely.Polygon()
 
 
 def _group_ids(pa, pb, spacing, link_distance):

@@ -18,7 +18,7 @@ from ._tolerances import SAMPLE_FINER
 from .errors import InputError, MeshError, ReconstructError
 from .records import ComparisonRow, InputDescription, ReportDocument
 
-__all__ = ["BYTES_PER_VOXEL", "face_count", "memory_need", "read_within", "reconstruct_all", "output_path",
+__all__ = ["BYTES_PER_VOXEL", "face_count", "memory_need", "read_within", "reconstruct_all", "output_paths",
            "plan_meshes", "plan_sections", "check_job", "check_outputs", "write_outputs", "evaluated_report",
            "report_paths", "plan_mesh_job", "executor", "sample_document", "sample_input", "resampled_count"]
 
@@ -396,14 +396,31 @@ def _waves(tasks, workers, max_memory, z_step, outlines):
     return waves + [wave]
 
 
-def output_path(name, path, many):
-    """The file of one structure: ``path`` itself for one, else
-    ``stem-NAME.suffix`` with the name made safe for a file name."""
+def output_paths(names, path):
+    """The file of each structure: ``path`` itself for one, else
+    ``stem-NAME.suffix`` with the name made safe for a file name, and,
+    where two names make the same file name, ``-2``, ``-3``, ... after the
+    later ones (in order), so that every structure has a file of its own.
+
+    Examples
+    --------
+    >>> output_paths(["A/B", "A B", "Heart"], "plan.stl")
+    {'A/B': PosixPath('plan-A_B.stl'), 'A B': PosixPath('plan-A_B-2.stl'), 'Heart': PosixPath('plan-Heart.stl')}
+    """
     path = pathlib.Path(path)
-    if not many:
-        return path
-    safe = re.sub(r"[^\w.+-]+", "_", name).strip("_")  # ROI names hold spaces and slashes
-    return path.with_name(f"{path.stem}-{safe}{path.suffix}")
+    names = list(names)
+    if len(names) == 1:
+        return {names[0]: path}
+    paths, taken = {}, set()
+    for name in names:
+        safe = re.sub(r"[^\w.+-]+", "_", name).strip("_") or "structure"  # ROI names hold spaces and slashes
+        stem, k = f"{path.stem}-{safe}", 1
+        while (stem if k == 1 else f"{stem}-{k}").casefold() in taken:  # case-insensitive file systems too
+            k += 1
+        stem = stem if k == 1 else f"{stem}-{k}"
+        taken.add(stem.casefold())
+        paths[name] = path.with_name(stem + path.suffix)
+    return paths
 
 
 @dataclass
@@ -419,7 +436,7 @@ def plan_meshes(results, output, *, also=()):
     """The mesh files of a job, encoded, not written.
 
     Several structures go into one GLB as named nodes, or into a file each
-    for the other formats (:func:`output_path`); ``also`` names more files
+    for the other formats (:func:`output_paths`); ``also`` names more files
     of each mesh.
 
     Returns
@@ -442,11 +459,12 @@ def plan_meshes(results, output, *, also=()):
             labels[name] = f"{out} [{name}]"
         planned[out] = Output(mesh_bytes(scene, ".glb", name=out), mesh=True)
     else:
+        targets = [output_paths(results, target) for target in [out, *also]]
         for name, r in results.items():
-            labels[name] = str(output_path(name, out, many))
-            for target in [out, *also]:
-                path = output_path(name, target, many)
-                planned[path] = Output(mesh_bytes(r.mesh, pathlib.Path(target).suffix, name=path), mesh=True)
+            labels[name] = str(targets[0][name])
+            for paths in targets:
+                path = paths[name]
+                planned[path] = Output(mesh_bytes(r.mesh, path.suffix, name=path), mesh=True)
     return planned, labels
 
 
@@ -456,11 +474,11 @@ def plan_sections(inp, results, output, *, metadata=None):
     file's metadata records the levels its result used."""
     from .slicejson import stack_to_slice_json
 
-    planned = {}
+    planned, paths = {}, output_paths(results, output)
     for name, r in results.items():
         doc = stack_to_slice_json(r.stack, units=inp.units,
                                   metadata={**(metadata or {}), "levels": r.report.settings.levels})
-        planned[output_path(name, output, len(results) > 1)] = (json.dumps(doc) + "\n").encode()
+        planned[paths[name]] = (json.dumps(doc) + "\n").encode()
     return planned
 
 

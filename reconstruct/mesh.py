@@ -309,14 +309,12 @@ def _polygons_of(curves):
     own nesting would need rtree), and made valid."""
     import shapely
 
-    from .section import nest_rings
+    from .section import nest_rings, valid_polygons
 
     rings = [shapely.linearrings(c) for c in curves if len(c) >= 4]
     if not rings:
         return shapely.Polygon()
-    valid = shapely.make_valid(nest_rings(rings, tolerance=0.0))
-    parts = [g for g in shapely.get_parts(valid) if g.geom_type in ("Polygon", "MultiPolygon")]
-    return shapely.union_all(parts) if parts else shapely.Polygon()
+    return valid_polygons(nest_rings(rings, tolerance=0.0))
 
 
 def _closed_curves(segments):

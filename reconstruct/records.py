@@ -433,7 +433,9 @@ class ReportDocument(Record):
 @dataclass(frozen=True)
 class RoiInfo(Record):
     """One ROI of an RTSTRUCT, meshable or not (``reason`` says why not);
-    ``skipped`` counts its contours that are not closed planar, by type."""
+    ``skipped`` counts its contours that are not closed planar, by type;
+    ``structure`` is the name its mesh and ``--roi`` go by (``name``, or
+    ``"NAME #NUMBER"`` where ROIs share a name)."""
 
     name: str
     number: int
@@ -444,6 +446,7 @@ class RoiInfo(Record):
     z_range: list
     meshable: bool
     reason: str
+    structure: str
 
 
 @dataclass(frozen=True)

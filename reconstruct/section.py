@@ -19,7 +19,7 @@ from ._tolerances import RING_SIMPLIFY
 from .errors import InputError
 from .grid import Grid
 
-__all__ = ["Section", "nest_rings"]
+__all__ = ["Section", "nest_rings", "valid_polygons"]
 
 # Foreground is 4-connected and background 8-connected (``label``'s
 # ``diagonal``), the pairing that makes components and holes of a pixel set
@@ -351,6 +351,23 @@ def boundary_points(section):
     ei, ej, i, j, ny, nx = _average2d.boundary_points(section.mask, section._known_edge(), section.grid.spacing)
     x, y = section.grid.to_xy(i, j)
     return np.column_stack([x, y]), np.column_stack([nx, ny]), np.column_stack([ei, ej])
+
+
+def valid_polygons(geom):
+    """``geom`` made valid (shapely's ``make_valid``: a ring that touches or
+    crosses itself encloses its area by the even-odd rule), its polygonal
+    parts only, as one geometry (an empty polygon for none).
+
+    Examples
+    --------
+    >>> bowtie = shapely.Polygon([(0, 0), (2, 2), (2, 0), (0, 2)])
+    >>> valid_polygons(bowtie).area
+    2.0
+    """
+    if geom.is_valid and geom.geom_type in ("Polygon", "MultiPolygon"):
+        return geom
+    parts = [g for g in shapely.get_parts(shapely.make_valid(geom)) if g.geom_type in ("Polygon", "MultiPolygon")]
+    return shapely.union_all(parts) if parts else shapely.Polygon()
 
 
 def nest_rings(rings, tolerance):

@@ -19,42 +19,62 @@ import math
 import numpy as np
 import shapely
 
+from ._tolerances import RING_PLANARITY_RTOL
 from .errors import InputError
+from .section import valid_polygons
 
 __all__ = ["parse_slice_json", "stack_to_slice_json", "geometries_to_slice_json", "polygon_geometry", "check_z",
            "load_json", "finite_number"]
 
 
-def _ring(points, where):
+def _ring(points, where, z=None, booleans=True):
+    """A ring's (n, 2) points from JSON coordinates ``[x, y]`` (or
+    ``[x, y, z]``, whose z must be the section's ``z``); ``booleans``
+    False where the document holds no ``true`` or ``false`` at all, which
+    spares the search for them."""
+    if booleans and isinstance(points, list) and any(
+            isinstance(v, bool) for p in points if isinstance(p, list) for v in p):
+        raise InputError(f"{where}: coordinates must be numbers, not true or false")
     try:
         arr = np.array(points, dtype=np.float64)
     except (TypeError, ValueError, OverflowError):
         raise InputError(f"{where}: coordinates must be [x, y] number pairs") from None
-    if arr.ndim != 2 or arr.shape[1] < 2 or arr.shape[0] == 0:
+    if arr.ndim != 2 or not 2 <= arr.shape[1] <= 3 or arr.shape[0] == 0:
         raise InputError(f"{where}: coordinates must be a list of [x, y] pairs")
-    arr = arr[:, :2]
     if not np.isfinite(arr).all():
         k = int(np.flatnonzero(~np.isfinite(arr).all(axis=1))[0])
         raise InputError(f"{where}: point {k} is {arr[k].tolist()}; coordinates must be finite")
+    if arr.shape[1] == 3 and z is not None:
+        extent = max(abs(z), float(np.ptp(arr[:, :2], axis=0).max()))
+        off = np.flatnonzero(np.abs(arr[:, 2] - z) > RING_PLANARITY_RTOL * extent)
+        if off.size:
+            raise InputError(f"{where}: point {int(off[0])} has z = {float(arr[off[0], 2])!r}, off its section's "
+                             f"z = {z!r}: a ring lies in its section's plane")
+    arr = arr[:, :2]
     distinct = len({tuple(p) for p in arr.tolist()})
     if distinct < 3:
         raise InputError(f"{where}: a ring needs at least 3 distinct points, got {distinct}")
     return arr
 
 
-def polygon_geometry(exterior, holes, where, *, repair=False, notes=None):
-    """A valid shapely polygon from rings, or a clear error (or a repair)."""
-    shell = _ring(exterior, f"{where}, exterior")
-    inner = [_ring(h, f"{where}, hole {k}") for k, h in enumerate(holes)]
+def polygon_geometry(exterior, holes, where, *, repair=False, notes=None, z=None, booleans=True):
+    """A valid shapely polygon from rings, or a clear error (or a repair:
+    the area the exterior encloses by the even-odd rule, less the areas
+    its holes enclose, so that a hole outside its exterior removes
+    nothing); ``z`` and ``booleans`` as for the rings' points."""
+    shell = _ring(exterior, f"{where}, exterior", z, booleans)
+    inner = [_ring(h, f"{where}, hole {k}", z, booleans) for k, h in enumerate(holes)]
     poly = shapely.Polygon(shell, inner)
     if not poly.is_valid:
         reason = shapely.is_valid_reason(poly)
         if not repair:
             raise InputError(f"{where}: invalid polygon ({reason}); fix it or repair it", hint="repair")
-        poly = shapely.make_valid(poly)
-        poly = shapely.union_all([g for g in shapely.get_parts(poly) if g.geom_type in ("Polygon", "MultiPolygon")])
+        poly = valid_polygons(shapely.Polygon(shell)).difference(
+            shapely.union_all([valid_polygons(shapely.Polygon(h)) for h in inner]))
+        poly = valid_polygons(poly)
         if notes is not None:
-            notes.append(f"{where}: repaired an invalid polygon ({reason}) with shapely.make_valid")
+            notes.append(f"{where}: repaired an invalid polygon ({reason}): the area its exterior encloses "
+                         "(even-odd), less its holes'")
     return poly
 
 
@@ -108,14 +128,15 @@ def parse_slice_json(text, source, *, repair=False, notes=None):
     metadata = doc.get("metadata", {})
     if not isinstance(metadata, dict):
         raise InputError(f"{source}: 'metadata' must be an object")
-    out = [_slice(sl, f"{source}: slice {i}", repair, notes) for i, sl in enumerate(doc["slices"])]
+    booleans = "true" in text or "false" in text
+    out = [_slice(sl, f"{source}: slice {i}", repair, notes, booleans) for i, sl in enumerate(doc["slices"])]
     if not out:
         raise InputError(f"{source}: no slices")
     check_z([z for z, _ in out], source)
     return units, metadata, out
 
 
-def _slice(sl, where, repair, notes):
+def _slice(sl, where, repair, notes, booleans):
     """``(z, geometry)`` of one slice object."""
     if not isinstance(sl, dict):
         raise InputError(f"{where} must be an object with 'z' and 'polygons'")
@@ -133,7 +154,7 @@ def _slice(sl, where, repair, notes):
         holes = p.get("holes", [])
         if not isinstance(holes, list):
             raise InputError(f"{at}: 'holes' must be a list of rings")
-        geoms.append(polygon_geometry(p["exterior"], holes, at, repair=repair, notes=notes))
+        geoms.append(polygon_geometry(p["exterior"], holes, at, repair=repair, notes=notes, z=z, booleans=booleans))
     return z, shapely.union_all(geoms) if geoms else shapely.Polygon()
 
 

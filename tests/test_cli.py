@@ -236,8 +236,8 @@ def test_bad_mask_folders(tmp_path, capsys):
     check_refused(["mesh", folder, "-o", out, "--z-spacing", "1", "--pixel-spacing", "1"],
                   r"a2.png: image shape \(12, 10\) differs from a1.png's \(10, 10\)", out, capsys)
     check_refused(["mesh", folder, "-o", out],
-                  r"masks: no slices.json manifest; the section spacing and pixel size are needed "
-                  r"\(give --z-spacing and --pixel-spacing\)", out, capsys)
+                  r"masks: the section spacing and the pixel size are needed \(the folder has no slices.json "
+                  r"manifest\) \(give --z-spacing and --pixel-spacing\)", out, capsys)
     photo = tmp_path / "photo"
     photo.mkdir()
     rgb = np.random.default_rng(0).integers(0, 255, (10, 10, 3), dtype=np.uint8)
@@ -750,8 +750,7 @@ def _broken_rtstruct(name):
                                   "properties_list.geojson", "geometry_string.geojson", "string_z.npz",
                                   "object_z.npz", "manifest_z5", "manifest_file_list", "manifest_no_files",
                                   "truncated.dcm", "no_pages.tif", "xy_1e300.json", "z_1e300_apart.json",
-                                  "z_1e-12_apart.json", "rt_no_name.dcm", "rt_no_reference.dcm",
-                                  "rt_seven_values.dcm", "rt_no_values.dcm", "rt_text_values.dcm"])
+                                  "z_1e-12_apart.json", "rt_no_name.dcm", "rt_no_reference.dcm"])
 def test_hostile_inputs_are_named_errors(tmp_path, capsys, name):
     src, extra = _hostile(tmp_path, name)
     before = _contents(tmp_path)
@@ -760,6 +759,39 @@ def test_hostile_inputs_are_named_errors(tmp_path, capsys, name):
     assert code == 1 and len(err.strip().splitlines()) == 1 and str(src) in err, err
     assert "internal error" not in err and "Traceback" not in err and "object has no attribute" not in err
     assert _contents(tmp_path) == before  # nothing written, nothing changed, byte for byte
+
+
+def test_a_contour_without_points_is_skipped_with_a_note(tmp_path, capsys):
+    src = tmp_path / "rt_no_values.dcm"
+    src.write_bytes(_broken_rtstruct(src.name))
+    code, out, _ = run(["info", src], capsys)
+    assert code == 0 and "note: 1 contour(s) of fewer than 3 distinct points or of no area: skipped" in out, out
+
+
+@pytest.mark.parametrize("name, message", [("rt_seven_values.dcm", "ContourData must be x, y, z triples"),
+                                           ("rt_text_values.dcm", "ContourData must be x, y, z triples")])
+def test_a_bad_contour_stops_its_roi_alone(tmp_path, capsys, name, message):
+    """The ROI with the broken contour is named with its reason and not
+    meshed; the others are; asked for by name, it is refused in one line."""
+    import pydicom
+
+    src = tmp_path / name
+    src.write_bytes(_broken_rtstruct(name))
+    ds = pydicom.dcmread(src)
+    number = int(ds.ROIContourSequence[0].ReferencedROINumber)
+    roi = next(str(r.ROIName) for r in ds.StructureSetROISequence if int(r.ROINumber) == number)
+    code, out, err = run(["info", src], capsys)
+    assert code == 0 and re.search(rf"{re.escape(roi)} .* no: .*{message}", out), out
+    before = _contents(tmp_path)
+    target = tmp_path / "out.glb"
+    code, out, err = run(["mesh", src, "-o", target, "--pixel-size", "4", "--levels", "1"], capsys)
+    assert code == 0 and f"ROI {roi!r} is not meshed" in err and f"[{roi}]" not in out
+    assert out.count(f"{target} [") == sum(1 for r in ds.StructureSetROISequence) - 2  # and the ROI without contours
+    assert len(_contents(tmp_path)) == len(before) + 1
+    target.unlink()
+    code, _, err = run(["mesh", src, "-o", target, "--roi", roi, "--quiet"], capsys)
+    assert code == 1 and len(err.strip().splitlines()) == 1 and str(src) in err and "cannot be meshed" in err, err
+    assert _contents(tmp_path) == before
 
 
 def _contents(folder):

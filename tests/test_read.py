@@ -310,8 +310,8 @@ def test_npz_mutations_give_a_named_error_or_an_input(edits):
 
 
 @pytest.mark.parametrize("key, message", [("z", "'z' must hold numbers, got complex128"),
-                                          ("spacing", "'spacing' must be 2 numbers"),
-                                          ("origin", "'origin' must be 2 numbers")])
+                                          ("spacing", "'spacing' must be 1, 2 or 3 real numbers"),
+                                          ("origin", "'origin' must be 2 or 3 real numbers")])
 def test_complex_numbers_in_an_archive_are_refused(tmp_path, key, message):
     """A cast to float would keep the real part and drop the rest, silently."""
     arrays = {"mask": np.ones((2, 4, 4), bool), "z": np.array([0.0, 1.0]), "spacing": np.array([0.5, 0.5]),

@@ -102,7 +102,7 @@ def _read_any(path, pixel_size, grid, z_spacing, pixel_spacing, label, roi, repa
     if suffix in (".npy", ".npz"):
         return read_array(p, path, z_spacing, pixel_spacing, label, check_grid)
     if suffix in (".dcm", ".dicom"):
-        return polygons_input(path, "RTSTRUCT", *rtstruct_structures(p, path, roi), **polygon_opts)
+        return polygons_input(path, "RTSTRUCT", *rtstruct_structures(p, path, roi, repair), **polygon_opts)
     raise InputError(f"{path}: unknown input format {suffix!r} (expected .json, .geojson, a mask folder, "
                      ".tif, .npy, .npz or a DICOM RTSTRUCT .dcm)")
 

@@ -10,7 +10,7 @@ import shapely
 from .._average2d import boundary_pixels
 from ..errors import InputError
 
-__all__ = ["Input", "Outline", "BOUNDARY_PIXELS_PER_LENGTH", "read_text", "reason"]
+__all__ = ["Input", "Outline", "BOUNDARY_PIXELS_PER_LENGTH", "check_sections", "read_text", "reason"]
 
 
 
@@ -146,3 +146,11 @@ def reason(exc):
     return getattr(exc, "strerror", None) or str(exc)
 
 
+
+
+def check_sections(where, z):
+    """Refuse a structure of one section (``z`` its sections' positions):
+    one plane has no thickness, in every format alike."""
+    if len(z) < 2:
+        raise InputError(f"{where}one section only (z = {float(z[0]):g}): a single section has no thickness; a "
+                         "solid needs two sections or more")

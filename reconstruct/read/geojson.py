@@ -14,27 +14,35 @@ __all__ = ["slice_json_structures", "geojson_structures"]
 
 
 def slice_json_structures(p, source, repair):
+    """The one structure of a slice JSON file (:mod:`reconstruct.slicejson`)."""
     notes = []
     units, metadata, items = parse_slice_json(read_text(p, source), source, repair=repair, notes=notes)
     return {pathlib.Path(source).stem: items}, units, metadata, notes, []
 
 
 def geojson_structures(p, source, repair):
+    """The one structure of a GeoJSON FeatureCollection: its features by
+    their ``z`` property (those of one z are one section, their union)."""
     notes = []
-    doc = load_json(read_text(p, source), source)
+    text = read_text(p, source)
+    doc = load_json(text, source)
     if not isinstance(doc, dict) or doc.get("type") != "FeatureCollection" or not isinstance(doc.get("features"), list):
         raise InputError(f"{source}: expected a GeoJSON FeatureCollection")
+    units = doc.get("units", "")
+    if not isinstance(units, str):
+        raise InputError(f"{source}: 'units' must be a string, got {json.dumps(units)[:40]}")
+    booleans = "true" in text or "false" in text
     by_z = {}
     for i, feat in enumerate(doc["features"]):
-        z, geoms = _feature(feat, f"{source}: feature {i}", repair, notes)
+        z, geoms = _feature(feat, f"{source}: feature {i}", repair, notes, booleans)
         by_z.setdefault(z, []).extend(geoms)
     if not by_z:
         raise InputError(f"{source}: no features")
     items = [(z, shapely.union_all(by_z[z])) for z in sorted(by_z)]
-    return {pathlib.Path(source).stem: items}, doc.get("units", ""), {}, notes, []
+    return {pathlib.Path(source).stem: items}, units, {}, notes, []
 
 
-def _feature(feat, where, repair, notes):
+def _feature(feat, where, repair, notes, booleans):
     """``(z, [polygon, ...])`` of one GeoJSON feature."""
     if not isinstance(feat, dict):
         raise InputError(f"{where}: not a GeoJSON feature")
@@ -51,10 +59,10 @@ def _feature(feat, where, repair, notes):
     kind, coords = geom.get("type"), geom.get("coordinates")
     if kind not in ("Polygon", "MultiPolygon"):
         raise InputError(f"{where}: geometry must be a Polygon or MultiPolygon, got {kind!r}")
-    return float(z), _polygons_of([coords] if kind == "Polygon" else coords, where, repair, notes)
+    return float(z), _polygons_of([coords] if kind == "Polygon" else coords, where, repair, notes, float(z), booleans)
 
 
-def _polygons_of(polys, where, repair, notes):
+def _polygons_of(polys, where, repair, notes, z, booleans):
     """Polygons from GeoJSON coordinates (a list of ring lists)."""
     if not isinstance(polys, list):
         raise InputError(f"{where}: malformed coordinates")
@@ -62,6 +70,7 @@ def _polygons_of(polys, where, repair, notes):
     for k, rings in enumerate(polys):
         if not isinstance(rings, list) or not rings:
             raise InputError(f"{where}, polygon {k}: malformed coordinates")
-        geoms.append(polygon_geometry(rings[0], rings[1:], f"{where}, polygon {k}", repair=repair, notes=notes))
+        geoms.append(polygon_geometry(rings[0], rings[1:], f"{where}, polygon {k}", repair=repair, notes=notes, z=z,
+                                      booleans=booleans))
     return geoms
 

@@ -3,6 +3,7 @@
 ``.npy`` / ``.npz`` ``(Z, Y, X)`` arrays; integer images with more than one
 nonzero value are label images, a stack per label."""
 
+import json
 import logging
 import math
 import re
@@ -14,7 +15,7 @@ from ..grid import Grid
 from ..section import Section
 from ..slicejson import check_z, finite_number, load_json
 from ..stack import SliceStack
-from .base import Input, reason
+from .base import Input, check_sections, reason
 
 __all__ = ["IMAGE_SUFFIXES", "MAX_LABELS", "read_mask_folder", "read_multipage_tiff", "read_array"]
 
@@ -29,39 +30,119 @@ def _natural_key(name):
 
 
 def _image(path, source):
+    """A mask image's levels, read as it is meant (see :func:`_levels`):
+    a palette image by its indices, an image with alpha by its alpha
+    where that is the mask, a grey image by its grey."""
     import imageio.v3 as iio
 
     try:
-        img = np.asarray(iio.imread(path))
+        palette = _is_palette(path)
+        img = np.asarray(iio.imread(path, mode="P") if palette else iio.imread(path))
     except Exception as exc:
         raise InputError(f"{source}: cannot read the image ({exc})") from None
-    if img.ndim == 3 and img.shape[-1] in (3, 4):
-        rgb = img[..., :3]
-        if not (np.array_equal(rgb[..., 0], rgb[..., 1]) and np.array_equal(rgb[..., 1], rgb[..., 2])):
-            raise InputError(f"{source}: a colour image is not a mask (the channels differ)")
-        img = rgb[..., 0]
+    if img.ndim == 3 and img.shape[-1] in (2, 4):
+        img = _alpha_levels(img, source)
+    elif img.ndim == 3 and img.shape[-1] == 3:
+        img = _grey(img, source)
     if img.ndim != 2:
         raise InputError(f"{source}: expected a 2D image, got shape {img.shape}")
     return img
 
 
-def _masks_from_array(volume, source, label):
-    """(Z, Y, X) array -> {name: bool volume}, the labels found."""
+def _is_palette(path):
+    """Whether an image stores palette indices (which are its labels; the
+    palette's colours are only how it is shown)."""
+    import imageio.v3 as iio
+
+    if path.suffix.lower() != ".png":
+        return False  # tifffile reads a palette TIFF's indices as they are
+    return iio.immeta(path, plugin="pillow").get("mode") in ("P", "PA")
+
+
+def _grey(colour, source):
+    """The one channel of an image whose channels are equal."""
+    if not all(np.array_equal(colour[..., 0], colour[..., k]) for k in range(1, colour.shape[-1])):
+        raise InputError(f"{source}: a colour image is not a mask (the channels differ)")
+    return colour[..., 0]
+
+
+def _alpha_levels(img, source):
+    """The levels of an image with an alpha channel: its grey where the
+    alpha is the same everywhere; its alpha where only the alpha draws the
+    shape (one colour wherever it is not transparent); its grey where grey
+    and alpha show the same shape; else refused."""
+    colour, alpha = img[..., :-1], img[..., -1]
+    if alpha.min() == alpha.max():
+        return _grey(colour, source)
+    shown = alpha > 0
+    drawn = colour[shown]
+    if (drawn == drawn[0]).all():
+        return alpha
+    grey = _grey(colour, source)
+    if np.array_equal(grey > 0, shown):
+        return grey
+    raise InputError(f"{source}: the image's grey and its alpha channel show different shapes; "
+                     "give the mask as one of them")
+
+
+def _masks_from_array(volume, source, label, notes):
+    """(Z, Y, X) array -> {name: bool volume}, the labels found.
+
+    A mask is what is not zero. An integer image with more than one nonzero
+    value is a label image, unless it is an anti-aliased mask
+    (:func:`_antialiased`), which is inside where it is at least half its
+    top level; a floating-point image is a mask of one level or an
+    anti-aliased one."""
     vol = np.asarray(volume)
     if vol.dtype == bool:
+        if label not in (None, 1):
+            raise InputError(f"{source}: no label {label} (a binary mask: its one label is 1)")
         return {"mask": vol}, []
-    if vol.dtype.kind == "f":
-        values = np.unique(vol)
-        if not (values.size <= 2 and np.all(np.isin(values, [0.0, values.max()]))) or not np.isfinite(values).all():
-            raise InputError(f"{source}: a floating-point image with values other than 0 and one level is not a mask")
-        return {"mask": vol != 0}, []
-    if vol.dtype.kind not in "iu":
+    if vol.dtype.kind not in "iuf":
         raise InputError(f"{source}: image values of type {vol.dtype} are not a mask")
-    return _label_masks(vol, source, label)
+    if vol.dtype.kind == "f" and not np.isfinite(vol).all():
+        raise InputError(f"{source}: a floating-point image with values that are not finite is not a mask")
+    values = np.unique(vol)
+    if label is None and values.size > 3 and _antialiased(vol, values):
+        top = values[-1]
+        notes.append(f"read as an anti-aliased mask ({values.size - 2} grey levels between 0 and {top:g}, at its "
+                     f"edges only): inside where at least half of {top:g}")
+        return {"mask": vol >= top / 2}, []
+    if vol.dtype.kind == "f":
+        if not (values.size <= 2 and np.all(np.isin(values, [0.0, values.max()]))):
+            raise InputError(f"{source}: a floating-point image with values other than 0 and one level is not a "
+                             "mask, nor an anti-aliased one")
+        if label not in (None, 1):
+            raise InputError(f"{source}: no label {label} (a mask of one level: its one label is 1)")
+        return {"mask": vol != 0}, []
+    return _label_masks(vol, source, label, values)
 
 
-def _label_masks(vol, source, label):
-    labels = [int(v) for v in np.unique(vol) if v != 0]
+#: Pixels, chessboard: how far an anti-aliased mask's grey edge pixels may
+#: lie from its background and from its inside.
+ANTIALIAS_BAND = 2
+
+
+def _antialiased(vol, values):
+    """Whether an image is an anti-aliased mask: its lowest value 0, and
+    every pixel between 0 and its top level within ``ANTIALIAS_BAND``
+    pixels (in its section) of a 0 pixel and of a top-level pixel, as
+    where a renderer blends a shape's edge. A label image's labels are
+    regions of their own, most of whose pixels are far from one of the
+    two."""
+    from scipy import ndimage
+
+    if values[0] != 0:
+        return False
+    outside, inside = vol == 0, vol == values[-1]
+    between = ~(outside | inside)
+    near = np.ones((1, 3, 3), bool)
+    return bool(np.all(~between | (ndimage.binary_dilation(outside, near, ANTIALIAS_BAND)
+                                   & ndimage.binary_dilation(inside, near, ANTIALIAS_BAND))))
+
+
+def _label_masks(vol, source, label, values):
+    labels = [int(v) for v in values if v != 0]
     if label is not None:
         if label not in labels:
             shown = ", ".join(map(str, labels[:20])) + (f", ... ({len(labels)} in all)" if len(labels) > 20 else "")
@@ -76,7 +157,8 @@ def _label_masks(vol, source, label):
 
 
 def _mask_input(volume, source, kind, z, spacing, origin, units, label, notes):
-    masks, labels = _masks_from_array(volume, source, label)
+    check_sections(f"{source}: ", z)
+    masks, labels = _masks_from_array(volume, source, label, notes)
     grid = Grid(volume.shape[1:], spacing, origin)
     stacks = {}
     for name, vol in masks.items():
@@ -88,16 +170,54 @@ def _mask_input(volume, source, kind, z, spacing, origin, units, label, notes):
     return Input(stacks, units, str(source), kind, {}, None, False, notes, names)
 
 
-def _spacing_options(source, z_spacing, pixel_spacing, count):
-    if z_spacing is None or pixel_spacing is None:
-        raise InputError(f"{source}: no slices.json manifest; the section spacing and pixel size are needed",
-                         hint="spacing")
-    if not (z_spacing > 0 and pixel_spacing > 0):
-        raise InputError(f"{source}: the section spacing and pixel size must be positive", hint="spacing")
-    return np.arange(count) * float(z_spacing), (float(pixel_spacing),) * 2, (0.0, 0.0), ""
+def _placement(source, count, z_spacing, pixel_spacing, *, z=None, dz=None, spacing=None, origin=None, by=None,
+               lacking):
+    """``(z, (dy, dx), (y0, x0))`` of a mask stack of ``count`` sections:
+    what its file gives (``z``, or ``dz`` from a z origin ``origin[0]``
+    when ``origin`` has 3 numbers; ``spacing``; ``origin``), and what the
+    options give for the rest. An option that the file (``by``) answers
+    too must agree with it, else it is refused; what neither gives is
+    asked for, ``lacking`` saying why the file does not."""
+    z0 = 0.0
+    if origin is not None and len(origin) == 3:
+        z0, origin = origin[0], origin[1:]
+    if pixel_spacing is not None:
+        _positive(source, pixel_spacing, "--pixel-spacing")
+        if spacing is not None and not np.allclose(spacing, pixel_spacing, rtol=1e-9, atol=0):
+            raise InputError(f"{source}: --pixel-spacing {pixel_spacing:g} contradicts the pixel spacing "
+                             f"{' x '.join(f'{v:g}' for v in spacing)} that {by} gives; leave the option out")
+        spacing = spacing or (float(pixel_spacing),) * 2
+    if z_spacing is not None:
+        _positive(source, z_spacing, "--z-spacing")
+        steps = np.diff(z) if z is not None else [dz] if dz is not None else []
+        if len(steps) and not np.allclose(steps, z_spacing, rtol=1e-9, atol=0):
+            raise InputError(f"{source}: --z-spacing {z_spacing:g} contradicts the section positions that {by} "
+                             "gives; leave the option out")
+        dz = float(z_spacing) if dz is None else dz
+    if z is not None and dz is not None and not np.allclose(np.diff(z), dz, rtol=1e-9, atol=0):
+        raise InputError(f"{source}: its z and its z spacing {dz:g} disagree")
+    if z is not None and z0 and not np.isclose(z[0], z0, rtol=1e-9, atol=0):
+        raise InputError(f"{source}: its z start at {z[0]:g}, its z origin is {z0:g}")
+    missing = [what for what, absent in (("section spacing", z is None and dz is None),
+                                         ("pixel size", spacing is None)) if absent]
+    if missing:
+        hint = "spacing" if len(missing) == 2 else "z_spacing" if z is None and dz is None else "pixel_spacing"
+        raise InputError(f"{source}: the {' and the '.join(missing)} {'are' if len(missing) == 2 else 'is'} needed "
+                         f"({lacking})", hint=hint)
+    if z is None:
+        z = z0 + np.arange(count) * dz
+        check_z(z.tolist(), source)
+    return np.asarray(z, float), tuple(float(v) for v in spacing), tuple(float(v) for v in (origin or (0.0, 0.0)))
 
 
-def _manifest(folder, source, files):
+def _positive(source, value, option):
+    if not (math.isfinite(value) and value > 0):
+        raise InputError(f"{source}: {option} must be a positive number, got {value!r}", hint="spacing")
+
+
+def _manifest(folder, source, files, z_spacing, pixel_spacing):
+    """The images in the manifest's order, their z, pixel spacing and
+    origin, and the units."""
     path = folder / "slices.json"
     try:
         text = path.read_text(encoding="utf-8")
@@ -115,18 +235,21 @@ def _manifest(folder, source, files):
     origin = _pair(doc.get("origin", [0.0, 0.0]))
     if origin is None:
         raise InputError(f"{path}: 'origin' must be [y0, x0]")
-    order, zs = _manifest_entries(doc, files, path)
+    units = doc.get("units", "")
+    if not isinstance(units, str):
+        raise InputError(f"{path}: 'units' must be a string, got {json.dumps(units)[:40]}")
+    order, zs, notes = _manifest_entries(doc, files, path)
     check_z(zs, str(path))
-    return order, np.array(zs), spacing, origin, str(doc.get("units", ""))
+    z, spacing, origin = _placement(path, len(zs), z_spacing, pixel_spacing, z=np.array(zs, float), spacing=spacing,
+                                    origin=origin, by="the manifest", lacking="")
+    return order, z, spacing, origin, units, notes
 
 
 def _pair(value):
-    """Two finite floats, or None."""
-    try:
-        pair = tuple(float(v) for v in value)
-    except (TypeError, ValueError):
+    """Two finite numbers of a JSON list, as floats, or None."""
+    if not isinstance(value, (list, tuple)) or len(value) != 2 or not all(finite_number(v) for v in value):
         return None
-    return pair if len(pair) == 2 and all(math.isfinite(v) for v in pair) else None
+    return tuple(float(v) for v in value)
 
 
 def _z_entries(z, files, path):
@@ -138,7 +261,8 @@ def _z_entries(z, files, path):
 
 
 def _manifest_entries(doc, files, path):
-    """The images in the manifest's order, and their z."""
+    """The images in the manifest's order, their z, and a note naming the
+    images of the folder that it leaves out."""
     entries = doc.get("files")
     if entries is None and "z" in doc:
         entries = _z_entries(doc["z"], files, path)
@@ -147,8 +271,18 @@ def _manifest_entries(doc, files, path):
     if not entries:
         raise InputError(f"{path}: the manifest lists no images")
     by_name = {f.name: f for f in files}
-    pairs = [_entry(i, e, by_name, path) for i, e in enumerate(entries)]
-    return [f for f, _ in pairs], [z for _, z in pairs]
+    pairs, seen = [], {}
+    for i, e in enumerate(entries):
+        f, z = _entry(i, e, by_name, path)
+        if f.name in seen:
+            raise InputError(f"{path}: entry {i} lists {f.name} again (entry {seen[f.name]}); an image is one "
+                             "section")
+        seen[f.name] = i
+        pairs.append((f, z))
+    left = [f.name for f in files if f.name not in seen]
+    notes = [f"{path}: {len(left)} image(s) of the folder not in the manifest, not read: "
+             + ", ".join(left[:5]) + (", ..." if len(left) > 5 else "")] if left else []
+    return [f for f, _ in pairs], [z for _, z in pairs], notes
 
 
 def _entry(i, e, by_name, path):
@@ -165,10 +299,12 @@ def read_mask_folder(folder, source, z_spacing, pixel_spacing, label, check_grid
                    key=lambda f: _natural_key(f.name))
     if not files:
         raise InputError(f"{source}: the folder holds no PNG or TIFF images")
+    notes = []
     if (folder / "slices.json").exists():
-        files, z, spacing, origin, units = _manifest(folder, source, files)
+        files, z, spacing, origin, units, notes = _manifest(folder, source, files, z_spacing, pixel_spacing)
     else:
-        z, spacing, origin, units = _spacing_options(source, z_spacing, pixel_spacing, len(files))
+        (z, spacing, origin), units = _placement(source, len(files), z_spacing, pixel_spacing,
+                                                 lacking="the folder has no slices.json manifest"), ""
     _check_before_decoding(source, _image_shape(files[0], str(files[0])), z, spacing, origin, check_grid)
     images = []
     for f in files:
@@ -176,7 +312,7 @@ def read_mask_folder(folder, source, z_spacing, pixel_spacing, label, check_grid
         if images and img.shape != images[0].shape:
             raise InputError(f"{f}: image shape {img.shape} differs from {files[0].name}'s {images[0].shape}")
         images.append(img)
-    return _mask_input(np.stack(images), source, "mask folder", z, spacing, origin, units, label, [])
+    return _mask_input(np.stack(images), source, "mask folder", z, spacing, origin, units, label, notes)
 
 
 def read_multipage_tiff(p, source, z_spacing, pixel_spacing, label, check_grid):
@@ -191,7 +327,8 @@ def read_multipage_tiff(p, source, z_spacing, pixel_spacing, label, check_grid):
                 shape = (1, *shape)
             if len(shape) != 3:
                 raise InputError(f"{source}: expected pages of 2D masks, got an array of shape {shape}")
-            z, spacing, origin, units = _spacing_options(source, z_spacing, pixel_spacing, shape[0])
+            (z, spacing, origin), units = _placement(source, shape[0], z_spacing, pixel_spacing,
+                                                     lacking="a multi-page TIFF is read without its tags"), ""
             _check_before_decoding(source, shape[1:], z, spacing, origin, check_grid)
             vol = tif.series[0].asarray()
     except InputError:
@@ -212,28 +349,56 @@ def read_array(p, source, z_spacing, pixel_spacing, label, check_grid):
     data_key, shape, meta = _archive(loaded, source) if archive else (None, loaded.shape, {})
     if len(shape) != 3:
         raise InputError(f"{source}: expected a (Z, Y, X) array, got shape {shape}")
-    if "z" in meta:
-        try:
-            z = _real(meta["z"])
-        except (TypeError, ValueError):
-            raise InputError(f"{source}: 'z' must hold numbers, got {meta['z'].dtype}") from None
-        if z.shape != (shape[0],):
-            raise InputError(f"{source}: 'z' has {z.size} values for {shape[0]} sections")
-        check_z(z.tolist(), source)
-        spacing = _array_numbers(meta.get("spacing", pixel_spacing), 2, "spacing", source)
-        origin = _array_numbers(meta.get("origin", (0.0, 0.0)), 2, "origin", source)
-        units = str(meta.get("units", ""))
-    elif "spacing" in meta and np.asarray(meta["spacing"]).size == 3:
-        dz, dy, dx = _array_numbers(meta["spacing"], 3, "spacing", source)
-        z, spacing, origin, units = np.arange(shape[0]) * dz, (dy, dx), (0.0, 0.0), ""
-    else:
-        z, spacing, origin, units = _spacing_options(source, z_spacing, pixel_spacing, shape[0])
+    z, spacing, origin, units, notes = _archive_placement(source, shape[0], meta, z_spacing, pixel_spacing)
     _check_before_decoding(source, shape[1:], z, spacing, origin, check_grid)
     try:
         vol = np.array(loaded[data_key] if archive else loaded)
     except Exception as exc:
         raise InputError(f"{source}: cannot read the array ({exc})") from None
-    return _mask_input(vol, source, "array", z, spacing, origin, units, label, [])
+    return _mask_input(vol, source, "array", z, spacing, origin, units, label, notes)
+
+
+#: What an ``.npz`` archive's arrays beside the volume mean.
+ARCHIVE_FIELDS = {"z": "(Z,) section positions", "spacing": "(dy, dx) or (dz, dy, dx), or one number for dy and dx",
+                  "origin": "(y0, x0) or (z0, y0, x0)", "units": "a string"}
+
+
+def _archive_placement(source, count, meta, z_spacing, pixel_spacing):
+    """``(z, (dy, dx), (y0, x0), units, notes)`` of an archive's volume from
+    its other arrays (``ARCHIVE_FIELDS``) and the options."""
+    z = dz = spacing = origin = None
+    if "z" in meta:
+        try:
+            z = _real(meta["z"])
+        except (TypeError, ValueError):
+            raise InputError(f"{source}: 'z' must hold numbers, got {meta['z'].dtype}") from None
+        if z.shape != (count,):
+            raise InputError(f"{source}: 'z' has {z.size} values for {count} sections")
+        if not np.isfinite(z).all():
+            raise InputError(f"{source}: 'z' must be finite")
+        check_z(z.tolist(), source)
+    if "spacing" in meta:
+        values = _array_numbers(meta["spacing"], (1, 2, 3), "spacing", source)
+        if not all(v > 0 for v in values):
+            raise InputError(f"{source}: 'spacing' must be positive, got {list(values)}")
+        dz, spacing = (values[0], values[1:]) if len(values) == 3 else (None, values * (3 - len(values)))
+    if "origin" in meta:
+        origin = _array_numbers(meta["origin"], (2, 3), "origin", source)
+    units = ""
+    if "units" in meta:
+        value = np.asarray(meta["units"])
+        if value.ndim != 0 or value.dtype.kind not in "US":
+            raise InputError(f"{source}: 'units' must be a string, got an array of {value.dtype} of shape "
+                             f"{value.shape}")
+        units = value.item().decode("utf-8", "replace") if value.dtype.kind == "S" else str(value.item())
+    z, spacing, origin = _placement(source, count, z_spacing, pixel_spacing, z=z, dz=dz, spacing=spacing,
+                                    origin=origin, by="the archive",
+                                    lacking="the archive has no 'z' or 'spacing' array" if not meta else
+                                    "the archive gives it in neither 'z' nor 'spacing'")
+    other = sorted(set(meta) - set(ARCHIVE_FIELDS))
+    notes = [f"{source}: array(s) {', '.join(other)} not read (an archive's volume is read with "
+             f"{', '.join(ARCHIVE_FIELDS)})"] if other else []
+    return z, spacing, origin, units, notes
 
 
 def _check_before_decoding(source, shape, z, spacing, origin, check_grid):
@@ -264,12 +429,15 @@ def _real(value):
     return np.asarray(value, dtype=np.float64)
 
 
-def _array_numbers(value, n, key, source):
-    """``n`` finite floats from an archive's array ``key`` (one number is used for all)."""
+def _array_numbers(value, counts, key, source):
+    """Finite floats from an archive's array ``key``, as many as one of ``counts``."""
     try:
-        values = np.broadcast_to(_real(value).reshape(-1), (n,))
+        values = _real(value).reshape(-1)
     except (TypeError, ValueError):
-        raise InputError(f"{source}: '{key}' must be {n} numbers") from None
+        values = None
+    if values is None or values.size not in counts:
+        counted = ", ".join(map(str, counts[:-1])) + f" or {counts[-1]}" if len(counts) > 1 else str(counts[0])
+        raise InputError(f"{source}: '{key}' must be {counted} real numbers") from None
     if not np.isfinite(values).all():
         raise InputError(f"{source}: '{key}' must be finite")
     return tuple(float(v) for v in values)

@@ -12,7 +12,7 @@ from ..errors import InputError
 from ..grid import Grid
 from ..section import Section
 from ..stack import SliceStack
-from .base import Input, Outline
+from .base import Input, Outline, check_sections
 
 __all__ = ["polygons_input", "default_pixel_size", "point_spacing"]
 
@@ -135,6 +135,7 @@ def _rasterised(source, name, items, *, many, named, pixel_size, grid, check_gri
     if not geoms:
         raise InputError(f"{where}every section is empty; there is nothing to reconstruct")
     z = [zi for zi, _ in items]
+    check_sections(where, z)
     outline = outlines[name] = Outline.of_geometries([geom for _, geom in items])
     g = grid if grid is not None else _own_grid(where, source, name, geoms, z, pixel_size, fits, units,
                                                 notes, meant, outline)

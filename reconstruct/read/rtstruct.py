@@ -1,34 +1,52 @@
 """DICOM RTSTRUCT (``.dcm``): the ROIs' closed planar contours grouped by
-z, nested contours combined by the even-odd rule, in patient millimetres."""
+z, in patient millimetres.
+
+Contours are read as planning systems write them:
+
+* a contour that touches itself (the keyhole technique, a zero-width cut
+  to a hole, or a ring pinched at a vertex) is the area it encloses by the
+  even-odd rule, with a note that counts them; a contour that truly
+  crosses itself is refused, or repaired the same way with ``repair``;
+* the contours of one plane combine by the even-odd rule, whatever their
+  orientation: a contour inside another is a hole, separate ones are
+  separate parts; a contour listed twice on a plane counts once (noted).
+
+ROIs are named by ``ROIName``; where ROIs share a name, each is named
+``"NAME #NUMBER"``. ROIs that share an ``ROINumber`` cannot be told apart
+in the contour sequence, so they are listed and not meshed. One bad ROI
+never stops the others: its reason is in the ROI table.
+"""
 
 import numpy as np
 import shapely
 
-from .._tolerances import CONTOUR_PLANARITY
+from .._tolerances import CONTOUR_PLANARITY, CONTOUR_TOUCH_RTOL
 from ..errors import InputError, one_line
 from ..records import RoiInfo
-from ..slicejson import polygon_geometry
+from ..section import valid_polygons
 
 __all__ = ["rtstruct_structures"]
 
 
-def rtstruct_structures(p, source, roi):
+def rtstruct_structures(p, source, roi, repair=False):
+    """The ROIs of an RTSTRUCT: ``(structures, units, metadata, notes,
+    names, catalogue)`` for :func:`reconstruct.read.polygons.polygons_input`,
+    ``roi`` naming the ones to read (by default every meshable one)."""
     notes = []
     ds = _dicom_dataset(p, source, notes)
     try:
-        catalogue, contours = _rtstruct_catalogue(ds, source)
+        catalogue, sections = _rtstruct_catalogue(ds, source, repair, notes)
     except InputError:
         raise
     except (AttributeError, TypeError, ValueError, KeyError) as exc:
         raise InputError(f"{source}: malformed RTSTRUCT ({one_line(exc)})") from None
     if not catalogue:
         raise InputError(f"{source}: the RTSTRUCT has no structures")
-    by_name = {r.name: r for r in catalogue}
-    picked = _picked_rois(source, catalogue, by_name, roi)
+    picked = _picked_rois(source, catalogue, roi)
     notes.extend(_roi_notes(catalogue, listed=roi is None))
-    structures = {name: _roi_sections(source, name, contours[by_name[name].number]) for name in picked}
+    structures = {key: sections[key] for key in picked}
     metadata = {"roi": picked[0]} if len(picked) == 1 else {}
-    return structures, "mm", metadata, notes, [r.name for r in catalogue], catalogue
+    return structures, "mm", metadata, notes, [r.structure for r in catalogue], catalogue
 
 
 def _dicom_dataset(p, source, notes):
@@ -58,39 +76,102 @@ def _roi_notes(catalogue, *, listed):
     for r in catalogue:
         if r.skipped and r.meshable:
             kinds = ", ".join(f"{n} {t} contour(s)" for t, n in r.skipped.items())
-            yield f"ROI {r.name!r}: skipped {kinds} (only CLOSED_PLANAR contours are areas)"
+            yield f"ROI {r.structure!r}: skipped {kinds} (only CLOSED_PLANAR contours are areas)"
         if listed and not r.meshable:
-            yield f"ROI {r.name!r} is not meshed: {r.reason}"
+            yield f"ROI {r.structure!r} is not meshed: {r.reason}"
 
 
-def _picked_rois(source, catalogue, by_name, roi):
-    """The ROI names to read: ``roi`` (checked), or every meshable one (maybe none)."""
+def _picked_rois(source, catalogue, roi):
+    """The structure names to read: ``roi`` (checked), or every meshable one (maybe none)."""
     if roi is None:
-        return [r.name for r in catalogue if r.meshable]
+        return [r.structure for r in catalogue if r.meshable]
+    by_key = {r.structure: r for r in catalogue}
     picked = [roi] if isinstance(roi, str) else list(dict.fromkeys(roi))
     for name in picked:
-        if name not in by_name:
-            raise InputError(f"{source}: no ROI named {name!r} (ROIs: {', '.join(by_name)})")
-        if not by_name[name].meshable:
-            raise InputError(f"{source}: ROI {name!r} cannot be meshed: {by_name[name].reason}")
+        if name not in by_key:
+            shared = [r.structure for r in catalogue if r.name == name]
+            if shared:
+                raise InputError(f"{source}: ROIs {', '.join(map(repr, shared))} share the name {name!r}; "
+                                 "name one of them")
+            raise InputError(f"{source}: no ROI named {name!r} (ROIs: {', '.join(by_key)})")
+        if not by_key[name].meshable:
+            raise InputError(f"{source}: ROI {name!r} cannot be meshed: {by_key[name].reason}")
     return picked
 
 
-def _roi_sections(source, name, contours):
-    """``[(z, geometry)]`` of one ROI's contours, grouped by z."""
+def _plane_areas(source, name, contours, repair, counts):
+    """``[(z, geometry)]`` of one ROI's contours grouped by z, each plane's
+    contours combined by the even-odd rule (see the module's doc);
+    ``counts`` gathers the contours read as touching themselves, repaired
+    and listed twice."""
     by_z = {}
     for k, z, data in contours:
-        where = f"{source}: ROI {name!r}, contour {k}"
+        where = f"{source}: ROI {name!r}, contour {k} (z = {z!r})"
         if np.ptp(data[:, 2]) > CONTOUR_PLANARITY:
             raise InputError(f"{where}: the contour is not planar in z")
-        by_z.setdefault(z, []).append(polygon_geometry(data[:, :2], [], f"{where} (z = {z!r})"))
+        area = _contour_area(data[:, :2], where, repair, counts)
+        if area is None:
+            counts["degenerate"] += 1
+            continue
+        by_z.setdefault(z, []).append(area)
     items = []
     for z in sorted(by_z):
+        kept = []
+        for area in by_z[z]:
+            if any(area.equals(other) for other in kept):
+                counts["twice"] += 1
+                continue
+            kept.append(area)
         geom = shapely.Polygon()
-        for ring in by_z[z]:  # even-odd: a contour inside another is a hole
-            geom = geom.symmetric_difference(ring)
+        for area in kept:
+            geom = geom.symmetric_difference(area)
         items.append((z, geom))
     return items
+
+
+def _contour_area(xy, where, repair, counts):
+    """The area one closed contour encloses (see the module's doc), or
+    None for a contour of fewer than 3 distinct points or no area."""
+    points = _ring_points(xy)
+    if len(np.unique(points, axis=0)) < 3:
+        return None
+    ring = shapely.Polygon(points)
+    poly = valid_polygons(ring)
+    if poly.is_empty or not poly.area > 0:
+        return None
+    if ring.is_valid:
+        return poly
+    if _crosses_itself(xy):
+        if not repair:
+            raise InputError(f"{where}: the contour crosses itself ({shapely.is_valid_reason(ring)}); fix it or "
+                             "repair it", hint="repair")
+        counts["repaired"] += 1
+    else:
+        counts["touching"] += 1
+    return poly
+
+
+def _ring_points(xy):
+    """A ring's points without repeats of the point before (a repeated
+    point is no edge), the first point included."""
+    keep = np.any(xy != np.roll(xy, 1, axis=0), axis=1)
+    keep[0] = True
+    return xy[keep]
+
+
+def _crosses_itself(xy):
+    """Whether a ring's edges cross at a point that is no vertex of the
+    ring: where it only touches itself at vertices, or runs back along
+    itself (a keyhole's cut), every node of its noded linework is a
+    vertex."""
+    from scipy.spatial import cKDTree
+
+    points = _ring_points(xy)
+    line = shapely.LineString(np.vstack([points, points[:1]]))
+    nodes = shapely.get_coordinates(shapely.node(line))
+    extent = float(np.ptp(points, axis=0).max())
+    distance, _ = cKDTree(points).query(nodes)
+    return bool(np.any(distance > CONTOUR_TOUCH_RTOL * max(extent, np.finfo(float).tiny)))
 
 
 #: (3006,0050) Contour Data.
@@ -101,6 +182,8 @@ def _contour_points(c, where):
     try:
         raw = c.get_item(_CONTOUR_DATA)
         value = getattr(raw, "value", None)
+        if value is None or (isinstance(value, (bytes, bytearray, str, list)) and not len(value)):
+            return np.zeros((0, 3))  # a contour of no points: nothing to read
         if isinstance(value, (bytes, bytearray)):
             # The decimal strings as stored, parsed by numpy in one pass,
             # not converted one number at a time as pydicom's value is.
@@ -114,37 +197,70 @@ def _contour_points(c, where):
     return data
 
 
-def _rtstruct_catalogue(ds, source):
+def _rtstruct_catalogue(ds, source, repair, notes):
     """Every ROI of the structure set, meshable or not (a list of
-    RoiInfo), and each ROI number's non-empty closed planar contours as
-    (index in its sequence, z, (n, 3) points), each contour's points read
-    once."""
+    RoiInfo), and the sections (``[(z, geometry)]``) of every meshable one
+    by structure name."""
     kinds = {_integer(o, "ReferencedROINumber", f"{source}: RTROIObservationsSequence item {k}"):
              str(getattr(o, "RTROIInterpretedType", "") or "")
              for k, o in enumerate(getattr(ds, "RTROIObservationsSequence", []))}
-    names = {}
+    rois = []
     for k, r in enumerate(getattr(ds, "StructureSetROISequence", [])):
         where = f"{source}: StructureSetROISequence item {k}"
         number = _integer(r, "ROINumber", where)
         if not str(getattr(r, "ROIName", "") or "").strip():
             raise InputError(f"{where} (ROI number {number}): ROIName is missing")
-        names[number] = str(r.ROIName)
-    contours, skipped, counts = _scan_contours(ds, names, source)
-    catalogue = []
-    for number, name in names.items():
-        z = sorted({zk for _, zk, _ in contours[number]})
-        reason = _unmeshable(counts.get(number, 0), z, skipped.get(number, {}))
+        rois.append((number, str(r.ROIName)))
+    numbers = [n for n, _ in rois]
+    names = [name for _, name in rois]
+    contours, skipped, counts, bad = _scan_contours(ds, set(numbers), source, notes)
+    catalogue, sections = [], {}
+    tally = {"touching": 0, "repaired": 0, "twice": 0, "degenerate": bad.pop("empty", 0)}
+    for number, name in rois:
+        key = name if names.count(name) == 1 else f"{name} #{number}"
+        found = contours.get(number, [])
+        z = sorted({zk for _, zk, _ in found})
+        reason = bad.get(number) or _unmeshable(counts.get(number, 0), z, skipped.get(number, {}))
+        if numbers.count(number) > 1:
+            others = ", ".join(repr(n) for m, n in rois if m == number and n != name) or repr(name)
+            reason = (f"its ROI number {number} is also that of ROI {others}: the contours of the two cannot "
+                      "be told apart")
+        if not reason:
+            try:
+                sections[key] = _plane_areas(source, key, found, repair, tally)
+            except InputError as exc:
+                reason = str(exc).removeprefix(f"{source}: ROI {key!r}, ")
         catalogue.append(RoiInfo(name, number, kinds.get(number, ""), counts.get(number, 0), skipped.get(number, {}),
-                                 len(z), [z[0], z[-1]] if z else None, not reason, reason))
-    return catalogue, contours
+                                 len(z), [z[0], z[-1]] if z else None, not reason, reason, key))
+    if len(set(names)) < len(names):
+        notes.append("ROIs that share a name are named 'NAME #NUMBER': " + ", ".join(
+            repr(r.structure) for r in catalogue if r.structure != r.name))
+    if tally["touching"]:
+        notes.append(f"{tally['touching']} contour(s) touch themselves (keyholes or pinched rings): read as the "
+                     "area they enclose, by the even-odd rule")
+    if tally["repaired"]:
+        notes.append(f"{tally['repaired']} contour(s) that cross themselves repaired by the even-odd rule "
+                     "(shapely.make_valid)")
+    if tally["degenerate"]:
+        notes.append(f"{tally['degenerate']} contour(s) of fewer than 3 distinct points or of no area: skipped")
+    if tally["twice"]:
+        notes.append(f"{tally['twice']} contour(s) listed twice on their plane: each read once")
+    return catalogue, sections
 
 
-def _scan_contours(ds, names, source):
-    """Each ROI number's closed planar contours, the other contours it
-    has counted by type, and its count of contours of any type."""
-    contours, skipped, counts = {n: [] for n in names}, {}, {}
+def _scan_contours(ds, numbers, source, notes):
+    """Each ROI number's non-empty closed planar contours as (index in its
+    sequence, z, (n, 3) points), the other contours it has counted by
+    type, its count of contours of any type, and why the points of one
+    of its contours cannot be read (``"empty"``: how many contours have
+    no points at all)."""
+    contours, skipped, counts, bad = {}, {}, {}, {}
     for i, rc in enumerate(getattr(ds, "ROIContourSequence", [])):
         number = _integer(rc, "ReferencedROINumber", f"{source}: ROIContourSequence item {i}")
+        if number not in numbers:
+            notes.append(f"ROIContourSequence item {i} refers to ROI number {number}, which the structure set "
+                         "does not list: its contours are not read")
+            continue
         for k, c in enumerate(getattr(rc, "ContourSequence", None) or []):
             counts[number] = counts.get(number, 0) + 1
             kind = str(getattr(c, "ContourGeometricType", "CLOSED_PLANAR") or "CLOSED_PLANAR").upper()
@@ -152,10 +268,17 @@ def _scan_contours(ds, names, source):
                 skipped.setdefault(number, {}).setdefault(kind, 0)
                 skipped[number][kind] += 1
                 continue
-            data = _contour_points(c, f"{source}: ROI {names.get(number, number)!r}, contour {k}")
+            try:
+                data = _contour_points(c, f"contour {k}")
+            except InputError as exc:
+                bad.setdefault(number, str(exc))
+                continue
             if len(data):
                 contours.setdefault(number, []).append((k, round(float(data[0, 2]), 4), data))
-    return contours, skipped, counts
+            else:
+                bad.setdefault("empty", 0)
+                bad["empty"] += 1
+    return contours, skipped, counts, bad
 
 
 def _integer(item, keyword, where):
