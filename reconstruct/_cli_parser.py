@@ -23,8 +23,8 @@ def _parse_memory(text):
         value = float(num) * _MEMORY_UNITS[s[len(num):]]
     except (ValueError, KeyError):
         raise argparse.ArgumentTypeError(f"not a memory size: {text!r} (e.g. 4GiB, 500MB)") from None
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"memory size must be positive: {text!r}")
+    if not (value > 0 and math.isfinite(value)):
+        raise argparse.ArgumentTypeError(f"memory size must be a positive, finite size: {text!r}")
     return value
 
 
@@ -184,10 +184,10 @@ def _job_options(p, *, scheme):
                         "systems' convention) or end flat at the section (flat); docs/ends.md")
     p.add_argument("--truth", help="compare with this analytic shape (default: the file's metadata)")
     p.add_argument("--max-memory", type=_parse_memory, default=_parse_memory(DEFAULT_MAX_MEMORY),
-                   help=f"memory for the volumes meshed at once, beyond the program's own (about 200 MB; "
-                        f"default {DEFAULT_MAX_MEMORY}): a default pixel "
-                        "size is coarsened until a structure fits, a pixel size you set that does not fit is refused, "
-                        "and structures run side by side only while they fit together")
+                   help=f"memory the job may use, its processes together (the program's own, about 250 MB, "
+                        f"included; default {DEFAULT_MAX_MEMORY}): a default pixel size is coarsened until a "
+                        "structure fits, a pixel size you set that does not fit is refused, and structures run side "
+                        "by side only while they fit together")
 
 
 def _output_options(p, what, quiet=True):
@@ -250,6 +250,9 @@ def build_parser():
                       help="refinement levels: each doubles the sections between two inputs (0 to 8, default 3)")
     conv.add_argument("--pixel-size", type=_positive(float), default=0.005,
                       help="the pixel size the exact sections are rasterised at (default 0.005)")
+    conv.add_argument("--max-memory", type=_parse_memory, default=_parse_memory(DEFAULT_MAX_MEMORY),
+                      help=f"memory for the stack refined at each spacing (default {DEFAULT_MAX_MEMORY}): a spacing "
+                           "whose stack does not fit is refused")
     conv.add_argument("-o", "--output", default="convergence.png", help="the plot (default convergence.png)")
     _output_options(conv, "an existing plot")
 

@@ -81,7 +81,7 @@ def _each(values):
 
 
 def _cmd_mesh(args, workers, also=()):
-    from .jobs import check_job, plan_mesh_job, reconstruct_all, report_paths, write_outputs
+    from .jobs import check_job, mesh_job, report_paths
     from .records import JobSettings
 
     progress = _Progress(args.quiet)
@@ -93,23 +93,20 @@ def _cmd_mesh(args, workers, also=()):
     check_job([p for p in (args.output, *reports, args.sections_out) if p], [args.input], schemes=[args.scheme],
               overwrite=args.force)
     inp = _read(args, progress, workers)
-    results, _ = reconstruct_all(inp, schemes=[args.scheme], stage=progress.stage, max_memory=args.max_memory,
-                                 levels=args.levels, z_step=args.z_step, smooth=args.smooth, decimate=args.decimate,
-                                 link_distance=args.link_distance, ends=args.ends, jobs=workers)
-    planned, labels = plan_mesh_job(inp, results, args.output, settings=settings, report=args.report,
-                                    sections_out=args.sections_out, also=also, stage=progress.stage)
-    write_outputs(planned, [args.input], overwrite=args.force)
+    job = mesh_job(inp, args.output, settings=settings, jobs=workers, report=args.report,
+                   sections_out=args.sections_out, also=also, stage=progress.stage, max_memory=args.max_memory,
+                   overwrite=args.force, inputs=[args.input])
     units = f" {inp.units}^3" if inp.units else ""
-    for name, r in results.items():
-        m, volumes = r.report.mesh, r.report.ends.volume
+    for name, r in job.reports.items():
+        m, volumes = r.mesh, r.ends.volume
         others = ", ".join(f"{k} {_number(v, '-', '.6g')}" for k, v in volumes.items() if k != args.ends)
-        specks, detached = r.report.ends.specks, r.report.ends.detached
+        specks, detached = r.ends.specks, r.ends.detached
         dropped = (f"; {specks} speck(s) not meshed (below the grid's resolution)" if specks else "") + (
             f"; {detached} detached bod{'y' if detached == 1 else 'ies'} not meshed (meeting no input section)"
             if detached else "")
-        print(f"{labels[name]}: {m.faces} faces, watertight: {m.watertight}, volume {m.volume:.6g}{units} "
+        print(f"{job.labels[name]}: {m.faces} faces, watertight: {m.watertight}, volume {m.volume:.6g}{units} "
               f"(ends {args.ends}; {others}), {m.components} component(s): {m.genus_counts()}{dropped}")
-    extra = [str(p) for p in planned if str(p) not in (args.output, *labels.values())]
+    extra = [str(p) for p in job.written if str(p) not in (str(args.output), *job.labels.values())]
     if extra:
         print("also wrote " + ", ".join(extra))
     print(f"done in {time.perf_counter() - started:.1f} s")
@@ -202,11 +199,12 @@ def _cmd_shape2d(args, workers):
 def _cmd_convergence(args, workers):
     from .analytic import shape
     from .evaluate import convergence
-    from .jobs import check_outputs, write_outputs
+    from .jobs import check_convergence, check_outputs, write_outputs
     from .report import convergence_png
 
     sh, spacings = shape(args.name), args.spacings
     check_outputs([args.output], [], overwrite=args.force)
+    check_convergence(sh, spacings, levels=args.levels, pixel_size=args.pixel_size, max_memory=args.max_memory)
     with _Progress(args.quiet).stage(f"convergence of {args.scheme} on {sh.name} at spacings "
                                      + ", ".join(f"{h:g}" for h in spacings)):
         study = convergence(sh, spacings, scheme=args.scheme, levels=args.levels, pixel_size=args.pixel_size)
@@ -230,21 +228,17 @@ def _number(v, none, spec=".4g"):
 
 
 def _cmd_compare(args, workers):
-    from .jobs import check_job, evaluated_report, reconstruct_all, report_paths, write_outputs
+    from .jobs import check_job, compare_job, report_paths
     from .records import JobSettings
 
     report = args.report or pathlib.Path(f"{pathlib.Path(args.input).stem}-compare") / "report.json"
     progress, schemes, paths = _Progress(args.quiet), args.schemes, report_paths(report)
     check_job(paths, [args.input], schemes=schemes, overwrite=args.force)
     inp = _read(args, progress, workers)
-    results, stacks = reconstruct_all(inp, schemes=schemes, stage=progress.stage, max_memory=args.max_memory,
-                                      levels=args.levels, link_distance=args.link_distance, ends=args.ends,
-                                      jobs=workers)
     settings = JobSettings(schemes[0], args.levels, truth=args.truth, link_distance=args.link_distance,
                            ends=args.ends)
-    doc, *files = evaluated_report(inp, results, settings=settings, stacks=stacks, truth=args.truth, comparison=True,
-                                   stage=progress.stage)
-    write_outputs(dict(zip(paths, files)), [args.input], overwrite=args.force)
+    doc = compare_job(inp, report, schemes=schemes, settings=settings, jobs=workers, stage=progress.stage,
+                      max_memory=args.max_memory, overwrite=args.force, inputs=[args.input])
     print(f"{'scheme':<16} {'seconds':>8} {'LOO max':>9} {'LOO mean':>9} {'truth max':>10} {'reference':>10} "
           f"{'mesh haus':>10} {'with ends':>10}")
     known = doc.settings.truth is not None

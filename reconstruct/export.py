@@ -15,7 +15,7 @@ from ._distance import compiled
 from ._slabs import edge_uses, signed_volume
 from .errors import InputError
 
-__all__ = ["MESH_FORMATS", "write_mesh", "write_mesh_bytes", "write_bytes", "write_files", "mesh_check",
+__all__ = ["MESH_FORMATS", "Staging", "write_mesh", "write_mesh_bytes", "write_bytes", "write_files", "mesh_check",
            "check_stored_mesh"]
 
 #: File suffix -> trimesh export type. STL is binary.
@@ -34,18 +34,7 @@ def write_bytes(path, data, *, overwrite=False, check=None):
 
 
 def write_files(files, *, overwrite=False):
-    """Write several files all or nothing.
-
-    Every file is first written in full to a temporary file in its folder
-    and checked; only then do they take their names, one after another. A
-    failure at any point removes every temporary file and undoes the names
-    already taken (a file that was replaced gets its old content back), so
-    a run leaves all its outputs or none.
-
-    Without ``overwrite`` a name is taken without replacing: by a hard link
-    of the temporary file (or, where the file system has none, by creating
-    the name exclusively first), so a file that another process created
-    there in the meantime is refused, never clobbered.
+    """Write several files all or nothing (:class:`Staging`).
 
     Parameters
     ----------
@@ -72,18 +61,74 @@ def write_files(files, *, overwrite=False):
     for path, _, _ in files:
         if _taken(path) and not overwrite:
             raise InputError(f"{path}: the file exists", hint="overwrite")
-    # A temporary file's name is on this list before the file exists, so
-    # that a signal at any moment leaves nothing behind.
-    staged = []
-    try:
+    with Staging(overwrite=overwrite) as staging:
         for path, data, check in files:
-            _stage(path, data, check, staged)
-        _publish_all([path for path, _, _ in files], staged, overwrite)
-    finally:
-        for tmp in staged:
+            staging.add(path, data, check)
+        return staging.publish()
+
+
+class Staging:
+    """Files written one at a time, as a job makes them, that take their
+    names together at the end: all or nothing.
+
+    :meth:`add` writes a file in full to a temporary file in its folder and
+    checks it; :meth:`publish` then gives every file its name, one after
+    another. A failure at any point, or leaving the ``with`` block without
+    publishing, removes every temporary file and undoes the names already
+    taken (a file that was replaced gets its old content back), so a run
+    leaves all its outputs or none, and holds one file at a time.
+
+    Without ``overwrite`` a name is taken without replacing: by a hard link
+    of the temporary file (or, where the file system has none, by creating
+    the name exclusively first), so a file that another process created
+    there in the meantime is refused, never clobbered.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> folder = pathlib.Path(tempfile.mkdtemp())
+    >>> with Staging() as staging:
+    ...     staging.add(folder / "a.txt", b"a")
+    ...     staging.add(folder / "b.txt", [b"b", b"c"])
+    ...     (folder / "a.txt").exists()  # written, not named yet
+    ...     names = staging.publish()
+    False
+    >>> (folder / "b.txt").read_bytes()
+    b'bc'
+    """
+
+    def __init__(self, *, overwrite=False):
+        self.overwrite = overwrite
+        self.paths = []
+        # A temporary file's name is on this list before the file exists,
+        # so that a signal at any moment leaves nothing behind.
+        self.staged = []
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        for tmp in self.staged:
             if os.path.lexists(tmp):
                 os.unlink(tmp)
-    return [path for path, _, _ in files]
+        self.staged = []
+        return False
+
+    def add(self, path, data, check=None):
+        """Write ``data`` (bytes or an iterable of bytes) for ``path`` and
+        check it (``check(temporary path)``, whose exception refuses it)."""
+        path = pathlib.Path(path)
+        if _taken(path) and not self.overwrite:
+            raise InputError(f"{path}: the file exists", hint="overwrite")
+        tmp = _written(path, data, self.staged)
+        del data  # written: not held while the file is checked
+        _checked(tmp, check)
+        self.paths.append(path)
+
+    def publish(self):
+        """Give every file added its name (or, on any failure, none); returns the paths."""
+        _publish_all(self.paths, self.staged, self.overwrite)
+        return list(self.paths)
 
 
 def _publish_all(paths, staged, overwrite):
@@ -105,10 +150,10 @@ def _taken(path):
     return path.exists() or path.is_symlink()  # a dangling link is a name taken too
 
 
-def _stage(path, data, check, staged):
+def _written(path, data, staged):
     """``data`` written to a new temporary file beside ``path`` (a short
-    name, whatever the length of ``path``'s) and checked. Its name is
-    appended to ``staged`` before the file is made; the caller removes it."""
+    name, whatever the length of ``path``'s), whose name is appended to
+    ``staged`` before the file is made; the caller removes it."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp, fd = _claim(path, ".part", lambda name: os.open(name, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600),
                      staged, what="a temporary file")
@@ -118,9 +163,15 @@ def _stage(path, data, check, staged):
                 f.write(chunk)
     except OSError as exc:  # a full disk: say which file
         raise OSError(exc.errno, exc.strerror, str(path)) from None
+    return tmp
+
+
+def _checked(tmp, check):
+    """A written temporary file checked (``check(tmp)``) and given the
+    permissions of a written file (it was made private)."""
     if check is not None:
         check(tmp)
-    os.chmod(tmp, 0o666 & ~_umask())  # made private; a written file is not
+    os.chmod(tmp, 0o666 & ~_umask())
 
 
 def _publish(tmp, path, overwrite):
@@ -358,30 +409,46 @@ def check_stored_mesh(path, suffix, *, name=None):
         trimesh_joins_the_same = _joins_as_trimesh(vertices)
         bodies = [(vertices, faces, faces)]
     else:
-        loaded = trimesh.load(str(path), file_type=kind, process=False)
-        meshes = loaded.geometry.values() if isinstance(loaded, trimesh.Scene) else [loaded]
-        bodies = []
-        for m in meshes:
-            v = np.asarray(m.vertices, dtype=np.float32)
-            bodies.append((v, np.asarray(m.faces), np.asarray(m.faces)))
+        bodies = [(v, f, f) for v, f in _indexed_bodies(path, kind)]
     problems = (_open_or_inverted(*body) for body in bodies)
-    problem = next((p for p in problems if p), "") or ("" if trimesh_joins_the_same
-                                                       else _trimesh_reads_open(path, kind))
+    problem = next((p for p in problems if p), "")
+    if not (problem or trimesh_joins_the_same):
+        problem = _trimesh_reads_open(path, kind, [body[:2] for body in bodies])
     if problem:
         raise InputError(
             f"{where}the mesh as written in 32-bit floats reads back {problem}; nothing was written (coordinates "
             "far from the origin for the mesh's detail lose it there: shift or rescale the input's coordinates)")
 
 
-def _trimesh_reads_open(path, kind):
+def _indexed_bodies(path, kind):
+    """``[(vertices, faces)]`` of an indexed mesh file as trimesh reads it
+    (a GLB's meshes as its loader decodes their accessors, before any
+    Trimesh is made of them), the vertices in 32-bit floats."""
+    if kind == "glb":
+        with open(path, "rb") as f:
+            decoded = trimesh.exchange.gltf.load_glb(f)
+        return [(np.asarray(g["vertices"], np.float32), np.asarray(g["faces"]))
+                for g in decoded["geometry"].values()]
+    loaded = trimesh.load(str(path), file_type=kind, process=False)
+    meshes = loaded.geometry.values() if isinstance(loaded, trimesh.Scene) else [loaded]
+    return [(np.asarray(m.vertices, dtype=np.float32), np.asarray(m.faces)) for m in meshes]
+
+
+def _trimesh_reads_open(path, kind, bodies):
     """What trimesh, the reader most Python users load a mesh with, finds
     wrong with the file, or "". It joins STL corners by position to a
     fixed tolerance, which fails where that tolerance is below the
-    spacing of 32-bit floats; the exact check above does not see that."""
+    spacing of 32-bit floats; the exact check above does not see that. An
+    indexed file's ``bodies`` (as read) are processed as its loader
+    processes them, one at a time."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # its rounding overflows there, which is what this finds
-        loaded = trimesh.load(str(path), file_type=kind)
-        for m in loaded.geometry.values() if isinstance(loaded, trimesh.Scene) else [loaded]:
+        if kind == "stl":
+            loaded = trimesh.load(str(path), file_type=kind)
+            meshes = loaded.geometry.values() if isinstance(loaded, trimesh.Scene) else [loaded]
+        else:
+            meshes = (trimesh.Trimesh(v, f) for v, f in bodies)
+        for m in meshes:
             if not m.is_watertight:
                 return "open to trimesh (its corners do not join up)"
             if not m.is_winding_consistent:

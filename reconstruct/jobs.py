@@ -18,26 +18,33 @@ from ._tolerances import SAMPLE_FINER
 from .errors import InputError, MeshError, ReconstructError
 from .records import ComparisonRow, InputDescription, ReportDocument
 
-__all__ = ["BYTES_PER_VOXEL", "face_count", "memory_need", "read_within", "reconstruct_all", "output_paths",
-           "plan_meshes", "plan_sections", "check_job", "check_outputs", "write_outputs", "evaluated_report",
-           "report_paths", "plan_mesh_job", "executor", "sample_document", "sample_input", "resampled_count"]
+__all__ = ["BYTES_PER_VOXEL", "face_count", "memory_need", "read_within", "check_convergence", "reconstruct_all",
+           "reconstruct_each", "output_paths", "MeshJob", "mesh_job", "compare_job", "check_job", "check_outputs",
+           "write_outputs", "evaluated_report", "report_paths", "executor", "sample_document", "sample_input",
+           "resampled_count"]
 
-#: The memory model of a job that refines and meshes one structure: its
-#: peak beyond what the interpreter and the libraries hold (about 0.2 GiB)
-#: is at most about
+#: The memory model of a job that refines and meshes one structure: the
+#: peak of its processes together is at most about
 #:
-#:     BYTES_PER_VOXEL * voxels + BYTES_PER_FACE * faces
-#:     + workers * min(BYTES_PER_WORKER_PIXEL * pixels, BYTES_PER_WORKER)
+#:     BYTES_BASE + BYTES_PER_VOXEL * voxels + BYTES_PER_FACE * faces
+#:     + workers * BYTES_PER_WORKER + processes * BYTES_PER_SECTION_PIXEL * pixels
 #:
-#: for the refined volume's voxels (refined sections times padded pixels),
-#: the mesh's faces (:func:`face_count`), and every local worker, which
-#: holds a few sections' work and its own copy of the pages it writes.
-#: Measured by benchmarks/memory.py (docs/benchmarks.md, "Memory"), with
-#: room to spare.
+#: for what the interpreter and the libraries of this process hold, the
+#: refined volume's voxels (refined sections times padded pixels),
+#: the mesh's faces (:func:`face_count`), every local worker's own pages
+#: (its libraries, the pages it writes), and what each process that
+#: averages, caps or meshes a section holds while it does (the section's
+#: masks, parts and feature transforms, for one padded section of
+#: ``pixels``): the workers and, beside them, this process. Measured by
+#: benchmarks/memory.py (docs/benchmarks.md, "Memory"), with room to spare.
+BYTES_BASE = 256 * 2**20
 BYTES_PER_VOXEL = 4
 BYTES_PER_FACE = 500
-BYTES_PER_WORKER_PIXEL = 1000
+#: What one GLB of several structures holds of every mesh at once while it
+#: is encoded (trimesh's scene, its buffers and the file's bytes), per face.
+BYTES_PER_GLB_FACE = 100
 BYTES_PER_WORKER = 64 * 2**20
+BYTES_PER_SECTION_PIXEL = 64
 #: Faces of the mesh per pixel of boundary in every refined layer, and per
 #: pixel of area that changes between sections or caps the ends, at most
 #: (docs/benchmarks.md, "Memory", has the meshes' own).
@@ -106,18 +113,21 @@ def memory_need(grid, n_sections, *, levels, z_step=None, outline=None, workers=
     >>> from reconstruct import Grid
     >>> from reconstruct.read import Outline
     >>> memory_need(Grid((98, 98), (1.0, 1.0)), 3, levels=1, outline=Outline(400.0, 2000.0))
-    (14480000, 7)
+    (340664320, 7)
     """
     refined = (n_sections - (0 if z_step is not None else 1)) * 2 ** levels + 3
     pixels = (grid.shape[0] + 2) * (grid.shape[1] + 2)
     faces = 0 if outline is None else face_count(outline, grid.pixel_side, levels)
-    return BYTES_PER_VOXEL * refined * pixels + BYTES_PER_FACE * faces + _workers_need(pixels, workers), refined
+    return (BYTES_BASE + BYTES_PER_VOXEL * refined * pixels + BYTES_PER_FACE * faces + _workers_need(pixels, workers),
+            refined)
 
 
 def _workers_need(pixels, workers):
-    """What the local workers hold, at ``pixels`` a padded section (one
-    worker's worth where the work stays in this process)."""
-    return max(workers, 1) * min(BYTES_PER_WORKER_PIXEL * pixels, BYTES_PER_WORKER)
+    """What the local workers and this process hold beyond the volume and
+    the faces, at ``pixels`` a padded section (one worker's worth where
+    the work stays in this process)."""
+    processes = max(workers, 1) + (workers > 1)
+    return max(workers, 1) * BYTES_PER_WORKER + processes * BYTES_PER_SECTION_PIXEL * pixels
 
 
 def _local_workers(jobs):
@@ -177,6 +187,7 @@ def read_within(path, *, max_memory, levels=None, z_step=None, meshing=True, job
     from .read import Outline, read_input
     from .stack import default_levels
 
+    _check_limit(max_memory)
     workers = _local_workers(jobs)
 
     def need_of(grid, z, outline):
@@ -217,6 +228,37 @@ def read_within(path, *, max_memory, levels=None, z_step=None, meshing=True, job
             _check_resampling(path, name if len(inp.stacks) > 1 else None, stack, z_step, levels, max_memory,
                               inp.outlines[name], workers)
     return inp
+
+
+def check_convergence(shape, spacings, *, levels, pixel_size, max_memory, jobs=None):
+    """Refuse, before any work, a convergence study of ``shape`` that
+    repeats a spacing, or whose stack at some spacing needs more than
+    ``max_memory`` (:func:`memory_need`: its volume first, then with the
+    faces its exact sections make).
+
+    Raises
+    ------
+    InputError
+        With ``hint="max_memory"`` for a spacing over the limit.
+    """
+    from .read import Outline
+
+    repeated = sorted({h for h in spacings if list(spacings).count(h) > 1})
+    if repeated:
+        raise InputError(f"convergence: spacing {repeated[0]:g} is given twice; the order needs distinct spacings")
+    grid = shape.grid(pixel_size)
+    workers = _local_workers(jobs)
+    for h in spacings:
+        z = shape.z_samples(h)
+        need = memory_need(grid, len(z), levels=levels, workers=workers)[0]
+        if need <= max_memory:
+            outline = Outline.of_geometries([shape.section(float(v)) for v in z])
+            need = memory_need(grid, len(z), levels=levels, outline=outline, workers=workers)[0]
+        if need > max_memory:
+            raise InputError(f"convergence: {shape.name} at spacing {h:g} ({len(z)} sections of {grid.shape[0]} x "
+                             f"{grid.shape[1]} pixels of {pixel_size:g}, {levels} levels) needs about "
+                             f"{_human(need)}, over the memory limit of {_human(max_memory)}; use a coarser "
+                             "spacing, pixel size or fewer levels", hint="max_memory")
 
 
 def _fitting_pixel(grid, need_of, max_memory):
@@ -267,7 +309,7 @@ def _check_resampling(path, name, stack, z_step, levels, max_memory, outline, wo
     # count one layer.
     layer = BYTES_PER_VOXEL * pixels + BYTES_PER_FACE * face_count(
         Outline(outline.boundary / (len(stack) + 1), 0.0), g.pixel_side, 0)
-    fixed = BYTES_PER_FACE * face_count(Outline(0.0, outline.change), g.pixel_side, 0) \
+    fixed = BYTES_BASE + BYTES_PER_FACE * face_count(Outline(0.0, outline.change), g.pixel_side, 0) \
         + _workers_need(pixels, workers)
     lv = stack.default_levels() if levels is None else levels
     count = max(resampled_count(stack, z_step), memory_need(g, len(stack), levels=lv)[1]) + 2
@@ -290,7 +332,8 @@ def _human(nbytes):
 
 
 def reconstruct_all(inp, *, schemes=("cubic",), stage=None, max_memory=None, **settings):
-    """Reconstruct every structure of an Input with every scheme.
+    """Reconstruct every structure of an Input with every scheme, and keep
+    every result (:func:`reconstruct_each` holds one at a time).
 
     Parameters
     ----------
@@ -313,37 +356,72 @@ def reconstruct_all(inp, *, schemes=("cubic",), stage=None, max_memory=None, **s
     -------
     results : dict of str -> Reconstruction
         Keyed by structure, or by ``"structure / scheme"`` (or the scheme
-        alone for one structure) when there are several schemes.
+        alone for one structure) when there are several schemes, in the
+        input's order.
     stacks : dict of str -> SliceStack
         The input stack of each result.
+    """
+    done = {key: (stack, r) for key, stack, r in reconstruct_each(inp, schemes=schemes, stage=stage,
+                                                                  max_memory=max_memory, **settings)}
+    keys = [key for key, *_ in _tasks(inp, schemes, settings.get("levels"))]
+    return {k: done[k][1] for k in keys}, {k: done[k][0] for k in keys}
+
+
+def reconstruct_each(inp, *, schemes=("cubic",), stage=None, max_memory=None, **settings):
+    """Reconstruct every structure of an Input with every scheme, as
+    :func:`reconstruct_all` does, yielding each result when it is done:
+    only the results of the structures that run side by side are held at
+    once.
+
+    Yields
+    ------
+    key : str
+        As :func:`reconstruct_all` keys its results (largest need first,
+        where structures run side by side).
+    stack : SliceStack
+        The input stack.
+    result : Reconstruction
     """
     from ._workers import Workers
     from .pipeline import check_scheme
 
     for scheme in schemes:
         check_scheme(scheme)
+    _check_limit(max_memory)
     stage = stage or (lambda text: contextlib.nullcontext())
-    tasks, outlines = [], {}
+    tasks = _tasks(inp, schemes, settings.get("levels"))
+    outlines = {t[0]: inp.outlines.get(t[5]) for t in tasks}
+    settings = dict(settings)
+    with Workers.of(settings.pop("jobs", None)) as workers:
+        for wave in _waves([t[:5] for t in tasks], workers, max_memory, settings.get("z_step"), outlines):
+            if len(wave) == 1:
+                key, what, stack, scheme, levels = wave[0]
+                with stage(f"reconstructing {what} ({len(stack)} sections, {scheme}, {levels} levels)"):
+                    result = _checked(inp, what, _reconstruct_one((stack, scheme), settings, workers))
+                yield key, stack, result
+                continue
+            with stage(f"reconstructing {', '.join(t[1] for t in wave)} side by side"):
+                done = workers.map(_reconstruct_one, [(t[2], t[3]) for t in wave], {**settings, "jobs": 1})
+            for (key, what, stack, *_), out in zip(wave, done):
+                yield key, stack, _checked(inp, what, out)
+
+
+def _tasks(inp, schemes, levels):
+    """``(key, what, stack, scheme, levels, structure)`` of every run of a
+    job, in the input's order."""
+    tasks = []
     for name, stack in inp.stacks.items():
         for scheme in schemes:
             key = name if len(schemes) == 1 else (f"{name} / {scheme}" if len(inp.stacks) > 1 else scheme)
             what = name if len(schemes) == 1 else f"{name} with {scheme}"
-            levels = settings.get("levels")
-            tasks.append((key, what, stack, scheme, stack.default_levels() if levels is None else levels))
-            outlines[key] = inp.outlines.get(name)
-    results = {}
-    with Workers.of(settings.pop("jobs", None)) as workers:
-        for wave in _waves(tasks, workers, max_memory, settings.get("z_step"), outlines):
-            if len(wave) == 1:
-                key, what, stack, scheme, levels = wave[0]
-                with stage(f"reconstructing {what} ({len(stack)} sections, {scheme}, {levels} levels)"):
-                    results[key] = _checked(inp, what, _reconstruct_one((stack, scheme), settings, workers))
-                continue
-            with stage(f"reconstructing {', '.join(t[1] for t in wave)} side by side"):
-                done = workers.map(_reconstruct_one, [(t[2], t[3]) for t in wave], {**settings, "jobs": 1})
-            for (key, what, *_), out in zip(wave, done):
-                results[key] = _checked(inp, what, out)
-    return {t[0]: results[t[0]] for t in tasks}, {t[0]: t[2] for t in tasks}
+            tasks.append((key, what, stack, scheme, stack.default_levels() if levels is None else levels, name))
+    return tasks
+
+
+def _check_limit(max_memory):
+    if max_memory is not None and not (isinstance(max_memory, (int, float)) and math.isfinite(max_memory)
+                                       and max_memory > 0):
+        raise InputError(f"max_memory must be a positive, finite number of bytes, got {max_memory!r}")
 
 
 def _reconstruct_one(task, settings, workers=None):
@@ -381,16 +459,16 @@ def _waves(tasks, workers, max_memory, z_step, outlines):
     if max_memory is None or not local or len(tasks) < 2:
         return [[t] for t in tasks]
     need = {}
-    for t in tasks:
+    for t in tasks:  # what each adds to this process's own, which they share
         key, what, stack, scheme, levels = t
         outline = outlines.get(key)
         need[id(t)] = memory_need(stack.grid, len(stack), levels=levels, z_step=z_step,
-                                  outline=Outline.of_stack(stack) if outline is None else outline)[0]
-    waves, wave, used = [], [], 0
+                                  outline=Outline.of_stack(stack) if outline is None else outline)[0] - BYTES_BASE
+    waves, wave, used = [], [], BYTES_BASE
     for t in sorted(tasks, key=lambda t: -need[id(t)]):
         if wave and (len(wave) == workers.count or used + need[id(t)] > max_memory):
             waves.append(wave)
-            wave, used = [], 0
+            wave, used = [], BYTES_BASE
         wave.append(t)
         used += need[id(t)]
     return waves + [wave]
@@ -432,54 +510,169 @@ class Output:
     mesh: bool = False
 
 
-def plan_meshes(results, output, *, also=()):
-    """The mesh files of a job, encoded, not written.
+@dataclass
+class MeshJob:
+    """What :func:`mesh_job` wrote.
 
-    Several structures go into one GLB as named nodes, or into a file each
-    for the other formats (:func:`output_paths`); ``also`` names more files
-    of each mesh.
+    Attributes
+    ----------
+    labels : dict of str -> str
+        For each structure, where its mesh is (a file, or a GLB's node).
+    reports : dict of str -> ReconstructionReport
+        Each structure's report (its mesh figures, ends, fidelity).
+    written : list of pathlib.Path
+        Every file written.
+    """
+
+    labels: dict
+    reports: dict
+    written: list
+
+
+def mesh_job(inp, output, *, settings, jobs=None, report=None, sections_out=None, also=(), stage=None,
+             max_memory=None, overwrite=False, inputs=()):
+    """Reconstruct every structure of an Input and write its files, all or
+    nothing, holding only the results of the structures that run side by
+    side at once.
+
+    Each structure's mesh goes into a file of its own (:func:`output_paths`),
+    or, for several structures and a GLB ``output``, into one GLB as a named
+    node each; ``also`` names more files of each mesh (one structure, or
+    formats other than a many-node GLB). Every mesh file is written as soon
+    as its structure is done and read back as stored
+    (:func:`reconstruct.export.mesh_check`); the refined sections
+    (``sections_out``, slice JSON recording the levels) likewise; the report
+    (``report``, JSON and the HTML page beside it, :func:`report_paths`) is
+    evaluated structure by structure. Every file takes its name at the end
+    (:class:`reconstruct.export.Staging`).
+
+    Parameters
+    ----------
+    inp : Input
+    output : str or path-like
+    settings : JobSettings
+        The scheme and the options of :func:`reconstruct.reconstruct`.
+    jobs : int or concurrent.futures.Executor, optional
+    max_memory : float, optional
+        As for :func:`reconstruct_all`.
+    overwrite : bool, optional
+        Replace existing files.
+    inputs : sequence of path-like
+        The job's inputs, which no output may replace or lie in.
 
     Returns
     -------
-    planned : dict of pathlib.Path -> Output
-    labels : dict of str -> str
-        For each structure, how to name its mesh to a reader.
+    MeshJob
     """
-    from .export import mesh_bytes
+    import numpy as np
+
+    from .export import Staging, mesh_bytes, mesh_check
 
     out = pathlib.Path(output)
-    many = len(results) > 1
-    planned, labels = {}, {}
-    if many and out.suffix.lower() == ".glb":
-        import trimesh
+    names = list(inp.stacks)
+    scene = len(names) > 1 and out.suffix.lower() == ".glb"
+    targets = [output_paths(names, target) for target in ([out] if scene else [out, *also])]
+    sections = output_paths(names, sections_out) if sections_out else {}
+    reports = report_paths(report) if report else []
+    check_outputs([out] if scene else [p for paths in targets for p in paths.values()]
+                  + list(sections.values()) + reports, inputs, overwrite=overwrite)
+    if scene and max_memory is not None:
+        _check_scene(inp, out, settings.levels, max_memory)
+    evaluations = _Evaluations(inp, settings, stage) if report else None
+    kept, figures, labels = {}, {}, {}
+    options = dict(levels=settings.levels, z_step=settings.z_step, smooth=settings.smooth, decimate=settings.decimate,
+                   link_distance=settings.link_distance, ends=settings.ends, jobs=jobs)
+    with Staging(overwrite=overwrite) as staging:
+        for key, stack, r in reconstruct_each(inp, schemes=[settings.scheme], stage=stage, max_memory=max_memory,
+                                              **options):
+            if scene:  # the arrays a GLB stores: 32-bit positions and indices
+                kept[key] = (np.asarray(r.mesh.vertices, np.float32), np.asarray(r.mesh.faces, np.uint32))
+                labels[key] = f"{out} [{key}]"
+            else:
+                for paths in targets:
+                    staging.add(paths[key], mesh_bytes(r.mesh, paths[key].suffix, name=paths[key]),
+                                mesh_check(paths[key]))
+                labels[key] = str(targets[0][key])
+            if sections_out:
+                staging.add(sections[key], _sections_json(inp, r, settings))
+            if evaluations is not None:
+                evaluations.add(key, stack, r)
+            figures[key] = r.report
+            del r
+        if scene:
+            staging.add(out, _scene_bytes(kept, names, out), mesh_check(out))
+        if evaluations is not None:
+            _, json_bytes, html_bytes = evaluations.document(order=names)
+            for path, data in zip(reports, (json_bytes, html_bytes)):
+                staging.add(path, data)
+        written = staging.publish()
+    return MeshJob({k: labels[k] for k in names}, {k: figures[k] for k in names}, written)
 
-        scene = trimesh.Scene()
-        for name, r in results.items():
-            scene.add_geometry(r.mesh, node_name=name, geom_name=name)
-            labels[name] = f"{out} [{name}]"
-        planned[out] = Output(mesh_bytes(scene, ".glb", name=out), mesh=True)
-    else:
-        targets = [output_paths(results, target) for target in [out, *also]]
-        for name, r in results.items():
-            labels[name] = str(targets[0][name])
-            for paths in targets:
-                path = paths[name]
-                planned[path] = Output(mesh_bytes(r.mesh, path.suffix, name=path), mesh=True)
-    return planned, labels
+
+def _check_scene(inp, out, levels, max_memory):
+    """Refuse, before any work, a GLB of several structures whose meshes,
+    held at once while it is encoded (``BYTES_PER_GLB_FACE``, the faces
+    counted from each structure's outline), need more than
+    ``max_memory``."""
+    from .read import Outline
+
+    faces = 0
+    for name, stack in inp.stacks.items():
+        outline = inp.outlines.get(name) or Outline.of_stack(stack)
+        faces += face_count(outline, stack.grid.pixel_side, stack.default_levels() if levels is None else levels)
+    need = BYTES_BASE + BYTES_PER_GLB_FACE * faces
+    if need > max_memory:
+        count = f"{faces:,}" if math.isfinite(faces) else "countless"
+        raise InputError(f"{out}: one GLB of the {len(inp.stacks)} structures holds every mesh at once, about "
+                         f"{count} faces that need about {_human(need)}, over the memory limit of "
+                         f"{_human(max_memory)}; write a file each (STL, PLY or OBJ) or coarser meshes (--pixel-size)",
+                         hint="max_memory")
 
 
-def plan_sections(inp, results, output, *, metadata=None):
-    """The refined sections of each result as slice JSON (a file each for
-    several structures), encoded, not written: a dict path -> bytes. Each
-    file's metadata records the levels its result used."""
+def compare_job(inp, report, *, schemes, settings, jobs=None, stage=None, max_memory=None, overwrite=False,
+                inputs=()):
+    """Reconstruct every structure of an Input with every scheme and write
+    the comparison report (``report``, JSON and the HTML page beside it),
+    evaluating one result at a time; returns the ReportDocument."""
+    from .export import Staging
+
+    paths = report_paths(report)
+    check_job(paths, inputs, schemes=schemes, overwrite=overwrite)
+    evaluations = _Evaluations(inp, settings, stage)
+    for key, stack, r in reconstruct_each(inp, schemes=schemes, stage=stage, max_memory=max_memory,
+                                          levels=settings.levels, link_distance=settings.link_distance,
+                                          ends=settings.ends, jobs=jobs):
+        evaluations.add(key, stack, r)
+        del r
+    doc, *files = evaluations.document(comparison=True, order=[t[0] for t in _tasks(inp, schemes, settings.levels)])
+    with Staging(overwrite=overwrite) as staging:
+        for path, data in zip(paths, files):
+            staging.add(path, data)
+        staging.publish()
+    return doc
+
+
+def _scene_bytes(kept, names, out):
+    """One GLB of the meshes ``kept`` (their arrays, by name, taken from it
+    as they go in), a named node each in the order of ``names``."""
+    import trimesh
+
+    from .export import mesh_bytes
+
+    glb = trimesh.Scene()
+    for key in names:
+        glb.add_geometry(trimesh.Trimesh(*kept.pop(key), process=False), node_name=key, geom_name=key)
+    return mesh_bytes(glb, ".glb", name=out)
+
+
+def _sections_json(inp, r, settings):
+    """A result's refined sections as slice JSON bytes, recording where
+    they come from and the levels its result used."""
     from .slicejson import stack_to_slice_json
 
-    planned, paths = {}, output_paths(results, output)
-    for name, r in results.items():
-        doc = stack_to_slice_json(r.stack, units=inp.units,
-                                  metadata={**(metadata or {}), "levels": r.report.settings.levels})
-        planned[paths[name]] = (json.dumps(doc) + "\n").encode()
-    return planned
+    doc = stack_to_slice_json(r.stack, units=inp.units, metadata={
+        "refined_from": str(inp.source), "scheme": settings.scheme, "levels": r.report.settings.levels})
+    return (json.dumps(doc) + "\n").encode()
 
 
 def check_job(paths, inputs, *, schemes=(), overwrite=False):
@@ -555,12 +748,14 @@ def evaluated_report(inp, results, *, settings, stacks=None, truth=None, compari
     Parameters
     ----------
     inp : Input
-    results : dict of str -> Reconstruction
+    results : dict of str -> Reconstruction, or iterable of (key, stack, Reconstruction)
+        Evaluated one at a time, as :func:`reconstruct_each` yields them.
     settings : JobSettings
         The job's settings, recorded in the report (its ``truth`` is
         filled in from the input's metadata where it names one).
     stacks : dict of str -> SliceStack, optional
-        The input stack of each result (default: ``inp.stacks``).
+        The input stack of each result given in a dict (default:
+        ``inp.stacks``).
     truth : str, optional
         An analytic shape's name.
     comparison : bool
@@ -571,53 +766,58 @@ def evaluated_report(inp, results, *, settings, stacks=None, truth=None, compari
     doc : ReportDocument
     json_bytes, html_bytes : bytes
     """
-    from . import __version__
-    from .report import evaluate_reconstruction, pictures, report_bytes
+    evaluations = _Evaluations(inp, settings, stage, truth=truth)
+    order = None
+    if isinstance(results, dict):
+        stacks, order = stacks or inp.stacks, list(results)
+        results = ((key, stacks[key], r) for key, r in results.items())
+    for key, stack, r in results:
+        evaluations.add(key, stack, r)
+    return evaluations.document(comparison=comparison, order=order)
 
-    stage = stage or (lambda text: contextlib.nullcontext())
-    truth, spacing = _truth_of(inp, truth)
-    stacks = stacks or inp.stacks
-    against = ", against the truth)" if truth else ")"
-    structures, images = {}, {}
-    for key, r in results.items():
-        stack = stacks[key]
-        with stage(f"evaluating {key} (leave-one-out{against}"):
-            structures[key] = evaluate_reconstruction(stack, r, scheme=r.report.settings.scheme,
-                                                      levels=r.report.settings.levels, truth=truth, spacing=spacing)
-        with stage(f"drawing the report's pictures for {key}"):
-            images[key] = pictures(key, stack, structures[key], r.mesh, truth)
-    doc = ReportDocument(__version__, InputDescription(str(inp.source), inp.kind, inp.units, inp.pixel_size, inp.notes,
-                                                          inp.pixel_sizes or None, inp.pixel_size_default),
-                         replace(settings, truth=truth.name if truth else None), structures,
-                         [ComparisonRow.of(k, ev) for k, ev in structures.items()] if comparison else None)
-    return (doc, *report_bytes(doc, images))
+
+class _Evaluations:
+    """A report's structures evaluated one at a time (the results are not
+    kept, only their figures and pictures)."""
+
+    def __init__(self, inp, settings, stage=None, truth=None):
+        self.inp, self.settings = inp, settings
+        self.stage = stage or (lambda text: contextlib.nullcontext())
+        self.truth, self.spacing = _truth_of(inp, truth or settings.truth)
+        self.structures, self.images = {}, {}
+
+    def add(self, key, stack, r):
+        from .report import evaluate_reconstruction, pictures
+
+        against = ", against the truth)" if self.truth else ")"
+        with self.stage(f"evaluating {key} (leave-one-out{against}"):
+            self.structures[key] = evaluate_reconstruction(stack, r, scheme=r.report.settings.scheme,
+                                                           levels=r.report.settings.levels, truth=self.truth,
+                                                           spacing=self.spacing)
+        with self.stage(f"drawing the report's pictures for {key}"):
+            self.images[key] = pictures(key, stack, self.structures[key], r.mesh, self.truth)
+
+    def document(self, *, comparison=False, order=None):
+        """``(doc, json bytes, html bytes)``, the structures in ``order``
+        (keys; by default as they were added)."""
+        from . import __version__
+        from .report import report_bytes
+
+        inp, truth = self.inp, self.truth
+        keys = [key for key in order if key in self.structures] if order else list(self.structures)
+        structures = {key: self.structures[key] for key in keys}
+        doc = ReportDocument(__version__, InputDescription(str(inp.source), inp.kind, inp.units, inp.pixel_size,
+                                                              inp.notes, inp.pixel_sizes or None,
+                                                              inp.pixel_size_default),
+                             replace(self.settings, truth=truth.name if truth else None), structures,
+                             [ComparisonRow.of(k, ev) for k, ev in structures.items()] if comparison else None)
+        return (doc, *report_bytes(doc, {key: self.images[key] for key in keys}))
 
 
 def report_paths(report):
     """The JSON report's path and the HTML page's beside it."""
     report = pathlib.Path(report)
     return [report, report.with_suffix(".html")]
-
-
-def plan_mesh_job(inp, results, output, *, settings, report=None, sections_out=None, also=(), stage=None):
-    """Every file of a mesh job, encoded, not written: the meshes
-    (:func:`plan_meshes`), the report (:func:`evaluated_report`) and the
-    refined sections (:func:`plan_sections`), as asked.
-
-    Returns
-    -------
-    planned : dict of pathlib.Path -> Output or bytes
-    labels : dict of str -> str
-    """
-    planned, labels = plan_meshes(results, output, also=also)
-    if report:
-        _, json_bytes, html_bytes = evaluated_report(inp, results, settings=settings, truth=settings.truth,
-                                                     stage=stage)
-        planned.update(zip(report_paths(report), (json_bytes, html_bytes)))
-    if sections_out:
-        planned.update(plan_sections(inp, results, sections_out, metadata={
-            "refined_from": str(inp.source), "scheme": settings.scheme}))
-    return planned, labels
 
 
 @contextlib.contextmanager

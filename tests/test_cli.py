@@ -450,7 +450,7 @@ def test_mesh_every_roi_of_a_plan(tmp_path, capsys):
     import trimesh
 
     plan = _plan(tmp_path / "plan.dcm")
-    code, out, err = run(["mesh", plan, "-o", tmp_path / "plan.glb", "--levels", "1", "--max-memory", "5MB"], capsys)
+    code, out, err = run(["mesh", plan, "-o", tmp_path / "plan.glb", "--levels", "1", "--max-memory", "420MiB"], capsys)
     assert code == 0, err
     assert "pixel size" in err and "chosen from the data" in err and "finest that fits" in err
     assert f"{tmp_path / 'plan.glb'} [PTV]: " in out and f"{tmp_path / 'plan.glb'} [Bladder]: " in out
@@ -466,11 +466,11 @@ def test_mesh_every_roi_of_a_plan(tmp_path, capsys):
 def test_a_default_pixel_size_fits_and_a_set_one_is_refused(tmp_path, capsys):
     plan = _plan(tmp_path / "plan.dcm")
     out = tmp_path / "ptv.stl"
-    code, _, err = run(["mesh", plan, "--roi", "PTV", "-o", out, "--levels", "1", "--max-memory", "3MB"], capsys)
+    code, _, err = run(["mesh", plan, "--roi", "PTV", "-o", out, "--levels", "1", "--max-memory", "420MiB"], capsys)
     assert code == 0, err
     assert "PTV: pixel size" in err and "the finest that fits the memory limit" in err
     out.unlink()
-    check_refused(["mesh", plan, "--roi", "PTV", "-o", out, "--levels", "1", "--max-memory", "3MB",
+    check_refused(["mesh", plan, "--roi", "PTV", "-o", out, "--levels", "1", "--max-memory", "420MiB",
                    "--pixel-size", "0.01"], r"plan.dcm: PTV: the grid .* over the memory limit", out, capsys)
 
 
@@ -915,7 +915,7 @@ def test_the_guard_refuses_in_seconds_and_little_memory(tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("limit, option, value", [("1MB", "--pixel-size", "0.001"), ("300KB", "--pixel-size", "0.02"),
+@pytest.mark.parametrize("limit, option, value", [("500MB", "--pixel-size", "0.001"), ("420MB", "--pixel-size", "0.02"),
                                                    ("500MB", "--z-step", "2e-5")])
 def test_what_the_guard_suggests_it_accepts(tmp_path, capsys, limit, option, value):
     """The size that the refusal names fits: the same command with it runs."""

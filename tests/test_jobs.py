@@ -10,10 +10,11 @@ from conftest import ROOT, SAMPLES
 from reconstruct.errors import InputError, ReconstructError
 from reconstruct.export import mesh_bytes
 from reconstruct.jobs import (
+    BYTES_BASE,
     BYTES_PER_FACE,
+    BYTES_PER_SECTION_PIXEL,
     BYTES_PER_VOXEL,
     BYTES_PER_WORKER,
-    BYTES_PER_WORKER_PIXEL,
     FACES_PER_PIXEL,
     Output,
     check_outputs,
@@ -62,20 +63,23 @@ def test_memory_need_counts_the_volume_the_faces_and_the_workers():
 
     grid = Grid((98, 98), (1.0, 1.0))
     need, refined = memory_need(grid, 5, levels=2)
-    assert refined == 4 * 4 + 3 and need == BYTES_PER_VOXEL * refined * 100 * 100 + BYTES_PER_WORKER_PIXEL * 100 * 100
+    assert refined == 4 * 4 + 3 and need == (BYTES_BASE + BYTES_PER_VOXEL * refined * 100 * 100 + BYTES_PER_WORKER
+                                             + BYTES_PER_SECTION_PIXEL * 100 * 100)
     outline = Outline(boundary=400.0, change=2000.0)
     with_faces, _ = memory_need(grid, 5, levels=2, outline=outline, workers=3)
-    assert with_faces == (BYTES_PER_VOXEL * refined * 100 * 100 + BYTES_PER_FACE * face_count(outline, 1.0, 2)
-                          + 3 * BYTES_PER_WORKER_PIXEL * 100 * 100)
+    assert with_faces == (BYTES_BASE + BYTES_PER_VOXEL * refined * 100 * 100
+                          + BYTES_PER_FACE * face_count(outline, 1.0, 2) + 3 * BYTES_PER_WORKER
+                          + 4 * BYTES_PER_SECTION_PIXEL * 100 * 100)  # 3 workers and this one
     large = Grid((2998, 2998), (1.0, 1.0))
-    assert memory_need(large, 5, levels=2, workers=3)[0] == (BYTES_PER_VOXEL * refined * 3000 * 3000
-                                                              + 3 * BYTES_PER_WORKER)
+    assert memory_need(large, 5, levels=2, workers=3)[0] == (BYTES_BASE + BYTES_PER_VOXEL * refined * 3000 * 3000
+                                                              + 3 * BYTES_PER_WORKER
+                                                              + 4 * BYTES_PER_SECTION_PIXEL * 3000 * 3000)
     assert face_count(outline, 1.0, 2) == FACES_PER_PIXEL * (4 * 400 + 2000)
     assert face_count(outline, 0.5, 2) == FACES_PER_PIXEL * (4 * 400 * 2 + 2000 * 4)
     assert face_count(outline, 1e-300, 2) == float("inf")  # no overflow: a need over any limit
     assert memory_need(Grid((98, 98), (1e-300, 1e-300)), 5, levels=2, outline=outline)[0] == float("inf")
     with pytest.raises(InputError, match="pixel size .* would fit") as exc:
-        read_within(SAMPLES / "shell.json", max_memory=1e6, pixel_size=0.001)
+        read_within(SAMPLES / "shell.json", max_memory=6e8, pixel_size=0.001)
     assert exc.value.hint == "max_memory"
 
 

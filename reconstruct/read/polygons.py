@@ -109,25 +109,27 @@ def polygons_input(source, kind, structures, units, metadata, notes, names, cata
                     check_grid, fits):
     """Rasterise each structure's ``[(z, geometry), ...]`` on a grid of its own."""
     named = len(structures) > 1 or bool(catalogue)  # memory checks name the structure
-    if grid is None and pixel_size is None:
-        check_grid = None  # a default grid is coarsened until it fits instead
     meant = metadata.get("pixel_size") if isinstance(metadata, dict) and grid is None and pixel_size is None else None
-    if meant is not None:
+    if meant is not None:  # the pixel the file's polygons are meant for: as if it were given
         if isinstance(meant, bool) or not isinstance(meant, (int, float)) or not (math.isfinite(meant) and meant > 0):
             raise InputError(f"{source}: metadata.pixel_size must be a positive number, got {meant!r}")
-        meant = float(meant)
+        pixel_size = float(meant)
+        notes.append(f"pixel size {pixel_size:g}, as the file's metadata.pixel_size says (set another with "
+                     "--pixel-size)")
+    default = grid is None and pixel_size is None
+    if default:
+        check_grid = None  # a default grid is coarsened until it fits instead
     outlines = {}
     stacks = {name: _rasterised(source, name, items, many=len(structures) > 1, named=named, pixel_size=pixel_size,
-                                grid=grid, check_grid=check_grid, fits=fits, units=units, notes=notes, meant=meant,
+                                grid=grid, check_grid=check_grid, fits=fits, units=units, notes=notes,
                                 outlines=outlines)
               for name, items in structures.items()}
     sizes = {name: float(max(st.grid.spacing)) for name, st in stacks.items()}
-    return Input(stacks, units, str(source), kind, metadata, min(sizes.values(), default=None),
-                 grid is None and pixel_size is None, notes, names, sizes, catalogue or [], outlines)
+    return Input(stacks, units, str(source), kind, metadata, min(sizes.values(), default=None), default, notes, names,
+                 sizes, catalogue or [], outlines)
 
 
-def _rasterised(source, name, items, *, many, named, pixel_size, grid, check_grid, fits, units, notes, meant,
-                outlines):
+def _rasterised(source, name, items, *, many, named, pixel_size, grid, check_grid, fits, units, notes, outlines):
     """One structure's stack, on ``grid`` or a grid of its own; its
     :class:`Outline` goes into ``outlines``."""
     where = f"{source}: {name}: " if many else f"{source}: "
@@ -138,22 +140,40 @@ def _rasterised(source, name, items, *, many, named, pixel_size, grid, check_gri
     check_sections(where, z)
     outline = outlines[name] = Outline.of_geometries([geom for _, geom in items])
     g = grid if grid is not None else _own_grid(where, source, name, geoms, z, pixel_size, fits, units,
-                                                notes, meant, outline)
+                                                notes, outline)
+    _check_resolved(where, geoms, g, units, default=grid is None and pixel_size is None)
     if check_grid is not None:
         check_grid(g, z, name if named else None, outline=outline)
     return SliceStack(z, [Section.from_geometry(geom, g) for _, geom in items])
 
 
-def _own_grid(where, source, name, geoms, z, pixel_size, fits, units, notes, meant, outline):
+#: Pixels: a structure none of whose parts covers this much area is not
+#: resolved by its grid; meshed, its parts would be pixels, not their shape.
+RESOLVED_PART_PIXELS = 1.0
+
+
+def _check_resolved(where, geoms, grid, units, *, default):
+    """Refuse a grid on which every part of the structure is under
+    ``RESOLVED_PART_PIXELS`` pixels."""
+    areas = shapely.area(shapely.get_parts(np.asarray(geoms, dtype=object)))
+    dy, dx = grid.spacing
+    if areas.size and areas.max() >= RESOLVED_PART_PIXELS * dy * dx:
+        return
+    largest = math.sqrt(float(areas.max(initial=0.0)))
+    why = (" (the default, between 1/400 and 1/100 of the sections' extent and within the memory limit: their parts "
+           "lie far apart for their size)" if default else "")
+    raise InputError(f"{where}every part of its sections is under a pixel at pixel size {max(dy, dx):g}{why}; the "
+                     f"largest is about {largest:.3g}{' ' + units if units else ''} across: give a finer --pixel-size")
+
+
+def _own_grid(where, source, name, geoms, z, pixel_size, fits, units, notes, outline):
     """The grid of one structure, from its sections' bounds (not their
-    union, which costs far more); errors start with ``where``. By
-    default its pixel is the one the file says its polygons are meant for
-    (``meant``), else the data's (:func:`default_pixel_size`)."""
+    union, which costs far more); errors start with ``where``. By default
+    its pixel is the data's (:func:`default_pixel_size`)."""
     bounds = tuple(float(v) for v in shapely.total_bounds(geoms))
-    if pixel_size is None and meant is None:
-        meant = default_pixel_size(bounds, point_spacing(geoms))
+    default = default_pixel_size(bounds, point_spacing(geoms)) if pixel_size is None else None
     try:
-        return _polygon_grid(source, name, bounds, meant, z, pixel_size, fits, units, notes, outline)
+        return _polygon_grid(source, name, bounds, default, z, pixel_size, fits, units, notes, outline)
     except InputError as exc:
         raise InputError(f"{where}{exc}", hint=exc.hint) from None
 
