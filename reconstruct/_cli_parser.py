@@ -9,6 +9,7 @@ import math
 import pathlib
 
 from . import __version__
+from .schemes import SCHEMES, schemes_help
 
 DEFAULT_MAX_MEMORY = "4GiB"
 
@@ -94,16 +95,13 @@ def _suffix(*allowed, what="file"):
     return parse
 
 
-SCHEMES_HELP = ("linear, chaikin, bspline<m> (m from 1 to 9, e.g. bspline3; metric-average subdivision), "
-                "cubic (smooth and interpolating: cubic curves along metric chains), "
-                "sdf (signed-distance blend, the usual baseline), spline-rows or holder-rows (1D interpolation row by "
-                "row)")
+SCHEMES_HELP = schemes_help()
 INPUT_HELP = "slice JSON, GeoJSON, a mask folder, a multi-page TIFF, .npy/.npz, or a DICOM RTSTRUCT"
 SHAPES = "shell, ball, torus, twoballs, beside, tube, branch, hollow or ellipsoid"
 
 EPILOG = """examples:
   reconstruct demo                                  the main job on the bundled sample
-  reconstruct mesh sample_data/shell.json -o shell.stl --report out/report.json
+  reconstruct mesh sample_data/shell.json -o shell.stl --report report.json
   reconstruct info sample_data/masks
   reconstruct sample twoballs -o twoballs.json && reconstruct compare twoballs.json
   reconstruct mesh plan.dcm -o plan.glb             every structure of an RTSTRUCT, one node each
@@ -115,7 +113,7 @@ COMMANDS = {
     "mesh": ("reconstruct a mesh from slices",
              "Refine a stack of sections by metric-average subdivision and write a watertight mesh.",
              ["mesh sample_data/shell.json -o shell.stl",
-              "mesh sample_data/masks -o vessel.glb --scheme linear --report out/report.json",
+              "mesh sample_data/masks -o vessel.glb --scheme linear --report vessel.json",
               "mesh plan.dcm --roi PTV -o ptv.stl --pixel-size 0.5 --smooth taubin",
               "mesh labels.npz --pixel-spacing 0.1 --z-spacing 0.5 -o organs.glb"]),
     "info": ("describe what is in a slice file",
@@ -134,7 +132,7 @@ COMMANDS = {
     "compare": ("several schemes on one input, in one report",
                 "Reconstruct one input with several schemes and write one report with the errors "
                 "(leave-one-out, and against the truth where known) and times of each, side by side.",
-                ["compare shell.json --schemes cubic,linear,sdf --report out/compare.json"]),
+                ["compare shell.json --schemes cubic,linear,sdf --report compare.json"]),
     "shape2d": ("a 2D shape from its 1D sections (Dyn, Levin and Muzaffar)",
                 "Interpolate a 2D shape from parallel 1D sections (finite unions of intervals), locating the "
                 "points where holes open and close, and draw it (.svg, .png) or export its polygons (.json). "
@@ -167,10 +165,11 @@ def _job_options(p, *, scheme):
     where.add_argument("--scheduler", metavar="ADDRESS",
                        help="run the averages and the mesh slabs on this Dask cluster (tcp://host:8786) instead")
     if scheme:
-        p.add_argument("--scheme", default="cubic", help=f"{SCHEMES_HELP} (default cubic)")
+        p.add_argument("--scheme", default="cubic", help=f"the refinement scheme: {SCHEMES_HELP}")
     else:
         p.add_argument("--schemes", default="cubic,chaikin,linear,sdf", type=_list_of(str, "scheme names"),
-                       help=f"comma-separated schemes, each one of: {SCHEMES_HELP} (default cubic,chaikin,linear,sdf)")
+                       help="comma-separated schemes, each one of: " + ", ".join(SCHEMES)
+                            + " (default cubic,chaikin,linear,sdf; 'reconstruct mesh --help' says what each is)")
     p.add_argument("--levels", type=_levels,
                    help="refinement levels: each doubles the sections between two inputs (0 to 8; default: the "
                         "data's, which bring the refined spacing down to one to two pixels, at most 3)")
@@ -245,7 +244,7 @@ def build_parser():
     conv.add_argument("name", help=SHAPES)
     conv.add_argument("--spacings", default="0.5,0.25,0.125", type=_list_of(_positive(float), "slice spacings"),
                       help="comma-separated slice spacings")
-    conv.add_argument("--scheme", default="cubic", help=f"{SCHEMES_HELP} (default cubic)")
+    conv.add_argument("--scheme", default="cubic", help=f"the refinement scheme: {SCHEMES_HELP}")
     conv.add_argument("--levels", type=_levels, default=3,
                       help="refinement levels: each doubles the sections between two inputs (0 to 8, default 3)")
     conv.add_argument("--pixel-size", type=_positive(float), default=0.005,
@@ -260,7 +259,7 @@ def build_parser():
     _input_options(compare)
     _job_options(compare, scheme=False)
     compare.add_argument("--report", type=_suffix(".json"),
-                         help="JSON; the HTML page goes beside it (default NAME-compare/report.json, NAME the "
+                         help="JSON; the HTML page goes beside it (default NAME-compare.json, NAME the "
                               "input's file or folder name without its suffix)")
     _output_options(compare, "existing report files")
 

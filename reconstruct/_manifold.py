@@ -59,8 +59,10 @@ def to_trimesh(manifold):
     two.
     """
     mesh = manifold.to_mesh64()
-    vertices = np.asarray(mesh.vert_properties, dtype=np.float64)[:, :3]
-    faces = np.asarray(mesh.tri_verts, dtype=np.int64)
+    # Copies: a view would keep manifold3d's mesh alive for as long as the
+    # Trimesh, which nanobind reports as a leak where that is to the end.
+    vertices = np.array(mesh.vert_properties[:, :3], dtype=np.float64)
+    faces = np.array(mesh.tri_verts, dtype=np.int64)
     return trimesh.Trimesh(vertices=vertices, faces=faces, process=False)
 
 

@@ -117,6 +117,13 @@ ROW_PIXEL_TOL = 1e-9
 #: when that spacing at its farthest point exceeds 1/this of its finest step
 #: (pixel or section gap): the stored mesh would lose its own detail.
 FLOAT32_STEPS = 16
+#: Meshes are read back by programs that join corners closer than a fixed
+#: tolerance (trimesh: ``tol.merge``, 1e-8): a pixel under this many of it
+#: makes a mesh whose corners they join into a broken one.
+READER_MERGE_STEPS = 10
+#: read, in the input's units: the largest coordinate a 32-bit float holds
+#: (every mesh format here stores them).
+COORDINATE_LIMIT = 3.4028234663852886e38
 #: Grid.covering, in pixels: a bound within this of a pixel-size multiple
 #: is on it (rounding must not push it onto the next pixel).
 GRID_SNAP = 1e-9

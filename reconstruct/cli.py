@@ -43,10 +43,30 @@ class _Progress:
         return contextlib.nullcontext() if self.console is None else self.console.status(text, spinner="dots")
 
     def note(self, text):
+        text = _shown(text)
         if self.console is not None:
             self.console.print(text, markup=False, highlight=False, soft_wrap=True)
         elif not self.quiet and sys.stderr is not None:
             print(text, file=sys.stderr, flush=True)
+
+
+def _shown(text):
+    """``text`` as one printable line: control and format characters (a
+    newline in an ROI name or a unit, a terminal escape) written as Python
+    escapes, so that nothing read from a file can start a line of its own.
+
+    Examples
+    --------
+    >>> _shown("mm\\nreconstruct: error: fake")
+    'mm\\\\nreconstruct: error: fake'
+    """
+    return "".join(ch if ch.isprintable() or ch == " " else ch.encode("unicode_escape").decode("ascii")
+                   for ch in str(text))
+
+
+def _say(text, *, file=None, flush=False):
+    """Print one line (escaped, :func:`_shown`)."""
+    print(_shown(text), file=file, flush=flush)
 
 
 def _read(args, progress, jobs=None):
@@ -104,12 +124,12 @@ def _cmd_mesh(args, workers, also=()):
         dropped = (f"; {specks} speck(s) not meshed (below the grid's resolution)" if specks else "") + (
             f"; {detached} detached bod{'y' if detached == 1 else 'ies'} not meshed (meeting no input section)"
             if detached else "")
-        print(f"{job.labels[name]}: {m.faces} faces, watertight: {m.watertight}, volume {m.volume:.6g}{units} "
+        _say(f"{job.labels[name]}: {m.faces} faces, watertight: {m.watertight}, volume {m.volume:.6g}{units} "
               f"(ends {args.ends}; {others}), {m.components} component(s): {m.genus_counts()}{dropped}")
     extra = [str(p) for p in job.written if str(p) not in (str(args.output), *job.labels.values())]
     if extra:
-        print("also wrote " + ", ".join(extra))
-    print(f"done in {time.perf_counter() - started:.1f} s")
+        _say("also wrote " + ", ".join(extra))
+    _say(f"done in {time.perf_counter() - started:.1f} s")
     return 0
 
 
@@ -122,39 +142,40 @@ def _cmd_info(args, workers):
                       repair=args.repair)
     info = describe(inp)
     if args.json:
-        print(json.dumps(info.to_json(), indent=2))
+        sys.stdout.write(json.dumps(info.to_json(), indent=2) + "\n")  # JSON escapes what it holds
         return 0
-    print(f"{args.input}: {inp.kind}" + (f", units {inp.units}" if inp.units else ""))
+    _say(f"{args.input}: {inp.kind}" + (f", units {inp.units}" if inp.units else ""))
     if inp.rois:
         _print_rois(inp.rois)
     elif inp.names:
-        print(f"  structures in the file: {', '.join(inp.names)}")
+        _say(f"  structures in the file: {', '.join(inp.names)}")
     if inp.pixel_size is not None:
-        print(f"  rasterised at pixel size {_pixel_sizes(inp)}" + " (derived from the data)" * inp.pixel_size_default)
-    print("".join(f"  note: {note}\n" for note in inp.notes), end="")
+        _say(f"  rasterised at pixel size {_pixel_sizes(inp)}" + " (derived from the data)" * inp.pixel_size_default)
+    for note in inp.notes:
+        _say(f"  note: {note}")
     for s in info.structures:
         _print_structure(s)
     return 0
 
 
 def _print_rois(rois):
-    print(f"  {len(rois)} ROIs:")
-    print(f"    {'number':>6}  {'name':<20} {'type':<12} {'contours':>8} {'planes':>6}  {'z range':<21} meshable")
+    _say(f"  {len(rois)} ROIs:")
+    _say(f"    {'number':>6}  {'name':<20} {'type':<12} {'contours':>8} {'planes':>6}  {'z range':<21} meshable")
     for r in rois:
         z = "" if r.z_range is None else f"{r.z_range[0]:g} to {r.z_range[1]:g}"
-        print(f"    {r.number:>6}  {r.structure:<20} {r.type or '-':<12} {r.contours:>8} {r.sections:>6}  {z:<21} "
+        _say(f"    {r.number:>6}  {r.structure:<20} {r.type or '-':<12} {r.contours:>8} {r.sections:>6}  {z:<21} "
               + ("yes" if r.meshable else f"no: {r.reason}"))
 
 
 def _print_structure(s):
     sp = f", spacing {s.z_spacing.min:g} to {s.z_spacing.max:g}" if s.z_spacing else ""
-    print(f"  {s.name}: {s.sections} sections ({s.empty_sections} empty, {s.runs} run(s)), "
+    _say(f"  {s.name}: {s.sections} sections ({s.empty_sections} empty, {s.runs} run(s)), "
           f"z from {s.z_range[0]:g} to {s.z_range[1]:g}{sp}")
     b, g = s.bounds, s.grid
-    print(f"    bounds x [{b[0]:g}, {b[2]:g}], y [{b[1]:g}, {b[3]:g}]; grid {g.shape[0]} x {g.shape[1]} pixels of "
+    _say(f"    bounds x [{b[0]:g}, {b[2]:g}], y [{b[1]:g}, {b[3]:g}]; grid {g.shape[0]} x {g.shape[1]} pixels of "
           f"{max(g.spacing):g}")
-    print("".join(f"    section {k}: z = {c.z:g}, {c.components} component(s), {c.holes} hole(s), area {c.area:.6g}\n"
-                  for k, c in enumerate(s.per_section)), end="")
+    for k, c in enumerate(s.per_section):
+        _say(f"    section {k}: z = {c.z:g}, {c.components} component(s), {c.holes} hole(s), area {c.area:.6g}")
 
 
 def _cmd_demo(args, workers):
@@ -164,6 +185,9 @@ def _cmd_demo(args, workers):
 
     progress = _Progress(args.quiet)
     out = pathlib.Path(args.output)
+    if not out.parent.is_dir():
+        raise ReconstructError(f"{out}: the folder {out.parent} does not exist (make it first)")
+    out.mkdir(exist_ok=True)  # the demo's own folder
     sample, written = sample_input(tempfile.mkdtemp())
     if written:
         progress.note(f"sample_data/ not found; wrote the shell sample to {sample}")
@@ -180,7 +204,7 @@ def _cmd_sample(args, workers):
     doc, sh, spacing = sample_document(args.name, spacing=args.spacing, pixel_size=args.pixel_size)
     write_outputs({args.output: (json.dumps(doc) + "\n").encode()}, [], overwrite=args.force)
     lo, hi = sh.z_range
-    print(f"{args.output}: {len(doc['slices'])} sections of {sh.name}, z from {lo:g} to {hi:g} every {spacing:g}")
+    _say(f"{args.output}: {len(doc['slices'])} sections of {sh.name}, z from {lo:g} to {hi:g} every {spacing:g}")
     return 0
 
 
@@ -191,7 +215,7 @@ def _cmd_shape2d(args, workers):
     check_outputs([args.output], [args.input], overwrite=args.force)
     payload, F = render_file(args.input, pathlib.Path(args.output).suffix.lower()[1:], method=args.method)
     write_outputs({args.output: payload}, [args.input], overwrite=args.force)
-    print(f"{args.output}: {F.method} interpolant of {len(F.x)} sections, {len(F.holes)} holes, "
+    _say(f"{args.output}: {F.method} interpolant of {len(F.x)} sections, {len(F.holes)} holes, "
           f"{len(F.pcts)} PCTs located")
     return 0
 
@@ -209,17 +233,17 @@ def _cmd_convergence(args, workers):
                                      + ", ".join(f"{h:g}" for h in spacings)):
         study = convergence(sh, spacings, scheme=args.scheme, levels=args.levels, pixel_size=args.pixel_size)
     lo, hi = sh.interior(spacings[-1])
-    print(f"{sh.name}, {args.scheme}, {args.levels} levels, pixel {args.pixel_size:g}: "
+    _say(f"{sh.name}, {args.scheme}, {args.levels} levels, pixel {args.pixel_size:g}: "
           f"Hausdorff distance to the truth over refined z in [{lo:g}, {hi:g}]")
-    print(f"{'spacing':>10} {'max':>10} {'mean':>10} {'order':>7}")
+    _say(f"{'spacing':>10} {'max':>10} {'mean':>10} {'order':>7}")
     for r in study.rows:
-        print(f"{r.spacing:>10g} {r.max:>10.4g} {r.mean:>10.4g} {_number(r.order, '', '.2f'):>7}")
-    print(f"fitted order (log max error against log spacing): {_number(study.fit_order, 'undefined', '.2f')}")
+        _say(f"{r.spacing:>10g} {r.max:>10.4g} {r.mean:>10.4g} {_number(r.order, '', '.2f'):>7}")
+    _say(f"fitted order (log max error against log spacing): {_number(study.fit_order, 'undefined', '.2f')}")
     if study.within_a_pixel:
-        print(f"every max is at most one pixel ({args.pixel_size:g}), where a pixel Hausdorff distance stops "
+        _say(f"every max is at most one pixel ({args.pixel_size:g}), where a pixel Hausdorff distance stops "
               "falling: a finer --pixel-size shows the order")
     write_outputs({args.output: convergence_png(study)}, [], overwrite=args.force)
-    print(f"wrote {args.output}")
+    _say(f"wrote {args.output}")
     return 0
 
 
@@ -231,7 +255,7 @@ def _cmd_compare(args, workers):
     from .jobs import check_job, compare_job, report_paths
     from .records import JobSettings
 
-    report = args.report or pathlib.Path(f"{pathlib.Path(args.input).stem}-compare") / "report.json"
+    report = args.report or pathlib.Path(f"{pathlib.Path(args.input).stem}-compare.json")
     progress, schemes, paths = _Progress(args.quiet), args.schemes, report_paths(report)
     check_job(paths, [args.input], schemes=schemes, overwrite=args.force)
     inp = _read(args, progress, workers)
@@ -239,16 +263,16 @@ def _cmd_compare(args, workers):
                            ends=args.ends)
     doc = compare_job(inp, report, schemes=schemes, settings=settings, jobs=workers, stage=progress.stage,
                       max_memory=args.max_memory, overwrite=args.force, inputs=[args.input])
-    print(f"{'scheme':<16} {'seconds':>8} {'LOO max':>9} {'LOO mean':>9} {'truth max':>10} {'reference':>10} "
+    _say(f"{'scheme':<16} {'seconds':>8} {'LOO max':>9} {'LOO mean':>9} {'truth max':>10} {'reference':>10} "
           f"{'mesh haus':>10} {'with ends':>10}")
     known = doc.settings.truth is not None
     for r in doc.comparison:
         # inf: an empty reconstruction; "-": nothing to compare with (no truth, no reference sections)
         cells = [r.loo_max, r.loo_mean] + ([r.truth_max_interior, r.truth_reference_max, r.mesh_hausdorff_interior,
                                             r.mesh_hausdorff_whole] if known else ["-"] * 4)
-        print(f"{r.scheme:<16} {r.seconds:>8.2f} " + " ".join(f"{_number(v, '-'):>{w}}"
+        _say(f"{r.scheme:<16} {r.seconds:>8.2f} " + " ".join(f"{_number(v, '-'):>{w}}"
                                                               for v, w in zip(cells, (9, 9, 10, 10, 10, 10))))
-    print(f"wrote {paths[0]} and {paths[1]}")
+    _say(f"wrote {paths[0]} and {paths[1]}")
     return 0
 
 
@@ -282,12 +306,12 @@ def main(argv=None):
         return 1
     except (ReconstructError, OSError) as exc:
         hint = HINTS.get(getattr(exc, "hint", None))
-        print(f"reconstruct: error: {_message(exc)}" + (f" ({hint})" if hint else ""), file=sys.stderr)
+        _say(f"reconstruct: error: {_message(exc)}" + (f" ({hint})" if hint else ""), file=sys.stderr)
         return 1
     except Exception as exc:  # a bug: still one line, and nothing half-written
         if os.environ.get("RECONSTRUCT_DEBUG"):
             raise
-        print(f"reconstruct: internal error ({type(exc).__name__}): {one_line(exc)} "
+        _say(f"reconstruct: internal error ({type(exc).__name__}): {one_line(exc)} "
               "(set RECONSTRUCT_DEBUG=1 for the traceback)", file=sys.stderr)
         return 1
 

@@ -12,10 +12,9 @@ from .ends import check_ends, close_between, drop_specks
 from .errors import InputError
 from .pipeline import refine, scheme_average
 from .records import Convergence, ConvergenceRow, DroppedSection, LeaveOneOut, MeshToTruth, SectionError, TruthSections
-from .rows import ROW_SCHEMES
+from .schemes import scheme_of
 from .section import Section
 from .stack import SliceStack
-from .subdivision import scheme_degree
 
 __all__ = ["leave_one_out", "truth_sections", "mesh_to_truth", "convergence", "dice"]
 
@@ -29,13 +28,7 @@ def dice(a, b):
 
 
 def _support(scheme):
-    if scheme == "sdf":
-        return 1
-    if scheme == "cubic":
-        return 2  # a gap's tangents reach a section beyond it
-    if scheme in ROW_SCHEMES:
-        return 3  # the cubics that locate a PCT need four sections
-    return scheme_degree(scheme) + 1
+    return scheme_of(scheme).support(scheme)
 
 
 def leave_one_out(stack, *, scheme="cubic", levels=3, max_sections=8, average=None, ends="close", jobs=None):

@@ -154,9 +154,13 @@ def _written(path, data, staged):
     """``data`` written to a new temporary file beside ``path`` (a short
     name, whatever the length of ``path``'s), whose name is appended to
     ``staged`` before the file is made; the caller removes it."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp, fd = _claim(path, ".part", lambda name: os.open(name, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600),
-                     staged, what="a temporary file")
+    try:
+        tmp, fd = _claim(path, ".part", lambda name: os.open(name, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600),
+                         staged, what="a temporary file")
+    except FileNotFoundError:
+        raise OSError(errno.ENOENT, f"the folder {path.parent} does not exist", str(path)) from None
+    except OSError as exc:  # the folder: name the file the user asked for, not the temporary one
+        raise OSError(exc.errno, f"cannot write in {path.parent} ({exc.strerror})", str(path)) from None
     try:
         with os.fdopen(fd, "wb") as f:
             for chunk in [data] if isinstance(data, (bytes, bytearray, memoryview)) else data:
@@ -416,8 +420,9 @@ def check_stored_mesh(path, suffix, *, name=None):
         problem = _trimesh_reads_open(path, kind, [body[:2] for body in bodies])
     if problem:
         raise InputError(
-            f"{where}the mesh as written in 32-bit floats reads back {problem}; nothing was written (coordinates "
-            "far from the origin for the mesh's detail lose it there: shift or rescale the input's coordinates)")
+            f"{where}the mesh as written in 32-bit floats reads back {problem}; nothing was written (32-bit floats "
+            "far from the origin, and readers that join corners closer than 1e-8, lose the mesh's detail: shift or "
+            "rescale the input's coordinates)")
 
 
 def _indexed_bodies(path, kind):

@@ -5,10 +5,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._tolerances import GRID_SNAP
+from ._tolerances import FLOAT32_STEPS, GRID_SNAP, READER_MERGE_STEPS
 from .errors import InputError
 
-__all__ = ["Grid"]
+__all__ = ["Grid", "storage_problem"]
 
 #: The most pixels a grid may have (a terabyte of booleans): a grid past
 #: this comes from a pixel size or coordinates far off, not from data.
@@ -96,7 +96,7 @@ class Grid:
         # bound that is itself a multiple from rounding onto the next pixel.
         steps = ((xmin - mx) / dx, (xmax + mx) / dx, (ymin - my) / dy, (ymax + my) / dy)
         if not all(math.isfinite(v) for v in steps):
-            raise InputError(f"Grid.covering: bounds {(xmin, ymin, xmax, ymax)!r} are too far out for pixels of "
+            raise InputError(f"the bounds {(xmin, ymin, xmax, ymax)!r} are too far out for pixels of "
                              f"{pixel_size!r} (more pixels than a float counts)")
         j0 = math.floor(steps[0] + GRID_SNAP)
         j1 = math.ceil(steps[1] - GRID_SNAP)
@@ -178,3 +178,43 @@ def _bounds(bounds):
     if not all(math.isfinite(v) for v in (xmin, ymin, xmax, ymax)) or xmin > xmax or ymin > ymax:
         raise InputError(f"Grid.covering: bounds must be finite with min <= max, got {bounds!r}")
     return xmin, ymin, xmax, ymax
+
+
+#: trimesh's ``tol.merge``: how close corners are that it joins on reading.
+READER_MERGE = 1e-8
+
+
+def storage_problem(grid, z, z_step=None):
+    """Why a mesh of sections on ``grid`` at ``z`` cannot be stored and read
+    back with its detail, or "".
+
+    Every mesh format here stores 32-bit floats, whose spacing at a
+    coordinate of magnitude M is M * 2**-23: along each axis, that spacing
+    at the farthest coordinate must stay ``FLOAT32_STEPS`` times under the
+    axis's step (the pixel in x and y, ``z_step`` in z, by default the
+    finest gap between sections). And readers join corners closer than
+    ``READER_MERGE``: every step must be ``READER_MERGE_STEPS`` times more
+    (which keeps it far above the floats' smallest spacing too).
+
+    Examples
+    --------
+    >>> storage_problem(Grid((10, 10), (0.1, 0.1)), [0.0, 1.0])
+    ''
+    >>> storage_problem(Grid((10, 10), (0.1, 0.1), (1e7, 0.0)), [0.0, 1.0])[:43]
+    'coordinates up to 1e+07 in y are too far fr'
+    """
+    z = np.asarray(z, dtype=np.float64)
+    gaps = np.diff(z)
+    if z_step is None:
+        z_step = float(gaps.min()) if gaps.size else math.inf
+    xmin, ymin, xmax, ymax = grid.bounds
+    axes = (("x", max(abs(xmin), abs(xmax)), grid.spacing[1]), ("y", max(abs(ymin), abs(ymax)), grid.spacing[0]),
+            ("z", float(np.abs(z).max()) if z.size else 0.0, z_step))
+    for axis, far, step in axes:
+        if step < READER_MERGE * READER_MERGE_STEPS:
+            return (f"a step of {step:.3g} in {axis} is too fine for mesh readers, which join corners closer than "
+                    f"{READER_MERGE:g} (trimesh): rescale the input's coordinates to a smaller unit")
+        if far * 2.0 ** -23 * FLOAT32_STEPS > step:
+            return (f"coordinates up to {far:.3g} in {axis} are too far from the origin for a step of {step:.3g} "
+                    "in 32-bit floats, which every mesh format here stores: shift or rescale the input's coordinates")
+    return ""

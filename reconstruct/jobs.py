@@ -693,6 +693,7 @@ def check_outputs(paths, inputs, *, overwrite=False):
     inputs = [pathlib.Path(i).resolve() for i in inputs]
     for p in paths:
         p = pathlib.Path(p)
+        _check_folder(p)
         _check_name_length(p)
         real = p.resolve()
         _check_apart(p, real, inputs)
@@ -701,8 +702,41 @@ def check_outputs(paths, inputs, *, overwrite=False):
         seen[real] = p
         if p.is_dir():
             raise InputError(f"{p}: is a folder, not a file")
+        if p.exists() and not real.is_file():
+            raise InputError(f"{p}: is not a regular file (a device, a pipe or a socket); name a file")
         if (p.exists() or p.is_symlink()) and not overwrite:  # a dangling link is a name taken too
             raise InputError(f"{p}: the file exists", hint="overwrite")
+
+
+#: Folders of the system, where no output of a job belongs (and where root
+#: could write one).
+SYSTEM_FOLDERS = ("/bin", "/boot", "/dev", "/etc", "/lib", "/lib32", "/lib64", "/libx32", "/proc", "/run", "/sbin",
+                  "/sys", "/usr")
+
+
+def _check_folder(p):
+    """Refuse an output whose folder does not exist (none is made), is a
+    file, is a system folder, or cannot be written to."""
+    folder = p.absolute().parent
+    if not folder.exists():
+        blocking = next((f for f in [folder, *folder.parents] if f.exists()), None)
+        if blocking is not None and not blocking.is_dir():
+            raise InputError(f"{p}: {blocking} is a file, not a folder")
+        raise InputError(f"{p}: the folder {folder} does not exist (make it first)")
+    if not folder.is_dir():
+        raise InputError(f"{p}: {folder} is a file, not a folder")
+    real = folder.resolve()
+    system = next((s for s in SYSTEM_FOLDERS if real == pathlib.Path(s) or pathlib.Path(s) in real.parents), None)
+    if system is not None:
+        raise InputError(f"{p}: {system} is a system folder; write the outputs elsewhere")
+    try:
+        read_only = bool(os.statvfs(real).f_flag & os.ST_RDONLY)
+    except (OSError, AttributeError):
+        read_only = False
+    if read_only:
+        raise InputError(f"{p}: the folder {folder} is on a read-only file system")
+    if not os.access(real, os.W_OK | os.X_OK):
+        raise InputError(f"{p}: the folder {folder} is not writable")
 
 
 def _check_name_length(p):
@@ -878,8 +912,16 @@ def _truth_of(inp, name):
     name = name or known.get("shape")
     if not name:
         return None, None
+    if not isinstance(name, str):
+        raise InputError(f"{inp.source}: metadata 'truth': 'shape' must be a shape's name, got "
+                         f"{json.dumps(name)[:40]}")
+    spacing = known.get("spacing")
+    if spacing is not None and not (isinstance(spacing, (int, float)) and not isinstance(spacing, bool)
+                                    and math.isfinite(spacing) and spacing > 0):
+        raise InputError(f"{inp.source}: metadata 'truth': 'spacing' must be a positive number, got "
+                         f"{json.dumps(spacing)[:40]}")
     try:
-        return shape(name), known.get("spacing")
+        return shape(name), spacing
     except InputError as exc:
         raise InputError(f"{inp.source}: metadata 'truth': {exc}") from None
 

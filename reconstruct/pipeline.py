@@ -2,18 +2,18 @@
 
 import dataclasses
 import functools
-import math
 import numbers
 import time
 from dataclasses import dataclass
 
 import numpy as np
 
-from ._tolerances import FLOAT32_STEPS, Z_STEP_SLACK
+from ._tolerances import Z_STEP_SLACK
 from ._workers import Workers
 from .average import LINK_DISTANCE, check_link_distance, link_distance_of, linked_average
 from .ends import cap_ends, check_ends, drop_specks
 from .errors import InputError
+from .grid import storage_problem
 from .mesh import decimate_mesh, mesh_figures, mesh_stack, smooth_mesh
 from .records import (
     Decimation,
@@ -25,9 +25,8 @@ from .records import (
     Smoothing,
     StackSummary,
 )
-from .rows import ROW_SCHEMES
+from .schemes import scheme_of
 from .stack import SliceStack
-from .subdivision import scheme_degree
 
 __all__ = ["Reconstruction", "reconstruct"]
 
@@ -123,12 +122,12 @@ def reconstruct(stack, *, scheme="cubic", levels=None, degree=None, z_step=None,
     """
     if not isinstance(stack, SliceStack):
         raise InputError(f"reconstruct: expected a SliceStack, got {type(stack).__name__}")
-    _check_float32_detail(stack)
     average = scheme_average(average, link_distance)
     check_ends(ends)
     levels_from_data = levels is None
     if levels_from_data:
         levels = stack.default_levels()
+    _check_storage(stack, levels)
     timings = {}
     with Workers.of(jobs) as workers:
         t0 = time.perf_counter()
@@ -195,8 +194,7 @@ def _target_faces(decimate, faces):
 
 def check_scheme(scheme):
     """Refuse an unknown scheme name (or a degree out of range) before any work."""
-    if scheme not in ("sdf", "cubic") and scheme not in ROW_SCHEMES:
-        scheme_degree(scheme)
+    scheme_of(scheme)
 
 
 def scheme_average(average=None, link_distance=None):
@@ -214,22 +212,13 @@ def _average_name(average):
 
 
 def refine(stack, scheme="cubic", levels=3, *, degree=None, average=None, jobs=None):
-    """Refine a stack by any scheme the pipeline knows, ``"sdf"`` and the
-    row schemes included (``average`` as for :func:`reconstruct`)."""
+    """Refine a stack by any scheme of :data:`reconstruct.schemes.SCHEMES`
+    (``degree``: a spline degree instead; ``average`` as for
+    :func:`reconstruct`)."""
     average = scheme_average(average)
-    if scheme == "sdf" and degree is None:
-        from .shape_based import refine_sdf
-
-        return refine_sdf(stack, levels)
-    if scheme == "cubic" and degree is None:
-        from .cubic import refine_cubic
-
-        return refine_cubic(stack, levels, average=average, jobs=jobs)
-    if scheme in ROW_SCHEMES and degree is None:
-        from .rows import refine_rows
-
-        return refine_rows(stack, levels, scheme=scheme)
-    return stack.refine(scheme, levels, degree=degree, average=average, jobs=jobs)
+    if degree is not None:
+        return stack.refine(scheme, levels, degree=degree, average=average, jobs=jobs)
+    return scheme_of(scheme).refine(stack, levels, name=scheme, average=average, jobs=jobs)
 
 
 def resample(stack, z_step, *, average=linked_average):
@@ -292,18 +281,14 @@ def _fidelity_errors(items):
             for plane, mask, grid in items]
 
 
-def _check_float32_detail(stack):
-    """Refuse, before any work, a stack whose mesh 32-bit floats cannot
-    hold (see ``_tolerances.FLOAT32_STEPS``); the written file is checked
+def _check_storage(stack, levels):
+    """Refuse, before any work, a stack whose mesh 32-bit floats or the
+    readers of mesh files cannot hold (:func:`reconstruct.grid.storage_problem`,
+    in z at the refined sections' spacing); the written file is checked
     again as read back, so this only spares the wait."""
     if stack.grid is None:
         return
-    z = np.asarray(stack.z, dtype=np.float64)
-    xmin, ymin, xmax, ymax = stack.grid.bounds
-    far = max(abs(xmin), abs(xmax), abs(ymin), abs(ymax), float(np.abs(z).max()))
-    gaps = np.diff(z)
-    step = min(min(stack.grid.spacing), float(gaps.min()) if gaps.size else math.inf)
-    if far * 2.0 ** -23 * FLOAT32_STEPS > step:
-        raise InputError(
-            f"coordinates up to {far:.3g} are too far from the origin for a step of {step:.3g} in 32-bit floats, "
-            "which every mesh format here stores: shift or rescale the input's coordinates")
+    gaps = np.diff(np.asarray(stack.z, dtype=np.float64))
+    problem = storage_problem(stack.grid, stack.z, float(gaps.min()) / 2 ** levels if gaps.size else None)
+    if problem:
+        raise InputError(problem)

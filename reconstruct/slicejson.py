@@ -19,7 +19,7 @@ import math
 import numpy as np
 import shapely
 
-from ._tolerances import RING_PLANARITY_RTOL
+from ._tolerances import COORDINATE_LIMIT, RING_PLANARITY_RTOL
 from .errors import InputError
 from .section import valid_polygons
 
@@ -44,6 +44,9 @@ def _ring(points, where, z=None, booleans=True):
     if not np.isfinite(arr).all():
         k = int(np.flatnonzero(~np.isfinite(arr).all(axis=1))[0])
         raise InputError(f"{where}: point {k} is {arr[k].tolist()}; coordinates must be finite")
+    if np.abs(arr).max() > COORDINATE_LIMIT:
+        k = int(np.flatnonzero(np.abs(arr).max(axis=1) > COORDINATE_LIMIT)[0])
+        raise InputError(f"{where}: point {k} is {arr[k].tolist()}; {_BEYOND}")
     if arr.shape[1] == 3 and z is not None:
         extent = max(abs(z), float(np.ptp(arr[:, :2], axis=0).max()))
         off = np.flatnonzero(np.abs(arr[:, 2] - z) > RING_PLANARITY_RTOL * extent)
@@ -97,7 +100,13 @@ def _number(value, where):
         value = math.inf
     if not math.isfinite(value):
         raise InputError(f"{where}: z must be finite, got {value!r}")
+    if abs(value) > COORDINATE_LIMIT:
+        raise InputError(f"{where}: z = {value!r}; {_BEYOND}")
     return value
+
+
+#: Why a coordinate past ``COORDINATE_LIMIT`` is refused.
+_BEYOND = f"coordinates beyond {COORDINATE_LIMIT:.3g} are more than the 32-bit floats of every mesh format hold"
 
 
 def load_json(text, where):
@@ -113,8 +122,10 @@ def load_json(text, where):
 
 
 def finite_number(value):
-    """Whether a JSON value is a finite number (a bool is not)."""
-    return not isinstance(value, bool) and isinstance(value, (int, float)) and math.isfinite(value)
+    """Whether a JSON value is a finite number (a bool is not) that a
+    32-bit float can hold."""
+    return (not isinstance(value, bool) and isinstance(value, (int, float)) and math.isfinite(value)
+            and abs(value) <= COORDINATE_LIMIT)
 
 
 def parse_slice_json(text, source, *, repair=False, notes=None):
@@ -128,12 +139,34 @@ def parse_slice_json(text, source, *, repair=False, notes=None):
     metadata = doc.get("metadata", {})
     if not isinstance(metadata, dict):
         raise InputError(f"{source}: 'metadata' must be an object")
+    _check_metadata(metadata, source)
     booleans = "true" in text or "false" in text
     out = [_slice(sl, f"{source}: slice {i}", repair, notes, booleans) for i, sl in enumerate(doc["slices"])]
     if not out:
         raise InputError(f"{source}: no slices")
     check_z([z for z, _ in out], source)
     return units, metadata, out
+
+
+def _check_metadata(metadata, source):
+    """The metadata fields this program reads, checked where they are read:
+    ``pixel_size`` a positive number, ``truth`` an object whose ``shape``
+    is a name and whose ``spacing`` is a positive number."""
+    pixel = metadata.get("pixel_size")
+    if pixel is not None and not (finite_number(pixel) and pixel > 0):
+        raise InputError(f"{source}: metadata.pixel_size must be a positive number, got {json.dumps(pixel)[:40]}")
+    truth = metadata.get("truth")
+    if truth is None:
+        return
+    if not isinstance(truth, dict):
+        raise InputError(f"{source}: metadata.truth must be an object such as {{\"shape\": \"shell\"}}")
+    if "shape" in truth and not isinstance(truth["shape"], str):
+        raise InputError(f"{source}: metadata.truth.shape must be a shape's name, got "
+                         f"{json.dumps(truth['shape'])[:40]}")
+    spacing = truth.get("spacing")
+    if spacing is not None and not (finite_number(spacing) and spacing > 0):
+        raise InputError(f"{source}: metadata.truth.spacing must be a positive number, got "
+                         f"{json.dumps(spacing)[:40]}")
 
 
 def _slice(sl, where, repair, notes, booleans):

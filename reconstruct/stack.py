@@ -57,6 +57,8 @@ def default_levels(z, pixel_size, *, most=MOST_LEVELS):
     ratio = float(np.median(gaps)) / pixel_size
     if not ratio > 1:
         return 0
+    if not math.isfinite(ratio):
+        return most
     # the tolerance keeps a spacing of 2**k pixels at k levels where the
     # gaps between decimal z round below it (z = 0.1, 2.7, 5.3 over pixels
     # of 0.65: 3.999... pixels apart)

@@ -818,7 +818,7 @@ def test_bad_lists_are_usage_errors(argv, tmp_path, capsys):
 
 
 @pytest.mark.parametrize("argv, match", [
-    (["mesh", str(SAMPLES / "shell.json"), "--scheme", "bspline99"], "degree must be an integer from 1 to 9"),
+    (["mesh", str(SAMPLES / "shell.json"), "--scheme", "bspline99"], "bspline<m> takes a degree m from 1 to 9"),
     (["mesh", str(SAMPLES / "shell.json"), "--pixel-size", "1e-300"], "pixel"),
     (["sample", "shell", "--spacing", "1e-7"], "more than 10000 sections")])
 def test_work_without_bound_is_refused_at_once(argv, match, tmp_path, capsys):
@@ -961,6 +961,5 @@ def test_compares_of_two_inputs_keep_apart_by_default(tmp_path, capsys, monkeypa
         code, _, err = run(["compare", SAMPLES / name, "--schemes", "linear", "--levels", "1", "--pixel-size", "0.04",
                             "--quiet"], capsys)
         assert code == 0, err
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["ball-compare", "shell-compare"]
-    assert (tmp_path / "shell-compare" / "report.json").is_file()
-    assert (tmp_path / "ball-compare" / "report.html").is_file()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ball-compare.html", "ball-compare.json",
+                                                          "shell-compare.html", "shell-compare.json"]

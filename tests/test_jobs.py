@@ -1,6 +1,7 @@
 """Jobs: outputs planned, checked and written all or nothing; the report document."""
 
 import json
+import os
 
 import numpy as np
 import pytest
@@ -50,8 +51,18 @@ def test_outputs_are_refused_before_any_work(tmp_path):
     with pytest.raises(InputError, match="exists") as exc:
         check_outputs([taken], [])
     assert exc.value.hint == "overwrite"
+    (tmp_path / "b").mkdir()
     with pytest.raises(InputError, match="named for two outputs"):
         check_outputs([tmp_path / "a.json", tmp_path / "b" / ".." / "a.json"], [], overwrite=True)
+    with pytest.raises(InputError, match="the folder .*missing does not exist"):  # none is made
+        check_outputs([tmp_path / "missing" / "a.json"], [])
+    with pytest.raises(InputError, match="taken.stl is a file, not a folder"):
+        check_outputs([taken / "a.json"], [])
+    with pytest.raises(InputError, match="/dev is a system folder"):
+        check_outputs(["/dev/full.stl"], [], overwrite=True)
+    os.mkfifo(tmp_path / "pipe.stl")
+    with pytest.raises(InputError, match="not a regular file"):
+        check_outputs([tmp_path / "pipe.stl"], [], overwrite=True)
     with pytest.raises(InputError, match="inside the input folder"):
         check_outputs([SAMPLES / "masks" / "slices.json"], [SAMPLES / "masks"], overwrite=True)
     assert taken.read_text() == "keep"

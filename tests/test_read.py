@@ -97,9 +97,9 @@ def test_a_slice_json_names_the_pixel_its_polygons_are_meant_for(tmp_path):
     for bad in ("fine", -1, 0, True):
         doc["metadata"]["pixel_size"] = bad
         (tmp_path / "shell.json").write_text(json.dumps(doc))
-        with pytest.raises(InputError, match=r"shell.json: metadata.pixel_size must be a positive number"):
-            read_input(tmp_path / "shell.json")
-        assert read_input(tmp_path / "shell.json", pixel_size=0.05).pixel_sizes == {"shell": 0.05}  # not used
+        for pixel in (None, 0.05):  # refused where it is read, whether or not another pixel is given
+            with pytest.raises(InputError, match=r"shell.json: metadata.pixel_size must be a positive number"):
+                read_input(tmp_path / "shell.json", pixel_size=pixel)
 
 
 def test_multipage_tiff_and_arrays_equal_the_folder(tmp_path):

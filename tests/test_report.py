@@ -69,6 +69,7 @@ def test_html_renders_in_headless_chromium(masks_report, tmp_path):
 
 
 def test_compare_and_convergence_commands(tmp_path, capsys):
+    (tmp_path / "cmp").mkdir()
     assert main(["sample", "ball", "-o", str(tmp_path / "ball.json"), "--spacing", "0.25"]) == 0
     assert main(["compare", str(tmp_path / "ball.json"), "--schemes", "chaikin,sdf", "--levels", "1",
                  "--pixel-size", "0.04", "--report", str(tmp_path / "cmp" / "report.json"), "--quiet"]) == 0
@@ -92,6 +93,7 @@ def test_compare_and_convergence_commands(tmp_path, capsys):
 @pytest.mark.slow
 def test_shell_compare_puts_the_metric_schemes_ahead_of_sdf(tmp_path, capsys):
     # The survey's setting: h = 0.125, three levels, pixel 0.005.
+    (tmp_path / "cmp").mkdir()
     assert main(["sample", "shell", "-o", str(tmp_path / "shell.json"), "--spacing", "0.125"]) == 0
     assert main(["compare", str(tmp_path / "shell.json"), "--schemes", "chaikin,linear,sdf", "--pixel-size", "0.005",
                  "--report", str(tmp_path / "cmp" / "report.json"), "--quiet"]) == 0

@@ -89,10 +89,16 @@ def _read_any(path, pixel_size, grid, z_spacing, pixel_spacing, label, roi, repa
     p = pathlib.Path(path)
     if not p.exists():
         raise InputError(f"{path}: no such file or folder")
+    suffix = "" if p.is_dir() else p.suffix.lower()
+    kind = _KINDS.get(suffix)
+    if kind is None:
+        raise InputError(f"{path}: unknown input format {suffix!r} (expected .json, .geojson, a mask folder, "
+                         ".tif, .npy, .npz or a DICOM RTSTRUCT .dcm)")
+    _check_options(path, kind, pixel_size=pixel_size, grid=grid, z_spacing=z_spacing, pixel_spacing=pixel_spacing,
+                   label=label, roi=roi)
+    polygon_opts = dict(pixel_size=pixel_size, grid=grid, check_grid=check_grid, fits=fits)
     if p.is_dir():
         return read_mask_folder(p, path, z_spacing, pixel_spacing, label, check_grid)
-    suffix = p.suffix.lower()
-    polygon_opts = dict(pixel_size=pixel_size, grid=grid, check_grid=check_grid, fits=fits)
     if suffix == ".json":
         return polygons_input(path, "slice JSON", *slice_json_structures(p, path, repair), **polygon_opts)
     if suffix == ".geojson":
@@ -101,10 +107,32 @@ def _read_any(path, pixel_size, grid, z_spacing, pixel_spacing, label, roi, repa
         return read_multipage_tiff(p, path, z_spacing, pixel_spacing, label, check_grid)
     if suffix in (".npy", ".npz"):
         return read_array(p, path, z_spacing, pixel_spacing, label, check_grid)
-    if suffix in (".dcm", ".dicom"):
-        return polygons_input(path, "RTSTRUCT", *rtstruct_structures(p, path, roi, repair), **polygon_opts)
-    raise InputError(f"{path}: unknown input format {suffix!r} (expected .json, .geojson, a mask folder, "
-                     ".tif, .npy, .npz or a DICOM RTSTRUCT .dcm)")
+    return polygons_input(path, "RTSTRUCT", *rtstruct_structures(p, path, roi, repair), **polygon_opts)
+
+
+#: The kind of input of a suffix ("" for a folder), as :func:`_check_options` knows it.
+_KINDS = {"": "a mask folder", ".tif": "a multi-page TIFF", ".tiff": "a multi-page TIFF", ".npy": "an array",
+          ".npz": "an array", ".json": "slice JSON", ".geojson": "GeoJSON", ".dcm": "an RTSTRUCT",
+          ".dicom": "an RTSTRUCT"}
+_MASKS = {"a mask folder", "a multi-page TIFF", "an array"}
+#: An option, its command-line name, and what it is for.
+_OPTIONS = {"pixel_size": ("--pixel-size", "rasterises polygon inputs; a mask's pixels are its own"),
+            "grid": ("grid", "rasterises polygon inputs; a mask's pixels are its own"),
+            "z_spacing": ("--z-spacing", "places mask images; polygon inputs give their z"),
+            "pixel_spacing": ("--pixel-spacing", "sizes mask images; polygons are rasterised at --pixel-size"),
+            "label": ("--label", "picks a label of a label image"),
+            "roi": ("--roi", "picks ROIs of an RTSTRUCT")}
+
+
+def _check_options(path, kind, **given):
+    """Refuse an option that this kind of input does not take: it would be
+    ignored, or contradict what the file says."""
+    takes = ({"z_spacing", "pixel_spacing", "label"} if kind in _MASKS else
+             {"pixel_size", "grid", "roi"} if kind == "an RTSTRUCT" else {"pixel_size", "grid"})
+    for key, value in given.items():
+        if value is not None and key not in takes:
+            option, why = _OPTIONS[key]
+            raise InputError(f"{path}: {option} does not apply to {kind} (it {why})")
 
 
 def summary(inp):

@@ -11,7 +11,7 @@ import re
 import numpy as np
 
 from ..errors import InputError
-from ..grid import Grid
+from ..grid import Grid, storage_problem
 from ..section import Section
 from ..slicejson import check_z, finite_number, load_json
 from ..stack import SliceStack
@@ -406,8 +406,12 @@ def _check_before_decoding(source, shape, z, spacing, origin, check_grid):
     within ``check_grid``."""
     if not len(z) or 0 in shape:
         raise InputError(f"{source}: the image is empty ({len(z)} sections of {' x '.join(map(str, shape))} pixels)")
+    grid = Grid(tuple(int(n) for n in shape), spacing, origin)
+    problem = storage_problem(grid, z)
+    if problem:
+        raise InputError(f"{source}: {problem}")
     if check_grid is not None:
-        check_grid(Grid(tuple(int(n) for n in shape), spacing, origin), list(z), None, given=True)
+        check_grid(grid, list(z), None, given=True)
 
 
 def _image_shape(path, source):

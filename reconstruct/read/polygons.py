@@ -9,7 +9,7 @@ import shapely
 
 from .._tolerances import PIXEL_STEP_RTOL
 from ..errors import InputError
-from ..grid import Grid
+from ..grid import Grid, storage_problem
 from ..section import Section
 from ..stack import SliceStack
 from .base import Input, Outline, check_sections
@@ -142,6 +142,9 @@ def _rasterised(source, name, items, *, many, named, pixel_size, grid, check_gri
     g = grid if grid is not None else _own_grid(where, source, name, geoms, z, pixel_size, fits, units,
                                                 notes, outline)
     _check_resolved(where, geoms, g, units, default=grid is None and pixel_size is None)
+    problem = storage_problem(g, z)
+    if problem:
+        raise InputError(f"{where}{problem}")
     if check_grid is not None:
         check_grid(g, z, name if named else None, outline=outline)
     return SliceStack(z, [Section.from_geometry(geom, g) for _, geom in items])
@@ -155,11 +158,13 @@ RESOLVED_PART_PIXELS = 1.0
 def _check_resolved(where, geoms, grid, units, *, default):
     """Refuse a grid on which every part of the structure is under
     ``RESOLVED_PART_PIXELS`` pixels."""
-    areas = shapely.area(shapely.get_parts(np.asarray(geoms, dtype=object)))
+    parts = shapely.get_parts(np.asarray(geoms, dtype=object))
+    areas = shapely.area(parts)
     dy, dx = grid.spacing
     if areas.size and areas.max() >= RESOLVED_PART_PIXELS * dy * dx:
         return
-    largest = math.sqrt(float(areas.max(initial=0.0)))
+    xmin, ymin, xmax, ymax = shapely.bounds(parts[int(np.argmax(areas))]) if areas.size else (0.0,) * 4
+    largest = max(xmax - xmin, ymax - ymin)
     why = (" (the default, between 1/400 and 1/100 of the sections' extent and within the memory limit: their parts "
            "lie far apart for their size)" if default else "")
     raise InputError(f"{where}every part of its sections is under a pixel at pixel size {max(dy, dx):g}{why}; the "
@@ -188,6 +193,9 @@ def _polygon_grid(source, name, bounds, default, z, pixel_size, fits, units, not
         return Grid.covering(bounds, size)
     size = first = default
     g = Grid.covering(bounds, size)
+    problem = storage_problem(g, z)
+    if problem:  # before the memory model, whose levels overflow on such grids
+        raise InputError(problem)
     # Beyond twice the extent the grid is its margin only: what does not fit
     # then never will, and the caller's check says so.
     last = 2.0 * max(bounds[2] - bounds[0], bounds[3] - bounds[1], size)

@@ -20,7 +20,7 @@ never stops the others: its reason is in the ROI table.
 import numpy as np
 import shapely
 
-from .._tolerances import CONTOUR_PLANARITY, CONTOUR_TOUCH_RTOL
+from .._tolerances import CONTOUR_PLANARITY, CONTOUR_TOUCH_RTOL, COORDINATE_LIMIT
 from ..errors import InputError, one_line
 from ..records import RoiInfo
 from ..section import valid_polygons
@@ -194,6 +194,9 @@ def _contour_points(c, where):
         raise InputError(f"{where}: ContourData must be x, y, z triples") from None
     if not np.isfinite(data).all():
         raise InputError(f"{where}: coordinates must be finite")
+    if data.size and np.abs(data).max() > COORDINATE_LIMIT:
+        raise InputError(f"{where}: coordinates beyond {COORDINATE_LIMIT:.3g} are more than the 32-bit floats of "
+                         "every mesh format hold")
     return data
 
 
