@@ -69,11 +69,11 @@ def _say(text, *, file=None, flush=False):
     print(_shown(text), file=file, flush=flush)
 
 
-def _read(args, progress, jobs=None):
+def _read(args, progress, jobs=None, report=False):
     from .jobs import read_within
 
     with progress.stage(f"reading {args.input}"):
-        inp = read_within(args.input, max_memory=args.max_memory, levels=args.levels, jobs=jobs,
+        inp = read_within(args.input, max_memory=args.max_memory, levels=args.levels, jobs=jobs, report=report,
                           z_step=getattr(args, "z_step", None), pixel_size=args.pixel_size, z_spacing=args.z_spacing,
                           pixel_spacing=args.pixel_spacing, label=args.label, roi=args.roi, repair=args.repair)
     if inp.pixel_size_default:
@@ -112,7 +112,7 @@ def _cmd_mesh(args, workers, also=()):
     reports = report_paths(args.report) if args.report else []
     check_job([p for p in (args.output, *reports, args.sections_out) if p], [args.input], schemes=[args.scheme],
               overwrite=args.force)
-    inp = _read(args, progress, workers)
+    inp = _read(args, progress, workers, report=bool(args.report))
     job = mesh_job(inp, args.output, settings=settings, jobs=workers, report=args.report,
                    sections_out=args.sections_out, also=also, stage=progress.stage, max_memory=args.max_memory,
                    overwrite=args.force, inputs=[args.input])
@@ -258,7 +258,7 @@ def _cmd_compare(args, workers):
     report = args.report or pathlib.Path(f"{pathlib.Path(args.input).stem}-compare.json")
     progress, schemes, paths = _Progress(args.quiet), args.schemes, report_paths(report)
     check_job(paths, [args.input], schemes=schemes, overwrite=args.force)
-    inp = _read(args, progress, workers)
+    inp = _read(args, progress, workers, report=True)
     settings = JobSettings(schemes[0], args.levels, truth=args.truth, link_distance=args.link_distance,
                            ends=args.ends)
     doc = compare_job(inp, report, schemes=schemes, settings=settings, jobs=workers, stage=progress.stage,

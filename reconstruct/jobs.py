@@ -40,6 +40,10 @@ __all__ = ["BYTES_PER_VOXEL", "face_count", "memory_need", "read_within", "check
 BYTES_BASE = 256 * 2**20
 BYTES_PER_VOXEL = 4
 BYTES_PER_FACE = 500
+#: What the error report adds to a job, whatever its grid: the libraries
+#: that draw its pictures (matplotlib, VTK's off-screen renderer) and the
+#: leave-one-out workers' own pages.
+BYTES_REPORT = 512 * 2**20
 #: What one GLB of several structures holds of every mesh at once while it
 #: is encoded (trimesh's scene, its buffers and the file's bytes), per face.
 BYTES_PER_GLB_FACE = 100
@@ -81,7 +85,7 @@ def face_count(outline, pixel, levels):
     return math.ceil(faces) if math.isfinite(faces) else math.inf
 
 
-def memory_need(grid, n_sections, *, levels, z_step=None, outline=None, workers=1):
+def memory_need(grid, n_sections, *, levels, z_step=None, outline=None, workers=1, report=False):
     """Peak bytes to refine and mesh ``n_sections`` on ``grid`` (see
     ``BYTES_PER_VOXEL``).
 
@@ -100,6 +104,9 @@ def memory_need(grid, n_sections, *, levels, z_step=None, outline=None, workers=
         decoded).
     workers : int, optional
         Local worker processes.
+    report : bool, optional
+        Count the error report too (``BYTES_REPORT``, and each process's
+        sections while leave-one-out refines them).
 
     Returns
     -------
@@ -118,8 +125,10 @@ def memory_need(grid, n_sections, *, levels, z_step=None, outline=None, workers=
     refined = (n_sections - (0 if z_step is not None else 1)) * 2 ** levels + 3
     pixels = (grid.shape[0] + 2) * (grid.shape[1] + 2)
     faces = 0 if outline is None else face_count(outline, grid.pixel_side, levels)
-    return (BYTES_BASE + BYTES_PER_VOXEL * refined * pixels + BYTES_PER_FACE * faces + _workers_need(pixels, workers),
-            refined)
+    need = BYTES_BASE + BYTES_PER_VOXEL * refined * pixels + BYTES_PER_FACE * faces + _workers_need(pixels, workers)
+    if report:
+        need += BYTES_REPORT + (max(workers, 1) + (workers > 1)) * BYTES_PER_SECTION_PIXEL * pixels
+    return need, refined
 
 
 def _workers_need(pixels, workers):
@@ -143,7 +152,7 @@ def _local_workers(jobs):
     return Workers(jobs).count
 
 
-def read_within(path, *, max_memory, levels=None, z_step=None, meshing=True, jobs=None, **options):
+def read_within(path, *, max_memory, levels=None, z_step=None, meshing=True, jobs=None, report=False, **options):
     """:func:`reconstruct.read.read_input` within a memory limit.
 
     A default pixel size is coarsened until each structure's job fits
@@ -170,6 +179,8 @@ def read_within(path, *, max_memory, levels=None, z_step=None, meshing=True, job
     jobs : int or concurrent.futures.Executor, optional
         Where the job will run: None for one local worker per core, a
         number of local workers, or an executor (no local workers).
+    report : bool, optional
+        Whether the job writes an error report (:func:`memory_need`).
     **options
         Passed to ``read_input`` (``pixel_size``, ``roi``, ...).
 
@@ -192,9 +203,9 @@ def read_within(path, *, max_memory, levels=None, z_step=None, meshing=True, job
 
     def need_of(grid, z, outline):
         if not meshing:
-            return BYTES_READ_PER_VOXEL * len(z) * grid.shape[0] * grid.shape[1], len(z)
+            return BYTES_BASE + BYTES_READ_PER_VOXEL * len(z) * grid.shape[0] * grid.shape[1], len(z)
         lv = default_levels(z, max(grid.spacing)) if levels is None else levels
-        return memory_need(grid, len(z), levels=lv, z_step=z_step, outline=outline, workers=workers)
+        return memory_need(grid, len(z), levels=lv, z_step=z_step, outline=outline, workers=workers, report=report)
 
     def check_grid(grid, z, name, given=False, outline=None):
         need, count = need_of(grid, z, outline)
@@ -367,11 +378,12 @@ def reconstruct_all(inp, *, schemes=("cubic",), stage=None, max_memory=None, **s
     return {k: done[k][1] for k in keys}, {k: done[k][0] for k in keys}
 
 
-def reconstruct_each(inp, *, schemes=("cubic",), stage=None, max_memory=None, **settings):
+def reconstruct_each(inp, *, schemes=("cubic",), stage=None, max_memory=None, report=False, **settings):
     """Reconstruct every structure of an Input with every scheme, as
     :func:`reconstruct_all` does, yielding each result when it is done:
     only the results of the structures that run side by side are held at
-    once.
+    once. With ``report``, each result is evaluated for a report as it
+    comes (``BYTES_REPORT`` is kept free for it).
 
     Yields
     ------
@@ -393,7 +405,8 @@ def reconstruct_each(inp, *, schemes=("cubic",), stage=None, max_memory=None, **
     outlines = {t[0]: inp.outlines.get(t[5]) for t in tasks}
     settings = dict(settings)
     with Workers.of(settings.pop("jobs", None)) as workers:
-        for wave in _waves([t[:5] for t in tasks], workers, max_memory, settings.get("z_step"), outlines):
+        for wave in _waves([t[:5] for t in tasks], workers, max_memory, settings.get("z_step"), outlines,
+                           BYTES_BASE + BYTES_REPORT * report):
             if len(wave) == 1:
                 key, what, stack, scheme, levels = wave[0]
                 with stage(f"reconstructing {what} ({len(stack)} sections, {scheme}, {levels} levels)"):
@@ -447,12 +460,13 @@ def _checked(inp, what, out):
     return out
 
 
-def _waves(tasks, workers, max_memory, z_step, outlines):
+def _waves(tasks, workers, max_memory, z_step, outlines, base):
     """The tasks in groups that run side by side: largest need first (each
     on one worker, :func:`memory_need` with its structure's outline, by
     task key in ``outlines``), as
     many as there are local workers and as fit in ``max_memory`` together;
-    one at a time without a limit, on a cluster, or with one worker."""
+    one at a time without a limit, on a cluster, or with one worker;
+    ``base`` is what this process holds besides them."""
     from .read import Outline
 
     local = workers.count > 1 and workers.local
@@ -464,11 +478,11 @@ def _waves(tasks, workers, max_memory, z_step, outlines):
         outline = outlines.get(key)
         need[id(t)] = memory_need(stack.grid, len(stack), levels=levels, z_step=z_step,
                                   outline=Outline.of_stack(stack) if outline is None else outline)[0] - BYTES_BASE
-    waves, wave, used = [], [], BYTES_BASE
+    waves, wave, used = [], [], base
     for t in sorted(tasks, key=lambda t: -need[id(t)]):
         if wave and (len(wave) == workers.count or used + need[id(t)] > max_memory):
             waves.append(wave)
-            wave, used = [], BYTES_BASE
+            wave, used = [], base
         wave.append(t)
         used += need[id(t)]
     return waves + [wave]
@@ -584,7 +598,7 @@ def mesh_job(inp, output, *, settings, jobs=None, report=None, sections_out=None
                    link_distance=settings.link_distance, ends=settings.ends, jobs=jobs)
     with Staging(overwrite=overwrite) as staging:
         for key, stack, r in reconstruct_each(inp, schemes=[settings.scheme], stage=stage, max_memory=max_memory,
-                                              **options):
+                                              report=bool(report), **options):
             if scene:  # the arrays a GLB stores: 32-bit positions and indices
                 kept[key] = (np.asarray(r.mesh.vertices, np.float32), np.asarray(r.mesh.faces, np.uint32))
                 labels[key] = f"{out} [{key}]"
@@ -639,7 +653,7 @@ def compare_job(inp, report, *, schemes, settings, jobs=None, stage=None, max_me
     paths = report_paths(report)
     check_job(paths, inputs, schemes=schemes, overwrite=overwrite)
     evaluations = _Evaluations(inp, settings, stage)
-    for key, stack, r in reconstruct_each(inp, schemes=schemes, stage=stage, max_memory=max_memory,
+    for key, stack, r in reconstruct_each(inp, schemes=schemes, stage=stage, max_memory=max_memory, report=True,
                                           levels=settings.levels, link_distance=settings.link_distance,
                                           ends=settings.ends, jobs=jobs):
         evaluations.add(key, stack, r)

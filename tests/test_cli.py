@@ -8,6 +8,7 @@ import pathlib
 import re
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -897,7 +898,15 @@ def test_the_guard_refuses_in_seconds_and_little_memory(tmp_path):
     spacing = ["--z-spacing", "1", "--pixel-spacing", "1"]
     images = [[cmd, str(tmp_path / name), *spacing, *extra] for name in ("big.tif", "big.npy", "big.npz", "labels.npy")
               for cmd, extra in (("info", []), ("mesh", ["-o", out]))]
-    cases = [["mesh", str(deep), "-o", out], ["mesh", shell, "-o", out, "--pixel-size", "1e-300"],
+    # Two squares of 0.01 some 10 000 apart: meant for pixels of 0.01 (a
+    # grid of 10^11 pixels), or at the default pixel far larger than them.
+    for name, metadata in (("far.json", {"pixel_size": 0.01}), ("far-default.json", {})):
+        squares = [{"exterior": [[x, x], [x + 0.01, x], [x + 0.01, x + 0.01], [x, x + 0.01]]} for x in (0, 7071)]
+        (tmp_path / name).write_text(json.dumps({"slices": [{"z": z, "polygons": squares} for z in (0, 1)],
+                                                 "metadata": metadata}))
+    far = [["mesh", str(tmp_path / name), "-o", out] for name in ("far.json", "far-default.json")]
+    cases = [["mesh", str(deep), "-o", out], ["mesh", shell, "-o", out, "--pixel-size", "1e-300"], *far,
+             ["convergence", "ball", "--spacings", "0.001", "-o", str(tmp_path / "c.png")],
              ["mesh", shell, "-o", out, "--pixel-size", "0.02", "--levels", "1", "--z-step", "2e-5",
               "--max-memory", "500MB"], ["mesh", shell, "-o", out, "--max-memory", "1"],
              ["mesh", shell, "-o", out, "--scheme", "bspline99"], ["sample", "shell", "-o", str(tmp_path / "s.json"),
@@ -910,7 +919,8 @@ def test_the_guard_refuses_in_seconds_and_little_memory(tmp_path):
         got = subprocess.run([sys.executable, "-c", probe, *argv], capture_output=True, text=True, cwd=ROOT)
         code, seconds, kib = got.stdout.split()
         assert int(code) == 1 and float(seconds) < 5 and int(kib) < 500 * 1024, (argv, got.stdout)
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["big.npy", "big.npz", "big.tif", "deep.json", "labels.npy"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["big.npy", "big.npz", "big.tif", "deep.json",
+                                                          "far-default.json", "far.json", "labels.npy"]
     assert all((tmp_path / name).read_bytes() == data for name, data in before.items())
 
 
@@ -963,3 +973,121 @@ def test_compares_of_two_inputs_keep_apart_by_default(tmp_path, capsys, monkeypa
         assert code == 0, err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["ball-compare.html", "ball-compare.json",
                                                           "shell-compare.html", "shell-compare.json"]
+
+
+# --- nothing lost silently, nothing printed that a file did not mean ------------------------
+
+
+def _named_cubes(path, names, x=30):
+    import pydicom
+    from shapely.geometry import box
+
+    make_rtstruct(path, {f"roi{k}": [(z, [box(k * x, 0, k * x + 10, 10).exterior]) for z in (0.0, 5.0)]
+                         for k in range(len(names))})
+    ds = pydicom.dcmread(path)
+    for item, name in zip(ds.StructureSetROISequence, names):
+        item.ROIName = name
+    ds.save_as(path)
+    return path
+
+
+@pytest.mark.parametrize("suffix", [".stl", ".glb"])
+def test_every_structure_has_its_own_mesh(tmp_path, capsys, suffix):
+    """ROIs whose names make one file name, and ROIs of one name: a file
+    (or a node) each, and every summary line names where its mesh is."""
+    import trimesh
+
+    plan = _named_cubes(tmp_path / "plan.dcm", ["A/B", "A B", "Lung", "Lung"])
+    out = tmp_path / f"p{suffix}"
+    code, stdout, err = run(["mesh", plan, "-o", out, "--pixel-size", "0.5", "--levels", "1", "--quiet"], capsys)
+    assert code == 0, err
+    lines = [line for line in stdout.splitlines() if " faces, " in line]
+    where = [line.split(": ", 1)[0] for line in lines]
+    assert len(set(where)) == 4, where
+    if suffix == ".stl":
+        assert sorted(p.name for p in tmp_path.glob("p-*")) == ["p-A_B-2.stl", "p-A_B.stl", "p-Lung_3.stl",
+                                                                  "p-Lung_4.stl"]
+        volumes = {round(float(trimesh.load(p).volume)) for p in tmp_path.glob("p-*")}
+        assert len(volumes) == 1  # four cubes of one size, each meshed
+    else:
+        scene = trimesh.load(out)
+        assert sorted(scene.graph.nodes_geometry) == ["A B", "A/B", "Lung #3", "Lung #4"]
+        assert where == [f"{out} [{n}]" for n in ("A/B", "A B", "Lung #3", "Lung #4")]
+
+
+def test_control_characters_are_escaped_when_printed(tmp_path, capsys):
+    plan = _named_cubes(tmp_path / "plan.dcm", ["A\nreconstruct: error: forged", "B"])
+    src = tmp_path / "units.json"
+    doc = json.loads((SAMPLES / "shell.json").read_text())
+    doc["units"] = "mm\r\nreconstruct: error: forged"
+    src.write_text(json.dumps(doc))
+    for argv in (["info", plan], ["mesh", plan, "-o", tmp_path / "p.glb", "--pixel-size", "0.5", "--levels", "1"],
+                 ["mesh", src, "-o", tmp_path / "s.stl", "--pixel-size", "0.05", "--levels", "1"]):
+        code, stdout, err = run(argv, capsys)
+        assert code == 0, err
+        lines = (stdout + err).splitlines()
+        assert not any(line.startswith("reconstruct: error") for line in lines)
+        assert any("\\nreconstruct: error: forged" in line for line in lines)
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["convergence", "ball", "--spacings", "0.5,0.5", "-o", "{tmp}/c.png"], "spacing 0.5 is given twice"),
+    (["mesh", str(SAMPLES / "shell.json"), "-o", "{tmp}/o.stl", "--scheme", "nope"],
+     "unknown scheme 'nope': use one of cubic, linear, chaikin, bspline<m>, sdf, spline-rows, holder-rows"),
+    (["mesh", str(SAMPLES / "shell.json"), "-o", "{tmp}/missing/o.stl"], "the folder .*missing does not exist"),
+])
+def test_refusals_name_the_real_cause(tmp_path, capsys, argv, message):
+    code, stdout, err = run([a.format(tmp=tmp_path) for a in argv] + ["--quiet"], capsys)
+    assert code == 1 and len(err.strip().splitlines()) == 1 and re.search(message, err), err
+    assert "Warning" not in err and not stdout and list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("limit", ["inf", "1e400", "nan", "-1GB"])
+def test_the_memory_limit_is_finite(tmp_path, capsys, limit):
+    with pytest.raises(SystemExit) as exc:
+        main(["mesh", str(SAMPLES / "shell.json"), "-o", str(tmp_path / "o.stl"), "--max-memory", limit])
+    assert exc.value.code == 2 and "--max-memory" in capsys.readouterr().err
+
+
+def test_decimation_leaves_stderr_quiet(tmp_path):
+    """The libraries' own noise (nanobind's leak report at exit) is not the user's."""
+    got = subprocess.run([sys.executable, "-m", "reconstruct", "mesh", str(SAMPLES / "shell.json"), "-o",
+                          str(tmp_path / "s.stl"), "--pixel-size", "0.05", "--levels", "1", "--decimate", "50%",
+                          "--quiet"], capture_output=True, text=True, cwd=ROOT)
+    assert got.returncode == 0 and got.stderr == "", got.stderr
+
+
+@pytest.mark.slow
+def test_a_job_stays_within_its_memory_limit(tmp_path):
+    """The process tree's peak (PSS: pages the forked workers share count
+    once) within --max-memory, for many structures as one GLB and a file
+    each, with a report, and for a sparse grid."""
+    psutil = pytest.importorskip("psutil")
+    from shapely.geometry import box
+
+    many = make_rtstruct(tmp_path / "many.dcm", {
+        f"R{k}": [(z, [box((k % 8) * 30, (k // 8) * 30, (k % 8) * 30 + 20, (k // 8) * 30 + 20).exterior])
+                  for z in (0.0, 20.0)] for k in range(24)})
+    sparse = tmp_path / "sparse.json"
+    squares = [{"exterior": [[x, x], [x + 0.5, x], [x + 0.5, x + 0.5], [x, x + 0.5]]} for x in (0, 1000)]
+    sparse.write_text(json.dumps({"slices": [{"z": z, "polygons": squares} for z in (0, 1)]}))
+    jobs = [([many, "-o", tmp_path / "many.glb"], "1GiB"), ([many, "-o", tmp_path / "many.stl"], "600MiB"),
+            ([SAMPLES / "shell.json", "-o", tmp_path / "s.stl", "--report", tmp_path / "r.json"], "1400MiB"),
+            ([sparse, "-o", tmp_path / "sparse.stl", "--pixel-size", "0.5", "--levels", "1"], "1300MiB")]
+    for argv, limit in jobs:
+        child = subprocess.Popen([sys.executable, "-m", "reconstruct", "mesh", *map(str, argv), "--max-memory", limit,
+                                  "--quiet", "--force"], cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        proc, top = psutil.Process(child.pid), 0
+        while child.poll() is None:
+            total = 0
+            for p in [proc, *proc.children(recursive=True)]:
+                try:
+                    total += p.memory_full_info().pss
+                except psutil.Error:
+                    pass
+            top = max(top, total)
+            time.sleep(0.05)
+        assert child.returncode == 0, child.stderr.read()
+        from reconstruct._cli_parser import _parse_memory
+
+        assert top <= _parse_memory(limit), (argv, top / 2**20)
