@@ -98,7 +98,8 @@ SCHEMES_HELP = ("linear, chaikin, bspline<m> (m from 1 to 9, e.g. bspline3; metr
                 "cubic (smooth and interpolating: cubic curves along metric chains), "
                 "sdf (signed-distance blend, the usual baseline), spline-rows or holder-rows (1D interpolation row by "
                 "row)")
-INPUT_HELP = "slice JSON, GeoJSON, a mask folder, a multi-page TIFF, .npy/.npz, or a DICOM RTSTRUCT"
+INPUT_HELP = ("slice JSON, GeoJSON, a mask folder, a multi-page TIFF, .npy/.npz, a DICOM RTSTRUCT, a Reconstruct "
+              "series (its folder or .ser file) or a PyReconstruct .jser")
 SHAPES = "shell, ball, torus, twoballs, beside, tube, branch, hollow or ellipsoid"
 
 EPILOG = """examples:
@@ -107,6 +108,7 @@ EPILOG = """examples:
   reconstruct info sample_data/masks
   reconstruct sample twoballs -o twoballs.json && reconstruct compare twoballs.json
   reconstruct mesh plan.dcm -o plan.glb             every structure of an RTSTRUCT, one node each
+  reconstruct mesh series/ -o cells.glb             every traced object of a Reconstruct series, one node each
   reconstruct convergence ball --spacings 0.5,0.25,0.125
 """
 
@@ -117,10 +119,12 @@ COMMANDS = {
              ["mesh sample_data/shell.json -o shell.stl",
               "mesh sample_data/masks -o vessel.glb --scheme linear --report out/report.json",
               "mesh plan.dcm --roi PTV -o ptv.stl --pixel-size 0.5 --smooth taubin",
-              "mesh labels.npz --pixel-spacing 0.1 --z-spacing 0.5 -o organs.glb"]),
+              "mesh labels.npz --pixel-spacing 0.1 --z-spacing 0.5 -o organs.glb",
+              "mesh series/ --structure d001 --structure d002 -o dendrites.stl"]),
     "info": ("describe what is in a slice file",
-             "Read slices and say what was read: sections, z, bounds, components and holes, ROIs or labels.",
-             ["info sample_data/shell.json", "info plan.dcm", "info sample_data/masks --json"]),
+             "Read slices and say what was read: sections, z, bounds, components and holes, ROIs, traced objects "
+             "or labels.",
+             ["info sample_data/shell.json", "info plan.dcm", "info series/", "info sample_data/masks --json"]),
     "sample": ("write an analytic shape's sections as slice JSON",
                "Write the exact sections of an analytic shape, with the shape recorded in the file's metadata "
                f"so that reports compare against the truth. Shapes: {SHAPES}.",
@@ -154,9 +158,10 @@ def _input_options(p):
     p.add_argument("--z-spacing", type=_positive(float), help="section spacing for masks without a manifest")
     p.add_argument("--pixel-spacing", type=_positive(float), help="pixel size for masks without a manifest")
     p.add_argument("--label", type=int, help="pick one label of a label image")
-    p.add_argument("--roi", action="append", metavar="NAME",
-                   help="one structure of an RTSTRUCT; give it again for more (default: every ROI with closed "
-                        "planar contours in two planes or more; list them with 'reconstruct info')")
+    p.add_argument("--structure", "--roi", action="append", metavar="NAME", dest="roi",
+                   help="one structure: an ROI of an RTSTRUCT or a traced object of a series; give it again for "
+                        "more (default: every ROI with closed planar contours in two planes or more, every object "
+                        "with closed traces on two sections or more; list them with 'reconstruct info')")
     p.add_argument("--repair", action="store_true", help="repair self-intersecting rings with shapely's make_valid")
 
 

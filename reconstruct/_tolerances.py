@@ -134,6 +134,14 @@ CAP_NUDGE = 1e-6
 CONTOUR_PLANARITY = 1e-3
 #: read, relative: a pixel size this close to a 1-2-5 step is that step.
 PIXEL_STEP_RTOL = 1e-9
+#: read (Reconstruct series), relative to a trace's largest coordinate
+#: magnitude (at least 1): Newton's inverse of a nonlinear section
+#: transform has converged when the forward map of its points lies this
+#: close to the stored points in each coordinate; Reconstruct's own
+#: iteration stops at 5e-10 absolute.
+SERIES_INVERSE_RTOL = 1e-13
+#: read (Reconstruct series): Newton steps of that inverse at most.
+SERIES_INVERSE_STEPS = 60
 #: section.polygons, in pixels: the simplification that drops the collinear
 #: midpoints of marching-squares contours (far below the 0.35 pixel
 #: clearance between a contour and any pixel centre).

@@ -100,14 +100,16 @@ def _cmd_mesh(args, workers, also=()):
     write_outputs(planned, [args.input], overwrite=args.force)
     units = f" {inp.units}^3" if inp.units else ""
     for name, r in results.items():
+        cavalieri = inp.cavalieri.get(name)
         m, volumes = r.report.mesh, r.report.ends.volume
         others = ", ".join(f"{k} {_number(v, '-', '.6g')}" for k, v in volumes.items() if k != args.ends)
         specks, detached = r.report.ends.specks, r.report.ends.detached
         dropped = (f"; {specks} speck(s) not meshed (below the grid's resolution)" if specks else "") + (
             f"; {detached} detached bod{'y' if detached == 1 else 'ies'} not meshed (meeting no input section)"
             if detached else "")
+        series = f", Cavalieri {cavalieri:.6g}" if cavalieri is not None else ""
         print(f"{labels[name]}: {m.faces} faces, watertight: {m.watertight}, volume {m.volume:.6g}{units} "
-              f"(ends {args.ends}; {others}), {m.components} component(s): {m.genus_counts()}{dropped}")
+              f"(ends {args.ends}; {others}{series}), {m.components} component(s): {m.genus_counts()}{dropped}")
     extra = [str(p) for p in planned if str(p) != args.output]
     if extra:
         print("also wrote " + ", ".join(extra))
@@ -117,7 +119,7 @@ def _cmd_mesh(args, workers, also=()):
 
 def _cmd_info(args, workers):
     from .jobs import read_within
-    from .read import describe
+    from .read import TRACED_KINDS, describe
 
     inp = read_within(args.input, max_memory=args.max_memory, meshing=False, pixel_size=args.pixel_size,
                       z_spacing=args.z_spacing, pixel_spacing=args.pixel_spacing, label=args.label, roi=args.roi,
@@ -127,7 +129,9 @@ def _cmd_info(args, workers):
         print(json.dumps(info.to_json(), indent=2))
         return 0
     print(f"{args.input}: {inp.kind}" + (f", units {inp.units}" if inp.units else ""))
-    if inp.rois:
+    if inp.rois and inp.kind in TRACED_KINDS:
+        _print_objects(inp.rois)
+    elif inp.rois:
         _print_rois(inp.rois)
     elif inp.names:
         print(f"  structures in the file: {', '.join(inp.names)}")
@@ -145,6 +149,16 @@ def _print_rois(rois):
     for r in rois:
         z = "" if r.z_range is None else f"{r.z_range[0]:g} to {r.z_range[1]:g}"
         print(f"    {r.number:>6}  {r.name:<20} {r.type or '-':<12} {r.contours:>8} {r.sections:>6}  {z:<21} "
+              + ("yes" if r.meshable else f"no: {r.reason}"))
+
+
+def _print_objects(objects):
+    width = max(20, *(len(r.name) for r in objects))
+    print(f"  {len(objects)} traced objects:")
+    print(f"    {'name':<{width}} {'traces':>6} {'sections':>8}  {'z range':<21} meshable")
+    for r in objects:
+        z = "" if r.z_range is None else f"{r.z_range[0]:g} to {r.z_range[1]:g}"
+        print(f"    {r.name:<{width}} {r.contours:>6} {r.sections:>8}  {z:<21} "
               + ("yes" if r.meshable else f"no: {r.reason}"))
 
 

@@ -186,7 +186,7 @@ def _umask():
     return mask
 
 
-def mesh_bytes(mesh, suffix, *, name=None, chunk_faces=None, threads=None):
+def mesh_bytes(mesh, suffix, *, name=None, chunk_faces=None, threads=None, units=None):
     """A mesh encoded for a file suffix (``.stl``, ``.glb``, ``.ply``, ``.obj``).
 
     Parameters
@@ -195,6 +195,11 @@ def mesh_bytes(mesh, suffix, *, name=None, chunk_faces=None, threads=None):
     suffix : str
     name : str, optional
         The file, to start messages.
+    units : str, optional
+        The coordinates' units, written where the format has a place for
+        them: a GLB scene's ``extras`` (``{"units": "µm"}``), and a binary
+        STL's 80-byte header (``units: um``, ASCII); PLY and OBJ files do
+        not carry them.
     chunk_faces : int, optional
         Faces per encoded chunk of a binary STL file (default 2**18).
     threads : int, optional
@@ -219,7 +224,13 @@ def mesh_bytes(mesh, suffix, *, name=None, chunk_faces=None, threads=None):
     if kind is None:
         raise InputError(f"{where}unknown mesh format {suffix!r}: use one of {', '.join(MESH_FORMATS)}")
     if kind == "stl" and isinstance(mesh, trimesh.Trimesh):
-        return _stl_chunks(mesh, chunk_faces or _STL_FACES_PER_CHUNK, threads or _STL_THREADS)
+        return _stl_chunks(mesh, chunk_faces or _STL_FACES_PER_CHUNK, threads or _STL_THREADS, units)
+    if units and kind == "glb":
+        if isinstance(mesh, trimesh.Trimesh):
+            scene = trimesh.Scene()
+            scene.add_geometry(mesh, node_name="mesh", geom_name="mesh")
+            mesh = scene
+        mesh.metadata["units"] = units
     data = mesh.export(file_type=kind)
     return [data.encode() if isinstance(data, str) else data]
 
@@ -237,12 +248,15 @@ _STL_FACES_PER_CHUNK = 1 << 18
 _STL_THREADS = min(4, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
 
 
-def _stl_chunks(mesh, chunk_faces, threads):
+def _stl_chunks(mesh, chunk_faces, threads, units=None):
     """Binary STL in chunks of faces: the header (whose face count is the
     whole mesh's) and then the faces' records, encoded by a few threads
     while earlier chunks are written, at most one chunk ahead per thread."""
     vertices, faces = np.asarray(mesh.vertices, dtype=np.float64), mesh.faces
-    yield trimesh.exchange.stl.export_stl(trimesh.Trimesh())[:80] + np.array(len(faces), "<u4").tobytes()
+    header = trimesh.exchange.stl.export_stl(trimesh.Trimesh())[:80]
+    if units:  # ASCII, and never "solid" first, which readers take for a text STL
+        header = f"units: {units.replace('µ', 'u')}".encode("ascii", "replace")[:80].ljust(80, b"\0")
+    yield header + np.array(len(faces), "<u4").tobytes()
     with concurrent.futures.ThreadPoolExecutor(threads) as pool:
         pending = collections.deque()
         for start in range(0, len(faces), chunk_faces):

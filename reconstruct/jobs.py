@@ -415,12 +415,13 @@ class Output:
     mesh: bool = False
 
 
-def plan_meshes(results, output, *, also=()):
+def plan_meshes(results, output, *, also=(), units=None):
     """The mesh files of a job, encoded, not written.
 
     Several structures go into one GLB as named nodes, or into a file each
     for the other formats (:func:`output_path`); ``also`` names more files
-    of each mesh.
+    of each mesh; ``units`` go into the files that have a place for them
+    (:func:`reconstruct.export.mesh_bytes`).
 
     Returns
     -------
@@ -440,13 +441,14 @@ def plan_meshes(results, output, *, also=()):
         for name, r in results.items():
             scene.add_geometry(r.mesh, node_name=name, geom_name=name)
             labels[name] = f"{out} [{name}]"
-        planned[out] = Output(mesh_bytes(scene, ".glb", name=out), mesh=True)
+        planned[out] = Output(mesh_bytes(scene, ".glb", name=out, units=units), mesh=True)
     else:
         for name, r in results.items():
             labels[name] = str(output_path(name, out, many))
             for target in [out, *also]:
                 path = output_path(name, target, many)
-                planned[path] = Output(mesh_bytes(r.mesh, pathlib.Path(target).suffix, name=path), mesh=True)
+                planned[path] = Output(mesh_bytes(r.mesh, pathlib.Path(target).suffix, name=path, units=units),
+                                       mesh=True)
     return planned, labels
 
 
@@ -561,11 +563,13 @@ def evaluated_report(inp, results, *, settings, stacks=None, truth=None, compari
     stacks = stacks or inp.stacks
     against = ", against the truth)" if truth else ")"
     structures, images = {}, {}
+    names = {id(stack): name for name, stack in inp.stacks.items()}
     for key, r in results.items():
         stack = stacks[key]
         with stage(f"evaluating {key} (leave-one-out{against}"):
-            structures[key] = evaluate_reconstruction(stack, r, scheme=r.report.settings.scheme,
-                                                      levels=r.report.settings.levels, truth=truth, spacing=spacing)
+            ev = evaluate_reconstruction(stack, r, scheme=r.report.settings.scheme,
+                                         levels=r.report.settings.levels, truth=truth, spacing=spacing)
+            structures[key] = replace(ev, cavalieri_volume=inp.cavalieri.get(names.get(id(stack))))
         with stage(f"drawing the report's pictures for {key}"):
             images[key] = pictures(key, stack, structures[key], r.mesh, truth)
     doc = ReportDocument(__version__, InputDescription(str(inp.source), inp.kind, inp.units, inp.pixel_size, inp.notes,
@@ -591,7 +595,11 @@ def plan_mesh_job(inp, results, output, *, settings, report=None, sections_out=N
     planned : dict of pathlib.Path -> Output or bytes
     labels : dict of str -> str
     """
-    planned, labels = plan_meshes(results, output, also=also)
+    from .read import TRACED_KINDS
+
+    # A series' units go into its mesh files; the other inputs' files keep
+    # the bytes they have always had.
+    planned, labels = plan_meshes(results, output, also=also, units=inp.units if inp.kind in TRACED_KINDS else None)
     if report:
         _, json_bytes, html_bytes = evaluated_report(inp, results, settings=settings, truth=settings.truth,
                                                      stage=stage)

@@ -328,6 +328,9 @@ class Evaluation(Record):
     leave_one_out: LeaveOneOut = None
     truth: TruthFigures = field(default=None, metadata=OMIT_NONE)
     evaluation_seconds: float = 0.0
+    #: for a series, the object's volume as Reconstruct reports it: its
+    #: traces' areas (less its holes') times their sections' thicknesses
+    cavalieri_volume: float = field(default=None, metadata=OMIT_NONE)
 
 
 @dataclass(frozen=True)
@@ -432,8 +435,10 @@ class ReportDocument(Record):
 
 @dataclass(frozen=True)
 class RoiInfo(Record):
-    """One ROI of an RTSTRUCT, meshable or not (``reason`` says why not);
-    ``skipped`` counts its contours that are not closed planar, by type."""
+    """One ROI of an RTSTRUCT or traced object of a series, meshable or not
+    (``reason`` says why not); ``skipped`` counts its contours that are not
+    closed planar, by type (an object's traces that are open or have fewer
+    than 3 points, by why)."""
 
     name: str
     number: int

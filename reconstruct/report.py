@@ -270,6 +270,7 @@ def _structure_html(name, ev, images):
 
     chosen = f" (from the data: {DEFAULT_LEVELS_RULE})" if rec.settings.levels_from_data else ""
     parts = [f"<h2>{html.escape(name)}</h2>", f"<p>{levels} refinement levels{chosen}</p>", _mesh_table(rec.mesh),
+             _cavalieri_html(ev.cavalieri_volume, rec.ends.volume),
              _table([[k, v] for k, v in timings.items()], ["stage", "seconds"]), _ends_html(rec.ends),
              _fidelity_html(rec.input_fidelity)]
     if _has_loo(ev):
@@ -292,6 +293,18 @@ def _mesh_table(m):
          "; ".join(f"{c.volume:.4g}, genus {c.genus}, χ {c.euler}" for c in largest)],
         ["bounding box", " .. ".join(", ".join(f"{v:.4g}" for v in b) for b in m.bounds)],
     ], ["mesh", "value"])
+
+
+def _cavalieri_html(cavalieri, volumes):
+    """The series' own volume of an object beside the mesh's under each end model."""
+    if cavalieri is None:
+        return ""
+    rows = [[f"mesh, ends {m}", v, "-" if v is None or not cavalieri else f"{100 * (v / cavalieri - 1):+.2f} %"]
+            for m, v in volumes.items()]
+    return ("<h3>Volume against the series' own</h3><p class=note>Cavalieri: the object's traces' areas (less its "
+            "holes') times their sections' thicknesses, as Reconstruct reports an object's volume; each section "
+            "counts as a slab of its thickness, as the <em>half</em> end model makes the ends.</p>"
+            + _table([["Cavalieri (traces x thickness)", cavalieri, ""], *rows], ["volume", "value", "against it"]))
 
 
 #: End caps listed one by one in a report (the largest parts); the rest are counted.

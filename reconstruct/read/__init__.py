@@ -12,6 +12,11 @@ One reader per format, chosen by suffix (or, for folders, by content):
   of its own (``label=N`` picks one);
 * DICOM RTSTRUCT (``.dcm``): one structure (``roi=NAME``); contours grouped
   by z, nested contours combined by the even-odd rule; patient millimetres.
+* a Reconstruct series (a folder holding a ``.ser`` file and its numbered
+  section files, or the ``.ser`` file) and a PyReconstruct series
+  (``.jser``): every traced object is a structure (``roi=NAME`` picks
+  some); traces mapped through their sections' transforms, z the running
+  sum of the section thicknesses, in the series' units.
 
 Every error names the file and the problem (and, for a section, its index
 and z). Inputs are only read.
@@ -28,9 +33,15 @@ from .base import Input, Outline
 from .geojson import geojson_structures, slice_json_structures
 from .masks import read_array, read_mask_folder, read_multipage_tiff
 from .polygons import default_pixel_size, point_spacing, polygons_input
+from .pyreconstruct import jser_structures
 from .rtstruct import rtstruct_structures
+from .series import series_file, series_structures
 
-__all__ = ["Input", "Outline", "read_input", "default_pixel_size", "point_spacing", "summary", "describe"]
+__all__ = ["Input", "Outline", "read_input", "default_pixel_size", "point_spacing", "summary", "describe",
+           "TRACED_KINDS"]
+
+#: The kinds of input whose structures are traced objects of a series.
+TRACED_KINDS = ("Reconstruct series", "PyReconstruct series")
 
 
 def read_input(path, *, pixel_size=None, grid=None, z_spacing=None, pixel_spacing=None, label=None, roi=None,
@@ -54,9 +65,10 @@ def read_input(path, *, pixel_size=None, grid=None, z_spacing=None, pixel_spacin
     label : int, optional
         Pick one label of a label image.
     roi : str or list of str, optional
-        The structures of an RTSTRUCT to read; by default every ROI that
-        has closed planar contours in two planes or more (the others are
-        listed in ``rois`` and ``notes``).
+        The structures of an RTSTRUCT or a series to read; by default every
+        ROI that has closed planar contours in two planes or more, and
+        every traced object with closed traces on two sections or more (the
+        others are listed in ``rois`` and ``notes``).
     repair : bool, optional
         Repair self-intersecting rings with shapely's ``make_valid`` (and
         say so in ``notes``) instead of refusing them.
@@ -89,10 +101,14 @@ def _read_any(path, pixel_size, grid, z_spacing, pixel_spacing, label, roi, repa
     p = pathlib.Path(path)
     if not p.exists():
         raise InputError(f"{path}: no such file or folder")
-    if p.is_dir():
-        return read_mask_folder(p, path, z_spacing, pixel_spacing, label, check_grid)
     suffix = p.suffix.lower()
     polygon_opts = dict(pixel_size=pixel_size, grid=grid, check_grid=check_grid, fits=fits)
+    if (p.is_dir() and series_file(p, path) is not None) or (suffix == ".ser" and p.is_file()):
+        return _traced(path, TRACED_KINDS[0], series_structures(p, path, roi), polygon_opts)
+    if suffix == ".jser":
+        return _traced(path, TRACED_KINDS[1], jser_structures(p, path, roi), polygon_opts)
+    if p.is_dir():
+        return read_mask_folder(p, path, z_spacing, pixel_spacing, label, check_grid)
     if suffix == ".json":
         return polygons_input(path, "slice JSON", *slice_json_structures(p, path, repair), **polygon_opts)
     if suffix == ".geojson":
@@ -104,7 +120,16 @@ def _read_any(path, pixel_size, grid, z_spacing, pixel_spacing, label, roi, repa
     if suffix in (".dcm", ".dicom"):
         return polygons_input(path, "RTSTRUCT", *rtstruct_structures(p, path, roi), **polygon_opts)
     raise InputError(f"{path}: unknown input format {suffix!r} (expected .json, .geojson, a mask folder, "
-                     ".tif, .npy, .npz or a DICOM RTSTRUCT .dcm)")
+                     ".tif, .npy, .npz, a DICOM RTSTRUCT .dcm, a Reconstruct series .ser or its folder, or a "
+                     "PyReconstruct .jser)")
+
+
+def _traced(path, kind, read, polygon_opts):
+    """The Input of a series' objects, with each one's Cavalieri volume."""
+    structures, units, metadata, notes, names, catalogue, volumes = read
+    inp = polygons_input(path, kind, structures, units, metadata, notes, names, catalogue, **polygon_opts)
+    inp.cavalieri = {name: volumes[name] for name in inp.stacks}
+    return inp
 
 
 def summary(inp):

@@ -44,11 +44,16 @@ class Input:
         For an RTSTRUCT, every ROI: ``name``, ``number``, ``type`` (its
         interpreted type), ``contours``, ``skipped`` (counts of contours
         that are not closed planar, by type), ``sections``, ``z_range``,
-        ``meshable`` and, if not, the ``reason``.
+        ``meshable`` and, if not, the ``reason``. For a series, every
+        traced object likewise (``contours``: its traces; ``skipped``:
+        those that are open or have fewer than 3 points, by why).
     outlines : dict of str -> Outline
         How much surface each structure's sections make, for polygon
         inputs (measured on the polygons, before they are rasterised);
         :meth:`Outline.of_stack` measures a stack of masks.
+    cavalieri : dict of str -> float
+        For a series, each object's volume as Reconstruct reports it: its
+        traces' areas (less its holes') times their sections' thicknesses.
     """
 
     stacks: dict
@@ -63,6 +68,7 @@ class Input:
     pixel_sizes: dict = field(default_factory=dict)
     rois: list = field(default_factory=list)
     outlines: dict = field(default_factory=dict)
+    cavalieri: dict = field(default_factory=dict)
 
 
 class Outline(NamedTuple):
