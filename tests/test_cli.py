@@ -932,3 +932,71 @@ def test_compares_of_two_inputs_keep_apart_by_default(tmp_path, capsys, monkeypa
     assert sorted(p.name for p in tmp_path.iterdir()) == ["ball-compare", "shell-compare"]
     assert (tmp_path / "shell-compare" / "report.json").is_file()
     assert (tmp_path / "ball-compare" / "report.html").is_file()
+
+
+def _series(folder):
+    """A Reconstruct series of two objects over four sections, the second
+    section thicker and under an affine transform, the third nonlinear."""
+    from _series import TRANSFORMS, circle, write_series
+
+    def traces(k):
+        return [("cell", circle(2.0, 2.0, 1.5 - 0.1 * k), True), ("spine", circle(5.0, 2.0, 0.8), True)]
+
+    dims = {1: 0, 2: 3, 3: 6, 4: 0}
+    return write_series(folder, {k: ([(dims[k], *TRANSFORMS[dims[k]], traces(k))], 0.1 if k == 2 else None)
+                                 for k in range(1, 5)})
+
+
+def test_info_lists_a_series_objects(tmp_path, capsys):
+    ser = _series(tmp_path / "series")
+    code, out, err = run(["info", tmp_path / "series", "--pixel-size", "0.1"], capsys)
+    assert code == 0, err
+    assert "Reconstruct series, units µm" in out and "2 traced objects:" in out and "ROIs" not in out
+    assert re.search(r"cell\s+4\s+4\s+0\.05 to 0\.25\s+yes", out), out
+    assert "note: skipped 4 image domain outline(s)" in out
+    code, out, _ = run(["info", ser, "--json", "--structure", "spine", "--pixel-size", "0.1"], capsys)
+    info = json.loads(out)
+    assert [s["name"] for s in info["structures"]] == ["spine"] and len(info["rois"]) == 2
+
+
+def test_mesh_every_object_of_a_series(tmp_path, capsys):
+    import trimesh
+
+    _series(tmp_path / "series")
+    glb = tmp_path / "cells.glb"
+    code, out, err = run(["mesh", tmp_path / "series", "-o", glb, "--levels", "1", "--pixel-size", "0.05",
+                          "--report", tmp_path / "r" / "report.json", "--quiet"], capsys)
+    assert code == 0, err
+    assert f"{glb} [cell]: " in out and f"{glb} [spine]: " in out and "µm^3" in out
+    half, cavalieri = map(float, re.search(r"\[spine\].*half (\S+),.*Cavalieri (\S+)\)", out).groups())
+    # the spine is a prism over four sections 0.25 thick in all; the half end model makes each a slab
+    area = 48 / 2 * 0.8 ** 2 * np.sin(2 * np.pi / 48)
+    assert cavalieri == pytest.approx(area * 0.25, rel=1e-5) and half == pytest.approx(cavalieri, rel=0.02)
+    scene = trimesh.load(glb)
+    assert sorted(scene.graph.nodes_geometry) == ["cell", "spine"]
+    assert all(g.is_watertight for g in scene.geometry.values())
+    assert scene.metadata.get("units") == "µm"
+    report = json.loads((tmp_path / "r" / "report.json").read_text())
+    assert report["structures"]["spine"]["cavalieri_volume"] == pytest.approx(cavalieri, rel=1e-5)
+    assert "Volume against the series' own" in (tmp_path / "r" / "report.html").read_text()
+    code, out, err = run(["mesh", tmp_path / "series" / "cells.ser", "--roi", "cell", "-o", tmp_path / "cell.stl",
+                          "--levels", "1", "--pixel-size", "0.05", "--quiet"], capsys)
+    assert code == 0, err
+    assert (tmp_path / "cell.stl").read_bytes()[:10] == b"units: um\0"
+    assert read_mesh(tmp_path / "cell.stl").is_watertight
+
+
+@pytest.mark.parametrize("change, message", [
+    (lambda s: s.replace("</Section>", "<Section>"), r"cells\.3: not well-formed XML \(line \d+, column \d+"),
+    (lambda s: re.sub(r'(name="cell"[^/]*points=")', r"\1 0.5 abc, ", s),
+     r"cells\.3: transform 1, trace 0 \('cell'\), point 0: 'abc' is not a number"),
+    (lambda s: s.replace("Section", "Sections"), r"cells\.3: no <Section> element"),
+])
+def test_a_malformed_series_is_refused_and_nothing_written(change, message, tmp_path, capsys):
+    _series(tmp_path / "series")
+    f = tmp_path / "series" / "cells.3"
+    f.write_text(change(f.read_text()))
+    before = f.read_bytes()
+    out = tmp_path / "cells.glb"
+    check_refused(["mesh", tmp_path / "series", "-o", out, "--levels", "1"], message, out, capsys)
+    assert f.read_bytes() == before
