@@ -370,32 +370,44 @@ def check_stored_mesh(path, suffix, *, name=None):
         vertices = corners[first]
         del corners
         trimesh_joins_the_same = _joins_as_trimesh(vertices)
-        bodies = [(vertices, faces, faces)]
+        problem = _open_or_inverted(vertices, faces, faces)
+        del vertices, faces, joined, first
     else:
-        loaded = trimesh.load(str(path), file_type=kind, process=False)
-        meshes = loaded.geometry.values() if isinstance(loaded, trimesh.Scene) else [loaded]
-        bodies = []
-        for m in meshes:
-            v = np.asarray(m.vertices, dtype=np.float32)
-            bodies.append((v, np.asarray(m.faces), np.asarray(m.faces)))
-    problems = (_open_or_inverted(*body) for body in bodies)
-    problem = next((p for p in problems if p), "") or ("" if trimesh_joins_the_same
-                                                       else _trimesh_reads_open(path, kind))
+        problem = _each_body_closed(path, kind)
+    problem = problem or ("" if trimesh_joins_the_same else _trimesh_reads_open(path, kind))
     if problem:
         raise InputError(
             f"{where}the mesh as written in 32-bit floats reads back {problem}; nothing was written (coordinates "
             "far from the origin for the mesh's detail lose it there: shift or rescale the input's coordinates)")
 
 
+def _each_body_closed(path, kind):
+    """:func:`_open_or_inverted` of every body of an indexed file as
+    stored, or "": one body at a time, the file's others left as read."""
+    loaded = trimesh.load(str(path), file_type=kind, process=False)
+    geometry = loaded.geometry if isinstance(loaded, trimesh.Scene) else {None: loaded}
+    for key in list(geometry):
+        m = geometry.pop(key)
+        problem = _open_or_inverted(np.asarray(m.vertices, dtype=np.float32), np.asarray(m.faces),
+                                    np.asarray(m.faces))
+        if problem:
+            return problem
+    return ""
+
+
 def _trimesh_reads_open(path, kind):
     """What trimesh, the reader most Python users load a mesh with, finds
     wrong with the file, or "". It joins STL corners by position to a
     fixed tolerance, which fails where that tolerance is below the
-    spacing of 32-bit floats; the exact check above does not see that."""
+    spacing of 32-bit floats; the exact check above does not see that.
+    Each body is let go once checked, with the edges its checks made."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # its rounding overflows there, which is what this finds
         loaded = trimesh.load(str(path), file_type=kind)
-        for m in loaded.geometry.values() if isinstance(loaded, trimesh.Scene) else [loaded]:
+        geometry = loaded.geometry if isinstance(loaded, trimesh.Scene) else {None: loaded}
+        del loaded
+        for key in list(geometry):
+            m = geometry.pop(key)
             if not m.is_watertight:
                 return "open to trimesh (its corners do not join up)"
             if not m.is_winding_consistent:
