@@ -420,6 +420,7 @@ def test_readme_example_runs_as_written(line, tmp_path):
 
     (tmp_path / "sample_data").symlink_to(SAMPLES)
     _plan(tmp_path / "plan.dcm")
+    _series(tmp_path / "series")
     env = dict(os.environ, PATH=f"{pathlib.Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}")
     done = subprocess.run(["bash", "-c", line], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr
