@@ -581,10 +581,14 @@ def mesh_job(inp, output, *, settings, jobs=None, report=None, sections_out=None
     import numpy as np
 
     from .export import Staging, mesh_bytes, mesh_check
+    from .read import TRACED_KINDS
 
     out = pathlib.Path(output)
     names = list(inp.stacks)
     scene = len(names) > 1 and out.suffix.lower() == ".glb"
+    # A series' units go into its mesh files; the other inputs' files keep
+    # the bytes they have always had.
+    units = inp.units if inp.kind in TRACED_KINDS else None
     targets = [output_paths(names, target) for target in ([out] if scene else [out, *also])]
     sections = output_paths(names, sections_out) if sections_out else {}
     reports = report_paths(report) if report else []
@@ -604,7 +608,7 @@ def mesh_job(inp, output, *, settings, jobs=None, report=None, sections_out=None
                 labels[key] = f"{out} [{key}]"
             else:
                 for paths in targets:
-                    staging.add(paths[key], mesh_bytes(r.mesh, paths[key].suffix, name=paths[key]),
+                    staging.add(paths[key], mesh_bytes(r.mesh, paths[key].suffix, name=paths[key], units=units),
                                 mesh_check(paths[key]))
                 labels[key] = str(targets[0][key])
             if sections_out:
@@ -614,7 +618,7 @@ def mesh_job(inp, output, *, settings, jobs=None, report=None, sections_out=None
             figures[key] = r.report
             del r
         if scene:
-            staging.add(out, _scene_bytes(kept, names, out), mesh_check(out))
+            staging.add(out, _scene_bytes(kept, names, out, units), mesh_check(out))
         if evaluations is not None:
             _, json_bytes, html_bytes = evaluations.document(order=names)
             for path, data in zip(reports, (json_bytes, html_bytes)):
@@ -666,7 +670,7 @@ def compare_job(inp, report, *, schemes, settings, jobs=None, stage=None, max_me
     return doc
 
 
-def _scene_bytes(kept, names, out):
+def _scene_bytes(kept, names, out, units=None):
     """One GLB of the meshes ``kept`` (their arrays, by name, taken from it
     as they go in), a named node each in the order of ``names``."""
     import trimesh
@@ -676,7 +680,7 @@ def _scene_bytes(kept, names, out):
     glb = trimesh.Scene()
     for key in names:
         glb.add_geometry(trimesh.Trimesh(*kept.pop(key), process=False), node_name=key, geom_name=key)
-    return mesh_bytes(glb, ".glb", name=out)
+    return mesh_bytes(glb, ".glb", name=out, units=units)
 
 
 def _sections_json(inp, r, settings):
@@ -833,15 +837,16 @@ class _Evaluations:
         self.stage = stage or (lambda text: contextlib.nullcontext())
         self.truth, self.spacing = _truth_of(inp, truth or settings.truth)
         self.structures, self.images = {}, {}
+        self.names = {id(stack): name for name, stack in inp.stacks.items()}  # a result's structure, by its stack
 
     def add(self, key, stack, r):
         from .report import evaluate_reconstruction, pictures
 
         against = ", against the truth)" if self.truth else ")"
         with self.stage(f"evaluating {key} (leave-one-out{against}"):
-            self.structures[key] = evaluate_reconstruction(stack, r, scheme=r.report.settings.scheme,
-                                                           levels=r.report.settings.levels, truth=self.truth,
-                                                           spacing=self.spacing)
+            ev = evaluate_reconstruction(stack, r, scheme=r.report.settings.scheme, levels=r.report.settings.levels,
+                                         truth=self.truth, spacing=self.spacing)
+            self.structures[key] = replace(ev, cavalieri_volume=self.inp.cavalieri.get(self.names.get(id(stack))))
         with self.stage(f"drawing the report's pictures for {key}"):
             self.images[key] = pictures(key, stack, self.structures[key], r.mesh, self.truth)
 
