@@ -174,6 +174,24 @@ class Workers:
         futures = [executor.submit(call, _to_bits(task, {}), *args) for task in tasks]
         return lambda: [_from_bits(f.result(), {}) for f in futures]
 
+    def as_done(self, fn, tasks, args=(), fits=None):
+        """``(k, fn(tasks[k], *args))`` for every task, each as soon as it
+        is done: the tasks start in order, one per worker, each only while
+        ``fits(ks)`` says that the tasks ``ks`` (those running and it) fit
+        together (a task always starts where none runs); bool arrays
+        travel as bits, as for :meth:`map`."""
+        executor = self._pool()
+        call, sent = _OnBits(fn), _to_bits(tuple(args), {})
+        following, running = 0, {}
+        while following < len(tasks) or running:
+            while following < len(tasks) and len(running) < self.count and (
+                    not running or fits is None or fits([*running.values(), following])):
+                running[executor.submit(call, _to_bits(tasks[following], {}), *sent)] = following
+                following += 1
+            done, _ = concurrent.futures.wait(list(running), return_when=concurrent.futures.FIRST_COMPLETED)
+            for future in done:
+                yield running.pop(future), _from_bits(future.result(), {})
+
     def _pool(self):
         if self._given is not None:
             return self._given

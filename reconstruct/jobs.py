@@ -405,17 +405,20 @@ def reconstruct_each(inp, *, schemes=("cubic",), stage=None, max_memory=None, re
     outlines = {t[0]: inp.outlines.get(t[5]) for t in tasks}
     settings = dict(settings)
     with Workers.of(settings.pop("jobs", None)) as workers:
-        for wave in _waves([t[:5] for t in tasks], workers, max_memory, settings.get("z_step"), outlines,
-                           BYTES_BASE + BYTES_REPORT * report):
-            if len(wave) == 1:
-                key, what, stack, scheme, levels = wave[0]
-                with stage(f"reconstructing {what} ({len(stack)} sections, {scheme}, {levels} levels)"):
-                    result = _checked(inp, what, _reconstruct_one((stack, scheme), settings, workers))
-                yield key, stack, result
-                continue
-            with stage(f"reconstructing {', '.join(t[1] for t in wave)} side by side"):
-                done = workers.map(_reconstruct_one, [(t[2], t[3]) for t in wave], {**settings, "jobs": 1})
-            for (key, what, stack, *_), out in zip(wave, done):
+        alone, beside, need = _side_by_side([t[:5] for t in tasks], workers, max_memory, settings.get("z_step"),
+                                            outlines, BYTES_BASE + BYTES_REPORT * report)
+        for key, what, stack, scheme, levels in alone:
+            with stage(f"reconstructing {what} ({len(stack)} sections, {scheme}, {levels} levels)"):
+                result = _checked(inp, what, _reconstruct_one((stack, scheme), settings, workers))
+            yield key, stack, result
+        if not beside:
+            return
+        base = BYTES_BASE + BYTES_REPORT * report
+        done = workers.as_done(_reconstruct_one, [(t[2], t[3]) for t in beside], ({**settings, "jobs": 1},),
+                               fits=lambda ks: base + sum(need[id(beside[k])] for k in ks) <= max_memory)
+        with stage(f"reconstructing {len(beside)} structures side by side"):
+            for k, out in done:
+                key, what, stack, *_ = beside[k]
                 yield key, stack, _checked(inp, what, out)
 
 
@@ -460,32 +463,31 @@ def _checked(inp, what, out):
     return out
 
 
-def _waves(tasks, workers, max_memory, z_step, outlines, base):
-    """The tasks in groups that run side by side: largest need first (each
-    on one worker, :func:`memory_need` with its structure's outline, by
-    task key in ``outlines``), as
-    many as there are local workers and as fit in ``max_memory`` together;
-    one at a time without a limit, on a cluster, or with one worker;
-    ``base`` is what this process holds besides them."""
+def _side_by_side(tasks, workers, max_memory, z_step, outlines, base):
+    """The tasks that run alone, spreading their own work over the
+    workers, and those that run side by side, one per local worker
+    (largest need first), as many at once as fit in ``max_memory``
+    together (:func:`memory_need` with its structure's outline, by task
+    key in ``outlines``; ``base`` is what this process holds besides
+    them), and each one's need by ``id``. Every task runs alone without a
+    limit, on a cluster, or with one worker, and where it does not fit
+    beside the smallest of the others."""
     from .read import Outline
 
     local = workers.count > 1 and workers.local
     if max_memory is None or not local or len(tasks) < 2:
-        return [[t] for t in tasks]
+        return list(tasks), [], {}
     need = {}
     for t in tasks:  # what each adds to this process's own, which they share
         key, what, stack, scheme, levels = t
         outline = outlines.get(key)
         need[id(t)] = memory_need(stack.grid, len(stack), levels=levels, z_step=z_step,
                                   outline=Outline.of_stack(stack) if outline is None else outline)[0] - BYTES_BASE
-    waves, wave, used = [], [], base
-    for t in sorted(tasks, key=lambda t: -need[id(t)]):
-        if wave and (len(wave) == workers.count or used + need[id(t)] > max_memory):
-            waves.append(wave)
-            wave, used = [], base
-        wave.append(t)
-        used += need[id(t)]
-    return waves + [wave]
+    order = sorted(tasks, key=lambda t: -need[id(t)])
+    smallest = need[id(order[-1])]
+    alone = [t for t in order if base + need[id(t)] + smallest > max_memory]
+    beside = [t for t in order if base + need[id(t)] + smallest <= max_memory]
+    return (alone + beside, [], need) if len(beside) < 2 else (alone, beside, need)
 
 
 def output_paths(names, path):
