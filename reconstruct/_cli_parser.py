@@ -6,7 +6,6 @@ parses what they take.
 
 import argparse
 import math
-import pathlib
 
 from . import __version__
 from .schemes import SCHEMES, schemes_help
@@ -89,7 +88,7 @@ def _decimate(text):
 def _suffix(*allowed, what="file"):
     def parse(text):
         known = allowed or __import__("reconstruct.export", fromlist=["MESH_FORMATS"]).MESH_FORMATS
-        if pathlib.Path(text).suffix.lower() not in known:
+        if not any(text.lower().endswith(s) for s in known):
             raise argparse.ArgumentTypeError(f"{what} {text!r}: use one of {', '.join(known)}")
         return text
     return parse
@@ -119,6 +118,13 @@ COMMANDS = {
               "mesh plan.dcm --roi PTV -o ptv.stl --pixel-size 0.5 --smooth taubin",
               "mesh labels.npz --pixel-spacing 0.1 --z-spacing 0.5 -o organs.glb",
               "mesh series/ --structure d001 --structure d002 -o dendrites.stl"]),
+    "interpolate": ("interpolated contours back into an RTSTRUCT",
+                    "Reconstruct every ROI of an RTSTRUCT and write a new structure set that keeps every contour "
+                    "and adds the refined sections as contours on each slice between an ROI's first and last "
+                    "contour where it has none: the slices of the CT series in --ct, else every --slice-spacing "
+                    "(by default the contours' common spacing). Holes are inner contours (docs/slice-json.md).",
+                    ["interpolate plan.dcm -o plan-interpolated.dcm",
+                     "interpolate plan.dcm --ct CT/ --roi Heart -o heart.dcm"]),
     "info": ("describe what is in a slice file",
              "Read slices and say what was read: sections, z, bounds, components and holes, ROIs, traced objects "
              "or labels.",
@@ -226,7 +232,22 @@ def build_parser():
     mesh.add_argument("--report", type=_suffix(".json"),
                       help="write the error report here (JSON; report.html beside it)")
     mesh.add_argument("--sections-out", type=_suffix(".json"), help="write the refined sections as slice JSON here")
+    mesh.add_argument("--labels-out", type=_suffix(".nii.gz", ".nii", what="label volume"),
+                      help="write the refined sections as a NIfTI label volume here (a file per structure, "
+                           "NAME-STRUCTURE.nii.gz), for 3D Slicer, ITK-SNAP and pyradiomics")
     _output_options(mesh, "existing output files")
+
+    interp = cmd["interpolate"]
+    _input_options(interp)
+    _job_options(interp, scheme=True)
+    interp.add_argument("-o", "--output", required=True, type=_suffix(".dcm", what="structure set"),
+                        help="the new RTSTRUCT (.dcm)")
+    where = interp.add_mutually_exclusive_group()
+    where.add_argument("--ct", metavar="FOLDER",
+                       help="the CT series' folder: its slices, and the image each new contour references")
+    where.add_argument("--slice-spacing", type=_positive(float), metavar="MM",
+                       help="the plan's slice spacing (default: the contours' common spacing)")
+    _output_options(interp, "an existing file")
 
     _input_options(cmd["info"])
     cmd["info"].add_argument("--json", action="store_true", help="print JSON")

@@ -110,12 +110,12 @@ def _cmd_mesh(args, workers, also=()):
                            args.link_distance, args.ends)
     # Refuse existing outputs before any work (and again before writing).
     reports = report_paths(args.report) if args.report else []
-    check_job([p for p in (args.output, *reports, args.sections_out) if p], [args.input], schemes=[args.scheme],
-              overwrite=args.force)
+    check_job([p for p in (args.output, *reports, args.sections_out, args.labels_out) if p], [args.input],
+              schemes=[args.scheme], overwrite=args.force)
     inp = _read(args, progress, workers, report=bool(args.report))
     job = mesh_job(inp, args.output, settings=settings, jobs=workers, report=args.report,
-                   sections_out=args.sections_out, also=also, stage=progress.stage, max_memory=args.max_memory,
-                   overwrite=args.force, inputs=[args.input])
+                   sections_out=args.sections_out, labels_out=args.labels_out, also=also, stage=progress.stage,
+                   max_memory=args.max_memory, overwrite=args.force, inputs=[args.input])
     units = f" {inp.units}^3" if inp.units else ""
     for name, r in job.reports.items():
         cavalieri = inp.cavalieri.get(name)
@@ -131,6 +131,26 @@ def _cmd_mesh(args, workers, also=()):
     extra = [str(p) for p in job.written if str(p) not in (str(args.output), *job.labels.values())]
     if extra:
         _say("also wrote " + ", ".join(extra))
+    _say(f"done in {time.perf_counter() - started:.1f} s")
+    return 0
+
+
+def _cmd_interpolate(args, workers):
+    from .jobs import check_job, interpolate_job
+    from .records import JobSettings
+
+    progress = _Progress(args.quiet)
+    started = time.perf_counter()
+    check_job([args.output], [args.input], schemes=[args.scheme], overwrite=args.force)
+    inp = _read(args, progress, workers)
+    settings = JobSettings(args.scheme, args.levels, link_distance=args.link_distance, ends=args.ends)
+    done = interpolate_job(inp, args.output, settings=settings, ct=args.ct, slice_spacing=args.slice_spacing,
+                           jobs=workers, stage=progress.stage, max_memory=args.max_memory, overwrite=args.force,
+                           inputs=[args.input])
+    for name, slices in done.slices.items():
+        where = f" from z {slices[0]:g} to {slices[-1]:g}" if slices else ""
+        _say(f"ROI {name!r}: {done.contours[name]} contour(s) added on {len(slices)} slice(s){where}")
+    _say(f"wrote {args.output}")
     _say(f"done in {time.perf_counter() - started:.1f} s")
     return 0
 
@@ -290,8 +310,8 @@ def _cmd_compare(args, workers):
     return 0
 
 
-COMMANDS = {"mesh": _cmd_mesh, "info": _cmd_info, "sample": _cmd_sample, "convergence": _cmd_convergence,
-            "compare": _cmd_compare, "shape2d": _cmd_shape2d, "demo": _cmd_demo}
+COMMANDS = {"mesh": _cmd_mesh, "interpolate": _cmd_interpolate, "info": _cmd_info, "sample": _cmd_sample,
+            "convergence": _cmd_convergence, "compare": _cmd_compare, "shape2d": _cmd_shape2d, "demo": _cmd_demo}
 
 
 def main(argv=None):

@@ -19,9 +19,9 @@ from .errors import InputError, MeshError, ReconstructError
 from .records import ComparisonRow, InputDescription, ReportDocument
 
 __all__ = ["BYTES_PER_VOXEL", "face_count", "memory_need", "read_within", "check_convergence", "reconstruct_all",
-           "reconstruct_each", "output_paths", "MeshJob", "mesh_job", "compare_job", "check_job", "check_outputs",
-           "write_outputs", "evaluated_report", "report_paths", "executor", "sample_document", "sample_input",
-           "resampled_count"]
+           "reconstruct_each", "output_paths", "MeshJob", "mesh_job", "Interpolation", "interpolate_job",
+           "compare_job", "check_job", "check_outputs", "write_outputs", "evaluated_report", "report_paths",
+           "executor", "sample_document", "sample_input", "resampled_count"]
 
 #: The memory model of a job that refines and meshes one structure: the
 #: peak of its processes together is at most about
@@ -500,20 +500,24 @@ def output_paths(names, path):
     --------
     >>> output_paths(["A/B", "A B", "Heart"], "plan.stl")
     {'A/B': PosixPath('plan-A_B.stl'), 'A B': PosixPath('plan-A_B-2.stl'), 'Heart': PosixPath('plan-Heart.stl')}
+    >>> output_paths(["Heart", "Lung"], "labels.nii.gz")["Lung"]
+    PosixPath('labels-Lung.nii.gz')
     """
     path = pathlib.Path(path)
     names = list(names)
     if len(names) == 1:
         return {names[0]: path}
+    suffix = ".nii.gz" if path.name.lower().endswith(".nii.gz") else path.suffix
+    base = path.name[:len(path.name) - len(suffix)]
     paths, taken = {}, set()
     for name in names:
         safe = re.sub(r"[^\w.+-]+", "_", name).strip("_") or "structure"  # ROI names hold spaces and slashes
-        stem, k = f"{path.stem}-{safe}", 1
+        stem, k = f"{base}-{safe}", 1
         while (stem if k == 1 else f"{stem}-{k}").casefold() in taken:  # case-insensitive file systems too
             k += 1
         stem = stem if k == 1 else f"{stem}-{k}"
         taken.add(stem.casefold())
-        paths[name] = path.with_name(stem + path.suffix)
+        paths[name] = path.with_name(stem + suffix)
     return paths
 
 
@@ -545,8 +549,8 @@ class MeshJob:
     written: list
 
 
-def mesh_job(inp, output, *, settings, jobs=None, report=None, sections_out=None, also=(), stage=None,
-             max_memory=None, overwrite=False, inputs=()):
+def mesh_job(inp, output, *, settings, jobs=None, report=None, sections_out=None, labels_out=None, also=(),
+             stage=None, max_memory=None, overwrite=False, inputs=()):
     """Reconstruct every structure of an Input and write its files, all or
     nothing, holding only the results of the structures that run side by
     side at once.
@@ -557,7 +561,8 @@ def mesh_job(inp, output, *, settings, jobs=None, report=None, sections_out=None
     formats other than a many-node GLB). Every mesh file is written as soon
     as its structure is done and read back as stored
     (:func:`reconstruct.export.mesh_check`); the refined sections
-    (``sections_out``, slice JSON recording the levels) likewise; the report
+    (``sections_out``, slice JSON recording the levels) and the label
+    volumes (``labels_out``, NIfTI, :mod:`reconstruct.labels_out`) likewise; the report
     (``report``, JSON and the HTML page beside it, :func:`report_paths`) is
     evaluated structure by structure. Every file takes its name at the end
     (:class:`reconstruct.export.Staging`).
@@ -593,9 +598,10 @@ def mesh_job(inp, output, *, settings, jobs=None, report=None, sections_out=None
     units = inp.units if inp.kind in TRACED_KINDS else None
     targets = [output_paths(names, target) for target in ([out] if scene else [out, *also])]
     sections = output_paths(names, sections_out) if sections_out else {}
+    labels_paths = output_paths(names, labels_out) if labels_out else {}
     reports = report_paths(report) if report else []
     check_outputs([out] if scene else [p for paths in targets for p in paths.values()]
-                  + list(sections.values()) + reports, inputs, overwrite=overwrite)
+                  + list(sections.values()) + list(labels_paths.values()) + reports, inputs, overwrite=overwrite)
     if scene and max_memory is not None:
         _check_scene(inp, out, settings.levels, max_memory)
     evaluations = _Evaluations(inp, settings, stage) if report else None
@@ -615,6 +621,8 @@ def mesh_job(inp, output, *, settings, jobs=None, report=None, sections_out=None
                 labels[key] = str(targets[0][key])
             if sections_out:
                 staging.add(sections[key], _sections_json(inp, r, settings))
+            if labels_out:
+                staging.add(labels_paths[key], _labels_nifti(inp, stack, r))
             if evaluations is not None:
                 evaluations.add(key, stack, r)
             figures[key] = r.report
@@ -647,6 +655,97 @@ def _check_scene(inp, out, levels, max_memory):
                          f"{count} faces that need about {_human(need)}, over the memory limit of "
                          f"{_human(max_memory)}; write a file each (STL, PLY or OBJ) or coarser meshes (--pixel-size)",
                          hint="max_memory")
+
+
+@dataclass
+class Interpolation:
+    """What :func:`interpolate_job` added: by structure, the slices it
+    drew contours on (z) and how many contours."""
+
+    slices: dict
+    contours: dict
+
+
+def interpolate_job(inp, output, *, settings, ct=None, slice_spacing=None, jobs=None, stage=None, max_memory=None,
+                    overwrite=False, inputs=()):
+    """An RTSTRUCT's ROIs reconstructed and their refined sections written
+    back as contours on the plan's slices (:mod:`reconstruct.rtstruct_out`):
+    the slices of the CT series in the folder ``ct``, else every multiple
+    of ``slice_spacing`` (by default the contours' common spacing) from the
+    plan's first contour to its last. Each ROI gets a contour on every
+    slice between its own first and last contour where it has none; its
+    own contours are kept as stored.
+
+    Returns
+    -------
+    Interpolation
+    """
+    from .export import Staging
+    from .read.rtstruct import rtstruct_structures
+    from .rtstruct_out import image_slices, interpolated_rtstruct, plan_slices, slices_between
+
+    if inp.kind != "RTSTRUCT":
+        raise InputError(f"{inp.source}: contours go back into an RTSTRUCT; this is {inp.kind}")
+    check_outputs([output], inputs, overwrite=overwrite)
+    images = None
+    if ct is not None:
+        images, frame, series = image_slices(ct)
+        _check_same_frame(inp.source, ct, frame)
+        slices = list(images)
+    else:
+        planes = sorted({float(z) for r in inp.rois if r.meshable for z in _planes_of(inp, r)})
+        slices = plan_slices(planes, slice_spacing)
+    number = {r.structure: r.number for r in inp.rois}
+    contours, added = {}, {}
+    options = dict(levels=settings.levels, link_distance=settings.link_distance, ends=settings.ends, jobs=jobs)
+    for key, stack, r in reconstruct_each(inp, schemes=[settings.scheme], stage=stage, max_memory=max_memory,
+                                          **options):
+        targets = slices_between(slices, stack.z)
+        drawn = [(z, _rings(r.stack.at(z))) for z in targets]
+        contours[number[key]] = drawn
+        added[key] = [z for z, rings in drawn if rings]
+        del r
+    data = interpolated_rtstruct(inp.source, contours, images=images)
+    with Staging(overwrite=overwrite) as staging:
+        # read back as this program reads a plan: every ROI's contours, as areas
+        staging.add(output, data, lambda tmp: rtstruct_structures(pathlib.Path(tmp), str(output), None))
+        staging.publish()
+    return Interpolation({k: added[k] for k in inp.stacks},
+                         {k: sum(len(rings) for _, rings in contours[number[k]]) for k in inp.stacks})
+
+
+def _planes_of(inp, roi):
+    """The contour planes of an ROI of an RTSTRUCT's Input (its stack's z
+    where it was read)."""
+    stack = inp.stacks.get(roi.structure)
+    return stack.z if stack is not None else roi.z_range or []
+
+
+def _check_same_frame(source, ct, frame):
+    import pydicom
+
+    ds = pydicom.dcmread(str(source), stop_before_pixels=True, force=True)
+    frames = {str(getattr(f, "FrameOfReferenceUID", "")) for f in getattr(ds, "ReferencedFrameOfReferenceSequence", [])}
+    if frames and frame not in frames:
+        raise InputError(f"{ct}: the images' frame of reference ({frame}) is not the structure set's "
+                         f"({', '.join(sorted(frames))})")
+
+
+def _rings(section):
+    """A section's rings, every part's exterior and every hole's, as
+    ``(N, 2)`` arrays without the closing point (empty: none)."""
+    import numpy as np
+
+    if section is None or section.is_empty:
+        return []
+    rings = []
+    geometry = section.to_geometry()
+    for polygon in getattr(geometry, "geoms", [geometry]):
+        if polygon.is_empty:
+            continue
+        for ring in [polygon.exterior, *polygon.interiors]:
+            rings.append(np.asarray(ring.coords, dtype=np.float64)[:-1, :2])
+    return rings
 
 
 def compare_job(inp, report, *, schemes, settings, jobs=None, stage=None, max_memory=None, overwrite=False,
@@ -683,6 +782,20 @@ def _scene_bytes(kept, names, out, units=None):
     for key in names:
         glb.add_geometry(trimesh.Trimesh(*kept.pop(key), process=False), node_name=key, geom_name=key)
     return mesh_bytes(glb, ".glb", name=out, units=units)
+
+
+def _labels_nifti(inp, stack, r):
+    """A result's refined stack as a NIfTI label volume's bytes, sampled at
+    its refined sections' spacing (the input's finest gap over
+    ``2**levels``)."""
+    import numpy as np
+
+    from .labels_out import label_volume, nifti_bytes
+
+    gaps = np.diff(np.asarray(stack.z, dtype=np.float64))
+    step = float(gaps.min()) / 2 ** r.report.settings.levels
+    volume, z0 = label_volume(r.stack, step)
+    return nifti_bytes(volume, r.stack.grid, z0, step, units=inp.units or "", patient_lps=inp.kind == "RTSTRUCT")
 
 
 def _sections_json(inp, r, settings):
