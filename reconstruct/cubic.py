@@ -73,6 +73,14 @@ _GAPS_PER_TASK = 8
 #: smoothly would make more.
 _END_BULGE = 0.25
 
+#: Sections from a run's end that its area law is judged on: the
+#: parabola through the areas of the first three must give the fourth's
+#: within ``_END_FIT`` (a fraction) for the law to be used. The areas of a
+#: ball's or an ellipsoid's sections are a parabola in z; drawn contours
+#: that end where the drawing stopped, or narrow as a cone, are not.
+_END_CHAIN = 4
+_END_FIT = 0.1
+
 #: How many nearest boundary points are looked at for one whose normal
 #: agrees (see ``_Chains.partner``).
 _CANDIDATES = 16
@@ -133,8 +141,13 @@ def refine_cubic(stack, levels=3, *, average=linked_average, jobs=None):
                     gaps[k].append((i, tau))
             work = (b - a) * first.mask.size
             for g0, g1 in workers.split(len(gaps), work, most=_GAPS_PER_TASK):
-                # A gap's tangents use the sections up to _REACH beyond it.
+                # A gap's tangents use the sections up to _REACH beyond it,
+                # and an end gap's area law the _END_CHAIN from the end.
                 lo, hi = max(g0 - _REACH, 0), min(g1 + 1 + _REACH, b - a)
+                if g0 == 0:
+                    hi = max(hi, min(_END_CHAIN, b - a))
+                if g1 == len(gaps):
+                    lo = min(lo, max(b - a - _END_CHAIN, 0))
                 tasks.append((z[lo:hi].tolist(), list(stack.sections[a + lo:a + hi]), (lo == 0, hi == b - a),
                               [(k - lo, tau, i, out[i]) for k in range(g0, g1) for i, tau in gaps[k]]))
         for done in workers.map(_corrected_span, tasks, link_distance):
@@ -398,15 +411,21 @@ class _Chains:
         b = self.bounds[k]
         for label in range(1, b.parts.count + 1):
             chain = [label]
-            for j in (k, k + step):
-                nxt = self._one_to_one(j, j + step, chain[-1])
+            for j in range(k, k + (_END_CHAIN - 1) * step, step):
+                nxt = self._one_to_one(j, j + step, chain[-1]) if 0 <= j + step < len(self.bounds) else None
                 if nxt is None:
                     break
                 chain.append(nxt)
             if len(chain) < 3:
                 continue
             area = np.array([self.bounds[k + i * step].parts.area[lab - 1] for i, lab in enumerate(chain)], float)
-            z = self.z[[k, k + step, k + 2 * step]]
+            z = self.z[[k + i * step for i in range(len(chain))]]
+            if len(chain) > 3:  # the law must hold beyond the three it is drawn through
+                predicted = np.polyval(np.polyfit(z[:3] - z[0], area[:3], 2), z[3] - z[0])
+                if abs(predicted - area[3]) > _END_FIT * area[3]:
+                    continue
+            area, z = area[:3], z[:3]
+            chain = chain[:3]
             slope = float(_derivative_weights(z, 0) @ area)
             chord = (area[1] - area[0]) / (z[1] - z[0])
             if not (chord * step > 0 and slope / chord > 0.0) or _bulge(z, area) > _END_BULGE:

@@ -1160,3 +1160,49 @@ def test_a_malformed_series_is_refused_and_nothing_written(change, message, tmp_
     out = tmp_path / "cells.glb"
     check_refused(["mesh", tmp_path / "series", "-o", out, "--levels", "1"], message, out, capsys)
     assert f.read_bytes() == before
+
+
+def _as_clinics_write(path):
+    """An RTSTRUCT as planning systems export them: a keyhole contour (a
+    hole reached by a cut of no width), a ring pinched at a vertex, a hole
+    as an inner contour, two contours on one plane, reversed rings, and a
+    ring that truly crosses itself."""
+    from shapely.geometry import LinearRing, Point
+
+    keyhole = LinearRing([(0, 0), (10, 0), (10, 10), (5, 10), (5, 7), (7, 7), (7, 3), (3, 3), (3, 7), (5, 7),
+                          (5, 10), (0, 10)])
+    pinched = LinearRing([(20, 0), (24, 0), (22, 2), (24, 4), (20, 4), (22, 2)])
+    outer, inner = Point(40, 0).buffer(6).exterior, Point(40, 0).buffer(2).exterior
+    two = [Point(60, 0).buffer(3).exterior, LinearRing(list(Point(70, 0).buffer(3).exterior.coords)[::-1])]
+    bowtie = LinearRing([(80, 0), (84, 4), (84, 0), (80, 4)])
+    return make_rtstruct(path, {
+        "Keyhole": [(z, [keyhole]) for z in (0.0, 2.5, 5.0)],
+        "Pinched": [(z, [pinched]) for z in (0.0, 2.5, 5.0)],
+        "Ring": [(z, [outer, inner]) for z in (0.0, 2.5, 5.0)],
+        "Two": [(z, two) for z in (0.0, 2.5, 5.0)],
+        "Crossing": [(0.0, [bowtie]), (2.5, [Point(82, 2).buffer(2).exterior])]})
+
+
+def test_a_plan_as_clinics_export_it_is_read_whole(tmp_path, capsys):
+    """info lists every ROI; mesh writes each meshable one and names the one
+    that is not, exit 0; --repair mends the crossing ring as well."""
+    import trimesh
+
+    plan = _as_clinics_write(tmp_path / "plan.dcm")
+    code, out, err = run(["info", plan], capsys)
+    assert code == 0, err
+    for name in ("Keyhole", "Pinched", "Ring", "Two"):
+        assert re.search(rf"\s{name}\s.*\syes$", out, re.M), out
+    assert re.search(r"Crossing .* no: contour 0 .*crosses itself", out), out
+    assert "touch themselves (keyholes or pinched rings)" in out
+    code, out, err = run(["mesh", plan, "-o", tmp_path / "plan.glb", "--pixel-size", "0.2", "--levels", "1"], capsys)
+    assert code == 0 and "ROI 'Crossing' is not meshed" in err, err
+    scene = trimesh.load(tmp_path / "plan.glb")
+    assert sorted(scene.geometry) == ["Keyhole", "Pinched", "Ring", "Two"]
+    genus = {name: 1 - (g.euler_number // 2) for name, g in scene.geometry.items()}
+    assert genus["Keyhole"] == 1 and genus["Ring"] == 1  # the keyhole's hole and the inner contour are holes
+    assert scene.geometry["Two"].body_count == 2 and scene.geometry["Pinched"].body_count in (1, 2)
+    code, out, err = run(["mesh", plan, "-o", tmp_path / "repaired.glb", "--pixel-size", "0.2", "--levels", "1",
+                          "--repair"], capsys)
+    assert code == 0, err
+    assert "Crossing" in trimesh.load(tmp_path / "repaired.glb").geometry
