@@ -49,7 +49,12 @@ from scipy import ndimage as ndi
 from . import _average2d
 from ._distance import compiled
 from ._label import label as components
-from ._tolerances import ALIGN_MATCH, ALIGN_OVERLAP, SPECK_PIXELS
+from ._tolerances import (
+    MOTION_ELONGATION,
+    MOTION_GAIN,
+    MOTION_PIXELS,
+    SPECK_PIXELS,
+)
 
 #: The default of every ``link_distance`` option: a part that overlaps
 #: nothing in the next section continues in the nearest part there when
@@ -267,15 +272,66 @@ def _near_links(pa, pb, linked_a, linked_b, spacing, link_distance):
     return out
 
 
-def needs_links(pa, pb, found):
+def needs_links(pa, pb, found, spacing):
     """Whether the groups ``found`` differ from one group of the whole
     sets that the plain metric average handles as it is."""
     if len(found) != 1:
         return True
     ga, gb = found[0]
-    if branches(pa, pb, ga, gb) is not None:
+    if not is_one_to_one(pa, pb, ga, gb):
         return True
-    return len(ga) == 1 and len(gb) == 1 and is_aligned(pa, pb, ga[0], gb[0])
+    if len(ga) == 1 and len(gb) == 1 and is_aligned(pa, pb, ga[0], gb[0], spacing):
+        return True
+    return holes_branch(*_on_one_box(pa, pb))
+
+
+def _on_one_box(pa, pb):
+    """Both sets' masks on the box that holds them both."""
+    (ra, ca), (rb, cb) = pa.box, pb.box
+    r0, c0 = min(ra, rb), min(ca, cb)
+    r1 = max(ra + pa.label.shape[0], rb + pb.label.shape[0])
+    c1 = max(ca + pa.label.shape[1], cb + pb.label.shape[1])
+    out = []
+    for p, (r, c) in ((pa, pa.box), (pb, pb.box)):
+        m = np.zeros((r1 - r0, c1 - c0), bool)
+        m[r - r0:r - r0 + p.label.shape[0], c - c0:c - c0 + p.label.shape[1]] = p.label > 0
+        out.append(m)
+    return out
+
+
+def is_one_to_one(pa, pb, ga, gb):
+    """Whether a group is one part to one part, specks aside (anything else
+    with parts on both sides is a split, a merge or both)."""
+    return (sum(pa.area[i] >= SPECK_PIXELS for i in ga) <= 1 and sum(pb.area[j] >= SPECK_PIXELS for j in gb) <= 1
+            and bool(ga) and bool(gb))
+
+
+def blended(a, b, t, spacing):
+    """The signed-distance blend of two masks at weight ``t`` (``a``'s):
+    the pixels where ``t d_a + (1 - t) d_b <= 0``, ``d`` the signed distance
+    of a mask (negative inside), as the baseline of
+    :mod:`reconstruct.shape_based` has it. Within ``a | b``, whatever the
+    weight, so the blend is worked out on their box with a margin."""
+    both = a | b
+    rows, cols = np.flatnonzero(both.any(axis=1)), np.flatnonzero(both.any(axis=0))
+    out = np.zeros_like(a)
+    if not rows.size:
+        return out
+    box = (slice(max(rows[0] - 1, 0), rows[-1] + 2), slice(max(cols[0] - 1, 0), cols[-1] + 2))
+    da, db = _signed(a[box], spacing), _signed(b[box], spacing)
+    out[box] = t * da + (1.0 - t) * db <= 0
+    return out
+
+
+def _signed(mask, spacing):
+    """A mask's signed distance on its box (negative inside: minus the
+    distance to the nearest centre outside; positive outside: the distance
+    to the nearest centre inside)."""
+    if not mask.any():
+        return np.full(mask.shape, np.inf)
+    if mask.all():
+        return np.full(mask.shape, -np.inf)
+    return ndi.distance_transform_edt(~mask, sampling=spacing) - ndi.distance_transform_edt(mask, sampling=spacing)
 
 
 class Branch(NamedTuple):
@@ -328,19 +384,121 @@ def bodies(whole, parts, spacing):
     return out
 
 
-def is_aligned(pa, pb, i, j):
-    """Whether a one-to-one pair is better averaged after moving both onto
-    their weighted centroid: the parts overlap little in place and are
-    nearly translates (``ALIGN_OVERLAP``, ``ALIGN_MATCH``), as the sections
-    of a thin tilted tube are."""
-    shift = np.rint(pa.centroid[i] - pb.centroid[j]).astype(int)
-    if not shift.any():
-        return False
-    a, b = pa.mask([i]), pb.mask([j])
-    smaller = min(pa.area[i], pb.area[j])
-    if np.count_nonzero(a & b) >= ALIGN_OVERLAP * smaller:
-        return False
-    return np.count_nonzero(a & shifted(b, *shift)) >= ALIGN_MATCH * smaller
+class Motion(NamedTuple):
+    """The rigid motion that takes a part of A onto its part of B: about
+    ``centre`` (A's centroid, physical (y, x)), a turn by ``angle``
+    (radians) and then a shift by ``shift`` (physical (dy, dx))."""
+
+    centre: np.ndarray
+    angle: float
+    shift: np.ndarray
+
+    def at(self, u, points):
+        """``points`` (n, 2) moved by the fraction ``u`` of the motion."""
+        c, s = np.cos(u * self.angle), np.sin(u * self.angle)
+        rel = points - self.centre
+        return np.column_stack([c * rel[:, 0] + s * rel[:, 1], -s * rel[:, 0] + c * rel[:, 1]]) + self.centre \
+            + u * self.shift
+
+    def back(self, u, points):
+        """The inverse of :meth:`at`."""
+        c, s = np.cos(u * self.angle), np.sin(u * self.angle)
+        rel = points - self.centre - u * self.shift
+        return np.column_stack([c * rel[:, 0] - s * rel[:, 1], s * rel[:, 0] + c * rel[:, 1]]) + self.centre
+
+
+def is_aligned(pa, pb, i, j, spacing):
+    """Whether a one-to-one pair is averaged in its moving frame
+    (:func:`motion_of` finds the motion)."""
+    return motion_of(pa.mask([i]), pb.mask([j]), spacing) is not None
+
+
+def motion_of(a, b, spacing):
+    """The rigid motion of part ``a`` onto part ``b`` when it explains their
+    difference: the shift of their centroids and, for a part elongated
+    enough for its axis to be defined (``MOTION_ELONGATION``), the turn of
+    its principal axis; the motion must move a point of the part by
+    ``MOTION_PIXELS`` or more, and ``b`` moved back onto ``a`` by it must
+    differ from ``a`` by at most ``MOTION_GAIN`` of what ``b`` differs in
+    place. None where growth explains the change (the motion is small, or
+    moving does not bring the two together)."""
+    dy, dx = spacing
+    ya, xa, cov_a = _moments(a, spacing)
+    yb, xb, cov_b = _moments(b, spacing)
+    shift = np.array([yb - ya, xb - xa])
+    angle = 0.0
+    wa, va = np.linalg.eigh(cov_a)
+    wb, vb = np.linalg.eigh(cov_b)
+    if wa[0] > 0 and wb[0] > 0 and min(wa[1] / wa[0], wb[1] / wb[0]) >= MOTION_ELONGATION:
+        axis_a, axis_b = np.arctan2(va[0, 1], va[1, 1]), np.arctan2(vb[0, 1], vb[1, 1])
+        angle = float((axis_b - axis_a + np.pi / 2) % np.pi - np.pi / 2)
+    reach = np.sqrt(wa[1]) * 2.0  # about the part's half length
+    pixel = min(dy, dx)
+    if np.hypot(*shift) < MOTION_PIXELS * pixel and abs(angle) * reach < MOTION_PIXELS * pixel:
+        return None
+    motion = Motion(np.array([ya, xa]), angle, shift)
+    back = _moved(b, spacing, lambda p: motion.at(1.0, p))  # b at a's pose: sampled where a's points go
+    in_place = np.count_nonzero(a ^ b)
+    if np.count_nonzero(a ^ back) > MOTION_GAIN * in_place:
+        return None
+    return motion
+
+
+def _moments(mask, spacing):
+    """Centroid (y, x) and covariance (2, 2) of a mask's pixels, physical."""
+    rows, cols = np.nonzero(mask)
+    y, x = rows * spacing[0], cols * spacing[1]
+    cy, cx = y.mean(), x.mean()
+    cov = np.cov(np.stack([y - cy, x - cx])) if rows.size > 1 else np.zeros((2, 2))
+    return cy, cx, np.atleast_2d(cov)
+
+
+def _moved(mask, spacing, source):
+    """A mask sampled through a map of points: out(p) = mask's signed
+    distance at ``source(p)`` (physical (y, x) points) is at most 0,
+    interpolated bilinearly, on the whole grid's pixels near the mask's
+    image."""
+    rows, cols = np.nonzero(mask)
+    out = np.zeros_like(mask)
+    if not rows.size:
+        return out
+    dy, dx = spacing
+    margin = 2
+    r0, r1 = max(rows.min() - margin, 0), min(rows.max() + margin + 1, mask.shape[0])
+    c0, c1 = max(cols.min() - margin, 0), min(cols.max() + margin + 1, mask.shape[1])
+    sdf = _signed(mask[r0:r1, c0:c1], spacing)
+    # the target pixels: where the mask's box goes, and a margin
+    box = np.array([[r0, c0], [r0, c1], [r1, c0], [r1, c1]], float) * [dy, dx]
+    inverse = _inverse_box(source, box, spacing, mask.shape, margin)
+    if inverse is None:
+        return out
+    (t0, t1), (u0, u1) = inverse
+    ty, tx = np.mgrid[t0:t1, u0:u1]
+    points = np.column_stack([ty.ravel() * dy, tx.ravel() * dx])
+    src = source(points)
+    coords = np.stack([src[:, 0] / dy - r0, src[:, 1] / dx - c0])
+    values = ndi.map_coordinates(sdf, coords, order=1, mode="constant", cval=np.inf)
+    out[t0:t1, u0:u1] = (values <= 0).reshape(ty.shape)
+    return out
+
+
+def _inverse_box(source, box, spacing, shape, margin):
+    """The grid rows and columns whose points ``source`` sends into the
+    physical ``box`` corners' hull (found by sending the corners back
+    through the map's inverse, estimated from the images of a few points),
+    or None off the grid."""
+    dy, dx = spacing
+    # source is rigid: its inverse sends the box's corners where the moved mask lies
+    probe = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
+    image = source(probe)
+    jac = np.column_stack([image[1] - image[0], image[2] - image[0]])
+    corners = (np.linalg.solve(jac, (box - image[0]).T)).T
+    r0 = int(np.floor(corners[:, 0].min() / dy)) - margin
+    r1 = int(np.ceil(corners[:, 0].max() / dy)) + margin + 1
+    c0 = int(np.floor(corners[:, 1].min() / dx)) - margin
+    c1 = int(np.ceil(corners[:, 1].max() / dx)) + margin + 1
+    r0, c0, r1, c1 = max(r0, 0), max(c0, 0), min(r1, shape[0]), min(c1, shape[1])
+    return None if r0 >= r1 or c0 >= c1 else ((r0, r1), (c0, c1))
 
 
 def linked_average(a, b, pa, pb, found, t, spacing):
@@ -357,38 +515,108 @@ def linked_average(a, b, pa, pb, found, t, spacing):
 
 
 def _group_average(pa, pb, ga, gb, t, spacing):
-    """The average of one group: a closing where one side is empty."""
+    """The average of one group: a closing where one side is empty, the
+    metric average of one part to one part, and the signed-distance blend
+    of a split or a merge."""
     if not gb:
         return closing(pa.mask(ga), t, spacing)
     if not ga:
         return closing(pb.mask(gb), 1.0 - t, spacing)
-    branch = branches(pa, pb, ga, gb)
-    if branch is not None:
-        return _branched_average(*branch.masks(pa, pb), branch.in_a, t, spacing)
     part_a, part_b = pa.mask(ga), pb.mask(gb)
-    if len(ga) == 1 and len(gb) == 1 and is_aligned(pa, pb, ga[0], gb[0]):
-        return _aligned_average(part_a, part_b, pa.centroid[ga[0]], pb.centroid[gb[0]], t, spacing)
-    return _average2d.metric_average((part_a, None), (part_b, None), t, spacing)[0]
+    if not is_one_to_one(pa, pb, ga, gb):
+        # A split or a merge. Where its parts grow apart (two balls, a head
+        # into ears) the bodies' averages hold their bridge too long and
+        # the signed-distance blend its neck: it parts where the first of
+        # the two parts. Where its branches move apart, the bodies move.
+        branch = branches(pa, pb, ga, gb)
+        if branch is None:
+            return blended(part_a, part_b, t, spacing)
+        out, moved = _branched_average(*branch.masks(pa, pb), branch.in_a, t, spacing)
+        return out if moved else out & blended(part_a, part_b, t, spacing)
+    motion = motion_of(part_a, part_b, spacing) if len(ga) == 1 and len(gb) == 1 else None
+    if motion is not None:
+        out = _moving_average(part_a, part_b, motion, t, spacing)
+    else:
+        out = _average2d.metric_average((part_a, None), (part_b, None), t, spacing)[0]
+    if holes_branch(part_a, part_b):
+        # Its holes split or merge: they are the blend's, inside the average's outline.
+        blend = blended(part_a, part_b, t, spacing)
+        out = _filled(out) & ~(_filled(blend) & ~blend)
+    return out
+
+
+def holes_branch(a, b):
+    """Whether the holes of two masks split or merge: linked by overlap,
+    some hole of one (not a speck) meets two or more of the other."""
+    box = _box_of(a | b)
+    if box is None:
+        return False
+    ha, na = _holes(a[box])
+    hb, nb = _holes(b[box])
+    if not (na and nb) or na + nb < 3:
+        return False
+    big_a = np.bincount(ha.ravel(), minlength=na + 1) >= SPECK_PIXELS
+    big_b = np.bincount(hb.ravel(), minlength=nb + 1) >= SPECK_PIXELS
+    both = (ha > 0) & (hb > 0) & big_a[ha] & big_b[hb]
+    pairs = np.unique(np.stack([ha[both], hb[both]]), axis=1)
+    if not pairs.size:
+        return False
+    return bool(np.unique(pairs[0]).size < pairs.shape[1] or np.unique(pairs[1]).size < pairs.shape[1])
+
+
+def _box_of(mask, margin=1):
+    """The slices of a mask's bounding box with a margin (None if it is empty)."""
+    rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
+    if not rows.size:
+        return None
+    return (slice(max(rows[0] - margin, 0), rows[-1] + margin + 1),
+            slice(max(cols[0] - margin, 0), cols[-1] + margin + 1))
+
+
+def _holes(mask):
+    """A mask's holes (its 8-connected background that does not reach the
+    box's border), labelled from 1: ``(labels, count)``."""
+    labels, n = components(np.pad(~mask, 1, constant_values=True), diagonal=True)
+    labels = labels[1:-1, 1:-1]
+    outside = labels[0, 0] if n else 0  # the padding joins every stretch of background that reaches the border
+    lookup = np.arange(n + 1, dtype=np.int32)
+    lookup[outside] = 0
+    lookup[lookup > outside] -= 1
+    return lookup[labels], max(n - 1, 0)
+
+
+def _filled(mask):
+    """A mask with its holes filled."""
+    return mask | (_holes(mask)[0] > 0)
 
 
 def _branched_average(whole, parts, specks, in_a, t, spacing):
-    """A merge or a split: each body of ``whole`` averaged with its part;
-    the specks' pixels inside ``whole`` stay (what both sections hold)."""
+    """A merge or a split: each body of ``whole`` averaged with its part,
+    in its moving frame where its motion explains the change
+    (:func:`motion_of`); the specks' pixels inside ``whole`` stay (what
+    both sections hold). Returns the average and whether a body moved."""
     out = np.zeros_like(whole) if specks is None else whole & specks
+    moved = False
     for body, part in zip(bodies(whole, parts, spacing), parts):
         if not body.any():  # a part that no pixel of whole is nearest to: it ends
             out |= closing(part, 1.0 - t if in_a else t, spacing)
             continue
-        pair = ((body, None), (part, None)) if in_a else ((part, None), (body, None))
-        out |= _average2d.metric_average(*pair, t, spacing)[0]
-    return out
+        a, b = (body, part) if in_a else (part, body)
+        motion = motion_of(a, b, spacing)
+        moved |= motion is not None
+        out |= (_moving_average(a, b, motion, t, spacing) if motion is not None
+                else _average2d.metric_average((a, None), (b, None), t, spacing)[0])
+    return out, moved
 
 
-def _aligned_average(a, b, ca, cb, t, spacing):
-    """``a`` and ``b`` moved onto their weighted centroid, then averaged there."""
-    c = t * ca + (1.0 - t) * cb
-    sa, sb = np.rint(c - ca).astype(int), np.rint(c - cb).astype(int)
-    moved_a, moved_b = shifted(a, *sa), shifted(b, *sb)
+def _moving_average(a, b, motion, t, spacing):
+    """``a`` and ``b`` moved onto the pose a fraction ``1 - t`` of the way
+    along ``motion`` (``a`` by that fraction, ``b`` back by the rest), and
+    averaged there: a part that only moves is moved, exactly, to a
+    fraction of a pixel."""
+    s = 1.0 - t
+    moved_a = _moved(a, spacing, lambda p: motion.back(s, p))
+    moved_b = _moved(b, spacing, lambda p: motion.at(1.0, motion.back(s, p)))
     if not (moved_a.any() and moved_b.any()):  # moved off the grid: average in place
         return _average2d.metric_average((a, None), (b, None), t, spacing)[0]
     # What both parts hold stays, as in every metric average (A ∩ B ⊆ C).

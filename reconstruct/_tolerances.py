@@ -178,20 +178,25 @@ SURFACE_BAND = 0.02
 #: the pixels they will be read at.
 SAMPLE_FINER = 20
 
-#: Links between sections (``_links``): a one-to-one pair of parts that
-#: overlap on less than ALIGN_OVERLAP of the smaller part in place, and on
-#: ALIGN_MATCH of it or more once their centroids are put together (nearly
-#: translates), is averaged after moving both onto their weighted centroid.
-#: The survey's shell, whose thin arcs change radius, matches on 0.66 at
-#: most where it overlaps under 0.5, and stays in place.
-ALIGN_OVERLAP = 0.5
-ALIGN_MATCH = 0.8
+#: Links (``_links.motion_of``): a one-to-one pair is averaged in its
+#: moving frame when the motion moves a point of the part by MOTION_PIXELS
+#: pixels or more, and the second part moved back by it differs from the
+#: first by at most MOTION_GAIN of what it differs in place; the axis of a
+#: part turns with it where the part's principal moments differ by
+#: MOTION_ELONGATION times or more.
+MOTION_PIXELS = 0.5
+MOTION_GAIN = 0.5
+MOTION_ELONGATION = 2.0
 
 #: Links between sections (``_links``), in pixels: a part smaller than
 #: this is below what the grid resolves as a body (the plain metric
 #: average of thin arcs leaves specks of 2 to 12 pixels near the shell's
 #: top): it always continues in the nearest part of the other section.
 SPECK_PIXELS = 16
+#: debris, in pixels: a hole or a part of a refined section with fewer
+#: pixels than this (or thinner than 2 pixels) is at pixel scale, below
+#: what the averages resolve.
+DEBRIS_PIXELS = 16
 
 
 # End models (``ends``).

@@ -39,7 +39,7 @@ import shapely
 from scipy.spatial import cKDTree
 
 from ._distance import compiled
-from ._links import LINK_DISTANCE, branches, groups, is_aligned, parts_of
+from ._links import LINK_DISTANCE, groups, is_aligned, is_one_to_one, parts_of
 from ._tolerances import CUBIC_CHORD, CUBIC_CHORD_RELATIVE, CUBIC_MUTUAL, CUBIC_SAME
 from ._workers import Workers
 from .average import link_distance_of, linked_average
@@ -677,8 +677,8 @@ def _group_ids(pa, pb, spacing, link_distance):
     for g, (sa, sb) in enumerate(found):
         ga[np.asarray(sa, int) + 1] = g
         gb[np.asarray(sb, int) + 1] = g
-        aligned[g] = ((len(sa) == len(sb) == 1 and is_aligned(pa, pb, sa[0], sb[0]))
-                      or branches(pa, pb, sa, sb) is not None)
+        aligned[g] = ((len(sa) == len(sb) == 1 and is_aligned(pa, pb, sa[0], sb[0], spacing))
+                      or (bool(sa) and bool(sb) and not is_one_to_one(pa, pb, sa, sb)))
     return ga, gb, aligned
 
 

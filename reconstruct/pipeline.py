@@ -11,6 +11,7 @@ import numpy as np
 from ._tolerances import Z_STEP_SLACK
 from ._workers import Workers
 from .average import LINK_DISTANCE, check_link_distance, link_distance_of, linked_average
+from .debris import clear_debris
 from .ends import cap_ends, check_ends, drop_specks
 from .errors import InputError
 from .grid import storage_problem
@@ -139,8 +140,10 @@ def reconstruct(stack, *, scheme="cubic", levels=None, degree=None, z_step=None,
         t0 = time.perf_counter()
         refined, end_report = cap_ends(refined, stack, ends=ends, link_distance=link_distance_of(average),
                                        jobs=workers)
+        refined, holes, parts, changed = clear_debris(refined, stack)
         refined, specks, detached = drop_specks(refined, stack, jobs=workers)
-        end_report = dataclasses.replace(end_report, specks=specks, detached=detached)
+        end_report = dataclasses.replace(end_report, specks=specks, detached=detached, debris_holes=holes,
+                                         debris_parts=parts, debris_volume=changed)
         timings["ends"] = time.perf_counter() - t0
 
         t0 = time.perf_counter()

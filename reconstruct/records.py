@@ -159,6 +159,12 @@ class Ends(Record):
     #: bodies (not meshed) that meet no part of an input section
     #: (:func:`reconstruct.ends.drop_specks`)
     detached: int = 0
+    #: pixel-scale holes filled and parts dropped in the refined sections,
+    #: which no input section implies, and the volume that changed
+    #: (:func:`reconstruct.debris.clear_debris`)
+    debris_holes: int = 0
+    debris_parts: int = 0
+    debris_volume: float = 0.0
 
     @classmethod
     def of(cls, mode, caps, inside=()):

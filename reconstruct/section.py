@@ -649,7 +649,7 @@ def _linked_pair(a, b, pa, pb, t, spacing, link_distance):
     if a[0] is b[0]:
         return None
     found = _links.groups(pa, pb, spacing, link_distance)
-    if not _links.needs_links(pa, pb, found):
+    if not _links.needs_links(pa, pb, found, spacing):
         return None
     return _links.linked_average(a[0], b[0], pa, pb, found, t, spacing)
 

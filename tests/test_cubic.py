@@ -167,19 +167,28 @@ def test_hermite_basis():
 def test_drawn_contours_keep_the_linear_topology():
     """On a real structure (the plan's Tumor Bed, drawn contours) every
     refined section has the linear scheme's parts and holes, and most of
-    them are moved onto the curves."""
+    them are moved onto the curves: all but those of the gaps where the
+    structure moves, which keep their moving frame's sections."""
     from conftest import ROOT
 
     from reconstruct.read import read_input
 
     stack = read_input(ROOT / "tests" / "data" / "rtss-anonymised-plan.dcm", roi=["Tumor Bed"],
                        pixel_size=0.1).stacks["Tumor Bed"]
+    from reconstruct import _links
+
     linear, cubic = refine(stack, "linear", 2), refine(stack, "cubic", 2)
-    moved = 0
-    for L, C in zip(linear.sections, cubic.sections):
+    moving = {k for k, (a, b) in enumerate(zip(stack.sections, stack.sections[1:]))
+              if _links.motion_of(a.mask, b.mask, stack.grid.spacing) is not None}
+    moved, curved = 0, 0
+    for z, L, C in zip(linear.z, linear.sections, cubic.sections):
         assert (C.n_components(), len(C.holes())) == (L.n_components(), len(L.holes()))
+        gap = int(np.searchsorted(stack.z, z, side="right")) - 1
+        if z in stack.z or gap in moving:
+            continue
+        curved += 1
         moved += not np.array_equal(L.mask, C.mask)
-    assert moved >= 0.8 * (len(linear) - len(stack))
+    assert curved and moved >= 0.8 * curved
 
 
 @pytest.mark.parametrize("axes, offset", [((1.0, 1.0, 1.0), 0.5), ((1.0, 1.0, 1.0), 0.2), ((0.7, 0.7, 1.4), 0.6),

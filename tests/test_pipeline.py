@@ -165,7 +165,8 @@ def test_the_remnant_of_a_part_that_ends_is_not_meshed():
     stack = SliceStack(np.arange(3) * 0.15, [
         Section.from_geometry(shapely.union_all([Point(x, y).buffer(r) for x, y, r in d]), grid) for d in discs])
     result = reconstruct(stack, scheme="bspline3", levels=2, jobs=1)
-    assert result.report.ends.detached == 1
+    ends = result.report.ends
+    assert ends.detached + ends.debris_parts >= 1  # dropped as a detached body, or as its sections' debris
     assert bodies_meeting_no_input(result.stack, stack) == []
     assert result.report.mesh.components == 2 and result.report.mesh.watertight
 
