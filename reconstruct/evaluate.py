@@ -8,12 +8,13 @@ import numpy as np
 from ._tolerances import Z_MATCH
 from ._workers import Workers
 from .average import hausdorff, link_distance_of
-from .ends import check_ends, close_between, drop_specks
+from .ends import check_ends, close_between
 from .errors import InputError
 from .pipeline import refine, scheme_average
 from .records import Convergence, ConvergenceRow, DroppedSection, LeaveOneOut, MeshToTruth, SectionError, TruthSections
 from .schemes import scheme_of
 from .section import Section
+from .specks import drop_specks
 from .stack import SliceStack
 
 __all__ = ["leave_one_out", "truth_sections", "mesh_to_truth", "convergence", "dice"]
@@ -40,7 +41,7 @@ def leave_one_out(stack, *, scheme="cubic", levels=3, max_sections=8, average=No
     ``ends="close"`` the holes and parts that end between two sections
     close by their own law (:func:`reconstruct.ends.close_between`), and
     the specks and detached bodies are dropped
-    (:func:`reconstruct.ends.drop_specks`), both on the sections kept. When
+    (:func:`reconstruct.specks.drop_specks`), both on the sections kept. When
     a stack has more interior sections than ``max_sections``, an evenly
     spaced sample of them is dropped, and the result says so. ``average``
     and ``ends`` are the reconstruction's, as for

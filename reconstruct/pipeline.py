@@ -11,7 +11,7 @@ import numpy as np
 from ._tolerances import Z_STEP_SLACK
 from ._workers import Workers
 from .average import LINK_DISTANCE, check_link_distance, link_distance_of, linked_average
-from .ends import cap_ends, check_ends, drop_specks
+from .ends import cap_ends, check_ends
 from .errors import InputError
 from .grid import storage_problem
 from .mesh import decimate_mesh, mesh_figures, mesh_stack, smooth_mesh
@@ -26,6 +26,7 @@ from .records import (
     StackSummary,
 )
 from .schemes import scheme_of
+from .specks import drop_specks
 from .stack import SliceStack
 
 __all__ = ["Reconstruction", "reconstruct"]

@@ -154,10 +154,10 @@ class Ends(Record):
     inside: list = field(default_factory=list)  #: of :class:`EndCap`: every hole or part that ends inside a run (close)
     volume: dict = field(default=None, metadata=OMIT_NONE)  #: model -> the mesh's volume under it
     #: bodies (not meshed) and cavities (filled) below the grid's resolution
-    #: (:func:`reconstruct.ends.drop_specks`)
+    #: (:func:`reconstruct.specks.drop_specks`)
     specks: int = 0
     #: bodies (not meshed) that meet no part of an input section
-    #: (:func:`reconstruct.ends.drop_specks`)
+    #: (:func:`reconstruct.specks.drop_specks`)
     detached: int = 0
 
     @classmethod
