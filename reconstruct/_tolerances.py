@@ -4,7 +4,10 @@ Each constant says what it is relative to and where it is used. The 2D
 metric average's are in pixels of the grid at hand, used in
 ``_average2d``. Parameters a caller may tune (iteration counts, the
 projection's own step and tolerance in ``surface``) stay parameters.
+This module imports nothing of the package, so that every layer may use it.
 """
+
+import sys
 
 #: Relative tolerance (times the largest coordinate magnitude) under which
 #: two 1D results are taken as equal, e.g. when ``cancel`` checks its answer.
@@ -13,7 +16,7 @@ INTERVAL_RTOL = 1e-9
 #: Relative size (times the coordinate magnitude) of floating-point rounding
 #: in 1D set arithmetic: holes narrower than this, or overlapping by less,
 #: come from rounding and are not structure.
-ROUNDING_RTOL = 64 * 2.220446049250313e-16
+ROUNDING_RTOL = 64 * sys.float_info.epsilon
 
 #: 2D metric average, in pixels: the Gaussian that smooths each set's
 #: indicator to give the normal and sub-pixel depth of its boundary pixels.
@@ -121,14 +124,17 @@ FLOAT32_STEPS = 16
 #: tolerance (trimesh: ``tol.merge``, 1e-8): a pixel under this many of it
 #: makes a mesh whose corners they join into a broken one.
 READER_MERGE_STEPS = 10
+#: In the mesh's units: trimesh's ``tol.merge``, how close corners are
+#: that it joins on reading.
+READER_MERGE = 1e-8
 #: read, in the input's units: the largest coordinate a 32-bit float holds
 #: (every mesh format here stores them).
 COORDINATE_LIMIT = 3.4028234663852886e38
 #: Grid.covering, in pixels: a bound within this of a pixel-size multiple
 #: is on it (rounding must not push it onto the next pixel).
 GRID_SNAP = 1e-9
-#: pipeline.resample, in steps: a z range within this of a whole number of
-#: z steps is that many steps.
+#: pipeline.resample and labels_out, in steps: a z range within this of a
+#: whole number of z steps is that many steps.
 Z_STEP_SLACK = 1e-9
 #: evaluate, in physical units of z: refined z this close to an end of the
 #: interior range count as inside it.
@@ -221,3 +227,52 @@ CUBIC_MUTUAL = 1.5
 #: cubic scheme, in pixels: a point this close to a section's boundary
 #: lies on it (a boundary that two sections share stays where it is).
 CUBIC_SAME = 0.5
+
+#: volume, in pixels: a layer where marching cubes reads at most one pixel
+#: of its box in VOLUME_BAND_SHARE has those pixels' distances searched
+#: within VOLUME_BAND_REACH pixels around each (with more, the two
+#: transforms cost less). The search gives the transforms' distances bit
+#: for bit or none, so these set where it is used, not what it finds.
+VOLUME_BAND_SHARE = 4
+VOLUME_BAND_REACH = 8
+
+#: section (rasterising a ring), relative to its largest coordinate
+#: magnitude plus 1: a pixel centre this close to a crossing, a vertex or
+#: an edge as flat is left to shapely's exact predicate.
+RASTER_RTOL = 1e-9
+
+#: records.Convergence.within_a_pixel, relative to the pixel size: a
+#: maximal error this little over one pixel is within it (rounding).
+PIXEL_MATCH_RTOL = 1e-9
+
+#: analytic, relative to a shape's z range: a spacing that divides it to
+#: within this divides it.
+SPACING_DIVIDES_RTOL = 1e-9
+
+#: read (masks, arrays), relative: a spacing or z given on the command
+#: line that agrees with the file's to within this agrees with it.
+SPACING_AGREE_RTOL = 1e-9
+
+#: read (masks), in pixels, chessboard: how far an anti-aliased mask's
+#: grey edge pixels may lie from its background and from its inside.
+ANTIALIAS_BAND = 2
+
+#: read (polygons), in pixels: a structure none of whose parts covers this
+#: much area is not resolved by its grid; meshed, its parts would be
+#: pixels, not their shape.
+RESOLVED_PART_PIXELS = 1.0
+
+#: read (Reconstruct series), relative to the magnitude of its two terms:
+#: an affine part whose determinant is this small is singular.
+SERIES_SINGULAR_RTOL = 1e-12
+
+#: rtstruct_out, in the plan's millimetres: a contour and an image this
+#: close in z lie on one slice.
+CT_POSITION_TOLERANCE = 0.01
+#: rtstruct_out, in direction cosines: an image orientation within this of
+#: (1, 0, 0, 0, 1, 0) is axial.
+CT_AXIAL_ATOL = 1e-4
+
+#: jobs, in units of the third significant digit: a suggested size rounds
+#: up past this, so that a size already of three digits stays as it is.
+ROUND_UP_SLACK = 1e-9

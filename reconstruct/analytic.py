@@ -13,6 +13,7 @@ import shapely
 import shapely.affinity
 from shapely.geometry import Point, box
 
+from ._tolerances import SPACING_DIVIDES_RTOL
 from .errors import InputError
 from .grid import Grid
 from .section import Section
@@ -73,7 +74,7 @@ class _Shape:
             raise InputError(f"{self.name}: spacing {spacing!r} gives more than {MAX_SECTIONS} sections over "
                              f"[{lo}, {hi}]; use a spacing of {(hi - lo) / MAX_SECTIONS:g} or more")
         n = int(round((hi - lo) / spacing))
-        if n < 1 or not math.isclose(lo + n * spacing, hi, rel_tol=0, abs_tol=1e-9 * (hi - lo)):
+        if n < 1 or not math.isclose(lo + n * spacing, hi, rel_tol=0, abs_tol=SPACING_DIVIDES_RTOL * (hi - lo)):
             raise InputError(f"{self.name}: spacing {spacing!r} does not divide the range [{lo}, {hi}] "
                              f"(e.g. {self.spacing!r} does)")
         return np.linspace(lo, hi, n + 1)

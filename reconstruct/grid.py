@@ -5,7 +5,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._tolerances import FLOAT32_STEPS, GRID_SNAP, READER_MERGE_STEPS
+from ._tolerances import FLOAT32_STEPS, GRID_SNAP, READER_MERGE, READER_MERGE_STEPS
 from .errors import InputError
 
 __all__ = ["Grid", "storage_problem"]
@@ -178,10 +178,6 @@ def _bounds(bounds):
     if not all(math.isfinite(v) for v in (xmin, ymin, xmax, ymax)) or xmin > xmax or ymin > ymax:
         raise InputError(f"Grid.covering: bounds must be finite with min <= max, got {bounds!r}")
     return xmin, ymin, xmax, ymax
-
-
-#: trimesh's ``tol.merge``: how close corners are that it joins on reading.
-READER_MERGE = 1e-8
 
 
 def storage_problem(grid, z, z_step=None):

@@ -14,7 +14,7 @@ import pathlib
 import re
 from dataclasses import dataclass, replace
 
-from ._tolerances import SAMPLE_FINER
+from ._tolerances import ROUND_UP_SLACK, SAMPLE_FINER
 from .errors import InputError, MeshError, ReconstructError
 from .records import ComparisonRow, InputDescription, ReportDocument
 
@@ -295,7 +295,7 @@ def _round_up(x):
     """``x`` rounded up to 3 significant digits (a suggested size that fits
     once printed)."""
     scale = 10.0 ** (math.floor(math.log10(x)) - 2)
-    return math.ceil(x / scale - 1e-9) * scale
+    return math.ceil(x / scale - ROUND_UP_SLACK) * scale
 
 
 def resampled_count(stack, z_step):

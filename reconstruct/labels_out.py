@@ -15,6 +15,7 @@ import math
 
 import numpy as np
 
+from ._tolerances import Z_STEP_SLACK
 from .errors import InputError
 
 __all__ = ["label_volume", "nifti_bytes"]
@@ -31,8 +32,8 @@ def label_volume(stack, z_step):
     if not (math.isfinite(z_step) and z_step > 0):
         raise InputError(f"the label volume's z step must be a positive number, got {z_step!r}")
     lo, hi = z[shown[0]], z[shown[-1]]
-    first = math.floor((lo - z[0]) / z_step + 1e-9)
-    count = math.ceil((hi - z[0]) / z_step - 1e-9) - first + 1
+    first = math.floor((lo - z[0]) / z_step + Z_STEP_SLACK)
+    count = math.ceil((hi - z[0]) / z_step - Z_STEP_SLACK) - first + 1
     planes = z[0] + (first + np.arange(count)) * z_step
     volume = np.zeros((count, *stack.grid.shape), dtype=bool)
     for k, zk in enumerate(planes):

@@ -8,7 +8,8 @@ dataclasses: the pipeline a :class:`ReconstructionReport`, the mesh layer
 gives the strict JSON form written to report files (an infinite or NaN
 number becomes null), with the fields in the order they are declared.
 
-The module imports nothing of the package, so every layer may use it.
+The module imports nothing of the package but its tolerances, so every
+layer may use it.
 
 Examples
 --------
@@ -19,6 +20,8 @@ Examples
 import dataclasses
 import math
 from dataclasses import dataclass, field, fields
+
+from ._tolerances import PIXEL_MATCH_RTOL
 
 __all__ = ["Record", "Component", "MeshFigures", "SectionError", "Fidelity", "RunSettings", "StackSummary",
            "EndCap", "Ends",
@@ -360,7 +363,7 @@ class Convergence(Record):
         """Whether every maximal error is at most one pixel, where a pixel
         Hausdorff distance stops falling: the fit then says nothing of the
         scheme, and a finer pixel shows its order."""
-        return all(r.max <= self.pixel_size * (1 + 1e-9) for r in self.rows)
+        return all(r.max <= self.pixel_size * (1 + PIXEL_MATCH_RTOL) for r in self.rows)
 
 
 # --- a job's report ------------------------------------------------------------------

@@ -19,12 +19,10 @@ import pathlib
 
 import numpy as np
 
+from ._tolerances import CT_AXIAL_ATOL, CT_POSITION_TOLERANCE
 from .errors import InputError, one_line
 
-__all__ = ["CT_POSITION_TOLERANCE", "image_slices", "plan_slices", "slices_between", "interpolated_rtstruct"]
-
-#: Millimetres: a contour and an image this close in z lie on one slice.
-CT_POSITION_TOLERANCE = 0.01
+__all__ = ["image_slices", "plan_slices", "slices_between", "interpolated_rtstruct"]
 
 #: (3006,0050) Contour Data, read as stored.
 _CONTOUR_DATA = 0x30060050
@@ -62,7 +60,7 @@ def image_slices(folder):
             z = round(float(position[2]), 6)
         except (TypeError, ValueError, IndexError):
             raise InputError(f"{path}: ImagePositionPatient and ImageOrientationPatient must be numbers") from None
-        if not np.allclose(orientation, [1, 0, 0, 0, 1, 0], atol=1e-4):
+        if not np.allclose(orientation, [1, 0, 0, 0, 1, 0], atol=CT_AXIAL_ATOL):
             raise InputError(f"{path}: the image is not axial (ImageOrientationPatient {orientation}); contours lie "
                              "in axial planes")
         if z in slices:

@@ -15,7 +15,7 @@ from . import _average2d, _kernels, _links
 from ._average2d import Edge
 from ._distance import compiled
 from ._label import label
-from ._tolerances import RING_SIMPLIFY
+from ._tolerances import RASTER_RTOL, RING_SIMPLIFY
 from .errors import InputError
 from .grid import Grid
 
@@ -425,7 +425,7 @@ def _covered(geom, xc, yc):
     ny, nx = len(yc), len(xc)
     if not len(a) or not ny or not nx:
         return np.zeros((ny, nx), dtype=bool)
-    tol = 1e-9 * (1.0 + float(np.abs(coords).max()))
+    tol = RASTER_RTOL * (1.0 + float(np.abs(coords).max()))
     lo, hi = np.minimum(a[:, 1], b[:, 1]), np.maximum(a[:, 1], b[:, 1])
     r0, r1 = np.searchsorted(yc, lo, "left"), np.searchsorted(yc, hi, "left")  # rows lo <= y < hi
     edge, row = _ranges(r0, r1)

@@ -11,6 +11,7 @@ with flat caps exactly there.
 import numpy as np
 
 from ._distance import compiled, distances, from_squared, squared_distances_near
+from ._tolerances import VOLUME_BAND_REACH, VOLUME_BAND_SHARE
 from .errors import EmptySetError, InputError, MeshError
 from .section import Section
 
@@ -171,21 +172,14 @@ def mesh_volume(masks, spacing, far):
         count = int(np.count_nonzero(need))
         if count == 0:
             continue
-        if count <= need.size // _BAND_SHARE:
+        if count <= need.size // VOLUME_BAND_SHARE:
             band = _band_distances(np.ascontiguousarray(m[box]), np.ascontiguousarray(need), step, cap,
-                                   _BAND_REACH)
+                                   VOLUME_BAND_REACH)
             if band is not None:
                 volume[k][inner][need] = band[need]
                 continue
         volume[k, 1:-1, 1:-1] = _signed_distance(m, spacing, far, box)
     return volume, read
-
-
-#: A layer where marching cubes reads at most one pixel of its box in
-#: _BAND_SHARE has those pixels searched around; with more, the two
-#: transforms cost less. The search looks _BAND_REACH pixels around each.
-_BAND_SHARE = 4
-_BAND_REACH = 8
 
 
 def _band_distances(mask, need, step, far, reach):

@@ -158,7 +158,7 @@ def test_every_import_keeps_to_the_layers_of_the_table():
 
 def test_the_table_lists_the_package_bottom_up():
     order = declared_order(TABLE.read_text(encoding="utf-8"))
-    assert order[:2] == ["errors", "records"] and order[-2:] == ["cli", "__main__"]
+    assert order[:3] == ["_tolerances", "errors", "records"] and order[-2:] == ["cli", "__main__"]
     assert {"read", "_tolerances", "jobs"} <= set(order)
 
 

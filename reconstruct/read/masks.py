@@ -10,6 +10,7 @@ import re
 
 import numpy as np
 
+from .._tolerances import ANTIALIAS_BAND, SPACING_AGREE_RTOL
 from ..errors import InputError
 from ..grid import Grid, storage_problem
 from ..section import Section
@@ -118,11 +119,6 @@ def _masks_from_array(volume, source, label, notes):
     return _label_masks(vol, source, label, values)
 
 
-#: Pixels, chessboard: how far an anti-aliased mask's grey edge pixels may
-#: lie from its background and from its inside.
-ANTIALIAS_BAND = 2
-
-
 def _antialiased(vol, values):
     """Whether an image is an anti-aliased mask: its lowest value 0, and
     every pixel between 0 and its top level within ``ANTIALIAS_BAND``
@@ -183,20 +179,20 @@ def _placement(source, count, z_spacing, pixel_spacing, *, z=None, dz=None, spac
         z0, origin = origin[0], origin[1:]
     if pixel_spacing is not None:
         _positive(source, pixel_spacing, "--pixel-spacing")
-        if spacing is not None and not np.allclose(spacing, pixel_spacing, rtol=1e-9, atol=0):
+        if spacing is not None and not np.allclose(spacing, pixel_spacing, rtol=SPACING_AGREE_RTOL, atol=0):
             raise InputError(f"{source}: --pixel-spacing {pixel_spacing:g} contradicts the pixel spacing "
                              f"{' x '.join(f'{v:g}' for v in spacing)} that {by} gives; leave the option out")
         spacing = spacing or (float(pixel_spacing),) * 2
     if z_spacing is not None:
         _positive(source, z_spacing, "--z-spacing")
         steps = np.diff(z) if z is not None else [dz] if dz is not None else []
-        if len(steps) and not np.allclose(steps, z_spacing, rtol=1e-9, atol=0):
+        if len(steps) and not np.allclose(steps, z_spacing, rtol=SPACING_AGREE_RTOL, atol=0):
             raise InputError(f"{source}: --z-spacing {z_spacing:g} contradicts the section positions that {by} "
                              "gives; leave the option out")
         dz = float(z_spacing) if dz is None else dz
-    if z is not None and dz is not None and not np.allclose(np.diff(z), dz, rtol=1e-9, atol=0):
+    if z is not None and dz is not None and not np.allclose(np.diff(z), dz, rtol=SPACING_AGREE_RTOL, atol=0):
         raise InputError(f"{source}: its z and its z spacing {dz:g} disagree")
-    if z is not None and z0 and not np.isclose(z[0], z0, rtol=1e-9, atol=0):
+    if z is not None and z0 and not np.isclose(z[0], z0, rtol=SPACING_AGREE_RTOL, atol=0):
         raise InputError(f"{source}: its z start at {z[0]:g}, its z origin is {z0:g}")
     missing = [what for what, absent in (("section spacing", z is None and dz is None),
                                          ("pixel size", spacing is None)) if absent]

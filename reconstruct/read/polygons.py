@@ -7,7 +7,7 @@ import math
 import numpy as np
 import shapely
 
-from .._tolerances import PIXEL_STEP_RTOL
+from .._tolerances import PIXEL_STEP_RTOL, RESOLVED_PART_PIXELS
 from ..errors import InputError
 from ..grid import Grid, storage_problem
 from ..section import Section
@@ -148,11 +148,6 @@ def _rasterised(source, name, items, *, many, named, pixel_size, grid, check_gri
     if check_grid is not None:
         check_grid(g, z, name if named else None, outline=outline)
     return SliceStack(z, [Section.from_geometry(geom, g) for _, geom in items])
-
-
-#: Pixels: a structure none of whose parts covers this much area is not
-#: resolved by its grid; meshed, its parts would be pixels, not their shape.
-RESOLVED_PART_PIXELS = 1.0
 
 
 def _check_resolved(where, geoms, grid, units, *, default):

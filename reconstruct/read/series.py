@@ -38,7 +38,7 @@ from typing import NamedTuple
 import numpy as np
 import shapely
 
-from .._tolerances import SERIES_INVERSE_RTOL, SERIES_INVERSE_STEPS
+from .._tolerances import SERIES_INVERSE_RTOL, SERIES_INVERSE_STEPS, SERIES_SINGULAR_RTOL
 from ..errors import InputError, one_line
 from ..records import RoiInfo
 
@@ -318,7 +318,7 @@ def _affine_inverse(a, b, u, where, *, refuse):
     """The inverse of the transform's affine terms; without ``refuse``, a
     singular affine part gives the points themselves (Newton's start)."""
     det = a[1] * b[2] - a[2] * b[1]
-    if not abs(det) > 1e-12 * (abs(a[1] * b[2]) + abs(a[2] * b[1])):
+    if not abs(det) > SERIES_SINGULAR_RTOL * (abs(a[1] * b[2]) + abs(a[2] * b[1])):
         if refuse:
             raise InputError(f"{where}: the section's transform is singular (its determinant is {det:g})")
         return u.copy()
