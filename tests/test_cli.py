@@ -40,9 +40,20 @@ def test_quick_start_has_exactly_two_lines():
     assert "pip install" in install_and_test and "pytest" in install_and_test
 
 
+def test_quick_start_lines_make_and_use_a_virtual_environment():
+    """A distribution's own Python installs with pip only into a virtual
+    environment (PEP 668): each line makes one and runs everything in it."""
+    for line in quick_start_lines():
+        first, *rest = [part.strip() for part in line.split("&&")]
+        assert first == "python3 -m venv .venv"
+        assert rest and all(part.startswith(".venv/bin/python -m ") for part in rest)
+
+
 def test_ci_runs_the_readme_test_line():
     ci = (ROOT / ".ci" / "run").read_text()
     assert "README.md" in ci and "sed -n 2p" in ci
+    # its own install goes where the line's does
+    assert "python3 -m pip" not in ci and ".venv/bin/python -m pip install" in ci
 
 
 def test_version(capsys):
