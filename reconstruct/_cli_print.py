@@ -7,8 +7,20 @@ own. :mod:`reconstruct.cli` runs the commands and calls these; nothing
 here computes a figure.
 """
 
+from __future__ import annotations
+
 import contextlib
 import sys
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    import os
+    from typing import TextIO
+
+    from .analytic import Shape
+    from .jobs import MeshJob
+    from .read import Input
+    from .records import Convergence, InputInfo, ReportDocument
 
 __all__ = ["Progress", "shown", "say", "each", "number", "print_meshes", "print_info", "print_convergence",
            "print_comparison"]
@@ -69,7 +81,7 @@ def shown(text: object) -> str:
                    for ch in str(text))
 
 
-def say(text: object, *, file=None, flush: bool = False) -> None:
+def say(text: object, *, file: TextIO | None = None, flush: bool = False) -> None:
     """Print one line (escaped, :func:`shown`).
 
     Parameters
@@ -122,7 +134,7 @@ def number(v: float | str | None, none: str, spec: str = ".4g") -> str:
     return none if v is None else v if isinstance(v, str) else format(v, spec)
 
 
-def print_meshes(job, inp, *, ends: str) -> None:
+def print_meshes(job: MeshJob, inp: Input, *, ends: str) -> None:
     """One line per structure meshed: faces, watertightness, the volume
     under each end model (and Cavalieri's, for a series), components and
     what was not meshed.
@@ -149,7 +161,7 @@ def print_meshes(job, inp, *, ends: str) -> None:
             f"(ends {ends}; {others}{series}), {m.components} component(s): {m.genus_counts()}{dropped}")
 
 
-def print_info(source, inp, info) -> None:
+def print_info(source: str | os.PathLike, inp: Input, info: InputInfo) -> None:
     """What ``reconstruct info`` prints of an input: its kind and units,
     its ROIs or traced objects, and every structure's sections.
 
@@ -208,7 +220,8 @@ def _print_structure(s):
         say(f"    section {k}: z = {c.z:g}, {c.components} component(s), {c.holes} hole(s), area {c.area:.6g}")
 
 
-def print_convergence(study, shape, *, spacings: list, scheme: str, levels: int, pixel_size: float) -> None:
+def print_convergence(study: Convergence, shape: Shape, *, spacings: list[float], scheme: str, levels: int,
+                      pixel_size: float) -> None:
     """The table of a convergence study: the errors and orders by spacing, and the fitted order.
 
     Parameters
@@ -234,7 +247,7 @@ def print_convergence(study, shape, *, spacings: list, scheme: str, levels: int,
             "falling: a finer --pixel-size shows the order")
 
 
-def print_comparison(doc) -> None:
+def print_comparison(doc: ReportDocument) -> None:
     """The table of a scheme comparison: each scheme's time, leave-one-out
     and, with a truth, its errors against it.
 

@@ -8,13 +8,20 @@ connected-components-3d, which is several times faster on the masks of
 a section; tests/test_label.py keeps scipy's as the reference.
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
 import cc3d
 import numpy as np
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike, NDArray
 
 __all__ = ["label"]
 
 
-def label(mask, *, diagonal):
+def label(mask: ArrayLike, *, diagonal: bool) -> tuple[NDArray[np.int32], int]:
     """The components of ``mask``, numbered from 1 in raster order.
 
     Parameters

@@ -6,6 +6,8 @@ inside; for the shell a function with the exact zero set), so a
 reconstruction can be compared with the truth everywhere.
 """
 
+from __future__ import annotations
+
 import math
 
 import numpy as np
@@ -19,7 +21,7 @@ from .grid import Grid
 from .section import Section
 from .stack import SliceStack
 
-__all__ = ["Shell", "Ball", "FlatTorus", "TwoBalls", "BallBeside", "TiltedTube", "Branch", "HollowBall",
+__all__ = ["Shape", "Shell", "Ball", "FlatTorus", "TwoBalls", "BallBeside", "TiltedTube", "Branch", "HollowBall",
            "Ellipsoid", "SHAPES", "shape", "Shape2D",
            "SHAPES_2D", "shape2d"]
 
@@ -37,7 +39,15 @@ def _annulus(r, R):
     return _disk(R).difference(_disk(r)) if r > 0 else _disk(R)
 
 
-class _Shape:
+class Shape:
+    """An analytic solid: its exact sections by z and its signed distance.
+
+    Each shape names itself (``name``), its z range, the bounds of every
+    section and the spacing its samples take by default; the stack of its
+    sections at a spacing is what the tests and ``reconstruct sample``
+    reconstruct, and ``sdf`` is the truth they are measured against.
+    """
+
     name = ""
     z_range = (0.0, 1.0)
     bounds = (-1.0, -1.0, 1.0, 1.0)  # (xmin, ymin, xmax, ymax) of every section
@@ -97,7 +107,7 @@ class _Shape:
             raise InputError(f"{self.name}: z = {z!r} is outside [{lo}, {hi}]")
 
 
-class Shell(_Shape):
+class Shell(Shape):
     """The survey's shell between two quarter spheres (Dyn and Farkhi, §6).
 
     ``F(x) = {(y, z) : z <= 0, r(x) <= y^2 + z^2 <= 0.2 + r(x)}``,
@@ -145,7 +155,7 @@ class Shell(_Shape):
         return [spacing / 2 + 0.25 * i for i in range(4)]
 
 
-class Ball(_Shape):
+class Ball(Shape):
     """The unit ball: sections are disks of radius sqrt(1 - z^2)."""
 
     name = "ball"
@@ -170,7 +180,7 @@ class Ball(_Shape):
         return (-0.8, 0.8)
 
 
-class FlatTorus(_Shape):
+class FlatTorus(Shape):
     """A solid torus lying flat: major radius 0.6, minor radius 0.25.
 
     Sections are annuli of radii 0.6 -+ sqrt(0.25^2 - z^2) that thin to a
@@ -196,7 +206,7 @@ class FlatTorus(_Shape):
         return np.hypot(q, p[:, 2]) - self.minor
 
 
-class TwoBalls(_Shape):
+class TwoBalls(Shape):
     """Two overlapping balls of radius 0.6 centred at x = -0.5 and x = 0.5.
 
     A change of topology along z: sections are two disks for |z| > 0.33
@@ -244,7 +254,7 @@ def _capped_cylinder(points, base, slope, radius, z0, z1):
     return np.maximum(radial, np.maximum(z0 - p[:, 2], p[:, 2] - z1))
 
 
-class BallBeside(_Shape):
+class BallBeside(Shape):
     """A ball of radius 0.5 at x = -0.35 and, beside it, a small ball of
     radius 0.18 at (0.5, 0, 0.1) that ends between sections: a part with
     no counterpart in the next section (a lymph node beside an organ)."""
@@ -271,7 +281,7 @@ class BallBeside(_Shape):
         return (-0.4, 0.4)
 
 
-class TiltedTube(_Shape):
+class TiltedTube(Shape):
     """A thin tube of radius 0.04 tilted by atan(1.5) from the z axis, from
     x = -0.75 at z = 0 to x = 0.75 at z = 1: its sections (ellipses) at a
     spacing of 0.1 or more do not overlap (a vessel or a nerve)."""
@@ -291,7 +301,7 @@ class TiltedTube(_Shape):
         return _capped_cylinder(points, (self.start, 0.0), self.slope, self.radius, *self.z_range)
 
 
-class Branch(_Shape):
+class Branch(Shape):
     """A vessel that branches: a vertical trunk of radius 0.08 up to z = 0.5
     splits into two branches of radius 0.06 tilted by atan(0.6) to either
     side, up to z = 1."""
@@ -323,7 +333,7 @@ class Branch(_Shape):
         return (spacing, 1.0 - spacing)
 
 
-class HollowBall(_Shape):
+class HollowBall(Shape):
     """The unit ball with a ball-shaped cavity of radius 0.5 at its centre:
     sections are annuli for |z| < 0.5 and disks beyond, and the cavity
     closes like a square root at z = ±0.5, between sections."""
@@ -351,7 +361,7 @@ class HollowBall(_Shape):
         return (-0.8, 0.8)
 
 
-class Ellipsoid(_Shape):
+class Ellipsoid(Shape):
     """The solid ellipsoid (x/a)² + (y/b)² + (z/c)² <= 1, semi-axes ``axes``
     = (a, b, c) (default (1, 0.6, 0.8)): sections are ellipses whose area
     falls like the distance to either pole near it."""
@@ -395,8 +405,24 @@ SHAPES = {cls.name: cls for cls in (Shell, Ball, FlatTorus, TwoBalls, BallBeside
                                      Ellipsoid)}
 
 
-def shape(name):
-    """The analytic shape called ``name`` (see :data:`SHAPES`)."""
+def shape(name: str) -> Shape:
+    """The analytic shape called ``name`` (see :data:`SHAPES`).
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`SHAPES`, such as ``"shell"`` or ``"ball"``.
+
+    Returns
+    -------
+    shape
+        A new instance of that shape.
+
+    Examples
+    --------
+    >>> shape("ball").name
+    'ball'
+    """
     try:
         return SHAPES[name]()
     except KeyError:
@@ -497,8 +523,19 @@ class EllipticHole(Shape2D):
 SHAPES_2D = {cls.name: cls for cls in (ThreeHoles, SmoothHole, EllipticHole)}
 
 
-def shape2d(name):
-    """The 2D shape called ``name`` (see :data:`SHAPES_2D`)."""
+def shape2d(name: str) -> Shape2D:
+    """The 2D shape called ``name`` (see :data:`SHAPES_2D`).
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`SHAPES_2D`.
+
+    Returns
+    -------
+    Shape2D
+        A new instance of that shape.
+    """
     try:
         return SHAPES_2D[name]()
     except KeyError:

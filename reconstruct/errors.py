@@ -5,6 +5,8 @@ the caller's data derive from :class:`ValueError` as well, so code written
 against plain numpy-style validation keeps working.
 """
 
+from __future__ import annotations
+
 __all__ = ["ReconstructError", "InputError", "EmptySetError", "MeshError", "one_line"]
 
 
@@ -21,7 +23,7 @@ class ReconstructError(Exception):
         phrase in its own terms (the command line names its flag).
     """
 
-    def __init__(self, message="", *, hint=None):
+    def __init__(self, message: str = "", *, hint: str | None = None) -> None:
         super().__init__(message)
         self.hint = hint
 
@@ -43,13 +45,29 @@ class MeshError(ReconstructError):
         What went wrong.
     status : str, optional
         The name of the manifold3d status, when the error comes from there.
+    hint : str, optional
+        As for :class:`ReconstructError`.
     """
 
-    def __init__(self, message, status=None, *, hint=None):
+    def __init__(self, message: str, status: str | None = None, *, hint: str | None = None) -> None:
         super().__init__(message, hint=hint)
         self.status = status
 
 
-def one_line(exc):
-    """An exception's message on one line (its type's name if it has none)."""
+def one_line(exc: BaseException) -> str:
+    """An exception's message on one line (its type's name if it has none).
+
+    Parameters
+    ----------
+    exc : BaseException
+
+    Returns
+    -------
+    message : str
+
+    Examples
+    --------
+    >>> one_line(ValueError("no such file:   plan.dcm ")), one_line(KeyError())
+    ('no such file: plan.dcm', 'KeyError')
+    """
     return " ".join(str(exc).split()) or type(exc).__name__

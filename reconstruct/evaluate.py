@@ -1,7 +1,10 @@
 """How good is a reconstruction: leave-one-out, the truth, convergence."""
 
+from __future__ import annotations
+
 import math
 import time
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -17,11 +20,30 @@ from .section import Section
 from .specks import drop_specks
 from .stack import SliceStack
 
+if TYPE_CHECKING:
+    from collections.abc import Callable, Sequence
+    from concurrent.futures import Executor
+
+    import trimesh
+
+    from .analytic import Shape
+
 __all__ = ["leave_one_out", "truth_sections", "mesh_to_truth", "convergence", "dice"]
 
 
-def dice(a, b):
-    """Dice coefficient 2|A ∩ B| / (|A| + |B|) of two Sections (1 when both are empty)."""
+def dice(a: Section, b: Section) -> float:
+    """Dice coefficient 2|A ∩ B| / (|A| + |B|) of two Sections (1 when both are empty).
+
+    Parameters
+    ----------
+    a, b : Section
+        On one grid.
+
+    Returns
+    -------
+    float
+        In [0, 1].
+    """
     na, nb = np.count_nonzero(a.mask), np.count_nonzero(b.mask)
     if na + nb == 0:
         return 1.0
@@ -32,7 +54,9 @@ def _support(scheme):
     return scheme_of(scheme).support(scheme)
 
 
-def leave_one_out(stack, *, scheme="cubic", levels=3, max_sections=8, average=None, ends="close", jobs=None):
+def leave_one_out(stack: SliceStack, *, scheme: str = "cubic", levels: int = 3, max_sections: int = 8,
+                  average: Callable | None = None, ends: str = "close", jobs: int | Executor | None = None
+                  ) -> LeaveOneOut:
     """Drop each interior section, reconstruct from the others, compare at its z.
 
     Only the sections within the scheme's support (m + 1 on each side of
@@ -48,6 +72,23 @@ def leave_one_out(stack, *, scheme="cubic", levels=3, max_sections=8, average=No
     :func:`reconstruct.reconstruct`; ``jobs`` says where the dropped
     sections' reconstructions run, one task each (see
     :func:`reconstruct.reconstruct`).
+
+    Parameters
+    ----------
+    stack : SliceStack
+        The input sections.
+    scheme : str, optional
+        The scheme (:data:`reconstruct.schemes.SCHEMES`).
+    levels : int, optional
+        Refinement levels.
+    max_sections : int, optional
+        Interior sections dropped at most.
+    average : callable, optional
+        The scheme's average (default: :func:`~reconstruct.linked_average`).
+    ends : {"close", "half", "flat"}, optional
+        The end model.
+    jobs : int or concurrent.futures.Executor, optional
+        Where the dropped sections' reconstructions run.
 
     Returns
     -------
@@ -101,10 +142,19 @@ def _dropped(tasks, scheme, levels, average, ends):
     return out
 
 
-def truth_sections(refined, shape, spacing):
+def truth_sections(refined: SliceStack, shape: Shape, spacing: float) -> TruthSections:
     """Hausdorff distance between the true and the reconstructed section at
     every refined z, and at the shape's reference heights (e.g. the survey's
     four sections, by the metric interpolant).
+
+    Parameters
+    ----------
+    refined : SliceStack
+        The refined sections.
+    shape : analytic shape
+        The truth (:func:`reconstruct.analytic.shape`).
+    spacing : float
+        The input's spacing, which sets the shape's interior.
 
     Returns
     -------
@@ -139,9 +189,27 @@ def _against_truth(z, F, shape, grid):
     return SectionError(float(z), float(hausdorff(F, T)))
 
 
-def mesh_to_truth(mesh, shape, spacing, *, samples=60_000):
+def mesh_to_truth(mesh: trimesh.Trimesh, shape: Shape, spacing: float, *, samples: int = 60_000) -> MeshToTruth:
     """Two-sided mesh-to-surface distances, over the whole object and its
-    interior (on the same sample points)."""
+    interior (on the same sample points).
+
+    Parameters
+    ----------
+    mesh : trimesh.Trimesh
+    shape : analytic shape
+        The truth, whose ``sdf`` gives its exact surface.
+    spacing : float
+        The input's spacing, which sets the shape's interior.
+    samples : int, optional
+        Points per side (:func:`reconstruct.surface.surface_distance`).
+
+    Returns
+    -------
+    MeshToTruth
+        ``whole``, ``interior`` (each a
+        :class:`~reconstruct.records.SurfaceDistance`) and the interior's z
+        range.
+    """
     from .surface import sampled_distances
 
     lo, hi = shape.interior(spacing)
@@ -149,12 +217,25 @@ def mesh_to_truth(mesh, shape, spacing, *, samples=60_000):
     return MeshToTruth(measured.within(), measured.within(lambda p: (p[:, 2] >= lo) & (p[:, 2] <= hi)), [lo, hi])
 
 
-def convergence(shape, spacings, *, scheme="cubic", levels=3, pixel_size=0.005):
+def convergence(shape: Shape, spacings: Sequence[float], *, scheme: str = "cubic", levels: int = 3,
+                pixel_size: float = 0.005) -> Convergence:
     """Errors of the reconstruction as the slice spacing shrinks.
 
     For every spacing the shape is sampled, refined and compared with the
     truth at every refined z in the shape's interior; the observed order
     between consecutive spacings is log(e1 / e2) / log(h1 / h2).
+
+    Parameters
+    ----------
+    shape : analytic shape
+        The truth, sampled at every spacing.
+    spacings : sequence of float
+        The slice spacings, coarse to fine.
+    scheme : str, optional
+    levels : int, optional
+        Refinement levels.
+    pixel_size : float, optional
+        Of the grid the shape is sampled on.
 
     Returns
     -------

@@ -1,5 +1,7 @@
 """Writing meshes and files: by suffix, atomically."""
 
+from __future__ import annotations
+
 import collections
 import concurrent.futures
 import errno
@@ -7,6 +9,7 @@ import os
 import pathlib
 import secrets
 import warnings
+from typing import TYPE_CHECKING
 
 import numpy as np
 import trimesh
@@ -15,6 +18,12 @@ from ._distance import compiled
 from ._slabs import edge_uses, signed_volume
 from .errors import InputError
 
+if TYPE_CHECKING:
+    from collections.abc import Callable, Iterable, Sequence
+
+    #: What a file's bytes may be given as: bytes, or an iterable of bytes written in turn.
+    Data = bytes | Iterable[bytes]
+
 __all__ = ["MESH_FORMATS", "Staging", "write_mesh", "write_mesh_bytes", "write_bytes", "write_files", "mesh_check",
            "check_stored_mesh"]
 
@@ -22,9 +31,20 @@ __all__ = ["MESH_FORMATS", "Staging", "write_mesh", "write_mesh_bytes", "write_b
 MESH_FORMATS = {".stl": "stl", ".glb": "glb", ".ply": "ply", ".obj": "obj"}
 
 
-def write_bytes(path, data, *, overwrite=False, check=None):
-    """Write ``data`` (bytes, or an iterable of bytes written in turn) to
-    ``path`` atomically: :func:`write_files` with one file.
+def write_bytes(path: str | os.PathLike, data: Data, *, overwrite: bool = False,
+                check: Callable | None = None) -> pathlib.Path:
+    """Write ``data`` to ``path`` atomically: :func:`write_files` with one file.
+
+    Parameters
+    ----------
+    path : str or path-like
+    data : bytes or iterable of bytes
+        Written in turn.
+    overwrite : bool
+        Replace an existing file.
+    check : callable, optional
+        Called with the temporary file's path once it is complete; an
+        exception from it refuses the write.
 
     Returns
     -------
@@ -33,7 +53,8 @@ def write_bytes(path, data, *, overwrite=False, check=None):
     return write_files([(path, data, check)], overwrite=overwrite)[0]
 
 
-def write_files(files, *, overwrite=False):
+def write_files(files: Sequence[tuple[str | os.PathLike, Data, Callable | None]], *, overwrite: bool = False
+                ) -> list[pathlib.Path]:
     """Write several files all or nothing (:class:`Staging`).
 
     Parameters
@@ -343,7 +364,8 @@ def _stl_records(vertices, faces):
     return records.tobytes()
 
 
-def write_mesh(mesh, path, *, overwrite=False):
+def write_mesh(mesh: trimesh.Trimesh | trimesh.Scene, path: str | os.PathLike, *, overwrite: bool = False
+               ) -> pathlib.Path:
     """Write a mesh, the format chosen by the file suffix.
 
     Parameters
@@ -368,21 +390,46 @@ def write_mesh(mesh, path, *, overwrite=False):
     return write_mesh_bytes(path, mesh_bytes(mesh, path.suffix, name=path), overwrite=overwrite)
 
 
-def write_mesh_bytes(path, data, *, overwrite=False):
+def write_mesh_bytes(path: str | os.PathLike, data: Data, *, overwrite: bool = False) -> pathlib.Path:
     """:func:`write_bytes` for an encoded mesh (:func:`mesh_bytes`): the
     file is read back as stored (:func:`check_stored_mesh`) before it takes
-    its name, and refused unless it is closed."""
+    its name, and refused unless it is closed.
+
+    Parameters
+    ----------
+    path : str or path-like
+        Its suffix names the format.
+    data : bytes or iterable of bytes
+        The encoded mesh.
+    overwrite : bool
+        Replace an existing file.
+
+    Returns
+    -------
+    pathlib.Path
+    """
     return write_bytes(path, data, overwrite=overwrite, check=mesh_check(path))
 
 
-def mesh_check(path):
+def mesh_check(path: str | os.PathLike) -> Callable[[str | os.PathLike], None]:
     """The ``check`` of :func:`write_files` for a mesh file to be called
-    ``path``: :func:`check_stored_mesh` on the written temporary file."""
+    ``path``: :func:`check_stored_mesh` on the written temporary file.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The file's name; its suffix names the format.
+
+    Returns
+    -------
+    callable
+        ``check(temporary_path)``, raising InputError for a mesh that is not closed.
+    """
     path = pathlib.Path(path)
     return lambda tmp: check_stored_mesh(tmp, path.suffix, name=path)
 
 
-def check_stored_mesh(path, suffix, *, name=None):
+def check_stored_mesh(path: str | os.PathLike, suffix: str, *, name: str | os.PathLike | None = None) -> None:
     """Read a written mesh file back as its format stores it and refuse it
     unless every body is closed and consistently oriented outwards.
 

@@ -1,12 +1,18 @@
 """Regular pixel grids in physical units."""
 
+from __future__ import annotations
+
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ._tolerances import FLOAT32_STEPS, GRID_SNAP, READER_MERGE, READER_MERGE_STEPS
 from .errors import InputError
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike, NDArray
 
 __all__ = ["Grid", "storage_problem"]
 
@@ -41,9 +47,9 @@ class Grid:
     ((21, 11), (0.1, 0.1))
     """
 
-    shape: tuple
-    spacing: tuple
-    origin: tuple = (0.0, 0.0)
+    shape: tuple[int, int]
+    spacing: tuple[float, float]
+    origin: tuple[float, float] = (0.0, 0.0)
 
     def __post_init__(self):
         shape = tuple(self.shape)
@@ -61,7 +67,8 @@ class Grid:
         object.__setattr__(self, "origin", origin)
 
     @classmethod
-    def covering(cls, bounds, pixel_size, *, margin=None):
+    def covering(cls, bounds: ArrayLike, pixel_size: float | tuple[float, float], *,
+                 margin: float | None = None) -> Grid:
         """The grid that covers ``bounds`` at ``pixel_size``, with a margin.
 
         Parameters
@@ -105,33 +112,33 @@ class Grid:
         return cls((i1 - i0 + 1, j1 - j0 + 1), (dy, dx), (i0 * dy, j0 * dx))
 
     @property
-    def x(self):
+    def x(self) -> NDArray[np.float64]:
         """x : (nx,) float64, the x of every pixel column centre."""
         return self.origin[1] + self.spacing[1] * np.arange(self.shape[1])
 
     @property
-    def y(self):
+    def y(self) -> NDArray[np.float64]:
         """y : (ny,) float64, the y of every pixel row centre."""
         return self.origin[0] + self.spacing[0] * np.arange(self.shape[0])
 
     @property
-    def pixel_area(self):
+    def pixel_area(self) -> float:
         """float, the area of one pixel."""
         return self.spacing[0] * self.spacing[1]
 
     @property
-    def pixel_side(self):
+    def pixel_side(self) -> float:
         """float, the side of a square of one pixel's area (the geometric
         mean of the spacing, which does not underflow where the area does)."""
         return math.sqrt(self.spacing[0]) * math.sqrt(self.spacing[1])
 
     @property
-    def bounds(self):
+    def bounds(self) -> tuple[float, float, float, float]:
         """(4,) tuple of float, ``(xmin, ymin, xmax, ymax)`` of the pixel squares."""
         (dy, dx), (y0, x0), (ny, nx) = self.spacing, self.origin, self.shape
         return (x0 - dx / 2, y0 - dy / 2, x0 + (nx - 0.5) * dx, y0 + (ny - 0.5) * dy)
 
-    def to_index(self, x, y):
+    def to_index(self, x: ArrayLike, y: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Fractional pixel indices ``(i, j)`` of physical points.
 
         Parameters
@@ -145,7 +152,7 @@ class Grid:
         return ((np.asarray(y, dtype=np.float64) - self.origin[0]) / self.spacing[0],
                 (np.asarray(x, dtype=np.float64) - self.origin[1]) / self.spacing[1])
 
-    def to_xy(self, i, j):
+    def to_xy(self, i: ArrayLike, j: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Physical ``(x, y)`` of (fractional) pixel indices.
 
         Parameters
@@ -180,7 +187,7 @@ def _bounds(bounds):
     return xmin, ymin, xmax, ymax
 
 
-def storage_problem(grid, z, z_step=None):
+def storage_problem(grid: Grid, z: ArrayLike, z_step: float | None = None) -> str:
     """Why a mesh of sections on ``grid`` at ``z`` cannot be stored and read
     back with its detail, or "".
 
@@ -191,6 +198,20 @@ def storage_problem(grid, z, z_step=None):
     finest gap between sections). And readers join corners closer than
     ``READER_MERGE``: every step must be ``READER_MERGE_STEPS`` times more
     (which keeps it far above the floats' smallest spacing too).
+
+    Parameters
+    ----------
+    grid : Grid
+        The sections' grid.
+    z : (n,) array_like of float
+        The z of the sections.
+    z_step : float, optional
+        The finest step of the mesh in z (default: the finest gap of ``z``).
+
+    Returns
+    -------
+    problem : str
+        One sentence saying what to change, or "" when the mesh stores well.
 
     Examples
     --------

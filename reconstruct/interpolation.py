@@ -30,7 +30,10 @@ to the end of the range (the sections of a 3D stack's rows often start
 inside a hole).
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 from scipy.interpolate import BarycentricInterpolator, CubicSpline
@@ -38,6 +41,11 @@ from scipy.interpolate import BarycentricInterpolator, CubicSpline
 from . import _tolerances as tol
 from .errors import InputError
 from .intervals import IntervalSet
+
+if TYPE_CHECKING:
+    from collections.abc import Callable, Sequence
+
+    from numpy.typing import ArrayLike, NDArray
 
 __all__ = ["interpolate_sections", "SetInterpolant", "Hole", "section_from_boundaries"]
 
@@ -63,11 +71,11 @@ class Hole:
 
     start: float
     stop: float
-    lower: object = field(repr=False)
-    upper: object = field(repr=False)
-    left_pct: object
-    right_pct: object
-    samples: tuple
+    lower: Callable = field(repr=False)
+    upper: Callable = field(repr=False)
+    left_pct: tuple[float, float] | None
+    right_pct: tuple[float, float] | None
+    samples: tuple[int, int]
 
 
 class SetInterpolant:
@@ -106,7 +114,7 @@ class SetInterpolant:
         self.chains = chains or {}
 
     @property
-    def pcts(self):
+    def pcts(self) -> NDArray[np.float64]:
         """The located points of change of topology.
 
         Returns
@@ -118,7 +126,7 @@ class SetInterpolant:
         return np.array(points, dtype=np.float64).reshape(-1, 2)
 
     @property
-    def domain(self):
+    def domain(self) -> tuple[float, float]:
         """(a, b): where ``F~`` may be evaluated."""
         return self._domain
 
@@ -126,7 +134,7 @@ class SetInterpolant:
         return (f"SetInterpolant(method={self.method!r}, domain={self.domain}, "
                 f"holes={len(self.holes)})")
 
-    def __call__(self, x):
+    def __call__(self, x: ArrayLike) -> IntervalSet | list[IntervalSet]:
         """``F~(x)``.
 
         Parameters
@@ -158,7 +166,7 @@ class SetInterpolant:
                 for i in range(len(flat))]
         return sets[0] if xs.ndim == 0 else sets
 
-    def boundary_values(self, x):
+    def boundary_values(self, x: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64], list]:
         """All boundary functions at x, for drawing and for export.
 
         Parameters
@@ -184,7 +192,7 @@ class SetInterpolant:
         return self.lower(x), self.upper(x), holes
 
 
-def section_from_boundaries(lower, upper, cuts):
+def section_from_boundaries(lower: float, upper: float, cuts: Sequence[tuple[float, float]]) -> IntervalSet:
     """The section of a graph at one x by §2.1.1: ``[lower, upper]`` less the open holes.
 
     Parameters
@@ -217,8 +225,11 @@ def section_from_boundaries(lower, upper, cuts):
     return IntervalSet(pieces)
 
 
-def interpolate_sections(x, samples, method="spline", *, domain=None, empty_at=(None, None), k=4, r=4,
-                         chain_limit=10_000):
+def interpolate_sections(x: ArrayLike, samples: Sequence[IntervalSet | ArrayLike],
+                         method: Literal["spline", "metric-polynomial", "holder"] = "spline", *,
+                         domain: tuple[float, float] | None = None,
+                         empty_at: tuple[float | None, float | None] = (None, None), k: int = 4, r: int = 4,
+                         chain_limit: int = 10_000) -> SetInterpolant:
     """Interpolate a set-valued function from its 1D sections.
 
     Parameters
@@ -231,6 +242,9 @@ def interpolate_sections(x, samples, method="spline", *, domain=None, empty_at=(
     samples : sequence of IntervalSet (or of interval lists)
         ``F(x_i)``, each non-empty.
     method : {"spline", "metric-polynomial", "holder"}
+        Splines through the boundary values with a PCT located from four
+        samples (the default), the metric polynomial along significant
+        chains, or Hölder holes (``docs/interpolation.md``).
     domain : (float, float), optional
         The interval ``[a, b]`` of F, containing every x (the roots of a
         Chebyshev polynomial do not reach its ends). Default: ``[x_0, x_N]``.

@@ -8,11 +8,18 @@ classification of the holes, in time linear in the number of intervals.
 Each step below is a vectorised pass over sorted arrays.
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from . import _kernels
 from ._tolerances import INTERVAL_RTOL, ROUNDING_RTOL
 from .errors import InputError
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike, NDArray
 
 __all__ = ["IntervalSet", "cancel"]
 
@@ -49,7 +56,7 @@ class IntervalSet:
 
     __slots__ = ("_iv",)
 
-    def __init__(self, intervals):
+    def __init__(self, intervals: ArrayLike | IntervalSet) -> None:
         if isinstance(intervals, IntervalSet):
             self._iv = intervals._iv
             return
@@ -95,22 +102,22 @@ class IntervalSet:
         return obj
 
     @property
-    def intervals(self):
+    def intervals(self) -> NDArray[np.float64]:
         """intervals : (n, 2) float64, the sorted, merged intervals (read-only)."""
         return self._iv
 
     @property
-    def left(self):
+    def left(self) -> NDArray[np.float64]:
         """left : (n,) float64, left endpoints of the intervals."""
         return self._iv[:, 0]
 
     @property
-    def right(self):
+    def right(self) -> NDArray[np.float64]:
         """right : (n,) float64, right endpoints of the intervals."""
         return self._iv[:, 1]
 
     @property
-    def bounds(self):
+    def bounds(self) -> tuple[float, float]:
         """bounds : (2,) tuple of float, ``(min, max)`` of the set."""
         return float(self._iv[0, 0]), float(self._iv[-1, 1])
 
@@ -135,7 +142,7 @@ class IntervalSet:
     def __hash__(self):
         return hash(self._iv.tobytes())
 
-    def measure(self):
+    def measure(self) -> float:
         """Lebesgue measure (total length).
 
         Returns
@@ -144,7 +151,7 @@ class IntervalSet:
         """
         return float(np.sum(self._iv[:, 1] - self._iv[:, 0]))
 
-    def holes(self):
+    def holes(self) -> NDArray[np.float64]:
         """The bounded holes: maximal open intervals between the intervals.
 
         Returns
@@ -154,7 +161,7 @@ class IntervalSet:
         """
         return np.column_stack([self._iv[:-1, 1], self._iv[1:, 0]])
 
-    def convex_hull(self):
+    def convex_hull(self) -> IntervalSet:
         """The smallest interval containing the set.
 
         Returns
@@ -164,7 +171,7 @@ class IntervalSet:
         """
         return IntervalSet._from_sorted(self._iv[:1, 0], self._iv[-1:, 1])
 
-    def contains(self, x):
+    def contains(self, x: ArrayLike) -> bool | NDArray[np.bool_]:
         """Whether points lie in the set (closed intervals: ends included).
 
         Parameters
@@ -181,7 +188,7 @@ class IntervalSet:
         inside = (idx >= 0) & (x <= self._iv[safe, 1])
         return bool(inside) if inside.ndim == 0 else inside
 
-    def distance(self, x):
+    def distance(self, x: ArrayLike) -> float | NDArray[np.float64]:
         """Euclidean distance from points to the set.
 
         Parameters
@@ -196,7 +203,7 @@ class IntervalSet:
         d = _distance(self._iv, x)
         return float(d) if d.ndim == 0 else d
 
-    def equals(self, other, *, tol=0.0):
+    def equals(self, other: IntervalSet, *, tol: float = 0.0) -> bool:
         """Equality up to an absolute tolerance.
 
         Two sets are equal within ``tol`` when, after closing the gaps not
@@ -515,7 +522,7 @@ def _minkowski_average(a, b, t, *, chunk=1 << 20):
     return _merge_sorted(merged[order, 0], merged[order, 1])
 
 
-def cancel(C, B, t):
+def cancel(C: IntervalSet, B: IntervalSet, t: float) -> IntervalSet:
     """Recover A from ``C = A ⊕_t B``, B and the weight t (the cancellation law).
 
     Implements the cancellation algorithm of Baier, Dyn and Farkhi (§5,

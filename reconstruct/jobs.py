@@ -6,6 +6,8 @@ prints. Errors name the file and the structure, and carry a ``hint``
 (the parameter that would get past them) for the front end to phrase.
 """
 
+from __future__ import annotations
+
 import contextlib
 import json
 import math
@@ -13,10 +15,22 @@ import os
 import pathlib
 import re
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 from ._tolerances import ROUND_UP_SLACK, SAMPLE_FINER
 from .errors import InputError, MeshError, ReconstructError
 from .records import ComparisonRow, InputDescription, ReportDocument
+
+if TYPE_CHECKING:
+    from collections.abc import Callable, Iterable, Iterator, Sequence
+    from concurrent.futures import Executor
+
+    from .analytic import Shape
+    from .grid import Grid
+    from .pipeline import Reconstruction
+    from .read import Input, Outline
+    from .records import JobSettings
+    from .stack import SliceStack
 
 __all__ = ["BYTES_PER_VOXEL", "face_count", "memory_need", "read_within", "check_convergence", "reconstruct_all",
            "reconstruct_each", "output_paths", "MeshJob", "mesh_job", "Interpolation", "interpolate_job",
@@ -58,7 +72,7 @@ FACES_PER_PIXEL = 3
 BYTES_READ_PER_VOXEL = 4
 
 
-def face_count(outline, pixel, levels):
+def face_count(outline: Outline, pixel: float, levels: int) -> int | float:
     """About how many faces the mesh of a structure has, at most.
 
     Parameters
@@ -85,7 +99,8 @@ def face_count(outline, pixel, levels):
     return math.ceil(faces) if math.isfinite(faces) else math.inf
 
 
-def memory_need(grid, n_sections, *, levels, z_step=None, outline=None, workers=1, report=False):
+def memory_need(grid: Grid, n_sections: int, *, levels: int, z_step: float | None = None,
+                outline: Outline | None = None, workers: int = 1, report: bool = False) -> tuple[int, int]:
     """Peak bytes to refine and mesh ``n_sections`` on ``grid`` (see
     ``BYTES_PER_VOXEL``).
 
@@ -152,7 +167,9 @@ def _local_workers(jobs):
     return Workers(jobs).count
 
 
-def read_within(path, *, max_memory, levels=None, z_step=None, meshing=True, jobs=None, report=False, **options):
+def read_within(path: str | os.PathLike, *, max_memory: float, levels: int | None = None, z_step: float | None = None,
+                meshing: bool = True, jobs: int | Executor | None = None, report: bool = False,
+                **options: object) -> Input:
     """:func:`reconstruct.read.read_input` within a memory limit.
 
     A default pixel size is coarsened until each structure's job fits
@@ -170,7 +187,7 @@ def read_within(path, *, max_memory, levels=None, z_step=None, meshing=True, job
     levels : int, optional
         As for :func:`memory_need`; by default each grid's
         (:func:`~reconstruct.stack.default_levels`).
-    z_step
+    z_step : float, optional
         As for :func:`memory_need`.
     meshing : bool, optional
         False to count only what reading holds (``BYTES_READ_PER_VOXEL``
@@ -241,11 +258,24 @@ def read_within(path, *, max_memory, levels=None, z_step=None, meshing=True, job
     return inp
 
 
-def check_convergence(shape, spacings, *, levels, pixel_size, max_memory, jobs=None):
+def check_convergence(shape: Shape, spacings: Sequence[float], *, levels: int, pixel_size: float, max_memory: float,
+                      jobs: int | Executor | None = None) -> None:
     """Refuse, before any work, a convergence study of ``shape`` that
     repeats a spacing, or whose stack at some spacing needs more than
     ``max_memory`` (:func:`memory_need`: its volume first, then with the
     faces its exact sections make).
+
+    Parameters
+    ----------
+    shape : analytic shape
+    spacings : sequence of float
+    levels : int
+        Refinement levels.
+    pixel_size : float
+    max_memory : float
+        Bytes.
+    jobs : int or concurrent.futures.Executor, optional
+        Where the study will run (its local workers count).
 
     Raises
     ------
@@ -298,10 +328,21 @@ def _round_up(x):
     return math.ceil(x / scale - ROUND_UP_SLACK) * scale
 
 
-def resampled_count(stack, z_step):
+def resampled_count(stack: SliceStack, z_step: float) -> int:
     """How many sections resampling ``stack`` every ``z_step`` gives
     (:func:`reconstruct.pipeline.resample`: every run from its first to its
-    last z, an empty section between runs)."""
+    last z, an empty section between runs).
+
+    Parameters
+    ----------
+    stack : SliceStack
+    z_step : float
+        Positive.
+
+    Returns
+    -------
+    int
+    """
     runs = stack.runs()
     spans = [float(stack.z[b - 1] - stack.z[a]) for a, b in runs]
     return sum(math.ceil(span / z_step) + 1 if span > 0 else 1 for span in spans) + len(runs) - 1
@@ -342,7 +383,8 @@ def _human(nbytes):
     return f"{nbytes:.0f} B"
 
 
-def reconstruct_all(inp, *, schemes=("cubic",), stage=None, max_memory=None, **settings):
+def reconstruct_all(inp: Input, *, schemes: Sequence[str] = ("cubic",), stage: Callable | None = None,
+                    max_memory: float | None = None, **settings: object) -> tuple[dict, dict]:
     """Reconstruct every structure of an Input with every scheme, and keep
     every result (:func:`reconstruct_each` holds one at a time).
 
@@ -378,12 +420,28 @@ def reconstruct_all(inp, *, schemes=("cubic",), stage=None, max_memory=None, **s
     return {k: done[k][1] for k in keys}, {k: done[k][0] for k in keys}
 
 
-def reconstruct_each(inp, *, schemes=("cubic",), stage=None, max_memory=None, report=False, **settings):
+def reconstruct_each(inp: Input, *, schemes: Sequence[str] = ("cubic",), stage: Callable | None = None,
+                     max_memory: float | None = None, report: bool = False, **settings: object
+                     ) -> Iterator[tuple[str, SliceStack, Reconstruction]]:
     """Reconstruct every structure of an Input with every scheme, as
     :func:`reconstruct_all` does, yielding each result when it is done:
     only the results of the structures that run side by side are held at
     once. With ``report``, each result is evaluated for a report as it
     comes (``BYTES_REPORT`` is kept free for it).
+
+    Parameters
+    ----------
+    inp : Input
+    schemes : sequence of str
+    stage : callable, optional
+        ``stage(text)`` returns a context manager around each stage (for
+        progress); nothing by default.
+    max_memory : float, optional
+        As for :func:`reconstruct_all`.
+    report : bool, optional
+        Keep ``BYTES_REPORT`` free for the report's evaluation.
+    **settings
+        As for :func:`reconstruct_all`.
 
     Yields
     ------
@@ -490,11 +548,22 @@ def _side_by_side(tasks, workers, max_memory, z_step, outlines, base):
     return (alone + beside, [], need) if len(beside) < 2 else (alone, beside, need)
 
 
-def output_paths(names, path):
+def output_paths(names: Iterable[str], path: str | os.PathLike) -> dict[str, pathlib.Path]:
     """The file of each structure: ``path`` itself for one, else
     ``stem-NAME.suffix`` with the name made safe for a file name, and,
     where two names make the same file name, ``-2``, ``-3``, ... after the
     later ones (in order), so that every structure has a file of its own.
+
+    Parameters
+    ----------
+    names : iterable of str
+        The structures, in order.
+    path : str or path-like
+        The output as asked for.
+
+    Returns
+    -------
+    dict of str -> pathlib.Path
 
     Examples
     --------
@@ -549,8 +618,11 @@ class MeshJob:
     written: list
 
 
-def mesh_job(inp, output, *, settings, jobs=None, report=None, sections_out=None, labels_out=None, also=(),
-             stage=None, max_memory=None, overwrite=False, inputs=()):
+def mesh_job(inp: Input, output: str | os.PathLike, *, settings: JobSettings, jobs: int | Executor | None = None,
+             report: str | os.PathLike | None = None, sections_out: str | os.PathLike | None = None,
+             labels_out: str | os.PathLike | None = None, also: Sequence[str | os.PathLike] = (),
+             stage: Callable | None = None, max_memory: float | None = None, overwrite: bool = False,
+             inputs: Sequence[str | os.PathLike] = ()) -> MeshJob:
     """Reconstruct every structure of an Input and write its files, all or
     nothing, holding only the results of the structures that run side by
     side at once.
@@ -574,6 +646,17 @@ def mesh_job(inp, output, *, settings, jobs=None, report=None, sections_out=None
     settings : JobSettings
         The scheme and the options of :func:`reconstruct.reconstruct`.
     jobs : int or concurrent.futures.Executor, optional
+    report : str or path-like, optional
+        The JSON report (the HTML page beside it).
+    sections_out : str or path-like, optional
+        The refined sections, as slice JSON.
+    labels_out : str or path-like, optional
+        The NIfTI label volumes.
+    also : sequence of path-like
+        More mesh files, in other formats.
+    stage : callable, optional
+        ``stage(text)`` returns a context manager around each stage (for
+        progress); nothing by default.
     max_memory : float, optional
         As for :func:`reconstruct_all`.
     overwrite : bool, optional
@@ -666,8 +749,11 @@ class Interpolation:
     contours: dict
 
 
-def interpolate_job(inp, output, *, settings, ct=None, slice_spacing=None, jobs=None, stage=None, max_memory=None,
-                    overwrite=False, inputs=()):
+def interpolate_job(inp: Input, output: str | os.PathLike, *, settings: JobSettings,
+                    ct: str | os.PathLike | None = None, slice_spacing: float | None = None,
+                    jobs: int | Executor | None = None, stage: Callable | None = None,
+                    max_memory: float | None = None, overwrite: bool = False,
+                    inputs: Sequence[str | os.PathLike] = ()) -> Interpolation:
     """An RTSTRUCT's ROIs reconstructed and their refined sections written
     back as contours on the plan's slices (:mod:`reconstruct.rtstruct_out`):
     the slices of the CT series in the folder ``ct``, else every multiple
@@ -675,6 +761,30 @@ def interpolate_job(inp, output, *, settings, ct=None, slice_spacing=None, jobs=
     plan's first contour to its last. Each ROI gets a contour on every
     slice between its own first and last contour where it has none; its
     own contours are kept as stored.
+
+    Parameters
+    ----------
+    inp : Input
+        Of an RTSTRUCT.
+    output : str or path-like
+        The new RTSTRUCT.
+    settings : JobSettings
+        The scheme, levels, link distance and ends.
+    ct : str or path-like, optional
+        The CT series' folder.
+    slice_spacing : float, optional
+        The slices' spacing without ``ct``.
+    jobs : int or concurrent.futures.Executor, optional
+        Where the work runs (:func:`reconstruct.reconstruct`).
+    stage : callable, optional
+        ``stage(text)`` returns a context manager around each stage (for
+        progress); nothing by default.
+    max_memory : float, optional
+        Bytes, as for :func:`reconstruct_all`.
+    overwrite : bool, optional
+        Replace existing files.
+    inputs : sequence of path-like
+        The job's inputs, which no output may replace or lie in.
 
     Returns
     -------
@@ -748,11 +858,37 @@ def _rings(section):
     return rings
 
 
-def compare_job(inp, report, *, schemes, settings, jobs=None, stage=None, max_memory=None, overwrite=False,
-                inputs=()):
+def compare_job(inp: Input, report: str | os.PathLike, *, schemes: Sequence[str], settings: JobSettings,
+                jobs: int | Executor | None = None, stage: Callable | None = None, max_memory: float | None = None,
+                overwrite: bool = False, inputs: Sequence[str | os.PathLike] = ()) -> ReportDocument:
     """Reconstruct every structure of an Input with every scheme and write
     the comparison report (``report``, JSON and the HTML page beside it),
-    evaluating one result at a time; returns the ReportDocument."""
+    evaluating one result at a time.
+
+    Parameters
+    ----------
+    inp : Input
+    report : str or path-like
+        The JSON report (the HTML page beside it).
+    schemes : sequence of str
+    settings : JobSettings
+        The options of every run (its scheme is ``schemes``').
+    jobs : int or concurrent.futures.Executor, optional
+        Where the work runs (:func:`reconstruct.reconstruct`).
+    stage : callable, optional
+        ``stage(text)`` returns a context manager around each stage (for
+        progress); nothing by default.
+    max_memory : float, optional
+        Bytes, as for :func:`reconstruct_all`.
+    overwrite : bool, optional
+        Replace existing files.
+    inputs : sequence of path-like
+        The job's inputs, which no output may replace or lie in.
+
+    Returns
+    -------
+    ReportDocument
+    """
     from .export import Staging
 
     paths = report_paths(report)
@@ -808,9 +944,19 @@ def _sections_json(inp, r, settings):
     return (json.dumps(doc) + "\n").encode()
 
 
-def check_job(paths, inputs, *, schemes=(), overwrite=False):
+def check_job(paths: Iterable[str | os.PathLike], inputs: Iterable[str | os.PathLike], *, schemes: Iterable[str] = (),
+              overwrite: bool = False) -> None:
     """Everything a job can refuse before any work: its outputs
-    (:func:`check_outputs`) and its schemes."""
+    (:func:`check_outputs`) and its schemes.
+
+    Parameters
+    ----------
+    paths : iterable of path-like
+        The outputs.
+    inputs : iterable of path-like
+    schemes : iterable of str
+    overwrite : bool
+    """
     from .pipeline import check_scheme
 
     check_outputs(paths, inputs, overwrite=overwrite)
@@ -818,10 +964,19 @@ def check_job(paths, inputs, *, schemes=(), overwrite=False):
         check_scheme(scheme)
 
 
-def check_outputs(paths, inputs, *, overwrite=False):
+def check_outputs(paths: Iterable[str | os.PathLike], inputs: Iterable[str | os.PathLike], *,
+                  overwrite: bool = False) -> None:
     """Refuse outputs that would replace an input or a file inside an input
     folder (whatever ``overwrite`` says), that name one file twice, that
-    are folders, or (without ``overwrite``) that exist."""
+    are folders, or (without ``overwrite``) that exist.
+
+    Parameters
+    ----------
+    paths : iterable of path-like
+        The outputs.
+    inputs : iterable of path-like
+    overwrite : bool
+    """
     seen = {}
     inputs = [pathlib.Path(i).resolve() for i in inputs]
     for p in paths:
@@ -896,10 +1051,24 @@ def _check_apart(p, real, inputs):
             raise InputError(f"{p}: the output would be written inside the input folder {i}")
 
 
-def write_outputs(planned, inputs, *, overwrite=False):
+def write_outputs(planned: dict, inputs: Iterable[str | os.PathLike], *, overwrite: bool = False) -> list[pathlib.Path]:
     """Write planned files all or nothing (:func:`reconstruct.export.write_files`);
     a mesh file is read back as stored and must be closed before any file
-    takes its name."""
+    takes its name.
+
+    Parameters
+    ----------
+    planned : dict of path-like -> bytes or Output
+        Each file's bytes (or an ``Output``, which says whether it is a mesh).
+    inputs : iterable of path-like
+        The job's inputs, which no output may replace or lie in.
+    overwrite : bool
+
+    Returns
+    -------
+    list of pathlib.Path
+        The files written.
+    """
     from .export import mesh_check, write_files
 
     check_outputs(planned, inputs, overwrite=overwrite)
@@ -908,7 +1077,9 @@ def write_outputs(planned, inputs, *, overwrite=False):
                 overwrite=overwrite)
 
 
-def evaluated_report(inp, results, *, settings, stacks=None, truth=None, comparison=False, stage=None):
+def evaluated_report(inp: Input, results: dict | Iterable, *, settings: JobSettings, stacks: dict | None = None,
+                     truth: str | None = None, comparison: bool = False, stage: Callable | None = None
+                     ) -> tuple[ReportDocument, bytes, bytes]:
     """The error report of a job: leave-one-out (and the truth, where the
     input names one or ``truth`` does) for every result, as JSON and HTML.
 
@@ -927,6 +1098,9 @@ def evaluated_report(inp, results, *, settings, stacks=None, truth=None, compari
         An analytic shape's name.
     comparison : bool
         Add a :class:`~reconstruct.records.ComparisonRow` per result.
+    stage : callable, optional
+        ``stage(text)`` returns a context manager around each stage (for
+        progress); nothing by default.
 
     Returns
     -------
@@ -982,17 +1156,43 @@ class _Evaluations:
         return (doc, *report_bytes(doc, {key: self.images[key] for key in keys}))
 
 
-def report_paths(report):
-    """The JSON report's path and the HTML page's beside it."""
+def report_paths(report: str | os.PathLike) -> list[pathlib.Path]:
+    """The JSON report's path and the HTML page's beside it.
+
+    Parameters
+    ----------
+    report : str or path-like
+
+    Returns
+    -------
+    list of pathlib.Path
+
+    Examples
+    --------
+    >>> [p.name for p in report_paths("out/report.json")]
+    ['report.json', 'report.html']
+    """
     report = pathlib.Path(report)
     return [report, report.with_suffix(".html")]
 
 
 @contextlib.contextmanager
-def executor(jobs=None, scheduler=None):
+def executor(jobs: int | None = None, scheduler: str | None = None) -> Iterator:
     """Where the work of a job runs: ``jobs`` local processes (None: one
     per core), or the executor of the Dask cluster at ``scheduler``,
-    closed on exit."""
+    closed on exit.
+
+    Parameters
+    ----------
+    jobs : int, optional
+    scheduler : str, optional
+        The cluster's address (``tcp://host:8786``).
+
+    Yields
+    ------
+    Workers or concurrent.futures.Executor
+        What the jobs' ``jobs`` take.
+    """
     if not scheduler:
         yield jobs
         return
@@ -1012,9 +1212,20 @@ def executor(jobs=None, scheduler=None):
         client.close()
 
 
-def sample_document(name, *, spacing=None, pixel_size=0.005):
+def sample_document(name: str, *, spacing: float | None = None, pixel_size: float = 0.005
+                    ) -> tuple[dict, Shape, float]:
     """An analytic shape's exact sections as slice JSON, with the shape
     recorded in its metadata so that reports compare against the truth.
+
+    Parameters
+    ----------
+    name : str
+        The shape (:data:`reconstruct.analytic.SHAPES`).
+    spacing : float, optional
+        The slice spacing (default the shape's).
+    pixel_size : float, optional
+        The pixel size the sections are meant for (they are simplified far
+        below it).
 
     Returns
     -------
@@ -1060,10 +1271,20 @@ def _truth_of(inp, name):
         raise InputError(f"{inp.source}: metadata 'truth': {exc}") from None
 
 
-def sample_input(folder):
+def sample_input(folder: str | os.PathLike) -> tuple[pathlib.Path, bool]:
     """The bundled shell sample's path, or, installed without the checkout,
-    the same sample written into ``folder`` (returns the path and whether
-    it was written)."""
+    the same sample written into ``folder``.
+
+    Parameters
+    ----------
+    folder : str or path-like
+
+    Returns
+    -------
+    path : pathlib.Path
+    written : bool
+        Whether it was written into ``folder``.
+    """
     sample = pathlib.Path(__file__).resolve().parents[1] / "sample_data" / "shell.json"
     if sample.exists():
         return sample, False

@@ -10,21 +10,43 @@ orders them) to NIfTI's RAS+ millimetres; the input's coordinates are
 DICOM's patient LPS+ for an RTSTRUCT, so x and y change sign.
 """
 
+from __future__ import annotations
+
 import gzip
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ._tolerances import Z_STEP_SLACK
 from .errors import InputError
 
+if TYPE_CHECKING:
+    from numpy.typing import NDArray
+
+    from .grid import Grid
+    from .stack import SliceStack
+
 __all__ = ["label_volume", "nifti_bytes"]
 
 
-def label_volume(stack, z_step):
-    """A refined stack sampled every ``z_step``: ``(volume, z0)``, the
-    volume of bools ``(Z, Y, X)`` on the stack's grid and the z of its
-    first plane, the planes covering every non-empty section."""
+def label_volume(stack: SliceStack, z_step: float) -> tuple[NDArray[np.bool_], float]:
+    """A refined stack sampled every ``z_step``, by its metric interpolant.
+
+    Parameters
+    ----------
+    stack : SliceStack
+        Of Sections, not all empty.
+    z_step : float
+        The planes' spacing, positive.
+
+    Returns
+    -------
+    volume : (Z, Y, X) bool
+        On the stack's grid, the planes covering every non-empty section.
+    z0 : float
+        The z of its first plane.
+    """
     z = np.asarray(stack.z, dtype=np.float64)
     shown = [k for k, s in enumerate(stack.sections) if not (s is None or s.is_empty)]
     if not shown:
@@ -44,7 +66,8 @@ def label_volume(stack, z_step):
     return volume, float(planes[0])
 
 
-def nifti_bytes(volume, grid, z0, z_step, *, units="mm", patient_lps=True):
+def nifti_bytes(volume: NDArray[np.bool_], grid: Grid, z0: float, z_step: float, *, units: str = "mm",
+                patient_lps: bool = True) -> bytes:
     """A label volume as a gzipped NIfTI-1 file's bytes.
 
     Parameters

@@ -10,6 +10,10 @@ whole, which repairs what it can or names what is wrong. The slab
 machinery is in ``_slabs``; this module holds what callers use.
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
 import numpy as np
 import trimesh
 from scipy.sparse import coo_matrix
@@ -21,10 +25,19 @@ from ._workers import Workers
 from .errors import InputError, MeshError
 from .records import Component, MeshFigures
 
+if TYPE_CHECKING:
+    from concurrent.futures import Executor
+
+    import shapely
+    from numpy.typing import ArrayLike
+
+    from .stack import SliceStack
+
 __all__ = ["mesh_stack", "mesh_figures", "mesh_section", "mesh_sections", "smooth_mesh", "decimate_mesh"]
 
 
-def mesh_stack(stack, *, jobs=None, slab_voxels=1 << 23, piece_faces=1 << 18):
+def mesh_stack(stack: SliceStack, *, jobs: int | Executor | None = None, slab_voxels: int = 1 << 23,
+               piece_faces: int = 1 << 18) -> trimesh.Trimesh:
     """The watertight mesh of a stack of Sections.
 
     Parameters
@@ -78,8 +91,12 @@ def mesh_stack(stack, *, jobs=None, slab_voxels=1 << 23, piece_faces=1 << 18):
     return _slabs.mesh_slabs(stack, jobs=jobs, slab_voxels=slab_voxels, piece_faces=piece_faces)
 
 
-def mesh_figures(mesh):
+def mesh_figures(mesh: trimesh.Trimesh) -> MeshFigures:
     """The figures a report gives about a mesh.
+
+    Parameters
+    ----------
+    mesh : trimesh.Trimesh
 
     Returns
     -------
@@ -129,7 +146,7 @@ def _bounds(vertices):
     return [vertices.min(axis=0).tolist(), vertices.max(axis=0).tolist()] if len(vertices) else None
 
 
-def smooth_mesh(mesh, *, method="taubin", iterations=10):
+def smooth_mesh(mesh: trimesh.Trimesh, *, method: str = "taubin", iterations: int = 10) -> trimesh.Trimesh:
     """Smooth a mesh without opening it, keeping its volume.
 
     Parameters
@@ -139,6 +156,7 @@ def smooth_mesh(mesh, *, method="taubin", iterations=10):
         Taubin's λ|μ filter (trimesh) or the windowed-sinc filter (VTK,
         through pyvista); both shrink far less than Laplacian smoothing.
     iterations : int
+        Passes of the filter.
 
     Returns
     -------
@@ -159,11 +177,23 @@ def smooth_mesh(mesh, *, method="taubin", iterations=10):
     return _slabs.certified_whole(vertices, faces)
 
 
-def decimate_mesh(mesh, target_faces):
+def decimate_mesh(mesh: trimesh.Trimesh, target_faces: int) -> trimesh.Trimesh:
     """Reduce a mesh to about ``target_faces`` faces, keeping it closed.
 
     Quadric error decimation (fast-simplification), then certified again by
     manifold3d (which merges what the collapses left coincident).
+
+    Parameters
+    ----------
+    mesh : trimesh.Trimesh
+        Closed.
+    target_faces : int
+        At least 4.
+
+    Returns
+    -------
+    trimesh.Trimesh
+        Watertight, about ``target_faces`` faces.
     """
     import fast_simplification
 
@@ -194,7 +224,7 @@ def _joined_as_stored(vertices, faces):
     return v32[unique].astype(np.float64), np.ascontiguousarray(f[kept], dtype=np.int64)
 
 
-def mesh_section(mesh, z):
+def mesh_section(mesh: trimesh.Trimesh, z: float) -> shapely.Geometry:
     """The cross-section of a mesh by the plane at height z, as polygons.
 
     Parameters
@@ -211,7 +241,8 @@ def mesh_section(mesh, z):
     return mesh_sections(mesh, [z])[0]
 
 
-def mesh_sections(mesh, zs, *, jobs=None):
+def mesh_sections(mesh: trimesh.Trimesh, zs: ArrayLike, *, jobs: int | Executor | None = None
+                  ) -> list[shapely.Geometry]:
     """:func:`mesh_section` at every z of ``zs``, each plane cutting only the
     faces that reach its height (found by bisection in the faces sorted by
     their lowest corner), so the cost grows with the faces cut, not with

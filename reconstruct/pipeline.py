@@ -1,10 +1,13 @@
 """The whole job: refine a stack, mesh it, and report on what came out."""
 
+from __future__ import annotations
+
 import dataclasses
 import functools
 import numbers
 import time
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
@@ -29,6 +32,12 @@ from .schemes import scheme_of
 from .specks import drop_specks
 from .stack import SliceStack
 
+if TYPE_CHECKING:
+    from collections.abc import Callable
+    from concurrent.futures import Executor
+
+    import trimesh
+
 __all__ = ["Reconstruction", "reconstruct"]
 
 
@@ -47,14 +56,16 @@ class Reconstruction:
         time of each stage (seconds).
     """
 
-    mesh: object
+    mesh: trimesh.Trimesh
     stack: SliceStack
     report: ReconstructionReport
 
 
-def reconstruct(stack, *, scheme="cubic", levels=None, degree=None, z_step=None, average=None,
-                link_distance=None, ends="close", smooth=None, smooth_iterations=10, decimate=None,
-                jobs=None):
+def reconstruct(stack: SliceStack, *, scheme: str = "cubic", levels: int | None = None, degree: int | None = None,
+                z_step: float | None = None, average: Callable | None = None, link_distance: float | None = None,
+                ends: Literal["close", "half", "flat"] = "close", smooth: Literal["taubin", "sinc"] | None = None,
+                smooth_iterations: int = 10, decimate: float | int | None = None,
+                jobs: int | Executor | None = None) -> Reconstruction:
     """Reconstruct a watertight mesh from a stack of sections.
 
     Parameters
@@ -95,6 +106,7 @@ def reconstruct(stack, *, scheme="cubic", levels=None, degree=None, z_step=None,
     smooth : {None, "taubin", "sinc"}, optional
         Smooth the mesh (off by default); the volume change is reported.
     smooth_iterations : int, optional
+        Iterations of the smoothing filter (default 10).
     decimate : float or int, optional
         Reduce the mesh by quadric decimation: a float in (0, 1] keeps
         that share of its faces (0.5: within 0.09 pixel of the full mesh

@@ -17,11 +17,17 @@ Examples
 {'z': 0.5, 'hausdorff': None}
 """
 
+from __future__ import annotations
+
 import dataclasses
 import math
 from dataclasses import dataclass, field, fields
+from typing import TYPE_CHECKING
 
 from ._tolerances import PIXEL_MATCH_RTOL
+
+if TYPE_CHECKING:
+    from collections.abc import Iterable
 
 __all__ = ["Record", "Component", "MeshFigures", "SectionError", "Fidelity", "RunSettings", "StackSummary",
            "EndCap", "Ends",
@@ -52,7 +58,7 @@ def _plain(value):
 class Record:
     """Base of every record: ``to_json()``."""
 
-    def to_json(self):
+    def to_json(self) -> dict:
         """The record as plain JSON types (dicts, lists, numbers, strings,
         None), infinite and NaN numbers as None."""
         out = {}
@@ -88,11 +94,11 @@ class MeshFigures(Record):
     winding_consistent: bool
     volume: float
     area: float
-    bounds: list
+    bounds: list[list[float]] | None
     components: int
-    per_component: list
+    per_component: list[Component]
 
-    def genus_counts(self):
+    def genus_counts(self) -> str:
         """``"9 of genus 0, 1 of genus 14"``: the components counted by genus."""
         counts = {}
         for c in self.per_component:
@@ -121,12 +127,12 @@ def _max_mean(values):
 class Fidelity(Record):
     """Every input section against the mesh's cross-section at its z."""
 
-    per_section: list
-    max: float = None
-    mean: float = None
+    per_section: list[SectionError]
+    max: float | None = None
+    mean: float | None = None
 
     @classmethod
-    def of(cls, rows):
+    def of(cls, rows: list[SectionError]) -> Fidelity:
         """The record of a list of :class:`SectionError`, with their max and mean."""
         return cls(rows, *_max_mean([r.hausdorff for r in rows]))
 
@@ -142,8 +148,8 @@ class EndCap(Record):
     area: float  #: of the part
     tip: float  #: the z where the close model has it end (z itself: a flat end)
     rule: str  #: what gave the tip
-    volume: float  #: what the close model adds beyond the section
-    half_volume: float  #: what the half model adds (None: a stack of one section has no spacing)
+    volume: float | None  #: what the close model adds beyond the section
+    half_volume: float | None  #: what the half model adds (None: a stack of one section has no spacing)
 
 
 @dataclass(frozen=True)
@@ -152,10 +158,11 @@ class Ends(Record):
     at every run's end, and the volume each model adds to the flat one."""
 
     mode: str  #: the model that was meshed
-    caps: list  #: of :class:`EndCap`, one per part of every run's end section
-    added: dict  #: model -> volume added beyond the end sections
-    inside: list = field(default_factory=list)  #: of :class:`EndCap`: every hole or part that ends inside a run (close)
-    volume: dict = field(default=None, metadata=OMIT_NONE)  #: model -> the mesh's volume under it
+    caps: list[EndCap]  #: of :class:`EndCap`, one per part of every run's end section
+    added: dict[str, float]  #: model -> volume added beyond the end sections
+    #: of :class:`EndCap`: every hole or part that ends inside a run (close)
+    inside: list[EndCap] = field(default_factory=list)
+    volume: dict[str, float] | None = field(default=None, metadata=OMIT_NONE)  #: model -> the mesh's volume under it
     #: bodies (not meshed) and cavities (filled) below the grid's resolution
     #: (:func:`reconstruct.specks.drop_specks`)
     specks: int = 0
@@ -164,12 +171,12 @@ class Ends(Record):
     detached: int = 0
 
     @classmethod
-    def of(cls, mode, caps, inside=()):
+    def of(cls, mode: str, caps: list[EndCap], inside: Iterable[EndCap] = ()) -> Ends:
         """The record of the caps, with the volume each model adds."""
         half = None if any(c.half_volume is None for c in caps) else float(sum(c.half_volume for c in caps))
         return cls(mode, caps, {"close": float(sum(c.volume for c in caps)), "half": half, "flat": 0.0}, list(inside))
 
-    def with_volume(self, volume):
+    def with_volume(self, volume: float) -> Ends:
         """The record with every model's mesh volume: ``volume`` (the
         meshed model's) plus the difference of the volumes the models add
         (estimated from their cap sections, not meshed)."""
@@ -184,11 +191,11 @@ class RunSettings(Record):
 
     scheme: str
     levels: int
-    z_step: float
+    z_step: float | None
     ends: str
     average: str
     workers: int
-    link_distance: float = None
+    link_distance: float | None = None
     levels_from_data: bool = False  #: levels chosen by stack.default_levels
 
 
@@ -198,7 +205,7 @@ class StackSummary(Record):
 
     sections: int
     runs: int
-    z_range: list
+    z_range: list[float]
 
 
 @dataclass(frozen=True)
@@ -220,8 +227,8 @@ class Decimation(Record):
 class Postprocess(Record):
     """What was done to the mesh after meshing (each None when not done)."""
 
-    smooth: Smoothing = field(default=None, metadata=OMIT_NONE)
-    decimate: Decimation = field(default=None, metadata=OMIT_NONE)
+    smooth: Smoothing | None = field(default=None, metadata=OMIT_NONE)
+    decimate: Decimation | None = field(default=None, metadata=OMIT_NONE)
 
 
 @dataclass(frozen=True)
@@ -236,7 +243,7 @@ class ReconstructionReport(Record):
     postprocess: Postprocess
     input_fidelity: Fidelity
     ends: Ends
-    timings: dict
+    timings: dict[str, float]
 
 
 # --- evaluation ----------------------------------------------------------------------
@@ -258,22 +265,22 @@ class LeaveOneOut(Record):
     """Leave-one-out over the interior sections (``sampled``: not all of
     the ``interior`` ones were dropped)."""
 
-    per_section: list
-    max: float
-    mean: float
-    mean_dice: float
+    per_section: list[DroppedSection]
+    max: float | None
+    mean: float | None
+    mean_dice: float | None
     sampled: bool
     interior: int
     seconds: float
 
     @classmethod
-    def of(cls, rows, *, sampled, interior, seconds):
+    def of(cls, rows: list[DroppedSection], *, sampled: bool, interior: int, seconds: float) -> LeaveOneOut:
         """The record of a list of :class:`DroppedSection`, with their max and means."""
         return cls(rows, *_max_mean([r.hausdorff for r in rows]), _max_mean([r.dice for r in rows])[1], sampled,
                    interior, seconds)
 
     @property
-    def empties(self):
+    def empties(self) -> int:
         """How many dropped sections were reconstructed as empty."""
         return sum(r.empty for r in self.per_section)
 
@@ -283,12 +290,12 @@ class TruthSections(Record):
     """Refined sections against the true ones, over all z and over the
     shape's ``interior`` range, and at its reference heights."""
 
-    per_z: list
+    per_z: list[SectionError]
     max: float
-    max_interior: float
-    interior: list
-    reference: list
-    reference_max: float
+    max_interior: float | None
+    interior: list[float]
+    reference: list[SectionError]
+    reference_max: float | None
 
 
 @dataclass(frozen=True)
@@ -312,7 +319,7 @@ class SurfaceDistance(Record):
 class MeshToTruth(Record):
     whole: SurfaceDistance
     interior: SurfaceDistance
-    interior_range: list
+    interior_range: list[float]
 
 
 @dataclass(frozen=True)
@@ -328,12 +335,12 @@ class Evaluation(Record):
     """Every figure of one reconstructed structure."""
 
     reconstruction: ReconstructionReport
-    leave_one_out: LeaveOneOut = None
-    truth: TruthFigures = field(default=None, metadata=OMIT_NONE)
+    leave_one_out: LeaveOneOut | None = None
+    truth: TruthFigures | None = field(default=None, metadata=OMIT_NONE)
     evaluation_seconds: float = 0.0
     #: for a series, the object's volume as Reconstruct reports it: its
     #: traces' areas (less its holes') times their sections' thicknesses
-    cavalieri_volume: float = field(default=None, metadata=OMIT_NONE)
+    cavalieri_volume: float | None = field(default=None, metadata=OMIT_NONE)
 
 
 @dataclass(frozen=True)
@@ -343,7 +350,7 @@ class ConvergenceRow(Record):
     spacing: float
     max: float
     mean: float
-    order: float = None
+    order: float | None = None
 
 
 @dataclass(frozen=True)
@@ -355,11 +362,11 @@ class Convergence(Record):
     scheme: str
     levels: int
     pixel_size: float
-    rows: list
-    fit_order: float = None
+    rows: list[ConvergenceRow]
+    fit_order: float | None = None
 
     @property
-    def within_a_pixel(self):
+    def within_a_pixel(self) -> bool:
         """Whether every maximal error is at most one pixel, where a pixel
         Hausdorff distance stops falling: the fit then says nothing of the
         scheme, and a finer pixel shows its order."""
@@ -375,16 +382,16 @@ class ComparisonRow(Record):
 
     scheme: str
     seconds: float
-    loo_max: float
-    loo_mean: float
+    loo_max: float | None
+    loo_mean: float | None
     loo_empty: int
-    truth_max_interior: float = None
-    truth_reference_max: float = None
-    mesh_hausdorff_interior: float = None
-    mesh_hausdorff_whole: float = None  #: ends included
+    truth_max_interior: float | None = None
+    truth_reference_max: float | None = None
+    mesh_hausdorff_interior: float | None = None
+    mesh_hausdorff_whole: float | None = None  #: ends included
 
     @classmethod
-    def of(cls, key, ev):
+    def of(cls, key: str, ev: Evaluation) -> ComparisonRow:
         """The row of one :class:`Evaluation`."""
         t = ev.truth
         loo = ev.leave_one_out
@@ -398,12 +405,12 @@ class JobSettings(Record):
     """The settings of a job, as the user gave them."""
 
     scheme: str
-    levels: int
-    z_step: float = None
-    smooth: str = None
-    decimate: float = None  #: a share of the faces (float) or a face count (int)
-    truth: str = None
-    link_distance: float = None
+    levels: int | None
+    z_step: float | None = None
+    smooth: str | None = None
+    decimate: float | int | None = None  #: a share of the faces (float) or a face count (int)
+    truth: str | None = None
+    link_distance: float | None = None
     ends: str = "close"
 
 
@@ -415,9 +422,9 @@ class InputDescription(Record):
     path: str
     kind: str
     units: str
-    pixel_size: float
-    notes: list
-    pixel_sizes: dict = field(default=None, metadata=OMIT_NONE)
+    pixel_size: float | None
+    notes: list[str]
+    pixel_sizes: dict[str, float] | None = field(default=None, metadata=OMIT_NONE)
     pixel_size_default: bool = False
 
 
@@ -429,8 +436,8 @@ class ReportDocument(Record):
     version: str
     input: InputDescription
     settings: JobSettings
-    structures: dict
-    comparison: list = field(default=None, metadata=OMIT_NONE)
+    structures: dict[str, Evaluation]
+    comparison: list[ComparisonRow] | None = field(default=None, metadata=OMIT_NONE)
 
 
 # --- what an input holds -------------------------------------------------------------
@@ -447,13 +454,13 @@ class RoiInfo(Record):
 
     name: str
     number: int
-    type: str
+    type: str | None
     contours: int
-    skipped: dict
+    skipped: dict[str, int]
     sections: int
-    z_range: list
+    z_range: list[float] | None
     meshable: bool
-    reason: str
+    reason: str | None
     structure: str
 
 
@@ -473,8 +480,8 @@ class Spacing(Record):
 
 @dataclass(frozen=True)
 class GridInfo(Record):
-    shape: list
-    spacing: list
+    shape: list[int]
+    spacing: list[float]
 
 
 @dataclass(frozen=True)
@@ -485,11 +492,11 @@ class StructureInfo(Record):
     sections: int
     empty_sections: int
     runs: int
-    z_range: list
-    z_spacing: Spacing
-    bounds: list
+    z_range: list[float]
+    z_spacing: Spacing | None
+    bounds: list[float]
     grid: GridInfo
-    per_section: list
+    per_section: list[SectionInfo]
 
 
 @dataclass(frozen=True)
@@ -499,9 +506,9 @@ class InputInfo(Record):
     input: str
     kind: str
     units: str
-    pixel_size: float
-    pixel_sizes: dict
-    structures_in_file: list
-    rois: list
-    notes: list
-    structures: list
+    pixel_size: float | None
+    pixel_sizes: dict[str, float]
+    structures_in_file: list[str]
+    rois: list[RoiInfo]
+    notes: list[str]
+    structures: list[StructureInfo]

@@ -7,16 +7,27 @@ screen (coloured by the distance to the truth when it is known), and for a
 convergence study a log-log plot.
 """
 
+from __future__ import annotations
+
 import base64
 import html
 import io
 import json
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ._tolerances import SPECK_PIXELS
 from .records import Evaluation, TruthFigures
+
+if TYPE_CHECKING:
+    import trimesh
+
+    from .analytic import Shape
+    from .pipeline import Reconstruction
+    from .records import Convergence, ReportDocument
+    from .stack import SliceStack
 
 __all__ = ["evaluate_reconstruction", "report_bytes", "html_report", "pictures", "convergence_plot",
            "convergence_png"]
@@ -40,8 +51,9 @@ def _plt():
     return plt
 
 
-def evaluate_reconstruction(input_stack, result, *, scheme, levels, truth=None, spacing=None, loo=True,
-                            max_loo=8, mesh_samples=60_000):
+def evaluate_reconstruction(input_stack: SliceStack, result: Reconstruction, *, scheme: str, levels: int,
+                            truth: Shape | None = None, spacing: float | None = None, loo: bool = True,
+                            max_loo: int = 8, mesh_samples: int = 60_000) -> Evaluation:
     """Every figure of the report for one reconstructed structure.
 
     Parameters
@@ -54,6 +66,12 @@ def evaluate_reconstruction(input_stack, result, *, scheme, levels, truth=None, 
         When known: sections and mesh are compared with it.
     spacing : float, optional
         The slice spacing (for the shape's interior range).
+    loo : bool, optional
+        Measure leave-one-out.
+    max_loo : int, optional
+        Interior sections dropped at most.
+    mesh_samples : int, optional
+        Points per side of the mesh-to-truth distances.
 
     Returns
     -------
@@ -184,7 +202,19 @@ def loo_plot(name, ev):
     return _png(fig)
 
 
-def convergence_plot(study):
+def convergence_plot(study: Convergence) -> str:
+    """The log-log plot of a convergence study: max and mean error by
+    spacing, an order-1 line and one pixel.
+
+    Parameters
+    ----------
+    study : Convergence
+
+    Returns
+    -------
+    str
+        The PNG as a data URI.
+    """
     plt = _plt()
     fig, ax = plt.subplots(figsize=(5.5, 4.0))
     h = [r.spacing for r in study.rows]
@@ -204,8 +234,17 @@ def convergence_plot(study):
     return _png(fig)
 
 
-def convergence_png(study):
-    """The convergence plot as PNG bytes."""
+def convergence_png(study: Convergence) -> bytes:
+    """The convergence plot as PNG bytes.
+
+    Parameters
+    ----------
+    study : Convergence
+
+    Returns
+    -------
+    bytes
+    """
     return base64.b64decode(convergence_plot(study).split(",", 1)[1])
 
 
@@ -387,8 +426,21 @@ def _truth_html(tr):
     return f"<h3>Against the truth ({html.escape(tr.shape)})</h3>" + _table(rows, ["figure", "value"])
 
 
-def html_report(doc, images, title="reconstruct report"):
-    """The self-contained page of a :class:`~reconstruct.records.ReportDocument`."""
+def html_report(doc: ReportDocument, images: dict[str, dict[str, str]], title: str = "reconstruct report") -> str:
+    """The self-contained page of a :class:`~reconstruct.records.ReportDocument`.
+
+    Parameters
+    ----------
+    doc : ReportDocument
+    images : dict of str to dict of str to str
+        By structure, its pictures as data URIs (:func:`pictures`).
+    title : str, optional
+
+    Returns
+    -------
+    str
+        The HTML page.
+    """
     s, inp = doc.settings, doc.input
     units = ", units " + html.escape(inp.units) if inp.units else ""
     head = (f"<h1>{html.escape(title)}</h1><p>Input <code>{html.escape(inp.path)}</code> "
@@ -419,8 +471,26 @@ def _comparison_html(rows):
                              "truth: mesh Hausdorff (whole, ends included)"]))
 
 
-def pictures(name, input_stack, ev, mesh, truth):
-    """The pictures of one structure's part of the page, as data URIs."""
+def pictures(name: str, input_stack: SliceStack, ev: Evaluation, mesh: trimesh.Trimesh, truth: Shape | None
+             ) -> dict[str, str]:
+    """The pictures of one structure's part of the page, as data URIs.
+
+    Parameters
+    ----------
+    name : str
+        The structure's name, in the titles.
+    input_stack : SliceStack
+    ev : Evaluation
+        Its figures (:func:`evaluate_reconstruction`).
+    mesh : trimesh.Trimesh
+    truth : analytic shape or None
+        Colours the render by the distance to it.
+
+    Returns
+    -------
+    dict of str to str
+        ``error``, ``overlay``, ``render`` and, with leave-one-out, ``loo``.
+    """
     images = {"error": error_plot(name, input_stack, ev), "overlay": overlay_plot(name, input_stack, mesh),
               "render": mesh_render(mesh, truth)}
     if _has_loo(ev):
@@ -428,6 +498,17 @@ def pictures(name, input_stack, ev, mesh, truth):
     return images
 
 
-def report_bytes(doc, images):
-    """``(json bytes, html bytes)`` of a report document, to be written together."""
+def report_bytes(doc: ReportDocument, images: dict[str, dict[str, str]]) -> tuple[bytes, bytes]:
+    """The JSON and the page of a report document, to be written together.
+
+    Parameters
+    ----------
+    doc : ReportDocument
+    images : dict of str to dict of str to str
+        As for :func:`html_report`.
+
+    Returns
+    -------
+    json, html : bytes
+    """
     return (json.dumps(doc.to_json(), indent=2) + "\n").encode(), html_report(doc, images).encode()

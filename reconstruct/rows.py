@@ -17,11 +17,18 @@ one where its lower and upper boundaries meet, located like a PCT: the
 rim of a round object closes as the paper's holes do.
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from . import _tolerances as tol
 from .intervals import IntervalSet
 from .section import Section
+
+if TYPE_CHECKING:
+    from .stack import SliceStack
 
 __all__ = ["ROW_SCHEMES", "refine_rows"]
 
@@ -29,7 +36,7 @@ __all__ = ["ROW_SCHEMES", "refine_rows"]
 ROW_SCHEMES = {"spline-rows": "spline", "holder-rows": "holder"}
 
 
-def refine_rows(stack, levels, *, scheme="spline-rows"):
+def refine_rows(stack: SliceStack, levels: int, *, scheme: str = "spline-rows") -> SliceStack:
     """The stack at the linear scheme's refined z, every grid row interpolated along z.
 
     Parameters

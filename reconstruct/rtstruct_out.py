@@ -12,15 +12,22 @@ patient millimetres. A part is one contour, each of its holes another
 inside it: the even-odd rule reads them back as they were.
 """
 
+from __future__ import annotations
+
 import datetime
 import io
 import math
 import pathlib
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ._tolerances import CT_AXIAL_ATOL, CT_POSITION_TOLERANCE
 from .errors import InputError, one_line
+
+if TYPE_CHECKING:
+    import os
+    from collections.abc import Iterable, Sequence
 
 __all__ = ["image_slices", "plan_slices", "slices_between", "interpolated_rtstruct"]
 
@@ -28,12 +35,17 @@ __all__ = ["image_slices", "plan_slices", "slices_between", "interpolated_rtstru
 _CONTOUR_DATA = 0x30060050
 
 
-def image_slices(folder):
+def image_slices(folder: str | os.PathLike) -> tuple[dict[float, tuple[str, str]], str, str]:
     """The slices of an image series in ``folder`` (CT, or any DICOM image
     with a position): ``{z: (SOP Class UID, SOP Instance UID)}``, its
     frame of reference and its series UID. Refused in one line where the
     folder holds no such images, several series or frames, or images
     that are not axial.
+
+    Parameters
+    ----------
+    folder : path-like
+        The folder of the series' files (others in it are passed over).
 
     Returns
     -------
@@ -76,11 +88,23 @@ def image_slices(folder):
     return dict(sorted(slices.items())), frames.pop(), series.pop()
 
 
-def plan_slices(z, spacing=None):
+def plan_slices(z: Iterable[float], spacing: float | None = None) -> list[float]:
     """The plan's slice positions from its contours' ``z``: every multiple
     of the common ``spacing`` (by default the largest that every gap
     between the z is a whole number of, to 0.01 mm) from the first z to
     the last.
+
+    Parameters
+    ----------
+    z : iterable of float
+        The z of the plan's contours, in millimetres, in any order.
+    spacing : float, optional
+        The slices' spacing.
+
+    Returns
+    -------
+    list of float
+        Increasing, rounded to a micrometre.
 
     Examples
     --------
@@ -114,17 +138,36 @@ def _common_step(gaps):
     return float(gaps.min())
 
 
-def slices_between(slices, z):
+def slices_between(slices: Iterable[float], z: Sequence[float]) -> list[float]:
     """The slices of ``slices`` strictly between the first and the last of
     the contour planes ``z`` that are none of them (to
-    ``CT_POSITION_TOLERANCE``)."""
+    ``CT_POSITION_TOLERANCE``).
+
+    Parameters
+    ----------
+    slices : iterable of float
+        Slice positions (:func:`plan_slices`, or the images' z).
+    z : sequence of float
+        The z of one ROI's contours.
+
+    Returns
+    -------
+    list of float
+        In the order of ``slices``.
+
+    Examples
+    --------
+    >>> slices_between([0.0, 3.0, 6.0, 9.0, 12.0], [3.0, 9.0])
+    [6.0]
+    """
     z = np.sort(np.asarray(z, dtype=np.float64))
     if z.size < 2:
         return []
     return [s for s in slices if z[0] < s < z[-1] and np.abs(z - s).min() > CT_POSITION_TOLERANCE]
 
 
-def interpolated_rtstruct(path, contours, *, images=None, description="contours interpolated by reconstruct"):
+def interpolated_rtstruct(path: str | os.PathLike, contours: dict, *, images: dict | None = None,
+                          description: str = "contours interpolated by reconstruct") -> bytes:
     """The RTSTRUCT of the file at ``path`` with more contours, as bytes.
 
     Parameters

@@ -8,6 +8,8 @@ read it, so a new scheme is a new entry here. This module loads no
 numerical library; each scheme's code is imported when it refines.
 """
 
+from __future__ import annotations
+
 import re
 from dataclasses import dataclass
 
@@ -85,8 +87,18 @@ SCHEMES = {s.name: s for s in (
 )}
 
 
-def scheme_of(name):
+def scheme_of(name: str) -> Scheme:
     """The :class:`Scheme` a name asks for, or an InputError listing them.
+
+    Parameters
+    ----------
+    name : str
+        A scheme's name, or a member of a family (``bspline3``).
+
+    Returns
+    -------
+    Scheme
+        For a family's member, the family's entry.
 
     Examples
     --------
@@ -109,6 +121,12 @@ def scheme_of(name):
     raise InputError(f"unknown scheme {name!r}: use one of {', '.join(SCHEMES)}")
 
 
-def schemes_help():
-    """Every scheme with its phrase, for the command line's help."""
+def schemes_help() -> str:
+    """Every scheme with its phrase, for the command line's help.
+
+    Returns
+    -------
+    help : str
+        ``"name: phrase; ..."``, in the order of :data:`SCHEMES`.
+    """
     return "; ".join(f"{s.name}: {s.help}" for s in SCHEMES.values())

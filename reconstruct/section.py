@@ -7,6 +7,10 @@ from outside centres; so the round trip polygon -> section -> polygon ->
 section is exact, and the outgoing polygon keeps holes and islands.
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
 import numpy as np
 import shapely
 from skimage import measure
@@ -18,6 +22,11 @@ from ._label import label
 from ._tolerances import RASTER_RTOL, RING_SIMPLIFY
 from .errors import InputError
 from .grid import Grid
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+
+    from numpy.typing import ArrayLike, NDArray
 
 __all__ = ["Section", "nest_rings", "valid_polygons"]
 
@@ -60,7 +69,7 @@ class Section:
     # asks for its edge (most such sections are only ever compared).
     __slots__ = ("_mask", "_grid", "_edge", "_polygon")
 
-    def __init__(self, mask, grid):
+    def __init__(self, mask: ArrayLike, grid: Grid) -> None:
         if not isinstance(grid, Grid):
             raise InputError(f"Section: grid must be a Grid, got {type(grid).__name__}")
         m = np.asarray(mask)
@@ -90,7 +99,7 @@ class Section:
         return obj
 
     @classmethod
-    def from_geometry(cls, geom, grid):
+    def from_geometry(cls, geom: shapely.Geometry, grid: Grid) -> Section:
         """Rasterise a shapely polygon by pixel-centre inclusion.
 
         Parameters
@@ -157,21 +166,21 @@ class Section:
             s._set_edge(edge)
 
     @property
-    def mask(self):
+    def mask(self) -> NDArray[np.bool_]:
         """mask : (ny, nx) bool, read-only."""
         return self._mask
 
     @property
-    def grid(self):
+    def grid(self) -> Grid:
         """grid : Grid."""
         return self._grid
 
     @property
-    def is_empty(self):
+    def is_empty(self) -> bool:
         """bool, whether no pixel belongs to the set."""
         return not self._mask.any()
 
-    def area(self):
+    def area(self) -> float:
         """Area in physical units: the number of pixels times the pixel area.
 
         Returns
@@ -181,7 +190,7 @@ class Section:
         return float(np.count_nonzero(self._mask)) * self._grid.pixel_area
 
     @property
-    def bounds(self):
+    def bounds(self) -> tuple[float, float, float, float]:
         """(4,) tuple of float, ``(xmin, ymin, xmax, ymax)`` of the pixel squares.
 
         All NaN for an empty section, as shapely does.
@@ -194,7 +203,7 @@ class Section:
         return (x0 + (cols[0] - 0.5) * dx, y0 + (rows[0] - 0.5) * dy,
                 x0 + (cols[-1] + 0.5) * dx, y0 + (rows[-1] + 0.5) * dy)
 
-    def n_components(self):
+    def n_components(self) -> int:
         """Number of connected components (4-connected pixels).
 
         Returns
@@ -203,7 +212,7 @@ class Section:
         """
         return label(self._mask, diagonal=False)[1]
 
-    def holes(self):
+    def holes(self) -> NDArray[np.int64]:
         """Components of the complement that do not touch the grid border.
 
         Returns
@@ -214,7 +223,7 @@ class Section:
         _, inner, sizes = hole_labels(self._mask)
         return sizes[inner]
 
-    def to_geometry(self):
+    def to_geometry(self) -> shapely.Polygon | shapely.MultiPolygon:
         """The section as polygons: the marching-squares contour at level 1/2.
 
         Returns
@@ -353,10 +362,19 @@ def boundary_points(section):
     return np.column_stack([x, y]), np.column_stack([nx, ny]), np.column_stack([ei, ej])
 
 
-def valid_polygons(geom):
+def valid_polygons(geom: shapely.Geometry) -> shapely.Geometry:
     """``geom`` made valid (shapely's ``make_valid``: a ring that touches or
     crosses itself encloses its area by the even-odd rule), its polygonal
     parts only, as one geometry (an empty polygon for none).
+
+    Parameters
+    ----------
+    geom : shapely geometry
+
+    Returns
+    -------
+    shapely Polygon or MultiPolygon
+        ``geom`` itself where it is a valid polygon or multipolygon.
 
     Examples
     --------
@@ -370,13 +388,33 @@ def valid_polygons(geom):
     return shapely.union_all(parts) if parts else shapely.Polygon()
 
 
-def nest_rings(rings, tolerance):
+def nest_rings(rings: Sequence[shapely.LinearRing], tolerance: float | None
+               ) -> shapely.Polygon | shapely.MultiPolygon:
     """Polygons from disjoint closed rings, by depth.
 
     A ring inside an even number of rings is a shell; inside an odd number,
     a hole of the smallest ring around it. Rings from marching squares
-    never cross, so one vertex tells what contains a ring. ``tolerance``
-    simplifies the rings first (None: they stay as they are).
+    never cross, so one vertex tells what contains a ring.
+
+    Parameters
+    ----------
+    rings : sequence of shapely LinearRing
+        At least one; disjoint.
+    tolerance : float or None
+        Simplifies the rings first (in their units); None: they stay as
+        they are.
+
+    Returns
+    -------
+    shapely Polygon or MultiPolygon
+        The parts largest first.
+
+    Examples
+    --------
+    >>> square = lambda r: shapely.LinearRing([(-r, -r), (r, -r), (r, r), (-r, r)])
+    >>> ring = nest_rings([square(2), square(1)], None)
+    >>> ring.geom_type, ring.area
+    ('Polygon', 12.0)
     """
     rings = np.array(rings)
     if tolerance is not None:

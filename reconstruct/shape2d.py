@@ -8,8 +8,11 @@ exact shape in :data:`reconstruct.analytic.SHAPES_2D`, drawn under the
 interpolant). :func:`shape_json` writes such a file from an exact shape.
 """
 
+from __future__ import annotations
+
 import io
 import json
+from typing import TYPE_CHECKING
 
 import numpy as np
 import shapely
@@ -20,11 +23,24 @@ from .interpolation import METHODS, interpolate_sections
 from .intervals import IntervalSet
 from .slicejson import load_json
 
+if TYPE_CHECKING:
+    import os
+    from collections.abc import Sequence
+
+    from numpy.typing import ArrayLike
+
+    from .analytic import Shape2D
+    from .interpolation import SetInterpolant
+
 __all__ = ["read_sections_json", "shape_json", "shape_polygons", "shape_document", "draw_shape", "render_file"]
 
 
-def read_sections_json(path):
+def read_sections_json(path: str | os.PathLike) -> dict:
     """Read 1D sections from JSON.
+
+    Parameters
+    ----------
+    path : str or path-like
 
     Returns
     -------
@@ -83,15 +99,43 @@ def _truth(name, path):
     return SHAPES_2D[name]()
 
 
-def shape_json(shape, x, *, method="spline", domain=None):
-    """The JSON document of an exact shape's sections at x (for ``shape2d``)."""
+def shape_json(shape: Shape2D, x: ArrayLike, *, method: str = "spline", domain: Sequence[float] | None = None
+               ) -> dict:
+    """The JSON document of an exact shape's sections at x (for ``shape2d``).
+
+    Parameters
+    ----------
+    shape : Shape2D
+        An exact shape (:func:`reconstruct.analytic.shape2d`).
+    x : (N + 1,) array_like of float
+        Where it is sampled.
+    method : str, optional
+        The interpolation method the document asks for.
+    domain : (a, b), optional
+        The interval of F the document gives.
+
+    Returns
+    -------
+    dict
+        The document, for ``json.dumps``.
+    """
     return {"x": [float(v) for v in x], "sections": [shape.at(v).intervals.tolist() for v in x],
             "method": method, "domain": list(domain) if domain is not None else None, "truth": shape.name}
 
 
-def shape_document(F):
+def shape_document(F: SetInterpolant) -> dict:
     """What ``shape2d -o shape.json`` writes: the located PCTs, the holes'
-    intervals, the area and the shape as a GeoJSON (Multi)Polygon."""
+    intervals, the area and the shape as a GeoJSON (Multi)Polygon.
+
+    Parameters
+    ----------
+    F : SetInterpolant
+
+    Returns
+    -------
+    dict
+        The document, for ``json.dumps``.
+    """
     from shapely.geometry import mapping
 
     geometry = shape_polygons(F)
@@ -107,11 +151,22 @@ def _dense_x(F, count):
     return np.unique(np.concatenate([np.linspace(lo, hi, count), np.clip(extra, lo, hi), F.x]))
 
 
-def shape_polygons(F, *, count=2000):
+def shape_polygons(F: SetInterpolant, *, count: int = 2000) -> shapely.Geometry:
     """The interpolated shape as a valid shapely (Multi)Polygon in the (x, y) plane.
 
     The graph between ``l~`` and ``u~`` less every hole between ``g~`` and
     ``h~``, each boundary sampled at ``count`` points (and at the PCTs).
+
+    Parameters
+    ----------
+    F : SetInterpolant
+    count : int, optional
+        Samples of each boundary over the domain.
+
+    Returns
+    -------
+    shapely Polygon or MultiPolygon
+        Valid.
     """
     xs = _dense_x(F, count)
     lower, upper, holes = F.boundary_values(xs)
@@ -128,10 +183,22 @@ def shape_polygons(F, *, count=2000):
     return shapely.make_valid(shape)
 
 
-def draw_shape(F, samples, *, truth=None, fmt="png", lines=120):
+def draw_shape(F: SetInterpolant, samples: Sequence[IntervalSet], *, truth: Shape2D | None = None, fmt: str = "png",
+               lines: int = 120) -> bytes:
     """A picture as the paper draws one: F~ as vertical blue lines, on the true graph in yellow.
 
     The input sections are black, the located PCTs red.
+
+    Parameters
+    ----------
+    F : SetInterpolant
+    samples : sequence of IntervalSet
+        The input sections, at ``F.x``.
+    truth : Shape2D, optional
+        The exact shape, drawn under the interpolant.
+    fmt : {"png", "svg"}, optional
+    lines : int, optional
+        The vertical lines that draw F~.
 
     Returns
     -------
@@ -173,7 +240,7 @@ def interpolate_file(doc):
     return interpolate_sections(doc["x"], doc["samples"], doc["method"], domain=doc["domain"])
 
 
-def render_file(path, fmt, *, method=None):
+def render_file(path: str | os.PathLike, fmt: str, *, method: str | None = None) -> tuple[bytes, SetInterpolant]:
     """Interpolate the 1D sections of a file and render the shape.
 
     Parameters

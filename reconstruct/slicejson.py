@@ -13,8 +13,11 @@ An empty ``polygons`` list is an empty section. The JSON Schema is
 ``docs/slice-json.schema.json``.
 """
 
+from __future__ import annotations
+
 import json
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 import shapely
@@ -22,6 +25,11 @@ import shapely
 from ._tolerances import COORDINATE_LIMIT, RING_PLANARITY_RTOL
 from .errors import InputError
 from .section import valid_polygons
+
+if TYPE_CHECKING:
+    from collections.abc import Iterable, Sequence
+
+    from .stack import SliceStack
 
 __all__ = ["parse_slice_json", "stack_to_slice_json", "geometries_to_slice_json", "polygon_geometry", "check_z",
            "load_json", "finite_number"]
@@ -60,11 +68,41 @@ def _ring(points, where, z=None, booleans=True):
     return arr
 
 
-def polygon_geometry(exterior, holes, where, *, repair=False, notes=None, z=None, booleans=True):
+def polygon_geometry(exterior: list, holes: list, where: str, *, repair: bool = False, notes: list[str] | None = None,
+                     z: float | None = None, booleans: bool = True) -> shapely.Geometry:
     """A valid shapely polygon from rings, or a clear error (or a repair:
     the area the exterior encloses by the even-odd rule, less the areas
     its holes enclose, so that a hole outside its exterior removes
-    nothing); ``z`` and ``booleans`` as for the rings' points."""
+    nothing).
+
+    Parameters
+    ----------
+    exterior : list of [x, y] (or [x, y, z])
+        The outer ring's points as JSON gives them.
+    holes : list of such lists
+        The holes' rings.
+    where : str
+        Where the polygon is, for the errors (file, slice, polygon).
+    repair : bool
+        Repair an invalid polygon instead of refusing it.
+    notes : list of str, optional
+        Where a repair is noted.
+    z : float, optional
+        The section's z: a point's third coordinate must lie in its plane.
+    booleans : bool
+        False where the document holds no ``true`` or ``false`` at all,
+        which spares the search for them.
+
+    Returns
+    -------
+    shapely Polygon or MultiPolygon
+        Valid.
+
+    Examples
+    --------
+    >>> polygon_geometry([[0, 0], [1, 0], [1, 1], [0, 1]], [], "here").area
+    1.0
+    """
     shell = _ring(exterior, f"{where}, exterior", z, booleans)
     inner = [_ring(h, f"{where}, hole {k}", z, booleans) for k, h in enumerate(holes)]
     poly = shapely.Polygon(shell, inner)
@@ -81,8 +119,16 @@ def polygon_geometry(exterior, holes, where, *, repair=False, notes=None, z=None
     return poly
 
 
-def check_z(zs, where):
-    """Strictly increasing finite z, or an error naming the section."""
+def check_z(zs: Sequence[float], where: str) -> None:
+    """Strictly increasing z, or an error naming the section.
+
+    Parameters
+    ----------
+    zs : sequence of float
+        The sections' z, in the file's order.
+    where : str
+        The file, for the error.
+    """
     for i in range(1, len(zs)):
         if zs[i] == zs[i - 1]:
             raise InputError(f"{where}: slice {i} (z = {zs[i]!r}) repeats the z of slice {i - 1}")
@@ -109,8 +155,20 @@ def _number(value, where):
 _BEYOND = f"coordinates beyond {COORDINATE_LIMIT:.3g} are more than the 32-bit floats of every mesh format hold"
 
 
-def load_json(text, where):
-    """A JSON document, or an error naming ``where`` and the line and column."""
+def load_json(text: str | bytes, where: str) -> object:
+    """A JSON document, or an error naming ``where`` and the line and column.
+
+    Parameters
+    ----------
+    text : str or bytes
+    where : str
+        The file, for the error.
+
+    Returns
+    -------
+    object
+        What ``json.loads`` gives.
+    """
     try:
         return json.loads(text)
     except json.JSONDecodeError as exc:
@@ -121,15 +179,50 @@ def load_json(text, where):
         raise InputError(f"{where}: malformed JSON: {exc}") from None
 
 
-def finite_number(value):
+def finite_number(value: object) -> bool:
     """Whether a JSON value is a finite number (a bool is not) that a
-    32-bit float can hold."""
+    32-bit float can hold.
+
+    Parameters
+    ----------
+    value : object
+        A value of a JSON document.
+
+    Returns
+    -------
+    bool
+
+    Examples
+    --------
+    >>> finite_number(2.5), finite_number(True), finite_number(1e39)
+    (True, False, False)
+    """
     return (not isinstance(value, bool) and isinstance(value, (int, float)) and math.isfinite(value)
             and abs(value) <= COORDINATE_LIMIT)
 
 
-def parse_slice_json(text, source, *, repair=False, notes=None):
-    """Parse slice JSON text into ``(units, metadata, [(z, geometry), ...])``."""
+def parse_slice_json(text: str, source: str, *, repair: bool = False, notes: list[str] | None = None
+                     ) -> tuple[str, dict, list[tuple[float, shapely.Geometry]]]:
+    """Parse slice JSON text.
+
+    Parameters
+    ----------
+    text : str
+        The document.
+    source : str
+        The file, for the errors.
+    repair : bool
+        Repair invalid polygons instead of refusing them.
+    notes : list of str, optional
+        Where the repairs are noted.
+
+    Returns
+    -------
+    units : str
+    metadata : dict
+    slices : list of (float, shapely geometry)
+        ``(z, geometry)`` of every slice, z increasing.
+    """
     doc = load_json(text, source)
     if not isinstance(doc, dict) or not isinstance(doc.get("slices"), list):
         raise InputError(f"{source}: expected an object with a 'slices' list")
@@ -201,8 +294,21 @@ def _rings_of(geom):
     return polys
 
 
-def stack_to_slice_json(stack, *, units="", metadata=None):
-    """A stack of Sections as a slice JSON document (a dict)."""
+def stack_to_slice_json(stack: SliceStack, *, units: str = "", metadata: dict | None = None) -> dict:
+    """A stack of Sections as a slice JSON document.
+
+    Parameters
+    ----------
+    stack : SliceStack
+        Of Sections (None for a missing section, written empty).
+    units : str
+    metadata : dict, optional
+
+    Returns
+    -------
+    dict
+        The document, for ``json.dumps``.
+    """
     slices = []
     for z, s in stack:
         geom = s.to_geometry() if s is not None else shapely.Polygon()
@@ -210,7 +316,21 @@ def stack_to_slice_json(stack, *, units="", metadata=None):
     return {"units": units, "slices": slices, "metadata": dict(metadata or {})}
 
 
-def geometries_to_slice_json(items, *, units="", metadata=None):
-    """``[(z, geometry), ...]`` as a slice JSON document (a dict)."""
+def geometries_to_slice_json(items: Iterable[tuple[float, shapely.Geometry]], *, units: str = "",
+                             metadata: dict | None = None) -> dict:
+    """Polygons at z as a slice JSON document.
+
+    Parameters
+    ----------
+    items : iterable of (float, shapely geometry)
+        ``(z, geometry)`` of every slice, z increasing.
+    units : str
+    metadata : dict, optional
+
+    Returns
+    -------
+    dict
+        The document, for ``json.dumps``.
+    """
     return {"units": units, "slices": [{"z": float(z), "polygons": _rings_of(g)} for z, g in items],
             "metadata": dict(metadata or {})}

@@ -8,7 +8,9 @@ input's spacing is a speck, and a body that meets no input section is
 detached (:func:`drop_specks` says which are dropped).
 """
 
-from typing import NamedTuple
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
@@ -19,10 +21,14 @@ from .errors import InputError
 from .section import Section, hole_labels
 from .stack import SliceStack
 
+if TYPE_CHECKING:
+    from concurrent.futures import Executor
+
 __all__ = ["drop_specks"]
 
 
-def drop_specks(refined, stack, *, jobs=None):
+def drop_specks(refined: SliceStack, stack: SliceStack, *, jobs: int | Executor | None = None
+                ) -> tuple[SliceStack, int, int]:
     """The refined stack without its specks and detached bodies, and how
     many there were.
 

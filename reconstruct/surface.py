@@ -1,5 +1,9 @@
 """Distances between a mesh and an exact surface given by a signed distance."""
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
 import numpy as np
 import pyvista as pv
 import trimesh
@@ -7,6 +11,11 @@ import trimesh
 from ._tolerances import GRADIENT_FLOOR, SURFACE_BAND
 from .errors import InputError
 from .records import Distances, SurfaceDistance
+
+if TYPE_CHECKING:
+    from collections.abc import Callable
+
+    from numpy.typing import ArrayLike, NDArray
 
 __all__ = ["project_to_surface", "surface_distance", "sampled_distances", "SampledDistances"]
 
@@ -20,7 +29,8 @@ def _gradient(sdf, p, eps):
     return g
 
 
-def project_to_surface(sdf, points, *, eps=1e-6, iterations=30, tol=1e-9):
+def project_to_surface(sdf: Callable, points: ArrayLike, *, eps: float = 1e-6, iterations: int = 30,
+                       tol: float = 1e-9) -> NDArray[np.float64]:
     """Move points onto the zero set of ``sdf`` (Newton steps along its gradient).
 
     Parameters
@@ -28,6 +38,12 @@ def project_to_surface(sdf, points, *, eps=1e-6, iterations=30, tol=1e-9):
     sdf : callable
         ``sdf((N, 3) float) -> (N,) float``, negative inside.
     points : (N, 3) float
+    eps : float, optional
+        The step of the central differences that give the gradient.
+    iterations : int, optional
+        Newton steps at most.
+    tol : float, optional
+        In the units of ``sdf``: a point this close to the zero set is on it.
 
     Returns
     -------
@@ -46,7 +62,8 @@ def project_to_surface(sdf, points, *, eps=1e-6, iterations=30, tol=1e-9):
     return p
 
 
-def surface_distance(mesh, sdf, bounds, *, samples=200_000, keep=None, seed=0):
+def surface_distance(mesh: trimesh.Trimesh, sdf: Callable, bounds: ArrayLike, *, samples: int = 200_000,
+                     keep: Callable | None = None, seed: int = 0) -> SurfaceDistance:
     """Two-sided distance between a mesh and the exact surface sdf = 0.
 
     Both sides are sampled densely: points on the mesh (area-uniform) are
@@ -67,6 +84,7 @@ def surface_distance(mesh, sdf, bounds, *, samples=200_000, keep=None, seed=0):
     keep : callable, optional
         ``keep((N, 3)) -> (N,) bool``: measure only points kept (e.g. a z range).
     seed : int, optional
+        Of the random samples (the result is the same for the same seed).
 
     Returns
     -------
@@ -86,7 +104,7 @@ class SampledDistances:
     def __init__(self, on_mesh, d_mesh, on_surface, d_surface):
         self.on_mesh, self.d_mesh, self.on_surface, self.d_surface = on_mesh, d_mesh, on_surface, d_surface
 
-    def within(self, keep=None):
+    def within(self, keep: Callable | None = None) -> SurfaceDistance:
         """The :class:`~reconstruct.records.SurfaceDistance` of the points
         that ``keep`` keeps (None: all)."""
         d_mesh, d_surface = self.d_mesh, self.d_surface
@@ -100,10 +118,28 @@ class SampledDistances:
                                Distances(float(d_surface.max()), float(d_surface.mean()), int(len(d_surface))))
 
 
-def sampled_distances(mesh, sdf, bounds, *, samples=200_000, seed=0):
-    """The sampling of :func:`surface_distance` (same parameters), kept so
-    that several parts of one mesh are measured on the same points with
-    one projection and one search: a :class:`SampledDistances`.
+def sampled_distances(mesh: trimesh.Trimesh, sdf: Callable, bounds: ArrayLike, *, samples: int = 200_000,
+                      seed: int = 0) -> SampledDistances:
+    """The sampling of :func:`surface_distance`, kept so that several parts
+    of one mesh are measured on the same points with one projection and one
+    search.
+
+    Parameters
+    ----------
+    mesh : trimesh.Trimesh
+    sdf : callable
+        As for :func:`surface_distance`.
+    bounds : (2, 3) array_like
+        A box around the surface, for sampling it.
+    samples : int, optional
+        Points per side.
+    seed : int, optional
+        Of the random samples.
+
+    Returns
+    -------
+    SampledDistances
+        Its ``within(keep)`` is :func:`surface_distance` with ``keep``.
 
     Examples
     --------

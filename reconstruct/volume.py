@@ -8,6 +8,10 @@ placed at the same z as its first and last section, so the surface closes
 with flat caps exactly there.
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from ._distance import compiled, distances, from_squared, squared_distances_near
@@ -15,10 +19,16 @@ from ._tolerances import VOLUME_BAND_REACH, VOLUME_BAND_SHARE
 from .errors import EmptySetError, InputError, MeshError
 from .section import Section
 
+if TYPE_CHECKING:
+    from numpy.typing import NDArray
+
+    from .grid import Grid
+    from .stack import SliceStack
+
 __all__ = ["signed_distance", "stack_volume", "layer_plan", "far_distance"]
 
 
-def signed_distance(section):
+def signed_distance(section: Section) -> NDArray[np.float32]:
     """The signed distance of a Section, in physical units.
 
     Parameters
@@ -53,20 +63,35 @@ def _signed_distance(mask, spacing, far, box=None):
     return out
 
 
-def far_distance(grid):
+def far_distance(grid: Grid) -> float:
     """A distance beyond any on ``grid`` (its diagonal): the value of the
-    signed distance outside where no section is."""
+    signed distance outside where no section is.
+
+    Parameters
+    ----------
+    grid : Grid
+
+    Returns
+    -------
+    float
+        In the grid's physical units.
+    """
     (dy, dx), (ny, nx) = grid.spacing, grid.shape
     return float(np.hypot(dy * ny, dx * nx))
 
 
-def layer_plan(stack):
+def layer_plan(stack: SliceStack) -> list[tuple[int | None, float]]:
     """The layers of the stack's volume, in order.
 
     Every run of non-empty sections gets an outside layer before and after
     it, at the z of its first and last section, so the surface closes with
     flat caps exactly there. A run of one section has no thickness and no
     volume: it has no layers.
+
+    Parameters
+    ----------
+    stack : SliceStack
+        Of Sections.
 
     Returns
     -------
@@ -224,7 +249,7 @@ def _box(mask):
             slice(max(cols[0] - 1, 0), min(cols[-1] + 2, nx)))
 
 
-def stack_volume(stack):
+def stack_volume(stack: SliceStack) -> tuple[NDArray[np.float32], NDArray[np.float64], tuple[float, float]]:
     """The ``(Z, Y, X)`` signed-distance volume of a stack of Sections.
 
     Parameters

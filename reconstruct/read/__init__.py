@@ -22,7 +22,10 @@ Every error names the file and the problem (and, for a section, its index
 and z). Inputs are only read.
 """
 
+from __future__ import annotations
+
 import pathlib
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -37,6 +40,13 @@ from .pyreconstruct import jser_structures
 from .rtstruct import rtstruct_structures
 from .series import series_file, series_structures
 
+if TYPE_CHECKING:
+    import os
+    from collections.abc import Callable
+
+    from ..grid import Grid
+    from ..records import StructureInfo
+
 __all__ = ["Input", "Outline", "read_input", "default_pixel_size", "point_spacing", "summary", "describe",
            "TRACED_KINDS"]
 
@@ -44,8 +54,10 @@ __all__ = ["Input", "Outline", "read_input", "default_pixel_size", "point_spacin
 TRACED_KINDS = ("Reconstruct series", "PyReconstruct series")
 
 
-def read_input(path, *, pixel_size=None, grid=None, z_spacing=None, pixel_spacing=None, label=None, roi=None,
-               repair=False, check_grid=None, fits=None):
+def read_input(path: str | os.PathLike, *, pixel_size: float | None = None, grid: Grid | None = None,
+               z_spacing: float | None = None, pixel_spacing: float | None = None, label: int | None = None,
+               roi: str | list[str] | None = None, repair: bool = False, check_grid: Callable | None = None,
+               fits: Callable | None = None) -> Input:
     """Read slices from a file or folder.
 
     Parameters
@@ -162,8 +174,18 @@ def _check_options(path, kind, **given):
             raise InputError(f"{path}: {option} does not apply to {kind} (it {why})")
 
 
-def summary(inp):
-    """What was read, for ``reconstruct info``: a StructureInfo per structure."""
+def summary(inp: Input) -> list[StructureInfo]:
+    """What was read, for ``reconstruct info``: a StructureInfo per structure.
+
+    Parameters
+    ----------
+    inp : Input
+
+    Returns
+    -------
+    list of StructureInfo
+        In the order of ``inp.stacks``.
+    """
     return [_structure_info(name, stack) for name, stack in inp.stacks.items()]
 
 
@@ -186,8 +208,19 @@ def _section_info(z, s):
     return SectionInfo(z, parts, holes, s.area())
 
 
-def describe(inp):
-    """What ``reconstruct info`` says of an Input: an InputInfo."""
+def describe(inp: Input) -> InputInfo:
+    """What ``reconstruct info`` says of an Input.
+
+    Parameters
+    ----------
+    inp : Input
+
+    Returns
+    -------
+    InputInfo
+        Its kind, units, pixel sizes, structures, ROIs, notes and
+        :func:`summary`.
+    """
     return InputInfo(str(inp.source), inp.kind, inp.units, inp.pixel_size, inp.pixel_sizes, inp.names, inp.rois,
                      inp.notes, summary(inp))
 

@@ -1,8 +1,10 @@
 """What every reader returns (:class:`Input`) and the outline of a
 structure's sections that the memory model counts (:class:`Outline`)."""
 
+from __future__ import annotations
+
 from dataclasses import dataclass, field
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 import shapely
@@ -10,8 +12,11 @@ import shapely
 from .._average2d import boundary_pixels
 from ..errors import InputError
 
-__all__ = ["Input", "Outline", "BOUNDARY_PIXELS_PER_LENGTH", "check_sections", "read_text", "reason"]
+if TYPE_CHECKING:
+    import pathlib
+    from collections.abc import Sequence
 
+__all__ = ["Input", "Outline", "BOUNDARY_PIXELS_PER_LENGTH", "check_sections", "read_text", "reason"]
 
 
 @dataclass
@@ -139,24 +144,55 @@ def _boundary(lengths):
 BOUNDARY_PIXELS_PER_LENGTH = 0.85
 
 
-def read_text(p, source):
-    """The text of a UTF-8 file; errors start with ``source``."""
+def read_text(p: pathlib.Path, source: str) -> str:
+    """The text of a UTF-8 file; errors start with ``source``.
+
+    Parameters
+    ----------
+    p : pathlib.Path
+    source : str
+        The file as the user named it.
+
+    Returns
+    -------
+    str
+    """
     try:
         return p.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise InputError(f"{source}: cannot read the file ({reason(exc)})") from None
 
 
-def reason(exc):
-    """What an OSError (or any exception) says, without its errno and path."""
+def reason(exc: BaseException) -> str:
+    """What an OSError (or any exception) says, without its errno and path.
+
+    Parameters
+    ----------
+    exc : BaseException
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> reason(FileNotFoundError(2, "No such file or directory", "plan.dcm"))
+    'No such file or directory'
+    """
     return getattr(exc, "strerror", None) or str(exc)
 
 
+def check_sections(where: str, z: Sequence[float]) -> None:
+    """Refuse a structure of one section: one plane has no thickness, in
+    every format alike.
 
-
-def check_sections(where, z):
-    """Refuse a structure of one section (``z`` its sections' positions):
-    one plane has no thickness, in every format alike."""
+    Parameters
+    ----------
+    where : str
+        The start of the message (the file and the structure, and ": ").
+    z : sequence of float
+        The structure's section positions, at least one.
+    """
     if len(z) < 2:
         raise InputError(f"{where}one section only (z = {float(z[0]):g}): a single section has no thickness; a "
                          "solid needs two sections or more")

@@ -1,6 +1,8 @@
 """GeoJSON (``.geojson``) and slice JSON (``.json``) files: the
 structures' sections as ``[(z, geometry), ...]``."""
 
+from __future__ import annotations
+
 import json
 import pathlib
 
@@ -13,16 +15,62 @@ from .base import read_text
 __all__ = ["slice_json_structures", "geojson_structures"]
 
 
-def slice_json_structures(p, source, repair):
-    """The one structure of a slice JSON file (:mod:`reconstruct.slicejson`)."""
+def slice_json_structures(p: pathlib.Path, source: str, repair: bool) -> tuple:
+    """The one structure of a slice JSON file (:mod:`reconstruct.slicejson`).
+
+    Parameters
+    ----------
+    p : pathlib.Path
+        The file.
+    source : str
+        The input as the user named it; every error starts with it.
+    repair : bool
+        Repair invalid polygons instead of refusing them.
+
+    Returns
+    -------
+    structures : dict of str -> list of (float, shapely geometry)
+        Each structure's sections ``(z, geometry)``, z increasing.
+    units : str
+    metadata : dict
+    notes : list of str
+        What the reader did that the user should know.
+    names : list of str
+        Every structure in the file, read or not.
+    catalogue : list
+        Empty.
+    """
     notes = []
     units, metadata, items = parse_slice_json(read_text(p, source), source, repair=repair, notes=notes)
     return {pathlib.Path(source).stem: items}, units, metadata, notes, []
 
 
-def geojson_structures(p, source, repair):
+def geojson_structures(p: pathlib.Path, source: str, repair: bool) -> tuple:
     """The one structure of a GeoJSON FeatureCollection: its features by
-    their ``z`` property (those of one z are one section, their union)."""
+    their ``z`` property (those of one z are one section, their union).
+
+    Parameters
+    ----------
+    p : pathlib.Path
+        The file.
+    source : str
+        The input as the user named it; every error starts with it.
+    repair : bool
+        Repair invalid polygons instead of refusing them.
+
+    Returns
+    -------
+    structures : dict of str -> list of (float, shapely geometry)
+        Each structure's sections ``(z, geometry)``, z increasing.
+    units : str
+    metadata : dict
+    notes : list of str
+        What the reader did that the user should know.
+    names : list of str
+        Every structure in the file, read or not.
+    catalogue : list
+        Empty.
+    """
     notes = []
     text = read_text(p, source)
     doc = load_json(text, source)

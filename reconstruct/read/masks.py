@@ -3,10 +3,13 @@
 ``.npy`` / ``.npz`` ``(Z, Y, X)`` arrays; integer images with more than one
 nonzero value are label images, a stack per label."""
 
+from __future__ import annotations
+
 import json
 import logging
 import math
 import re
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -17,6 +20,10 @@ from ..section import Section
 from ..slicejson import check_z, finite_number, load_json
 from ..stack import SliceStack
 from .base import Input, check_sections, reason
+
+if TYPE_CHECKING:
+    import pathlib
+    from collections.abc import Callable
 
 __all__ = ["IMAGE_SUFFIXES", "MAX_LABELS", "read_mask_folder", "read_multipage_tiff", "read_array"]
 
@@ -290,7 +297,30 @@ def _entry(i, e, by_name, path):
     return by_name[e["file"]], float(e["z"])
 
 
-def read_mask_folder(folder, source, z_spacing, pixel_spacing, label, check_grid):
+def read_mask_folder(folder: pathlib.Path, source: str, z_spacing: float | None, pixel_spacing: float | None,
+                     label: int | None, check_grid: Callable | None) -> Input:
+    """A folder of PNG or TIFF masks, in natural sort order, placed by its
+    ``slices.json`` manifest or by the spacing options.
+
+    Parameters
+    ----------
+    folder : pathlib.Path
+    source : str
+        The input as the user named it; every error starts with it.
+    z_spacing, pixel_spacing : float or None
+        Section spacing and pixel size where the file does not give them
+        (and, where it does, checked against it).
+    label : int or None
+        Pick one label of a label image.
+    check_grid : callable or None
+        ``check_grid(grid, z, name, given=True)``, called before the images
+        are decoded, to refuse a grid too large for memory by raising.
+
+    Returns
+    -------
+    Input
+        One stack per label (one for a mask).
+    """
     files = sorted((f for f in folder.iterdir() if f.suffix.lower() in IMAGE_SUFFIXES),
                    key=lambda f: _natural_key(f.name))
     if not files:
@@ -311,7 +341,30 @@ def read_mask_folder(folder, source, z_spacing, pixel_spacing, label, check_grid
     return _mask_input(np.stack(images), source, "mask folder", z, spacing, origin, units, label, notes)
 
 
-def read_multipage_tiff(p, source, z_spacing, pixel_spacing, label, check_grid):
+def read_multipage_tiff(p: pathlib.Path, source: str, z_spacing: float | None, pixel_spacing: float | None,
+                        label: int | None, check_grid: Callable | None) -> Input:
+    """A multi-page TIFF of masks, one page per section, placed by the
+    spacing options (its tags are not read).
+
+    Parameters
+    ----------
+    p : pathlib.Path
+    source : str
+        The input as the user named it; every error starts with it.
+    z_spacing, pixel_spacing : float or None
+        Section spacing and pixel size where the file does not give them
+        (and, where it does, checked against it).
+    label : int or None
+        Pick one label of a label image.
+    check_grid : callable or None
+        ``check_grid(grid, z, name, given=True)``, called before the images
+        are decoded, to refuse a grid too large for memory by raising.
+
+    Returns
+    -------
+    Input
+        One stack per label (one for a mask).
+    """
     import tifffile
 
     log = logging.getLogger("tifffile")  # it logs what the error below says again, on a line of its own
@@ -336,7 +389,30 @@ def read_multipage_tiff(p, source, z_spacing, pixel_spacing, label, check_grid):
     return _mask_input(vol.reshape(shape), source, "multi-page TIFF", z, spacing, origin, units, label, [])
 
 
-def read_array(p, source, z_spacing, pixel_spacing, label, check_grid):
+def read_array(p: pathlib.Path, source: str, z_spacing: float | None, pixel_spacing: float | None,
+               label: int | None, check_grid: Callable | None) -> Input:
+    """A ``(Z, Y, X)`` array in an ``.npy`` file, or in an ``.npz`` archive
+    with its placement beside it (:data:`ARCHIVE_FIELDS`).
+
+    Parameters
+    ----------
+    p : pathlib.Path
+    source : str
+        The input as the user named it; every error starts with it.
+    z_spacing, pixel_spacing : float or None
+        Section spacing and pixel size where the file does not give them
+        (and, where it does, checked against it).
+    label : int or None
+        Pick one label of a label image.
+    check_grid : callable or None
+        ``check_grid(grid, z, name, given=True)``, called before the images
+        are decoded, to refuse a grid too large for memory by raising.
+
+    Returns
+    -------
+    Input
+        One stack per label (one for a mask).
+    """
     try:
         loaded = np.load(str(p), mmap_mode="r", allow_pickle=False)  # an .npy is mapped, not read, until checked
     except Exception as exc:

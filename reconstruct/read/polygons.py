@@ -2,7 +2,10 @@
 pixel size given, the file's, or the data's (:func:`default_pixel_size`)
 coarsened until its job fits."""
 
+from __future__ import annotations
+
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 import shapely
@@ -14,10 +17,16 @@ from ..section import Section
 from ..stack import SliceStack
 from .base import Input, Outline, check_sections
 
+if TYPE_CHECKING:
+    from collections.abc import Callable, Sequence
+
+    from ..records import RoiInfo
+
 __all__ = ["polygons_input", "default_pixel_size", "point_spacing"]
 
 
-def default_pixel_size(bounds, point_spacing=None, *, finest=400, coarsest=100):
+def default_pixel_size(bounds: Sequence[float], point_spacing: float | None = None, *, finest: float = 400,
+                       coarsest: float = 100) -> float:
     """The data's pixel size: half the contours' point spacing, at least
     1/``finest`` of the larger extent, rounded to the nearest 1, 2 or 5 x
     10^k, and at most 1/``coarsest`` of the extent rounded down to such a
@@ -77,9 +86,17 @@ def _step_nearest(size):
     return above if above / size < size / below else below
 
 
-def point_spacing(geoms):
+def point_spacing(geoms: Sequence[shapely.Geometry]) -> float | None:
     """The median distance between consecutive vertices of the rings of
     ``geoms`` (Polygons or MultiPolygons), or None without a segment.
+
+    Parameters
+    ----------
+    geoms : sequence of shapely Polygon or MultiPolygon
+
+    Returns
+    -------
+    float or None
 
     Examples
     --------
@@ -105,9 +122,34 @@ def _coarser(pixel_size):
     return 10 * power
 
 
-def polygons_input(source, kind, structures, units, metadata, notes, names, catalogue=None, *, pixel_size, grid,
-                    check_grid, fits):
-    """Rasterise each structure's ``[(z, geometry), ...]`` on a grid of its own."""
+def polygons_input(source: str, kind: str, structures: dict[str, list[tuple[float, shapely.Geometry]]], units: str,
+                   metadata: dict, notes: list[str], names: list[str], catalogue: list[RoiInfo] | None = None, *,
+                   pixel_size: float | None, grid: Grid | None, check_grid: Callable | None,
+                   fits: Callable | None) -> Input:
+    """Rasterise each structure's ``[(z, geometry), ...]`` on a grid of its own.
+
+    Parameters
+    ----------
+    source : str
+        The input as the user named it; every error starts with it.
+    kind : str
+        The reader's name, for the Input.
+    structures : dict of str -> list of (float, shapely geometry)
+        What a polygon reader found, by structure.
+    units, metadata, notes, names, catalogue
+        As the reader gives them (``notes`` is appended to).
+    pixel_size : float or None
+        The pixel size; None: the metadata's, else the data's
+        (:func:`default_pixel_size`), coarsened until ``fits`` says yes.
+    grid : Grid or None
+        Rasterise on exactly this grid instead.
+    check_grid, fits : callable or None
+        As for :func:`reconstruct.read.read_input`.
+
+    Returns
+    -------
+    Input
+    """
     named = len(structures) > 1 or bool(catalogue)  # memory checks name the structure
     meant = metadata.get("pixel_size") if isinstance(metadata, dict) and grid is None and pixel_size is None else None
     if meant is not None:  # the pixel the file's polygons are meant for: as if it were given

@@ -20,8 +20,11 @@ The format is read as PyReconstruct writes and reads it (its
   present. A ``negative`` trace is a hole.
 """
 
+from __future__ import annotations
+
 import json
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -29,12 +32,39 @@ from ..errors import InputError
 from .base import read_text
 from .series import Trace, TracedSection, traced_objects
 
+if TYPE_CHECKING:
+    import pathlib
+
 __all__ = ["jser_structures"]
 
 
-def jser_structures(p, source, roi):
-    """The objects of a PyReconstruct ``.jser`` file: ``(structures,
-    units, metadata, notes, names, catalogue, volumes)``."""
+def jser_structures(p: pathlib.Path, source: str, roi: str | list[str] | None) -> tuple:
+    """The objects of a PyReconstruct ``.jser`` file.
+
+    Parameters
+    ----------
+    p : pathlib.Path
+        The file.
+    source : str
+        The input as the user named it; every error starts with it.
+    roi : str or list of str or None
+        The objects to read; by default every meshable one.
+
+    Returns
+    -------
+    structures : dict of str -> list of (float, shapely geometry)
+        Each picked object's sections ``(z, geometry)``
+        (:func:`reconstruct.read.series.traced_objects`).
+    units : str
+    metadata : dict
+    notes : list of str
+    names : list of str
+        Every object, by name.
+    catalogue : list of RoiInfo
+        Every object, meshable or not, and why.
+    volumes : dict of str -> float
+        Each object's Cavalieri volume, as Reconstruct reports it.
+    """
     notes = []
     try:
         doc = json.loads(read_text(p, source))

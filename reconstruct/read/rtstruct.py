@@ -17,6 +17,10 @@ in the contour sequence, so they are listed and not meshed. One bad ROI
 never stops the others: its reason is in the ROI table.
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
 import numpy as np
 import shapely
 
@@ -25,13 +29,39 @@ from ..errors import InputError, one_line
 from ..records import RoiInfo
 from ..section import valid_polygons
 
+if TYPE_CHECKING:
+    import pathlib
+
 __all__ = ["rtstruct_structures"]
 
 
-def rtstruct_structures(p, source, roi, repair=False):
-    """The ROIs of an RTSTRUCT: ``(structures, units, metadata, notes,
-    names, catalogue)`` for :func:`reconstruct.read.polygons.polygons_input`,
-    ``roi`` naming the ones to read (by default every meshable one)."""
+def rtstruct_structures(p: pathlib.Path, source: str, roi: str | list[str] | None, repair: bool = False) -> tuple:
+    """The ROIs of an RTSTRUCT, for :func:`reconstruct.read.polygons.polygons_input`.
+
+    Parameters
+    ----------
+    p : pathlib.Path
+        The file.
+    source : str
+        The input as the user named it; every error starts with it.
+    roi : str or list of str or None
+        The ROIs to read; by default every meshable one.
+    repair : bool
+        Repair contours that cross themselves instead of refusing them.
+
+    Returns
+    -------
+    structures : dict of str -> list of (float, shapely geometry)
+        Each picked ROI's planes ``(z, geometry)``, z increasing.
+    units : str
+        ``"mm"``.
+    metadata : dict
+    notes : list of str
+    names : list of str
+        Every ROI, by name.
+    catalogue : list of RoiInfo
+        Every ROI, meshable or not, and why.
+    """
     notes = []
     ds = _dicom_dataset(p, source, notes)
     try:

@@ -30,10 +30,12 @@ signed areas times their sections' thicknesses (the Cavalieri estimate,
 ``threads.cpp``); :func:`traced_objects` gives it per object.
 """
 
+from __future__ import annotations
+
 import math
 import re
 import xml.etree.ElementTree as ET
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 import shapely
@@ -41,6 +43,10 @@ import shapely
 from .._tolerances import SERIES_INVERSE_RTOL, SERIES_INVERSE_STEPS, SERIES_SINGULAR_RTOL
 from ..errors import InputError, one_line
 from ..records import RoiInfo
+
+if TYPE_CHECKING:
+    import pathlib
+    from collections.abc import Sequence
 
 __all__ = ["series_structures", "section_points", "traced_objects", "series_units", "Trace", "TracedSection",
            "series_file"]
@@ -71,9 +77,21 @@ class TracedSection(NamedTuple):
     traces: list
 
 
-def series_file(p, source):
-    """The ``.ser`` file of a series given as the file or its folder; None
-    for a folder without one (not a series)."""
+def series_file(p: pathlib.Path, source: str) -> pathlib.Path | None:
+    """The ``.ser`` file of a series given as the file or its folder.
+
+    Parameters
+    ----------
+    p : pathlib.Path
+        The file.
+    source : str
+        The input as the user named it; every error starts with it.
+
+    Returns
+    -------
+    pathlib.Path or None
+        None for a folder without one (not a series).
+    """
     if p.is_dir():
         found = sorted(f for f in p.iterdir() if f.suffix.lower() == ".ser" and f.is_file())
         if len(found) > 1:
@@ -83,10 +101,33 @@ def series_file(p, source):
     return p
 
 
-def series_structures(p, source, roi):
-    """The objects of a Reconstruct series: ``(structures, units, metadata,
-    notes, names, catalogue, volumes)``, as :func:`traced_objects` gives
-    them."""
+def series_structures(p: pathlib.Path, source: str, roi: str | list[str] | None) -> tuple:
+    """The objects of a Reconstruct series.
+
+    Parameters
+    ----------
+    p : pathlib.Path
+        The ``.ser`` file or its folder.
+    source : str
+        The input as the user named it; every error starts with it.
+    roi : str or list of str or None
+        The objects to read; by default every meshable one.
+
+    Returns
+    -------
+    structures : dict of str -> list of (float, shapely geometry)
+        Each picked object's sections ``(z, geometry)``
+        (:func:`reconstruct.read.series.traced_objects`).
+    units : str
+    metadata : dict
+    notes : list of str
+    names : list of str
+        Every object, by name.
+    catalogue : list of RoiInfo
+        Every object, meshable or not, and why.
+    volumes : dict of str -> float
+        Each object's Cavalieri volume, as Reconstruct reports it.
+    """
     ser = series_file(p, source)
     notes = []
     units, default_thickness, middle = _series_attributes(ser, source)
@@ -112,8 +153,23 @@ def series_structures(p, source, roi):
     return structures, units, metadata, notes, names, catalogue, volumes
 
 
-def series_units(text):
-    """A series' units as the report writes them: ``microns`` is ``µm``."""
+def series_units(text: str | None) -> str:
+    """A series' units as the report writes them: ``microns`` is ``µm``.
+
+    Parameters
+    ----------
+    text : str or None
+        The series' ``units`` attribute.
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> series_units("microns"), series_units(None)
+    ('µm', '')
+    """
     known = {"micron": "µm", "microns": "µm", "um": "µm", "µm": "µm", "nanometers": "nm", "nanometer": "nm",
              "nm": "nm", "millimeters": "mm", "millimeter": "mm", "mm": "mm"}
     text = (text or "").strip()
@@ -269,7 +325,8 @@ def _boolean(text):
     return "t" in str(text).lower()
 
 
-def section_points(dim, xcoef, ycoef, points, where="a trace"):
+def section_points(dim: int, xcoef: Sequence[float], ycoef: Sequence[float], points: np.ndarray,
+                   where: str = "a trace") -> np.ndarray:
     """Points stored in a Reconstruct transform's coordinates, in section
     coordinates: the inverse of the transform.
 
@@ -369,7 +426,8 @@ def _newton_inverse(a, b, u, start, where, dim):
     return np.column_stack([x, y])
 
 
-def traced_objects(source, sections, roi, notes, *, word="object"):
+def traced_objects(source: str, sections: list[TracedSection], roi: str | list[str] | None, notes: list[str], *,
+                   word: str = "object") -> tuple:
     """The objects of a series' sections, as the polygon readers give
     their structures.
 
