@@ -3,19 +3,31 @@
 The object is a set-valued function of z. Its sections are averaged with
 the metric average (Artstein; Dyn and Farkhi), spline subdivision refines
 the stack along z, and the refined stack is meshed.
+
+The names of ``reconstruct.__all__`` are the supported API, listed once,
+by their modules, in ``__init__.pyi``.
 """
 
+import ast
 import importlib
+import os
+
+__version__ = "0.1.0"
+
+
+def _public_names():
+    """``{name: module}`` of ``__init__.pyi``'s imports, in its order."""
+    with open(os.path.join(os.path.dirname(__file__), "__init__.pyi"), encoding="utf-8") as stub:
+        tree = ast.parse(stub.read())
+    return {alias.asname or alias.name: node.module for node in tree.body
+            if isinstance(node, ast.ImportFrom) and node.level == 1 for alias in node.names}
+
 
 # Names are imported on first use, so that ``import reconstruct.cli`` (and
 # ``reconstruct --help``) does not load numpy, scipy and manifold3d first.
-_HOME = {
-    "directed_hausdorff": "average", "hausdorff": "average", "metric_average": "average", "linked_average": "average",
-    "minkowski_average": "average", "EmptySetError": "errors", "InputError": "errors", "MeshError": "errors",
-    "ReconstructError": "errors", "Grid": "grid", "IntervalSet": "intervals", "cancel": "intervals",
-    "interpolate_sections": "interpolation", "Section": "section", "SliceStack": "stack",
-    "Reconstruction": "pipeline", "reconstruct": "pipeline",
-}
+_HOME = _public_names()
+
+__all__ = list(_HOME)
 
 
 def __getattr__(name):
@@ -28,26 +40,3 @@ def __getattr__(name):
 
 def __dir__():
     return sorted(set(globals()) | set(_HOME))
-
-
-__version__ = "0.1.0"
-
-__all__ = [
-    "IntervalSet",
-    "Grid",
-    "Section",
-    "SliceStack",
-    "reconstruct",
-    "Reconstruction",
-    "cancel",
-    "interpolate_sections",
-    "metric_average",
-    "linked_average",
-    "minkowski_average",
-    "hausdorff",
-    "directed_hausdorff",
-    "ReconstructError",
-    "InputError",
-    "EmptySetError",
-    "MeshError",
-]
