@@ -28,7 +28,7 @@ __all__ = ["clear_debris"]
 _CROSS = ndimage.generate_binary_structure(2, 1)
 
 
-def clear_debris(refined, stack):
+def clear_debris(refined: SliceStack, stack: SliceStack) -> tuple[SliceStack, int, int, float]:
     """The refined stack without its pixel-scale debris (see the module's
     notes), only in the sections strictly between two input sections of a
     run.

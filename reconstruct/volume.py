@@ -8,16 +8,27 @@ placed at the same z as its first and last section, so the surface closes
 with flat caps exactly there.
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from ._distance import compiled, distances, from_squared, squared_distances_near
+from ._tolerances import VOLUME_BAND_REACH, VOLUME_BAND_SHARE
 from .errors import EmptySetError, InputError, MeshError
 from .section import Section
+
+if TYPE_CHECKING:
+    from numpy.typing import NDArray
+
+    from .grid import Grid
+    from .stack import SliceStack
 
 __all__ = ["signed_distance", "stack_volume", "layer_plan", "far_distance"]
 
 
-def signed_distance(section):
+def signed_distance(section: Section) -> NDArray[np.float32]:
     """The signed distance of a Section, in physical units.
 
     Parameters
@@ -52,20 +63,35 @@ def _signed_distance(mask, spacing, far, box=None):
     return out
 
 
-def far_distance(grid):
+def far_distance(grid: Grid) -> float:
     """A distance beyond any on ``grid`` (its diagonal): the value of the
-    signed distance outside where no section is."""
+    signed distance outside where no section is.
+
+    Parameters
+    ----------
+    grid : Grid
+
+    Returns
+    -------
+    float
+        In the grid's physical units.
+    """
     (dy, dx), (ny, nx) = grid.spacing, grid.shape
     return float(np.hypot(dy * ny, dx * nx))
 
 
-def layer_plan(stack):
+def layer_plan(stack: SliceStack) -> list[tuple[int | None, float]]:
     """The layers of the stack's volume, in order.
 
     Every run of non-empty sections gets an outside layer before and after
     it, at the z of its first and last section, so the surface closes with
     flat caps exactly there. A run of one section has no thickness and no
     volume: it has no layers.
+
+    Parameters
+    ----------
+    stack : SliceStack
+        Of Sections.
 
     Returns
     -------
@@ -171,21 +197,14 @@ def mesh_volume(masks, spacing, far):
         count = int(np.count_nonzero(need))
         if count == 0:
             continue
-        if count <= need.size // _BAND_SHARE:
+        if count <= need.size // VOLUME_BAND_SHARE:
             band = _band_distances(np.ascontiguousarray(m[box]), np.ascontiguousarray(need), step, cap,
-                                   _BAND_REACH)
+                                   VOLUME_BAND_REACH)
             if band is not None:
                 volume[k][inner][need] = band[need]
                 continue
         volume[k, 1:-1, 1:-1] = _signed_distance(m, spacing, far, box)
     return volume, read
-
-
-#: A layer where marching cubes reads at most one pixel of its box in
-#: _BAND_SHARE has those pixels searched around; with more, the two
-#: transforms cost less. The search looks _BAND_REACH pixels around each.
-_BAND_SHARE = 4
-_BAND_REACH = 8
 
 
 def _band_distances(mask, need, step, far, reach):
@@ -230,7 +249,7 @@ def _box(mask):
             slice(max(cols[0] - 1, 0), min(cols[-1] + 2, nx)))
 
 
-def stack_volume(stack):
+def stack_volume(stack: SliceStack) -> tuple[NDArray[np.float32], NDArray[np.float64], tuple[float, float]]:
     """The ``(Z, Y, X)`` signed-distance volume of a stack of Sections.
 
     Parameters

@@ -3,19 +3,27 @@
 ``.npy`` / ``.npz`` ``(Z, Y, X)`` arrays; integer images with more than one
 nonzero value are label images, a stack per label."""
 
+from __future__ import annotations
+
 import json
 import logging
 import math
 import re
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .._tolerances import ANTIALIAS_BAND, SPACING_AGREE_RTOL
 from ..errors import InputError
 from ..grid import Grid, storage_problem
 from ..section import Section
 from ..slicejson import check_z, finite_number, load_json
 from ..stack import SliceStack
 from .base import Input, check_sections, reason
+
+if TYPE_CHECKING:
+    import pathlib
+    from collections.abc import Callable
 
 __all__ = ["IMAGE_SUFFIXES", "MAX_LABELS", "read_mask_folder", "read_multipage_tiff", "read_array"]
 
@@ -118,11 +126,6 @@ def _masks_from_array(volume, source, label, notes):
     return _label_masks(vol, source, label, values)
 
 
-#: Pixels, chessboard: how far an anti-aliased mask's grey edge pixels may
-#: lie from its background and from its inside.
-ANTIALIAS_BAND = 2
-
-
 def _antialiased(vol, values):
     """Whether an image is an anti-aliased mask: its lowest value 0, and
     every pixel between 0 and its top level within ``ANTIALIAS_BAND``
@@ -183,20 +186,20 @@ def _placement(source, count, z_spacing, pixel_spacing, *, z=None, dz=None, spac
         z0, origin = origin[0], origin[1:]
     if pixel_spacing is not None:
         _positive(source, pixel_spacing, "--pixel-spacing")
-        if spacing is not None and not np.allclose(spacing, pixel_spacing, rtol=1e-9, atol=0):
+        if spacing is not None and not np.allclose(spacing, pixel_spacing, rtol=SPACING_AGREE_RTOL, atol=0):
             raise InputError(f"{source}: --pixel-spacing {pixel_spacing:g} contradicts the pixel spacing "
                              f"{' x '.join(f'{v:g}' for v in spacing)} that {by} gives; leave the option out")
         spacing = spacing or (float(pixel_spacing),) * 2
     if z_spacing is not None:
         _positive(source, z_spacing, "--z-spacing")
         steps = np.diff(z) if z is not None else [dz] if dz is not None else []
-        if len(steps) and not np.allclose(steps, z_spacing, rtol=1e-9, atol=0):
+        if len(steps) and not np.allclose(steps, z_spacing, rtol=SPACING_AGREE_RTOL, atol=0):
             raise InputError(f"{source}: --z-spacing {z_spacing:g} contradicts the section positions that {by} "
                              "gives; leave the option out")
         dz = float(z_spacing) if dz is None else dz
-    if z is not None and dz is not None and not np.allclose(np.diff(z), dz, rtol=1e-9, atol=0):
+    if z is not None and dz is not None and not np.allclose(np.diff(z), dz, rtol=SPACING_AGREE_RTOL, atol=0):
         raise InputError(f"{source}: its z and its z spacing {dz:g} disagree")
-    if z is not None and z0 and not np.isclose(z[0], z0, rtol=1e-9, atol=0):
+    if z is not None and z0 and not np.isclose(z[0], z0, rtol=SPACING_AGREE_RTOL, atol=0):
         raise InputError(f"{source}: its z start at {z[0]:g}, its z origin is {z0:g}")
     missing = [what for what, absent in (("section spacing", z is None and dz is None),
                                          ("pixel size", spacing is None)) if absent]
@@ -294,7 +297,30 @@ def _entry(i, e, by_name, path):
     return by_name[e["file"]], float(e["z"])
 
 
-def read_mask_folder(folder, source, z_spacing, pixel_spacing, label, check_grid):
+def read_mask_folder(folder: pathlib.Path, source: str, z_spacing: float | None, pixel_spacing: float | None,
+                     label: int | None, check_grid: Callable | None) -> Input:
+    """A folder of PNG or TIFF masks, in natural sort order, placed by its
+    ``slices.json`` manifest or by the spacing options.
+
+    Parameters
+    ----------
+    folder : pathlib.Path
+    source : str
+        The input as the user named it; every error starts with it.
+    z_spacing, pixel_spacing : float or None
+        Section spacing and pixel size where the file does not give them
+        (and, where it does, checked against it).
+    label : int or None
+        Pick one label of a label image.
+    check_grid : callable or None
+        ``check_grid(grid, z, name, given=True)``, called before the images
+        are decoded, to refuse a grid too large for memory by raising.
+
+    Returns
+    -------
+    Input
+        One stack per label (one for a mask).
+    """
     files = sorted((f for f in folder.iterdir() if f.suffix.lower() in IMAGE_SUFFIXES),
                    key=lambda f: _natural_key(f.name))
     if not files:
@@ -315,7 +341,30 @@ def read_mask_folder(folder, source, z_spacing, pixel_spacing, label, check_grid
     return _mask_input(np.stack(images), source, "mask folder", z, spacing, origin, units, label, notes)
 
 
-def read_multipage_tiff(p, source, z_spacing, pixel_spacing, label, check_grid):
+def read_multipage_tiff(p: pathlib.Path, source: str, z_spacing: float | None, pixel_spacing: float | None,
+                        label: int | None, check_grid: Callable | None) -> Input:
+    """A multi-page TIFF of masks, one page per section, placed by the
+    spacing options (its tags are not read).
+
+    Parameters
+    ----------
+    p : pathlib.Path
+    source : str
+        The input as the user named it; every error starts with it.
+    z_spacing, pixel_spacing : float or None
+        Section spacing and pixel size where the file does not give them
+        (and, where it does, checked against it).
+    label : int or None
+        Pick one label of a label image.
+    check_grid : callable or None
+        ``check_grid(grid, z, name, given=True)``, called before the images
+        are decoded, to refuse a grid too large for memory by raising.
+
+    Returns
+    -------
+    Input
+        One stack per label (one for a mask).
+    """
     import tifffile
 
     log = logging.getLogger("tifffile")  # it logs what the error below says again, on a line of its own
@@ -340,7 +389,30 @@ def read_multipage_tiff(p, source, z_spacing, pixel_spacing, label, check_grid):
     return _mask_input(vol.reshape(shape), source, "multi-page TIFF", z, spacing, origin, units, label, [])
 
 
-def read_array(p, source, z_spacing, pixel_spacing, label, check_grid):
+def read_array(p: pathlib.Path, source: str, z_spacing: float | None, pixel_spacing: float | None,
+               label: int | None, check_grid: Callable | None) -> Input:
+    """A ``(Z, Y, X)`` array in an ``.npy`` file, or in an ``.npz`` archive
+    with its placement beside it (:data:`ARCHIVE_FIELDS`).
+
+    Parameters
+    ----------
+    p : pathlib.Path
+    source : str
+        The input as the user named it; every error starts with it.
+    z_spacing, pixel_spacing : float or None
+        Section spacing and pixel size where the file does not give them
+        (and, where it does, checked against it).
+    label : int or None
+        Pick one label of a label image.
+    check_grid : callable or None
+        ``check_grid(grid, z, name, given=True)``, called before the images
+        are decoded, to refuse a grid too large for memory by raising.
+
+    Returns
+    -------
+    Input
+        One stack per label (one for a mask).
+    """
     try:
         loaded = np.load(str(p), mmap_mode="r", allow_pickle=False)  # an .npy is mapped, not read, until checked
     except Exception as exc:
