@@ -10,6 +10,7 @@ from shapely.geometry import Point
 
 from reconstruct import Grid, Section, SliceStack, reconstruct
 from reconstruct.analytic import Ball
+from reconstruct.specks import drop_specks
 
 
 @pytest.fixture(scope="module")
@@ -165,8 +166,6 @@ def test_the_remnant_of_a_part_that_ends_is_not_meshed():
     stack = SliceStack(np.arange(3) * 0.15, [
         Section.from_geometry(shapely.union_all([Point(x, y).buffer(r) for x, y, r in d]), grid) for d in discs])
     result = reconstruct(stack, scheme="bspline3", levels=2, jobs=1)
-    ends = result.report.ends
-    assert ends.detached + ends.debris_parts >= 1  # dropped as a detached body, or as its sections' debris
     assert bodies_meeting_no_input(result.stack, stack) == []
     assert result.report.mesh.components == 2 and result.report.mesh.watertight
 
@@ -178,3 +177,5 @@ def test_the_check_finds_a_body_between_sections():
     stack = SliceStack([0.0, 1.0], [body, body])
     assert bodies_meeting_no_input(SliceStack([0.0, 0.5, 1.0], [body, ghost, body]), stack) == [2]
     assert bodies_meeting_no_input(SliceStack([0.0, 0.5, 1.0], [body, body, body]), stack) == []
+    cleaned, specks, detached = drop_specks(SliceStack([0.0, 0.5, 1.0], [body, ghost, body]), stack)
+    assert (specks, detached) == (0, 1) and bodies_meeting_no_input(cleaned, stack) == []
