@@ -155,10 +155,18 @@ def print_meshes(job: MeshJob, inp: Input, *, ends: str) -> None:
         specks, detached = r.ends.specks, r.ends.detached
         dropped = (f"; {specks} speck(s) not meshed (below the grid's resolution)" if specks else "") + (
             f"; {detached} detached bod{'y' if detached == 1 else 'ies'} not meshed (meeting no input section)"
-            if detached else "")
+            if detached else "") + _debris_note(r.ends, units)
         series = f", Cavalieri {cavalieri:.6g}" if cavalieri is not None else ""
         say(f"{job.labels[name]}: {m.faces} faces, watertight: {m.watertight}, volume {m.volume:.6g}{units} "
             f"(ends {ends}; {others}{series}), {m.components} component(s): {m.genus_counts()}{dropped}")
+
+
+def _debris_note(ends, units):
+    holes, parts = ends.debris_holes, ends.debris_parts
+    if not (holes or parts):
+        return ""
+    return (f"; debris between sections: {holes} pinhole(s) filled, {parts} fragment(s) dropped, "
+            f"volume {ends.debris_volume:+.3g}{units}")
 
 
 def print_info(source: str | os.PathLike, inp: Input, info: InputInfo) -> None:

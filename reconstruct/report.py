@@ -368,7 +368,7 @@ def _ends_html(ends):
             "where the refined sections part. "
             "Only the meshed model's volume is measured on the mesh; the others are the mesh's "
             f"volume plus the difference of what the models add, from their cap sections.{more}"
-            f"{_specks_note(ends.specks)}{_detached_note(ends.detached)}</p>"
+            f"{_specks_note(ends.specks)}{_detached_note(ends.detached)}{_debris_html(ends)}</p>"
             + volumes + _table(rows, ["run", "end", "part", "section z", "area", "tip z (close)", "rule",
                                       "added (close)", "added (half)"]))
 
@@ -377,6 +377,14 @@ def _detached_note(detached):
     return (f" {detached} detached bod{'y was' if detached == 1 else 'ies were'} not meshed: no part of "
             f"{'it' if detached == 1 else 'them'} overlaps an input section at or next to its z (what an "
             "approximating scheme makes of a part that ends, dragged towards another body)." if detached else "")
+
+
+def _debris_html(ends):
+    holes, parts = ends.debris_holes, ends.debris_parts
+    return (f" Between the input sections, {holes} pixel-scale hole(s) were filled and {parts} fragment(s) "
+            "dropped that no input section continues in (what an average leaves where parts split, merge or "
+            f"change shape; docs/correspondence.md), changing the volume by {ends.debris_volume:+.4g}."
+            if holes or parts else "")
 
 
 def _specks_note(specks):

@@ -120,3 +120,17 @@ def test_the_page_says_how_many_detached_bodies_were_not_meshed():
     assert _detached_note(0) == ""
     assert _detached_note(1).startswith(" 1 detached body was not meshed: no part of it overlaps")
     assert _detached_note(2).startswith(" 2 detached bodies were not meshed: no part of them overlaps")
+
+
+def test_the_page_and_the_command_say_what_debris_was_cleared():
+    from reconstruct._cli_print import _debris_note
+    from reconstruct.records import Ends
+    from reconstruct.report import _debris_html
+
+    none = Ends("close", [], {})
+    some = Ends("close", [], {}, debris_holes=2, debris_parts=3, debris_volume=-0.25)
+    assert _debris_html(none) == "" and _debris_note(none, "") == ""
+    assert "2 pixel-scale hole(s) were filled and 3 fragment(s) dropped" in _debris_html(some)
+    assert "changing the volume by -0.25" in _debris_html(some)
+    assert _debris_note(some, " mm^3") == ("; debris between sections: 2 pinhole(s) filled, 3 fragment(s) dropped, "
+                                           "volume -0.25 mm^3")
