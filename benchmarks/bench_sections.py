@@ -25,31 +25,59 @@ sys.path.insert(0, ROOT)
 sys.path.insert(0, os.path.join(ROOT, "tests"))
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-from _shapes import annulus, half_annulus  # noqa: E402
+from _shapes import annulus, disk, half_annulus  # noqa: E402
 from _timing import best_of_each  # noqa: E402
 
 from reconstruct import Grid, Section, metric_average  # noqa: E402
 from reconstruct._distance import feature_transform  # noqa: E402
 
 
-def speed(n, repeats):
-    h = 2.0 / n
-    grid = Grid((n, n), (h, h), (-1 + h / 2, -1 + h / 2))
-    cases = {
+def cases():
+    """The pairs, by name: shapely geometries inside the square [-1, 1]²."""
+    from shapely.geometry import box
+    from shapely.ops import unary_union
+
+    return {
         "annuli (0.3, 0.85) and (0.45, 0.95)": (annulus(0.3, 0.85), annulus(0.45, 0.95)),
         "shell half-annuli x = 0.25 and 0.375": (
             half_annulus(np.sqrt(1 - 0.25**2) * 0.85, np.sqrt(1.2 - 0.25**2) * 0.85),
             half_annulus(np.sqrt(1 - 0.375**2) * 0.85, np.sqrt(1.2 - 0.375**2) * 0.85),
         ),
+        "disc with an off-centre hole; disc and a separate rectangle": (
+            disk(0.8).difference(disk(0.3, (0.25, 0.15))),
+            unary_union([disk(0.5, (-0.35, 0.0)), box(0.35, -0.7, 0.75, 0.7)]),
+        ),
+        "disc with two holes; disc with one": (
+            disk(0.85).difference(disk(0.2, (-0.4, 0.1))).difference(disk(0.25, (0.35, -0.2))),
+            disk(0.8, (0.05, 0.0)).difference(disk(0.35, (0.1, 0.3))),
+        ),
+        "two discs; three discs": (
+            unary_union([disk(0.4, (-0.5, 0.0)), disk(0.4, (0.5, 0.0))]),
+            unary_union([disk(0.3, (-0.55, -0.4)), disk(0.3, (0.55, -0.4)), disk(0.3, (0.0, 0.55))]),
+        ),
+        "thin ring (0.78, 0.8) and a thin bar; disc": (
+            unary_union([annulus(0.78, 0.8), box(-0.6, -0.01, 0.6, 0.01)]),
+            disk(0.6),
+        ),
+        "disc inside an annulus's hole; disc": (
+            unary_union([annulus(0.55, 0.9), disk(0.3)]),
+            disk(0.7, (0.1, 0.0)),
+        ),
+        "a few pixels; big disc": (box(0.3, 0.2, 0.305, 0.205), disk(0.9)),
     }
+
+
+def speed(n, repeats):
+    h = 2.0 / n
+    grid = Grid((n, n), (h, h), (-1 + h / 2, -1 + h / 2))
     print(f"| {n} x {n} grid | metric average s | EDT with indices s | ratio | the averages' transform s |")
     print("|---|---|---|---|---|")
-    for name, (ga, gb) in cases.items():
+    for name, (ga, gb) in cases().items():
         A, B = Section.from_geometry(ga, grid), Section.from_geometry(gb, grid)
         edt, avg, own = best_of_each([lambda A=A: ndi.distance_transform_edt(~A.mask, return_indices=True),
                                       lambda A=A, B=B: metric_average(A, B, 0.5),
                                       lambda A=A: feature_transform(A.mask, grid.spacing)], repeats)
-        print(f"| {name} | {avg:.3f} | {edt:.3f} | {avg / edt:.2f} | {own:.3f} |")
+        print(f"| {name} | {avg:.3f} | {edt:.3f} | {avg / edt:.2f} | {own:.3f} |", flush=True)
 
 
 def properties(count):

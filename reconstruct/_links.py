@@ -47,7 +47,7 @@ import numpy as np
 from scipy import ndimage as ndi
 
 from . import _average2d
-from ._distance import compiled
+from ._distance import compiled, distances
 from ._label import label as components
 from ._tolerances import (
     MOTION_ELONGATION,
@@ -331,7 +331,9 @@ def _signed(mask, spacing):
         return np.full(mask.shape, np.inf)
     if mask.all():
         return np.full(mask.shape, -np.inf)
-    return ndi.distance_transform_edt(~mask, sampling=spacing) - ndi.distance_transform_edt(mask, sampling=spacing)
+    # As the signed-distance scheme computes it (reconstruct.volume), so a
+    # group cut to the blend is that scheme's blend.
+    return distances(~mask, spacing) - distances(mask, spacing)
 
 
 class Branch(NamedTuple):

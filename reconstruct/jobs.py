@@ -9,6 +9,7 @@ prints. Errors name the file and the structure, and carry a ``hint``
 from __future__ import annotations
 
 import contextlib
+import functools
 import json
 import math
 import os
@@ -421,13 +422,15 @@ def reconstruct_all(inp: Input, *, schemes: Sequence[str] = ("cubic",), stage: C
 
 
 def reconstruct_each(inp: Input, *, schemes: Sequence[str] = ("cubic",), stage: Callable | None = None,
-                     max_memory: float | None = None, report: bool = False, **settings: object
-                     ) -> Iterator[tuple[str, SliceStack, Reconstruction]]:
+                     max_memory: float | None = None, report: bool = False, evaluate: Callable | None = None,
+                     **settings: object) -> Iterator[tuple[str, SliceStack, Reconstruction]
+                                                     | tuple[str, SliceStack, Reconstruction, object]]:
     """Reconstruct every structure of an Input with every scheme, as
     :func:`reconstruct_all` does, yielding each result when it is done:
     only the results of the structures that run side by side are held at
     once. With ``report``, each result is evaluated for a report as it
-    comes (``BYTES_REPORT`` is kept free for it).
+    comes (``BYTES_REPORT`` is kept free for it, beside each structure
+    that runs side by side with others).
 
     Parameters
     ----------
@@ -440,6 +443,13 @@ def reconstruct_each(inp: Input, *, schemes: Sequence[str] = ("cubic",), stage: 
         As for :func:`reconstruct_all`.
     report : bool, optional
         Keep ``BYTES_REPORT`` free for the report's evaluation.
+    evaluate : callable, optional
+        ``evaluate(key, stack, result, jobs)``, run on each result where it was
+        made: in a worker, with ``jobs`` 1, for the structures that run
+        side by side, so that one structure's evaluation runs beside
+        another's reconstruction; here, with the job's workers, for those
+        that run alone. It must be picklable, and its value is yielded
+        fourth.
     **settings
         As for :func:`reconstruct_all`.
 
@@ -451,6 +461,8 @@ def reconstruct_each(inp: Input, *, schemes: Sequence[str] = ("cubic",), stage: 
     stack : SliceStack
         The input stack.
     result : Reconstruction
+    evaluated : object
+        With ``evaluate`` only: its value.
     """
     from ._workers import Workers
     from .pipeline import check_scheme
@@ -463,21 +475,34 @@ def reconstruct_each(inp: Input, *, schemes: Sequence[str] = ("cubic",), stage: 
     outlines = {t[0]: inp.outlines.get(t[5]) for t in tasks}
     settings = dict(settings)
     with Workers.of(settings.pop("jobs", None)) as workers:
+        # An evaluation runs where its structure ran: in its worker, beside
+        # the others, or here after it.
+        base = BYTES_BASE + BYTES_REPORT * (report and evaluate is None)
+        each = BYTES_REPORT * (evaluate is not None)
         alone, beside, need = _side_by_side([t[:5] for t in tasks], workers, max_memory, settings.get("z_step"),
-                                            outlines, BYTES_BASE + BYTES_REPORT * report)
+                                            outlines, base, each)
         for key, what, stack, scheme, levels in alone:
             with stage(f"reconstructing {what} ({len(stack)} sections, {scheme}, {levels} levels)"):
                 result = _checked(inp, what, _reconstruct_one((stack, scheme), settings, workers))
-            yield key, stack, result
+            if evaluate is None:
+                yield key, stack, result
+                continue
+            with stage(f"evaluating {what} for the report"):
+                evaluated = evaluate(key, stack, result, workers)
+            yield key, stack, result, evaluated
         if not beside:
             return
-        base = BYTES_BASE + BYTES_REPORT * report
-        done = workers.as_done(_reconstruct_one, [(t[2], t[3]) for t in beside], ({**settings, "jobs": 1},),
+        done = workers.as_done(_reconstruct_then, [((t[2], t[3]), t[0]) for t in beside],
+                               ({**settings, "jobs": 1}, evaluate),
                                fits=lambda ks: base + sum(need[id(beside[k])] for k in ks) <= max_memory)
-        with stage(f"reconstructing {len(beside)} structures side by side"):
+        evaluated = " and evaluating" if evaluate is not None else ""
+        with stage(f"reconstructing{evaluated} {len(beside)} structures side by side"):
             for k, out in done:
                 key, what, stack, *_ = beside[k]
-                yield key, stack, _checked(inp, what, out)
+                if evaluate is None:
+                    yield key, stack, _checked(inp, what, out)
+                else:
+                    yield key, stack, _checked(inp, what, out[0]), out[1]
 
 
 def _tasks(inp, schemes, levels):
@@ -513,6 +538,17 @@ def _reconstruct_one(task, settings, workers=None):
         return (str(exc), exc.hint, False)
 
 
+def _reconstruct_then(keyed, settings, evaluate):
+    """:func:`_reconstruct_one` of ``(task, key)``, and with ``evaluate``,
+    the result and its evaluation (None where the reconstruction
+    failed)."""
+    task, key = keyed
+    out = _reconstruct_one(task, settings)
+    if evaluate is None:
+        return out
+    return out, (None if isinstance(out, tuple) else evaluate(key, task[0], out, 1))
+
+
 def _checked(inp, what, out):
     if isinstance(out, tuple):
         message, hint, mesh = out
@@ -521,13 +557,13 @@ def _checked(inp, what, out):
     return out
 
 
-def _side_by_side(tasks, workers, max_memory, z_step, outlines, base):
+def _side_by_side(tasks, workers, max_memory, z_step, outlines, base, each=0):
     """The tasks that run alone, spreading their own work over the
     workers, and those that run side by side, one per local worker
     (largest need first), as many at once as fit in ``max_memory``
     together (:func:`memory_need` with its structure's outline, by task
-    key in ``outlines``; ``base`` is what this process holds besides
-    them), and each one's need by ``id``. Every task runs alone without a
+    key in ``outlines``, and ``each`` more; ``base`` is what this process
+    holds besides them), and each one's need by ``id``. Every task runs alone without a
     limit, on a cluster, or with one worker, and where it does not fit
     beside the smallest of the others."""
     from .read import Outline
@@ -539,8 +575,9 @@ def _side_by_side(tasks, workers, max_memory, z_step, outlines, base):
     for t in tasks:  # what each adds to this process's own, which they share
         key, what, stack, scheme, levels = t
         outline = outlines.get(key)
-        need[id(t)] = memory_need(stack.grid, len(stack), levels=levels, z_step=z_step,
-                                  outline=Outline.of_stack(stack) if outline is None else outline)[0] - BYTES_BASE
+        outline = Outline.of_stack(stack) if outline is None else outline
+        need[id(t)] = memory_need(stack.grid, len(stack), levels=levels, z_step=z_step, outline=outline)[0] \
+            - BYTES_BASE + each
     order = sorted(tasks, key=lambda t: -need[id(t)])
     smallest = need[id(order[-1])]
     alone = [t for t in order if base + need[id(t)] + smallest > max_memory]
@@ -692,8 +729,9 @@ def mesh_job(inp: Input, output: str | os.PathLike, *, settings: JobSettings, jo
     options = dict(levels=settings.levels, z_step=settings.z_step, smooth=settings.smooth, decimate=settings.decimate,
                    link_distance=settings.link_distance, ends=settings.ends, jobs=jobs)
     with Staging(overwrite=overwrite) as staging:
-        for key, stack, r in reconstruct_each(inp, schemes=[settings.scheme], stage=stage, max_memory=max_memory,
-                                              report=bool(report), **options):
+        for key, stack, r, *evaluated in reconstruct_each(
+                inp, schemes=[settings.scheme], stage=stage, max_memory=max_memory, report=bool(report),
+                evaluate=evaluations.evaluate if evaluations is not None else None, **options):
             if scene:  # the arrays a GLB stores: 32-bit positions and indices
                 kept[key] = (np.asarray(r.mesh.vertices, np.float32), np.asarray(r.mesh.faces, np.uint32))
                 labels[key] = f"{out} [{key}]"
@@ -707,7 +745,7 @@ def mesh_job(inp: Input, output: str | os.PathLike, *, settings: JobSettings, jo
             if labels_out:
                 staging.add(labels_paths[key], _labels_nifti(inp, stack, r))
             if evaluations is not None:
-                evaluations.add(key, stack, r)
+                evaluations.add(key, stack, r, *evaluated)
             figures[key] = r.report
             del r
         if scene:
@@ -894,10 +932,11 @@ def compare_job(inp: Input, report: str | os.PathLike, *, schemes: Sequence[str]
     paths = report_paths(report)
     check_job(paths, inputs, schemes=schemes, overwrite=overwrite)
     evaluations = _Evaluations(inp, settings, stage)
-    for key, stack, r in reconstruct_each(inp, schemes=schemes, stage=stage, max_memory=max_memory, report=True,
-                                          levels=settings.levels, link_distance=settings.link_distance,
-                                          ends=settings.ends, jobs=jobs):
-        evaluations.add(key, stack, r)
+    for key, stack, r, evaluated in reconstruct_each(inp, schemes=schemes, stage=stage, max_memory=max_memory,
+                                                     report=True, evaluate=evaluations.evaluate,
+                                                     levels=settings.levels, link_distance=settings.link_distance,
+                                                     ends=settings.ends, jobs=jobs):
+        evaluations.add(key, stack, r, evaluated)
         del r
     doc, *files = evaluations.document(comparison=True, order=[t[0] for t in _tasks(inp, schemes, settings.levels)])
     with Staging(overwrite=overwrite) as staging:
@@ -1128,16 +1167,22 @@ class _Evaluations:
         self.structures, self.images = {}, {}
         self.names = {id(stack): name for name, stack in inp.stacks.items()}  # a result's structure, by its stack
 
-    def add(self, key, stack, r):
-        from .report import evaluate_reconstruction, pictures
+    @property
+    def evaluate(self):
+        """What :func:`reconstruct_each` runs on each result for the
+        report: ``(evaluation, pictures)``."""
+        return functools.partial(_evaluated, truth=self.truth, spacing=self.spacing)
 
-        against = ", against the truth)" if self.truth else ")"
-        with self.stage(f"evaluating {key} (leave-one-out{against}"):
-            ev = evaluate_reconstruction(stack, r, scheme=r.report.settings.scheme, levels=r.report.settings.levels,
-                                         truth=self.truth, spacing=self.spacing)
-            self.structures[key] = replace(ev, cavalieri_volume=self.inp.cavalieri.get(self.names.get(id(stack))))
-        with self.stage(f"drawing the report's pictures for {key}"):
-            self.images[key] = pictures(key, stack, self.structures[key], r.mesh, self.truth)
+    def add(self, key, stack, r, evaluated=None):
+        """Add a result, with its ``evaluated`` from :attr:`evaluate` if it
+        was made where the result was, else evaluated here."""
+        if evaluated is None:
+            against = ", against the truth)" if self.truth else ")"
+            with self.stage(f"evaluating {key} (leave-one-out{against}, and its pictures"):
+                evaluated = self.evaluate(key, stack, r, None)
+        ev, images = evaluated
+        self.structures[key] = replace(ev, cavalieri_volume=self.inp.cavalieri.get(self.names.get(id(stack))))
+        self.images[key] = images
 
     def document(self, *, comparison=False, order=None):
         """``(doc, json bytes, html bytes)``, the structures in ``order``
@@ -1154,6 +1199,16 @@ class _Evaluations:
                              replace(self.settings, truth=truth.name if truth else None), structures,
                              [ComparisonRow.of(k, ev) for k, ev in structures.items()] if comparison else None)
         return (doc, *report_bytes(doc, {key: self.images[key] for key in keys}))
+
+
+def _evaluated(key, stack, r, jobs, *, truth, spacing):
+    """One result's report figures and pictures (without its Cavalieri
+    volume, which the Input holds); its leave-one-out runs on ``jobs``."""
+    from .report import evaluate_reconstruction, pictures
+
+    ev = evaluate_reconstruction(stack, r, scheme=r.report.settings.scheme, levels=r.report.settings.levels,
+                                 truth=truth, spacing=spacing, jobs=jobs)
+    return ev, pictures(key, stack, ev, r.mesh, truth)
 
 
 def report_paths(report: str | os.PathLike) -> list[pathlib.Path]:

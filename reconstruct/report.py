@@ -22,6 +22,8 @@ from ._tolerances import SPECK_PIXELS
 from .records import Evaluation, TruthFigures
 
 if TYPE_CHECKING:
+    from concurrent.futures import Executor
+
     import trimesh
 
     from .analytic import Shape
@@ -53,7 +55,8 @@ def _plt():
 
 def evaluate_reconstruction(input_stack: SliceStack, result: Reconstruction, *, scheme: str, levels: int,
                             truth: Shape | None = None, spacing: float | None = None, loo: bool = True,
-                            max_loo: int = 8, mesh_samples: int = 60_000) -> Evaluation:
+                            max_loo: int = 8, mesh_samples: int = 60_000, jobs: int | Executor | None = None
+                            ) -> Evaluation:
     """Every figure of the report for one reconstructed structure.
 
     Parameters
@@ -72,6 +75,9 @@ def evaluate_reconstruction(input_stack: SliceStack, result: Reconstruction, *, 
         Interior sections dropped at most.
     mesh_samples : int, optional
         Points per side of the mesh-to-truth distances.
+    jobs : int, Workers or concurrent.futures.Executor, optional
+        Where the dropped sections' reconstructions run (see
+        :func:`reconstruct.evaluate.leave_one_out`).
 
     Returns
     -------
@@ -89,7 +95,7 @@ def evaluate_reconstruction(input_stack: SliceStack, result: Reconstruction, *, 
     average = metric_average if distance is None else scheme_average(None, distance)
     t0 = time.perf_counter()
     loo = evaluate.leave_one_out(input_stack, scheme=scheme, levels=levels, max_sections=max_loo,
-                                 average=average, ends=result.report.settings.ends) if loo else None
+                                 average=average, ends=result.report.settings.ends, jobs=jobs) if loo else None
     figures = None
     if truth is not None:
         spacing = spacing or float(np.min(np.diff(input_stack.z)))

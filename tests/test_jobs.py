@@ -2,6 +2,7 @@
 
 import json
 import os
+import re
 
 import numpy as np
 import pytest
@@ -22,6 +23,7 @@ from reconstruct.jobs import (
     evaluated_report,
     face_count,
     memory_need,
+    mesh_job,
     read_within,
     reconstruct_all,
     report_paths,
@@ -183,3 +185,36 @@ def test_structures_side_by_side_give_the_results_one_after_another_gives(tmp_pa
             assert np.array_equal(other[name].mesh.faces, serial[name].mesh.faces)
     with pytest.raises(ReconstructError, match=r"rs.dcm: (PTV|Bladder|Rectum): ends must be one of"):
         reconstruct_all(inp, levels=1, jobs=2, max_memory=4e9, ends="nowhere")
+
+
+def test_a_report_made_side_by_side_is_the_one_made_one_after_another(tmp_path):
+    """With a report, each structure side by side is evaluated in its worker (leave-one-out and pictures
+    beside the others' work): the same figures, pictures and meshes as when every structure is
+    reconstructed and evaluated here, one after another."""
+    from conftest import make_rtstruct
+    from shapely.geometry import Point
+
+    rois = {name: [(z, [Point(x, 0).buffer(r - 0.1 * abs(z)).exterior]) for z in (-6.0, -3.0, 0.0, 3.0, 6.0)]
+            for name, x, r in (("PTV", 0, 8), ("Bladder", 25, 5), ("Rectum", -25, 6))}
+    inp = read_within(make_rtstruct(tmp_path / "rs.dcm", rois), max_memory=4e9, levels=1, pixel_size=0.5)
+    settings = JobSettings("cubic", 1, ends="flat")
+    pages = {}
+    for name, memory in (("beside", 4e9), ("after", None)):
+        job = mesh_job(inp, tmp_path / f"{name}.stl", settings=settings, jobs=2, max_memory=memory,
+                       report=tmp_path / f"{name}.json")
+        pages[name] = (json.loads((tmp_path / f"{name}.json").read_text()),
+                       (tmp_path / f"{name}.html").read_text(), job)
+
+    def figures(doc):
+        if isinstance(doc, dict):
+            return {k: figures(v) for k, v in doc.items() if "seconds" not in k and k not in ("timings", "workers")}
+        return [figures(v) for v in doc] if isinstance(doc, list) else doc
+
+    (beside, beside_html, _), (after, after_html, _) = pages["beside"], pages["after"]
+    assert list(beside["structures"]) == list(after["structures"]) == ["PTV", "Bladder", "Rectum"]
+    assert figures(beside["structures"]) == figures(after["structures"])
+    assert all(beside["structures"][k]["leave_one_out"]["per_section"] for k in beside["structures"])
+    images = [re.findall(r'src="(data:image/png;base64,[^"]+)"', page) for page in (beside_html, after_html)]
+    assert len(images[0]) == 12 and images[0] == images[1]  # error, overlay, render and leave-one-out, each
+    for roi in ("PTV", "Bladder", "Rectum"):
+        assert (tmp_path / f"beside-{roi}.stl").read_bytes() == (tmp_path / f"after-{roi}.stl").read_bytes()
