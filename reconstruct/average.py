@@ -9,13 +9,25 @@ written once for all of them; :func:`spline_step` runs one step of a
 spline scheme, as one batch for the kinds that register one.
 """
 
+from __future__ import annotations
+
 import numbers
+from typing import TYPE_CHECKING, TypeVar
 
 import numpy as np
 
 from . import _kernels, _links, intervals, section  # noqa: F401  (they register their kernels)
 from ._kernels import check_same_kind as _check_same_kind
 from .errors import InputError
+
+if TYPE_CHECKING:
+    from collections.abc import Callable
+
+    from .intervals import IntervalSet
+    from .section import Section
+
+    #: A set of any kind the averages take (the two operands are of one kind).
+    AnySet = TypeVar("AnySet", float, np.ndarray, IntervalSet, Section)
 
 __all__ = ["metric_average", "linked_average", "minkowski_average", "hausdorff", "directed_hausdorff",
            "LINK_DISTANCE", "check_link_distance", "link_distance_of"]
@@ -24,7 +36,7 @@ __all__ = ["metric_average", "linked_average", "minkowski_average", "hausdorff",
 LINK_DISTANCE = _links.LINK_DISTANCE
 
 
-def metric_average(A, B, t):
+def metric_average(A: AnySet, B: AnySet, t: float) -> AnySet:
     """The t-weighted metric average ``A ⊕_t B``.
 
     ``A ⊕_t B = {t a + (1-t) Π_B(a) : a ∈ A} ∪ {t Π_A(b) + (1-t) b : b ∈ B}``,
@@ -72,7 +84,7 @@ def metric_average(A, B, t):
     return _kernels.metric(A, B, t) if trivial is None else trivial
 
 
-def linked_average(A, B, t, *, link_distance=LINK_DISTANCE):
+def linked_average(A: AnySet, B: AnySet, t: float, *, link_distance: float = LINK_DISTANCE) -> AnySet:
     """The metric average part by part: which part of A continues in which
     part of B is decided first, and each group of linked parts is averaged
     on its own, so that no part is dragged towards another body.
@@ -130,8 +142,28 @@ def _trivial(A, B, t):
     return None
 
 
-def check_link_distance(value):
-    """``value`` as a non-negative float, or an InputError saying why not."""
+def check_link_distance(value: object) -> float:
+    """``value`` as a non-negative float, or an InputError saying why not.
+
+    Parameters
+    ----------
+    value : object
+        A link distance as given (a number, or a string of one).
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    InputError
+        If it is not a number at least 0.
+
+    Examples
+    --------
+    >>> check_link_distance("1.5")
+    1.5
+    """
     try:
         value = float(value)
     except (TypeError, ValueError):
@@ -141,15 +173,35 @@ def check_link_distance(value):
     return value
 
 
-def link_distance_of(average):
-    """The link distance ``average`` uses: a float for :func:`linked_average`
-    (or a ``functools.partial`` of it), None for any other average."""
+def link_distance_of(average: Callable) -> float | None:
+    """The link distance ``average`` uses.
+
+    Parameters
+    ----------
+    average : callable
+        An average of two sets, such as :func:`linked_average` or a
+        ``functools.partial`` of it.
+
+    Returns
+    -------
+    float or None
+        The link distance for :func:`linked_average` (or a partial of it),
+        None for any other average.
+
+    Examples
+    --------
+    >>> import functools
+    >>> link_distance_of(functools.partial(linked_average, link_distance=0.5))
+    0.5
+    >>> link_distance_of(metric_average) is None
+    True
+    """
     if getattr(average, "func", average) is not linked_average:
         return None
     return getattr(average, "keywords", {}).get("link_distance", LINK_DISTANCE)
 
 
-def minkowski_average(A, B, t):
+def minkowski_average(A: AnySet, B: AnySet, t: float) -> AnySet:
     """The Minkowski average ``t A + (1-t) B = {t a + (1-t) b : a ∈ A, b ∈ B}``.
 
     It convexifies: repeated Minkowski averaging of non-convex sets tends to
@@ -190,7 +242,7 @@ def minkowski_average(A, B, t):
     return _kernels.minkowski(A, B, t)
 
 
-def hausdorff(A, B):
+def hausdorff(A: AnySet, B: AnySet) -> float:
     """The Hausdorff distance ``max(sup_a dist(a, B), sup_b dist(b, A))``.
 
     Parameters
@@ -215,7 +267,7 @@ def hausdorff(A, B):
     return _kernels.hausdorff(A, B)
 
 
-def directed_hausdorff(A, B):
+def directed_hausdorff(A: AnySet, B: AnySet) -> float:
     """The directed Hausdorff distance ``sup_{a ∈ A} dist(a, B)``.
 
     Parameters

@@ -31,7 +31,10 @@ three in the interior, where the linear scheme's are of order two at best
 (``docs/cubic.md`` has the measurements).
 """
 
+from __future__ import annotations
+
 import functools
+from typing import TYPE_CHECKING
 
 import contourpy
 import numpy as np
@@ -46,6 +49,10 @@ from .average import link_distance_of, linked_average
 from .errors import InputError
 from .section import Section, boundary_points, from_geometry_near, nest_rings, topology, valid_polygons
 from .stack import SliceStack
+
+if TYPE_CHECKING:
+    from collections.abc import Callable
+    from concurrent.futures import Executor
 
 __all__ = ["refine_cubic"]
 
@@ -86,7 +93,8 @@ _END_FIT = 0.1
 _CANDIDATES = 16
 
 
-def refine_cubic(stack, levels=3, *, average=linked_average, jobs=None):
+def refine_cubic(stack: SliceStack, levels: int = 3, *, average: Callable = linked_average,
+                 jobs: int | Executor | None = None) -> SliceStack:
     """The stack refined by cubic curves along metric chains.
 
     Parameters

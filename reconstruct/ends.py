@@ -32,7 +32,9 @@ the object ends somewhere beyond each of them, before the next section
   refined sections part (the links' bodies put it there).
 """
 
-from typing import NamedTuple
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 from scipy import ndimage as ndi
@@ -46,14 +48,38 @@ from .records import EndCap, Ends
 from .section import Section, hole_labels
 from .stack import SliceStack
 
+if TYPE_CHECKING:
+    from concurrent.futures import Executor
+
 __all__ = ["ENDS", "check_ends", "cap_ends", "close_between"]
 
 #: The end models, the default first.
 ENDS = ("close", "half", "flat")
 
 
-def check_ends(ends):
-    """Refuse an unknown end model; returns it."""
+def check_ends(ends: str) -> str:
+    """Refuse an unknown end model.
+
+    Parameters
+    ----------
+    ends : str
+        One of :data:`ENDS`.
+
+    Returns
+    -------
+    str
+        ``ends`` itself.
+
+    Raises
+    ------
+    InputError
+        If it is not one of them.
+
+    Examples
+    --------
+    >>> check_ends("half")
+    'half'
+    """
     if ends not in ENDS:
         raise InputError(f"ends must be one of {', '.join(repr(e) for e in ENDS)}; got {ends!r}")
     return ends
@@ -330,7 +356,8 @@ def _law(stack, core, chain, mask, bound, *, pair=False):
     return law
 
 
-def cap_ends(refined, stack, *, ends="close", link_distance=None, samples=8, jobs=None):
+def cap_ends(refined: SliceStack, stack: SliceStack, *, ends: str = "close", link_distance: float | None = None,
+             samples: int = 8, jobs: int | Executor | None = None) -> tuple[SliceStack, Ends]:
     """The refined stack with every run's ends modelled (see the module notes).
 
     Parameters
@@ -341,6 +368,8 @@ def cap_ends(refined, stack, *, ends="close", link_distance=None, samples=8, job
     stack : SliceStack
         The input sections, whose areas give each end's law.
     ends : {"close", "half", "flat"}, optional
+        The end model (default ``"close"``: each part closes at its tip by
+        its area law).
     link_distance : float, optional
         The links of the average the stack was refined with
         (:func:`reconstruct.average.link_distance_of`): under ``"close"``,
@@ -601,7 +630,8 @@ def _ending(stack, link_distance, parts_at, groups_at):
     return out
 
 
-def close_between(refined, stack, *, link_distance=None, jobs=None):
+def close_between(refined: SliceStack, stack: SliceStack, *, link_distance: float | None = None,
+                  jobs: int | Executor | None = None) -> tuple[SliceStack, list[EndCap]]:
     """The refined sections between two input sections where a hole, or a
     part, ends, with it closing by its own law (see :func:`cap_ends`).
 
@@ -613,7 +643,18 @@ def close_between(refined, stack, *, link_distance=None, jobs=None):
     towards its core put in. This runs from the section that shows it up
     to the one that does not, and on to the next when that one shows
     nothing there either (an approximating scheme's remnant can linger).
-    ``jobs`` as for :func:`cap_ends`.
+
+    Parameters
+    ----------
+    refined : SliceStack
+        Of Sections, refined from ``stack``.
+    stack : SliceStack
+        The input sections.
+    link_distance : float, optional
+        The links of the average the stack was refined with; None: only
+        holes close between sections.
+    jobs : int or concurrent.futures.Executor, optional
+        As for :func:`cap_ends`.
 
     Returns
     -------

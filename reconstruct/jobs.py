@@ -478,9 +478,11 @@ def reconstruct_each(inp: Input, *, schemes: Sequence[str] = ("cubic",), stage: 
         # An evaluation runs where its structure ran: in its worker, beside
         # the others, or here after it.
         base = BYTES_BASE + BYTES_REPORT * (report and evaluate is None)
-        each = BYTES_REPORT * (evaluate is not None)
         alone, beside, need = _side_by_side([t[:5] for t in tasks], workers, max_memory, settings.get("z_step"),
-                                            outlines, base, each)
+                                            outlines, base, report=evaluate is not None)
+        # What an evaluation here loaded (the plotting and rendering
+        # libraries, the workers' pages) stays while the others run.
+        base += BYTES_REPORT * (evaluate is not None and bool(alone))
         for key, what, stack, scheme, levels in alone:
             with stage(f"reconstructing {what} ({len(stack)} sections, {scheme}, {levels} levels)"):
                 result = _checked(inp, what, _reconstruct_one((stack, scheme), settings, workers))
@@ -541,7 +543,8 @@ def _reconstruct_one(task, settings, workers=None):
 def _reconstruct_then(keyed, settings, evaluate):
     """:func:`_reconstruct_one` of ``(task, key)``, and with ``evaluate``,
     the result and its evaluation (None where the reconstruction
-    failed)."""
+    failed). An evaluation's error is raised where the result is asked
+    for, as it was raised (a pickled exception keeps its attributes)."""
     task, key = keyed
     out = _reconstruct_one(task, settings)
     if evaluate is None:
@@ -557,12 +560,12 @@ def _checked(inp, what, out):
     return out
 
 
-def _side_by_side(tasks, workers, max_memory, z_step, outlines, base, each=0):
+def _side_by_side(tasks, workers, max_memory, z_step, outlines, base, *, report=False):
     """The tasks that run alone, spreading their own work over the
     workers, and those that run side by side, one per local worker
     (largest need first), as many at once as fit in ``max_memory``
     together (:func:`memory_need` with its structure's outline, by task
-    key in ``outlines``, and ``each`` more; ``base`` is what this process
+    key in ``outlines``, with its report where ``report``; ``base`` is what this process
     holds besides them), and each one's need by ``id``. Every task runs alone without a
     limit, on a cluster, or with one worker, and where it does not fit
     beside the smallest of the others."""
@@ -576,8 +579,8 @@ def _side_by_side(tasks, workers, max_memory, z_step, outlines, base, each=0):
         key, what, stack, scheme, levels = t
         outline = outlines.get(key)
         outline = Outline.of_stack(stack) if outline is None else outline
-        need[id(t)] = memory_need(stack.grid, len(stack), levels=levels, z_step=z_step, outline=outline)[0] \
-            - BYTES_BASE + each
+        need[id(t)] = memory_need(stack.grid, len(stack), levels=levels, z_step=z_step, outline=outline,
+                                  report=report)[0] - BYTES_BASE
     order = sorted(tasks, key=lambda t: -need[id(t)])
     smallest = need[id(order[-1])]
     alone = [t for t in order if base + need[id(t)] + smallest > max_memory]

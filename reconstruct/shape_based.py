@@ -7,13 +7,20 @@ shapes rather than moving them, so a section that moves sideways fades out
 in one place and in at the other.
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
 from .section import Section
 from .volume import signed_distance
+
+if TYPE_CHECKING:
+    from .stack import SliceStack
 
 __all__ = ["refine_sdf"]
 
 
-def refine_sdf(stack, levels):
+def refine_sdf(stack: SliceStack, levels: int) -> SliceStack:
     """The stack at the linear scheme's refined z, by signed-distance interpolation.
 
     Parameters

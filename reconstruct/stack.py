@@ -1,7 +1,10 @@
 """Stacks of parallel sections: a set-valued function of z."""
 
+from __future__ import annotations
+
 import math
 import numbers
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -12,6 +15,14 @@ from .errors import InputError
 from .section import Section
 from .subdivision import refine_run, scheme_degree
 
+if TYPE_CHECKING:
+    from collections.abc import Callable, Iterator, Sequence
+    from concurrent.futures import Executor
+
+    from numpy.typing import ArrayLike
+
+    from .grid import Grid
+
 __all__ = ["SliceStack", "default_levels"]
 
 #: The most refinement levels chosen by default: 8 sections per gap.
@@ -20,7 +31,7 @@ MOST_LEVELS = 3
 DEFAULT_LEVELS_RULE = f"refined sections one to two pixels apart, at most {MOST_LEVELS} levels"
 
 
-def default_levels(z, pixel_size, *, most=MOST_LEVELS):
+def default_levels(z: ArrayLike, pixel_size: float, *, most: int = MOST_LEVELS) -> int:
     """The refinement levels that bring the spacing of ``z`` down to the
     pixel size and no finer: ``floor(log2(spacing / pixel_size))``, from 0
     to ``most``, so that the refined spacing is from one to two pixels.
@@ -36,7 +47,9 @@ def default_levels(z, pixel_size, *, most=MOST_LEVELS):
     z : (n,) array_like of float
         Section positions, increasing.
     pixel_size : float
+        The pixel's side, in the units of z.
     most : int, optional
+        The most levels to give (default :data:`MOST_LEVELS`).
 
     Returns
     -------
@@ -101,7 +114,7 @@ class SliceStack:
 
     __slots__ = ("_z", "_sections", "_grid")
 
-    def __init__(self, z, sections):
+    def __init__(self, z: ArrayLike, sections: Sequence[Any]) -> None:
         z = _checked_z(z)
         sections = list(sections)
         if len(sections) != z.size:
@@ -116,31 +129,31 @@ class SliceStack:
         self._grid = _common_grid(z, sections)
 
     @property
-    def z(self):
+    def z(self) -> np.ndarray:
         """z : (n,) float64, the positions (read-only)."""
         return self._z
 
     @property
-    def sections(self):
+    def sections(self) -> tuple:
         """tuple of length n, the sets (None or empty Sections where absent)."""
         return self._sections
 
     @property
-    def grid(self):
+    def grid(self) -> Grid | None:
         """Grid or None, the grid of the Sections."""
         return self._grid
 
-    def __len__(self):
+    def __len__(self) -> int:
         return len(self._sections)
 
-    def __iter__(self):
+    def __iter__(self) -> Iterator[tuple[float, Any]]:
         return zip(self._z.tolist(), self._sections)
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         return (f"SliceStack({len(self)} sections, z in [{self._z[0]:.6g}, {self._z[-1]:.6g}], "
                 f"{len(self.runs())} run(s))")
 
-    def runs(self):
+    def runs(self) -> list[tuple[int, int]]:
         """Index ranges of the runs of consecutive non-empty sections.
 
         Returns
@@ -160,15 +173,22 @@ class SliceStack:
             out.append((start, len(self._sections)))
         return out
 
-    def default_levels(self):
-        """The data's refinement levels: :func:`default_levels` of the z
-        and the grid's pixel size (:data:`MOST_LEVELS` without a grid)."""
+    def default_levels(self) -> int:
+        """The data's refinement levels.
+
+        Returns
+        -------
+        int
+            :func:`default_levels` of the z and the grid's pixel size
+            (:data:`MOST_LEVELS` without a grid).
+        """
         if self._grid is None:
             return MOST_LEVELS
         return default_levels(self._z, max(self._grid.spacing))
 
-    def refine(self, scheme="chaikin", levels=3, *, degree=None, average=linked_average, shrink=False,
-               jobs=None):
+    def refine(self, scheme: str = "chaikin", levels: int = 3, *, degree: int | None = None,
+               average: Callable = linked_average, shrink: bool = False,
+               jobs: int | Executor | None = None) -> SliceStack:
         """Refine the stack by a spline subdivision scheme of metric averages.
 
         Parameters
@@ -217,7 +237,7 @@ class SliceStack:
         return self.map_runs(lambda z, sets: refine_run(z, sets, m, levels, average=average, shrink=shrink,
                                                          workers=workers))
 
-    def map_runs(self, refine):
+    def map_runs(self, refine: Callable) -> SliceStack:
         """The stack with every run of non-empty sections replaced.
 
         Parameters
@@ -243,7 +263,7 @@ class SliceStack:
         s_out += list(self._sections[previous:])
         return SliceStack(z_out, s_out)
 
-    def at(self, z, *, average=linked_average):
+    def at(self, z: float, *, average: Callable = linked_average) -> Any:
         """The section at any z in range, by the metric piecewise-linear
         interpolant between the two neighbouring sets (``average`` as for
         :meth:`refine`).
@@ -255,6 +275,9 @@ class SliceStack:
         Parameters
         ----------
         z : float
+            In the stack's range.
+        average : callable, optional
+            ``average(A, B, t)``, as for :meth:`refine`.
 
         Returns
         -------
@@ -282,14 +305,19 @@ class SliceStack:
         lam = (self._z[i + 1] - z) / (self._z[i + 1] - self._z[i])
         return average(a, b, lam)
 
-    def empty_section(self):
-        """An empty set of the stack's kind: an empty Section on its grid,
-        or None for other kinds."""
+    def empty_section(self) -> Section | None:
+        """An empty set of the stack's kind.
+
+        Returns
+        -------
+        Section or None
+            An empty Section on the stack's grid, or None for other kinds.
+        """
         if self._grid is not None:
             return Section(np.zeros(self._grid.shape, bool), self._grid)
         return None
 
-    def distances(self):
+    def distances(self) -> np.ndarray:
         """Hausdorff distance between every pair of consecutive sets in a run.
 
         Returns

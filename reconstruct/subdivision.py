@@ -28,9 +28,17 @@ from :func:`reconstruct.average.spline_step`, which lets a kind of set run
 the step as one batch (Sections: tasks of every round of a span).
 """
 
+from __future__ import annotations
+
 import re
+from typing import TYPE_CHECKING, Any
 
 from .average import linked_average, spline_step
+
+if TYPE_CHECKING:
+    from collections.abc import Callable, Sequence
+
+    from ._workers import Workers
 from .errors import InputError
 
 __all__ = ["scheme_degree", "refine_run"]
@@ -42,7 +50,7 @@ _NAMES = {"linear": 1, "chaikin": 2}
 MAX_DEGREE = 9
 
 
-def scheme_degree(scheme="chaikin", degree=None):
+def scheme_degree(scheme: str = "chaikin", degree: int | None = None) -> int:
     """The spline degree m of a scheme name (or of an explicit degree).
 
     Parameters
@@ -85,7 +93,8 @@ def _midpoints(z):
     return [0.5 * (za + zb) for za, zb in zip(z, z[1:])]
 
 
-def refine_run(z, sets, m, levels, *, average=linked_average, shrink=False, workers=None):
+def refine_run(z: Sequence[float], sets: Sequence[Any], m: int, levels: int, *, average: Callable = linked_average,
+               shrink: bool = False, workers: Workers | None = None) -> tuple[list[float], list]:
     """Refine one run of non-empty sets.
 
     Parameters

@@ -7,9 +7,7 @@ which ``__init__.py`` makes its lazy table and ``__all__``. A module's own
 Every function of the API, and every public method and property of its
 classes, is annotated, and documented with a numpydoc Parameters section
 naming every argument and a Returns section when it returns something; so
-is every function in a module's ``__all__``. The modules not annotated yet
-are marked below; their marks fail (strict xfail) as soon as they comply,
-so that the mark is then dropped.
+is every function in a module's ``__all__``.
 """
 
 import ast
@@ -26,9 +24,6 @@ import pytest
 from conftest import ROOT
 
 import reconstruct
-
-#: Modules whose functions are not annotated yet.
-PENDING = {"average", "stack", "cubic", "ends", "subdivision", "shape_based", "_links", "_average2d"}
 
 STUB = ROOT / "reconstruct" / "__init__.pyi"
 
@@ -152,14 +147,7 @@ def api_problems(value):
     return found
 
 
-def _pending(module, name):
-    if module.split(".")[1] in PENDING:
-        return pytest.param(module, name, marks=pytest.mark.xfail(
-            strict=True, reason=f"{module} is not annotated yet"))
-    return pytest.param(module, name)
-
-
-@pytest.mark.parametrize("module, name", [_pending(f"reconstruct.{m}", n) for n, m in stub_names().items()])
+@pytest.mark.parametrize("module, name", [(f"reconstruct.{m}", n) for n, m in stub_names().items()])
 def test_every_public_name_is_annotated_and_documented(module, name):
     assert api_problems(getattr(reconstruct, name)) == []
 
@@ -174,7 +162,7 @@ def module_functions():
         for name in getattr(module, "__all__", ()):
             value = getattr(module, name)
             if inspect.isfunction(value) and value.__module__ == info.name:
-                found.append(_pending(info.name, name))
+                found.append((info.name, name))
     return found
 
 

@@ -26,6 +26,7 @@ from reconstruct.jobs import (
     mesh_job,
     read_within,
     reconstruct_all,
+    reconstruct_each,
     report_paths,
     sample_document,
     write_outputs,
@@ -218,3 +219,24 @@ def test_a_report_made_side_by_side_is_the_one_made_one_after_another(tmp_path):
     assert len(images[0]) == 12 and images[0] == images[1]  # error, overlay, render and leave-one-out, each
     for roi in ("PTV", "Bladder", "Rectum"):
         assert (tmp_path / f"beside-{roi}.stl").read_bytes() == (tmp_path / f"after-{roi}.stl").read_bytes()
+
+
+def _refuse_to_evaluate(key, stack, result, jobs):
+    raise InputError(f"{key}: too few sections to leave one out", hint="levels")
+
+
+def test_an_evaluation_that_fails_in_a_worker_fails_as_it_would_here(tmp_path):
+    """An evaluation's error comes back from a side-by-side worker as the
+    named error it was raised as, its message and hint kept, as when the
+    evaluation runs here."""
+    from conftest import make_rtstruct
+    from shapely.geometry import Point
+
+    rois = {name: [(z, [Point(x, 0).buffer(r).exterior]) for z in (-3.0, 0.0, 3.0)]
+            for name, x, r in (("PTV", 0, 8), ("Bladder", 25, 5))}
+    inp = read_within(make_rtstruct(tmp_path / "rs.dcm", rois), max_memory=4e9, levels=1, pixel_size=0.5)
+    for memory in (4e9, None):  # side by side, and one after another here
+        with pytest.raises(InputError, match="too few sections to leave one out") as caught:
+            list(reconstruct_each(inp, levels=1, ends="flat", jobs=2, max_memory=memory, report=True,
+                                  evaluate=_refuse_to_evaluate))
+        assert caught.value.hint == "levels"

@@ -261,3 +261,28 @@ def test_the_overlap_pairs_are_numpys(seed):
     both = (va > 0) & (vb > 0)
     expected = [(int(a), int(b)) for a, b in np.unique(np.stack([va[both], vb[both]], axis=1), axis=0)]
     assert _links.label_pairs(va, vb, np.arange(la.max() + 1), np.arange(lb.max() + 1)) == expected
+
+
+def test_parts_that_grow_stay_in_place_and_parts_that_move_are_moved(monkeypatch):
+    """The motion test on every pair of the refinement: the survey's shell,
+    whose half-annuli move out as they grow, is averaged in place
+    everywhere; a tilted cylinder's sections, translates of each other,
+    are averaged in their moving frame everywhere."""
+    from reconstruct.analytic import TiltedTube
+
+    class Cylinder(TiltedTube):  # radius 0.25, its axis moving 0.6 per unit z
+        radius, slope, start = 0.25, 0.6, -0.3
+        bounds = (-0.6, -0.25, 0.6, 0.25)
+
+    found = []
+
+    def motion_of(a, b, spacing, real=_links.motion_of):
+        found.append(real(a, b, spacing))
+        return found[-1]
+
+    monkeypatch.setattr(_links, "motion_of", motion_of)
+    shape("shell").stack(0.125, 0.005).refine("linear", 3, jobs=1)
+    assert found and all(m is None for m in found)
+    found.clear()
+    Cylinder().stack_at(np.linspace(0.0, 1.0, 6), 0.005).refine("linear", 3, jobs=1)
+    assert found and all(m is not None for m in found)
