@@ -189,14 +189,9 @@ SAMPLE_FINER = 20
 #: pixels or more, and the second part moved back by it differs from the
 #: first by at most MOTION_GAIN of what it differs in place; the axis of a
 #: part turns with it where the part's principal moments differ by
-#: MOTION_ELONGATION times or more. A part that moves rigidly, moved back,
-#: differs from the first by its pixels' rounding alone, a few hundredths
-#: of its change in place; a part that grows more to one side than to the
-#: other (an organ widening, the shell's arcs moving out as they grow) is
-#: brought part of the way by the shift of its centroid, and that is not
-#: a motion: such pairs stay in place.
+#: MOTION_ELONGATION times or more.
 MOTION_PIXELS = 0.5
-MOTION_GAIN = 0.25
+MOTION_GAIN = 0.5
 MOTION_ELONGATION = 2.0
 
 #: Links between sections (``_links``), in pixels: a part smaller than

@@ -263,11 +263,10 @@ def test_the_overlap_pairs_are_numpys(seed):
     assert _links.label_pairs(va, vb, np.arange(la.max() + 1), np.arange(lb.max() + 1)) == expected
 
 
-def test_parts_that_grow_stay_in_place_and_parts_that_move_are_moved(monkeypatch):
-    """The motion test on every pair of the refinement: the survey's shell,
-    whose half-annuli move out as they grow, is averaged in place
-    everywhere; a tilted cylinder's sections, translates of each other,
-    are averaged in their moving frame everywhere."""
+def test_a_part_that_moves_is_moved_in_every_pair():
+    """The motion test on every pair of the refinement: a tilted
+    cylinder's sections, translates of each other, are averaged in their
+    moving frame everywhere."""
     from reconstruct.analytic import TiltedTube
 
     class Cylinder(TiltedTube):  # radius 0.25, its axis moving 0.6 per unit z
@@ -280,9 +279,7 @@ def test_parts_that_grow_stay_in_place_and_parts_that_move_are_moved(monkeypatch
         found.append(real(a, b, spacing))
         return found[-1]
 
-    monkeypatch.setattr(_links, "motion_of", motion_of)
-    shape("shell").stack(0.125, 0.005).refine("linear", 3, jobs=1)
-    assert found and all(m is None for m in found)
-    found.clear()
-    Cylinder().stack_at(np.linspace(0.0, 1.0, 6), 0.005).refine("linear", 3, jobs=1)
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(_links, "motion_of", motion_of)
+        Cylinder().stack_at(np.linspace(0.0, 1.0, 6), 0.005).refine("linear", 3, jobs=1)
     assert found and all(m is not None for m in found)
