@@ -169,7 +169,7 @@ def _distance_normals(flat, shape, depth, ny, nx, spacing):
         inside = (r >= 0) & (r < shape[0]) & (c >= 0) & (c < width)
         target = r * width + c
         at = np.minimum(np.searchsorted(flat, target), flat.size - 1)
-        use = inside & (flat[at] == target) & (ny * ny[at] + nx * nx[at] > _SAME_SIDE)
+        use = inside & (flat[at] == target) & (ny * ny[at] + nx * nx[at] > tol.PULL_SAME_SIDE)
         step = np.array([di * dy, dj * dx])
         change = np.where(use, depth[at] - depth, 0.0)
         a += np.where(use, 1.0, 0.0)[:, None, None] * np.outer(step, step)
@@ -187,7 +187,7 @@ def _distance_normals(flat, shape, depth, ny, nx, spacing):
     first = a[:, 0, 0] >= a[:, 1, 1]
     uy = np.where(first, a[:, 0, 0], a[:, 1, 0])
     ux = np.where(first, a[:, 0, 1], a[:, 1, 1])
-    norm = np.maximum(np.hypot(uy, ux), 1e-300)
+    norm = np.maximum(np.hypot(uy, ux), tol.LENGTH_FLOOR)
     uy, ux = uy / norm, ux / norm
     along = (b[:, 0] * uy + b[:, 1] * ux) / np.where(line, trace, 1.0)
     line &= np.abs(along) < 1.0
@@ -195,20 +195,13 @@ def _distance_normals(flat, shape, depth, ny, nx, spacing):
     gy = np.where(line, along * uy - across * ux, gy)
     gx = np.where(line, along * ux + across * uy, gx)
     size = np.hypot(gy, gx)
-    keep = (posed | line) & (np.abs(size - 1.0) < _GRADIENT_SLACK)
+    keep = (posed | line) & (np.abs(size - 1.0) < tol.PULL_GRADIENT_SLACK)
     size = np.where(keep, size, 1.0)
     gy, gx = gy / size, gx / size
-    keep &= gy * ny + gx * nx > _SAME_SIDE_FIT
+    keep &= gy * ny + gx * nx > tol.PULL_SAME_SIDE_FIT
     return np.where(keep, gy, ny), np.where(keep, gx, nx)
 
 
-#: _distance_normals: neighbours whose normals agree this much (cosine)
-#: are on the same side of the boundary; a fitted normal is kept when it
-#: agrees with the model's this much and its gradient is of unit length
-#: within the slack.
-_SAME_SIDE = 0.7
-_SAME_SIDE_FIT = 0.94
-_GRADIENT_SLACK = 0.2
 
 
 def boundary_pixels(mask):
@@ -1099,17 +1092,13 @@ def directed_hausdorff(mask_a, mask_b, spacing):
     count = int(np.count_nonzero(only))
     if count == 0:
         return 0.0
-    if spacing[0] == spacing[1] and count <= only.size // _SEARCH_SHARE:
-        near = squared_distances_near(b, only, _SEARCH_REACH)
+    if spacing[0] == spacing[1] and count <= only.size // tol.HAUSDORFF_SEARCH_SHARE:
+        near = squared_distances_near(b, only, tol.HAUSDORFF_SEARCH_REACH)
         if near is not None:
             return float(from_squared(near.max(), spacing[0]))
     return float(distances(~b, spacing)[only].max())
 
 
-#: Where at most one pixel in _SEARCH_SHARE of the box lies in A but not in
-#: B, :func:`directed_hausdorff` searches _SEARCH_REACH pixels around each.
-_SEARCH_SHARE = 4
-_SEARCH_REACH = 8
 
 
 def hausdorff(mask_a, mask_b, spacing):

@@ -18,6 +18,20 @@ INTERVAL_RTOL = 1e-9
 #: come from rounding and are not structure.
 ROUNDING_RTOL = 64 * sys.float_info.epsilon
 
+#: 2D metric average (_distance_normals), as cosines: neighbours whose
+#: normals agree this much are on the same side of the boundary; a fitted
+#: normal is kept when it agrees with the model's this much and its
+#: gradient is of unit length within PULL_GRADIENT_SLACK.
+PULL_SAME_SIDE = 0.7
+PULL_SAME_SIDE_FIT = 0.94
+PULL_GRADIENT_SLACK = 0.2
+
+#: _average2d.directed_hausdorff: where at most one pixel in
+#: HAUSDORFF_SEARCH_SHARE of the box lies in A but not in B, it searches
+#: HAUSDORFF_SEARCH_REACH pixels around each instead of transforming B.
+HAUSDORFF_SEARCH_SHARE = 4
+HAUSDORFF_SEARCH_REACH = 8
+
 #: 2D metric average, in pixels: the Gaussian that smooths each set's
 #: indicator to give the normal and sub-pixel depth of its boundary pixels.
 PULL_SMOOTHING = 1.5
@@ -175,6 +189,29 @@ GAP_FLOOR = 1e-12
 INDICATOR_CLIP = 1e-6
 #: surface.project_to_surface: the squared gradient norm's floor.
 GRADIENT_FLOOR = 1e-24
+#: _average2d, cubic and ends, in physical units (or their squares): the
+#: floor of a vector's length or a divisor, so that a zero vector divides
+#: to zero, not to NaN; far below any length a grid holds.
+LENGTH_FLOOR = 1e-300
+#: ends, in pixels: what the scheme left of a hole or part that ends may
+#: stray this far outside its footprint.
+END_FOOTPRINT_MARGIN = 2
+#: ends, relative: two end sections' areas this close are equal, and the
+#: law between them is the symmetric one.
+AREA_RATIO_RTOL = 1e-12
+#: ends, relative to the deepest sample of a closing cap: two parts' samples
+#: this close are one layer (they differ by rounding alone).
+CAP_LAYER_RTOL = 1e-6
+#: ends, relative to an end's depth: a sample this far beyond the tip is
+#: the tip's own (the rounding of z).
+TIP_DEPTH_RTOL = 1e-9
+#: debris, in pixels: a refined z this close to an input section's is that
+#: section.
+DEBRIS_Z_MATCH = 1e-9
+#: stack.default_levels, in levels: a spacing this close under 2**k pixels
+#: counts as 2**k (decimal z round below it: z = 0.1, 2.7, 5.3 over pixels
+#: of 0.65 are 3.999... pixels apart).
+LEVELS_SLACK = 1e-9
 #: surface.surface_distance, relative to the bounding box's largest side:
 #: the half-width of the shell sampled around the exact surface.
 SURFACE_BAND = 0.02
@@ -219,6 +256,21 @@ TIP_SLACK = 1.5
 TIP_MARGIN = 0.01
 #: In pixels: an end whose tip lies less far out than this is flat.
 TIP_MIN = 0.05
+
+#: cubic, in pixels: how close to a section's boundary a point is placed by
+#: the side of the nearest boundary point's tangent rather than by its pixel.
+CUBIC_TANGENT_REACH = 2.0
+#: cubic, a fraction: at a run's end section, the area's parabola through
+#: the three sections there may rise this much above the larger area of the
+#: end gap for its law to be used (a ball cut by three sections needs up to
+#: 1/8, where the gap holds its equator; drawn contours that do not end
+#: smoothly would make more).
+CUBIC_END_BULGE = 0.25
+#: cubic, a fraction: the parabola through the areas of a run's first three
+#: sections must give the fourth's within this for the area law to be used
+#: (the areas of a ball's or an ellipsoid's sections are a parabola in z;
+#: drawn contours that end where the drawing stopped are not).
+CUBIC_END_FIT = 0.1
 
 #: cubic scheme, in pixels and relative to the pair's length: a vertex of
 #: the linear average is explained by the pair of its nearest boundary

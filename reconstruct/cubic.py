@@ -43,7 +43,16 @@ from scipy.spatial import cKDTree
 
 from ._distance import compiled
 from ._links import LINK_DISTANCE, groups, is_aligned, is_one_to_one, parts_of
-from ._tolerances import CUBIC_CHORD, CUBIC_CHORD_RELATIVE, CUBIC_MUTUAL, CUBIC_SAME
+from ._tolerances import (
+    CUBIC_CHORD,
+    CUBIC_CHORD_RELATIVE,
+    CUBIC_END_BULGE,
+    CUBIC_END_FIT,
+    CUBIC_MUTUAL,
+    CUBIC_SAME,
+    CUBIC_TANGENT_REACH,
+    LENGTH_FLOOR,
+)
 from ._workers import Workers
 from .average import link_distance_of, linked_average
 from .errors import InputError
@@ -61,9 +70,6 @@ __all__ = ["refine_cubic"]
 #: R pixels moves inwards by about 1 / R of a vertex spacing squared.
 _RING_PASSES = 2
 
-#: In pixels: how close to a section's boundary a point is placed by the
-#: side of the nearest boundary point's tangent rather than by its pixel.
-_TANGENT_REACH = 2.0
 
 #: Sections on each side of a section that its tangents use.
 _REACH = 1
@@ -73,20 +79,11 @@ _REACH = 1
 #: task builds the boundaries of _REACH sections beyond its gaps again.
 _GAPS_PER_TASK = 8
 
-#: At a run's end section, the area's parabola through the three sections
-#: there may rise this much (a fraction) above the larger area of the end
-#: gap for its law to be used: a ball cut by three sections needs up to
-#: 1/8, where the gap holds its equator; drawn contours that do not end
-#: smoothly would make more.
-_END_BULGE = 0.25
 
 #: Sections from a run's end that its area law is judged on: the
 #: parabola through the areas of the first three must give the fourth's
-#: within ``_END_FIT`` (a fraction) for the law to be used. The areas of a
-#: ball's or an ellipsoid's sections are a parabola in z; drawn contours
-#: that end where the drawing stopped, or narrow as a cone, are not.
+#: within ``CUBIC_END_FIT`` for the law to be used.
 _END_CHAIN = 4
-_END_FIT = 0.1
 
 #: How many nearest boundary points are looked at for one whose normal
 #: agrees (see ``_Chains.partner``).
@@ -199,7 +196,7 @@ class _Boundary:
         return _inside_kernel(np.ascontiguousarray(x, np.float64), self._mask, float(grid.origin[0]),
                               float(grid.origin[1]), float(grid.spacing[0]), float(grid.spacing[1]),
                               np.ascontiguousarray(d, np.float64), np.ascontiguousarray(near, np.int64),
-                              self.points, self.normals, _TANGENT_REACH * max(grid.spacing))
+                              self.points, self.normals, CUBIC_TANGENT_REACH * max(grid.spacing))
 
     def outside(self, key, other):
         """The points not inside ``other`` (a :class:`_Boundary`), as
@@ -308,7 +305,7 @@ class _Chains:
                 # tangent otherwise.
                 rows = np.flatnonzero(self.bounds[j].part == label)
                 radial = self.bounds[j].points[rows] - centre
-                unit = radial / np.maximum(np.linalg.norm(radial, axis=1), 1e-300)[:, None]
+                unit = radial / np.maximum(np.linalg.norm(radial, axis=1), LENGTH_FLOOR)[:, None]
                 tangent = self.tangents[j][rows]
                 self.tangents[j][rows] = (tangent - unit * np.einsum("ij,ij->i", tangent, unit)[:, None]
                                           + radial * scale)
@@ -410,7 +407,7 @@ class _Chains:
         centroid as its area's parabola through the three sections says,
         dx/dz = (x - c) A'(z_k) / (2 A(z_k)), exact for balls and
         ellipsoids; the gap next to it follows the area law
-        (:meth:`_radial`). A parabola that rises more than ``_END_BULGE``
+        (:meth:`_radial`). A parabola that rises more than ``CUBIC_END_BULGE``
         above the gap's larger area keeps the chord (an organ's end, where
         contours change fastest, would overshoot)."""
         step = 1 if k == 0 else -1
@@ -430,13 +427,13 @@ class _Chains:
             z = self.z[[k + i * step for i in range(len(chain))]]
             if len(chain) > 3:  # the law must hold beyond the three it is drawn through
                 predicted = np.polyval(np.polyfit(z[:3] - z[0], area[:3], 2), z[3] - z[0])
-                if abs(predicted - area[3]) > _END_FIT * area[3]:
+                if abs(predicted - area[3]) > CUBIC_END_FIT * area[3]:
                     continue
             area, z = area[:3], z[:3]
             chain = chain[:3]
             slope = float(_derivative_weights(z, 0) @ area)
             chord = (area[1] - area[0]) / (z[1] - z[0])
-            if not (chord * step > 0 and slope / chord > 0.0) or _bulge(z, area) > _END_BULGE:
+            if not (chord * step > 0 and slope / chord > 0.0) or _bulge(z, area) > CUBIC_END_BULGE:
                 continue
             if not (self._star(k, label) and self._star(k + step, chain[1])):
                 continue
@@ -511,7 +508,7 @@ class _Chains:
         rows = np.flatnonzero(b.part == label)
         offset = b.points[rows] - centre
         radius = np.linalg.norm(offset, axis=1)
-        speed = np.einsum("ij,ij->i", self.tangents[k][rows], offset) / np.maximum(radius, 1e-300)
+        speed = np.einsum("ij,ij->i", self.tangents[k][rows], offset) / np.maximum(radius, LENGTH_FLOOR)
         return _by_angle(offset, np.where(np.isnan(speed), scale * radius, speed))
 
     def _radius(self, k, label, centre):
@@ -564,7 +561,7 @@ class _Chains:
             # Along the sections' normals at the pair: the ring's own, from a
             # staircase, tilt by degrees, and c lies up to a pixel from H.
             normal = t * ba.normals[ia] + (1.0 - t) * bb.normals[ib]
-            normal /= np.maximum(np.linalg.norm(normal, axis=1), 1e-300)[:, None]
+            normal /= np.maximum(np.linalg.norm(normal, axis=1), LENGTH_FLOOR)[:, None]
             # The curve's departure from the chord is smoothed along the
             # ring, as the ring itself is: each vertex's partners are found
             # on their own, and on drawn contours the departures of
@@ -708,7 +705,7 @@ def _rings(mask, grid):
         points = np.column_stack(grid.to_xy(c[:, 0] + r0, c[:, 1] + c0))
         tangent = np.roll(points, -1, 0) - np.roll(points, 1, 0)
         normal = np.column_stack([tangent[:, 1], -tangent[:, 0]])
-        normal /= np.maximum(np.linalg.norm(normal, axis=1), 1e-300)[:, None]
+        normal /= np.maximum(np.linalg.norm(normal, axis=1), LENGTH_FLOOR)[:, None]
         # Outward: the pixels half a pixel along the normals are mostly outside.
         i, j = grid.to_index(*(points + 0.5 * min(grid.spacing) * normal).T)
         i = np.clip(np.rint(i).astype(int), 0, mask.shape[0] - 1)

@@ -19,9 +19,9 @@ import numpy as np
 from scipy import ndimage
 
 from ._label import label
-from ._tolerances import DEBRIS_PIXELS
+from ._tolerances import DEBRIS_PIXELS, DEBRIS_Z_MATCH
 from .section import Section
-from .stack import SliceStack
+from .stack import SliceStack, is_absent
 
 __all__ = ["clear_debris"]
 
@@ -72,17 +72,17 @@ def clear_debris(refined: SliceStack, stack: SliceStack) -> tuple[SliceStack, in
     def of_input(i, kind):
         if (i, kind) not in inputs:
             s = stack.sections[i]
-            mask = np.zeros(stack.grid.shape, bool) if s is None or s.is_empty else s.mask
+            mask = np.zeros(stack.grid.shape, bool) if is_absent(s) else s.mask
             inputs[i, kind] = _components(mask, kind)
         return inputs[i, kind]
 
     sections, holes, parts, changed = list(refined.sections), 0, 0, 0
     for n, (z, section) in enumerate(refined):
-        if section is None or section.is_empty or not z_in[0] < z < z_in[-1]:
+        if is_absent(section) or not z_in[0] < z < z_in[-1]:
             continue
         i = int(np.searchsorted(z_in, z, side="right")) - 1
-        if np.isclose(z, z_in[i], rtol=0, atol=1e-9 * pixel) or _empty(stack.sections[i]) \
-                or _empty(stack.sections[i + 1]):
+        if np.isclose(z, z_in[i], rtol=0, atol=DEBRIS_Z_MATCH * pixel) or is_absent(stack.sections[i]) \
+                or is_absent(stack.sections[i + 1]):
             continue  # an input section, or a gap where the run ends
         reach = (z_in[i + 1] - z_in[i]) / pixel
         mask = section.mask
@@ -111,10 +111,6 @@ def _share(z, n):
     """Section n's share of the stack's length: half the gaps on either side."""
     lo, hi = z[max(n - 1, 0)], z[min(n + 1, len(z) - 1)]
     return 0.5 * float(hi - lo)
-
-
-def _empty(section):
-    return section is None or section.is_empty
 
 
 def _components(mask, kind):

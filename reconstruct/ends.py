@@ -41,12 +41,23 @@ from scipy import ndimage as ndi
 
 from ._label import label
 from ._links import LINK_DISTANCE, branches, groups, parts_of
-from ._tolerances import END_STAR_LEAK, SPECK_PIXELS, TIP_MARGIN, TIP_MIN, TIP_SLACK
+from ._tolerances import (
+    AREA_RATIO_RTOL,
+    CAP_LAYER_RTOL,
+    END_FOOTPRINT_MARGIN,
+    END_STAR_LEAK,
+    LENGTH_FLOOR,
+    SPECK_PIXELS,
+    TIP_DEPTH_RTOL,
+    TIP_MARGIN,
+    TIP_MIN,
+    TIP_SLACK,
+)
 from ._workers import Workers
 from .errors import InputError
 from .records import EndCap, Ends
 from .section import Section, hole_labels
-from .stack import SliceStack
+from .stack import SliceStack, is_absent
 
 if TYPE_CHECKING:
     from concurrent.futures import Executor
@@ -107,7 +118,7 @@ _FLAT = _Law(0.0, 0.0, 0.0, "flat: the sections do not shrink towards the end")
 
 def _smallest_root(c1, c2):
     """The smallest positive d with 1 + c1 d + c2 d² = 0 (None if none)."""
-    if abs(c2) < 1e-300:
+    if abs(c2) < LENGTH_FLOOR:
         return -1.0 / c1 if c1 < 0 else None
     disc = c1 * c1 - 4.0 * c2
     if disc < 0:
@@ -157,7 +168,7 @@ def _pair_law(q_other, gap, bound):
     whose tips lie one gap apart in all (the mean, over random offsets, of
     how far an object goes on beyond its sections)."""
     rho = 1.0 / q_other  # this end's area over the other's
-    if abs(1.0 - rho) < 1e-12:
+    if abs(1.0 - rho) < AREA_RATIO_RTOL:
         d0 = 0.5 * gap
     else:
         d0 = gap * (1.0 - np.sqrt(1.0 - rho * (1.0 - rho))) / (1.0 - rho)
@@ -507,7 +518,7 @@ def _merged(closing, grid):
         return []
     if any(not layers for *_, layers in closing):
         depths = sorted(set(depths) | {min(min(grid.spacing), 0.5 * depths[0])})
-    apart = 1e-6 * depths[-1]  # two parts' samples that coincide but for rounding are one layer
+    apart = CAP_LAYER_RTOL * depths[-1]
     depths = [d for k, d in enumerate(depths) if k + 1 == len(depths) or depths[k + 1] - d > apart]
     return [(d, _union_at(closing, d, apart, grid)) for d in depths]
 
@@ -703,7 +714,7 @@ def _saddles(refined, stack, parts_at, groups_at):
                 in_a = branch.in_a
                 here, there = (i, i + 1) if in_a else (i + 1, i)
                 zs = _between(refined.z, float(stack.z[here]), float(stack.z[there]))
-                footprint = ndi.binary_dilation(whole | np.logical_or.reduce(parts), iterations=_FOOTPRINT_MARGIN)
+                footprint = ndi.binary_dilation(whole | np.logical_or.reduce(parts), iterations=END_FOOTPRINT_MARGIN)
                 parted = next((k for k in range(1, len(zs) - 1) if _pieces(refined.at(zs[k]).mask & footprint) > 1),
                               len(zs) - 1)
                 side = "part splits" if stack.z[there] > stack.z[here] else "parts merge"
@@ -734,13 +745,13 @@ def _correct(sections, zs, stack, end):
     lo, hi = min(z0, last), max(z0, last)
     samples = []
     for j, z in enumerate(zs):
-        if not (lo <= z <= hi) or z == last or _is_empty(sections[j]):
+        if not (lo <= z <= hi) or z == last or is_absent(sections[j]):
             continue
         d = abs(float(z) - z0)
         if d == 0:  # the section itself: the hole or part as drawn
             modelled = end.mask
         else:
-            reached = d <= end.law.depth * (1 + 1e-9)  # the tip's own sample, whatever the rounding of z
+            reached = d <= end.law.depth * (1 + TIP_DEPTH_RTOL)
             modelled = _shrunk(end.mask, end.core, float(end.law.weights(min(d, end.law.depth)))) if reached else None
             samples.append((d, np.zeros_like(end.mask) if modelled is None else modelled))
         sections[j] = (_refilled if end.kind == "hole" else _replaced)(sections[j], end.mask, modelled)
@@ -822,17 +833,12 @@ def _shows(mask, end):
     return bool((end.mask & mask).any())
 
 
-def _is_empty(s):
-    return s is None or s.is_empty
-
-
-_FOOTPRINT_MARGIN = 2  # pixels: what the scheme left of a hole or part may stray this far outside it
 
 
 def _refilled(section, hole, carved):
     """``section`` with its holes inside ``hole``'s footprint filled and
     ``carved`` cut out (a hole that reaches beyond it is another's)."""
-    footprint = ndi.binary_dilation(hole, iterations=_FOOTPRINT_MARGIN)
+    footprint = ndi.binary_dilation(hole, iterations=END_FOOTPRINT_MARGIN)
     mask = section.mask.copy()
     for h in _holes(mask):
         if (h & hole).any() and not (h & ~footprint).any():
@@ -845,7 +851,7 @@ def _refilled(section, hole, carved):
 def _replaced(section, part, shrunk):
     """``section`` without its pieces that lie inside ``part``'s footprint,
     with ``shrunk`` put in."""
-    footprint = ndi.binary_dilation(part, iterations=_FOOTPRINT_MARGIN)
+    footprint = ndi.binary_dilation(part, iterations=END_FOOTPRINT_MARGIN)
     labels, n = label(section.mask, diagonal=False)
     mask = section.mask.copy()
     if n:

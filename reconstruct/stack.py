@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ._kernels import kind_of as _kind
+from ._tolerances import LEVELS_SLACK
 from ._workers import Workers
 from .average import hausdorff, linked_average
 from .errors import InputError
@@ -23,7 +24,7 @@ if TYPE_CHECKING:
 
     from .grid import Grid
 
-__all__ = ["SliceStack", "default_levels"]
+__all__ = ["SliceStack", "default_levels", "is_absent"]
 
 #: The most refinement levels chosen by default: 8 sections per gap.
 MOST_LEVELS = 3
@@ -72,13 +73,28 @@ def default_levels(z: ArrayLike, pixel_size: float, *, most: int = MOST_LEVELS) 
         return 0
     if not math.isfinite(ratio):
         return most
-    # the tolerance keeps a spacing of 2**k pixels at k levels where the
-    # gaps between decimal z round below it (z = 0.1, 2.7, 5.3 over pixels
-    # of 0.65: 3.999... pixels apart)
-    return int(min(most, math.floor(math.log2(ratio) + 1e-9)))
+    return int(min(most, math.floor(math.log2(ratio) + LEVELS_SLACK)))
 
 
-def _is_empty(s):
+def is_absent(s: Any) -> bool:
+    """Whether a stack's section marks where the object is absent.
+
+    Parameters
+    ----------
+    s : set or None
+        A section of a :class:`SliceStack`.
+
+    Returns
+    -------
+    bool
+        True for None and for an empty set (an empty Section).
+
+    Examples
+    --------
+    >>> from reconstruct import IntervalSet
+    >>> is_absent(None), is_absent(IntervalSet([(0, 1)]))
+    (True, False)
+    """
     return s is None or bool(getattr(s, "is_empty", False))
 
 
@@ -163,7 +179,7 @@ class SliceStack:
         """
         out, start = [], None
         for i, s in enumerate(self._sections):
-            if _is_empty(s):
+            if is_absent(s):
                 if start is not None:
                     out.append((start, i))
                 start = None
@@ -300,7 +316,7 @@ class SliceStack:
         if self._z[i] == z:
             return self._sections[i]
         a, b = self._sections[i], self._sections[i + 1]
-        if _is_empty(a) or _is_empty(b):
+        if is_absent(a) or is_absent(b):
             return self.empty_section()
         lam = (self._z[i + 1] - z) / (self._z[i + 1] - self._z[i])
         return average(a, b, lam)
@@ -327,7 +343,7 @@ class SliceStack:
         """
         out = np.full(max(len(self) - 1, 0), np.nan)
         for i, (a, b) in enumerate(zip(self._sections, self._sections[1:])):
-            if not (_is_empty(a) or _is_empty(b)):
+            if not (is_absent(a) or is_absent(b)):
                 out[i] = hausdorff(a, b)
         return out
 

@@ -452,12 +452,14 @@ def test_directed_hausdorff_by_search_is_the_transforms(seed, step, kind):
         return
     spacing = (step, step)
     found = _average2d.directed_hausdorff(a, b, spacing)
-    share = _average2d._SEARCH_SHARE
+    from reconstruct import _tolerances as tol
+
+    share = tol.HAUSDORFF_SEARCH_SHARE
     try:
-        _average2d._SEARCH_SHARE = a.size + 1  # never search
+        tol.HAUSDORFF_SEARCH_SHARE = a.size + 1  # never search
         transformed = _average2d.directed_hausdorff(a, b, spacing)
     finally:
-        _average2d._SEARCH_SHARE = share
+        tol.HAUSDORFF_SEARCH_SHARE = share
     assert found == transformed
     a.flags.writeable = b.flags.writeable = False  # as Sections' masks are
     assert _average2d.directed_hausdorff(a, b, spacing) == found

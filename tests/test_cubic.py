@@ -339,7 +339,8 @@ def test_the_compiled_side_test_is_the_numpy_one(seed):
     """_Boundary.inside against its numpy reference: the pixel a point falls
     in, or within reach of the nearest boundary point the side of its
     tangent line."""
-    from reconstruct.cubic import _TANGENT_REACH, _Boundary
+    from reconstruct._tolerances import CUBIC_TANGENT_REACH
+    from reconstruct.cubic import _Boundary
 
     rng = np.random.default_rng(seed)
     grid = Grid.covering((-1.2, -1.2, 1.2, 1.2), 0.02)
@@ -350,7 +351,7 @@ def test_the_compiled_side_test_is_the_numpy_one(seed):
     i = np.clip(np.rint(i).astype(int), 0, grid.shape[0] - 1)
     j = np.clip(np.rint(j).astype(int), 0, grid.shape[1] - 1)
     want = b.section.mask[i, j]
-    close = d < _TANGENT_REACH * max(grid.spacing)
+    close = d < CUBIC_TANGENT_REACH * max(grid.spacing)
     want[close] = np.einsum("ij,ij->i", x[close] - b.points[near[close]], b.normals[near[close]]) < 0.0
     assert np.array_equal(b.inside(x), want) and np.array_equal(b.inside(x, (d, near)), want)
 
