@@ -85,7 +85,6 @@ import zipfile
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import ndimage
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(HERE, ".."))
@@ -114,14 +113,6 @@ MESHES = {
     "ant": Source("pyvista:ant.ply", "", (2, 0, 1), "pyvista, examples/ant.ply"),
     "nut": Source("pyvista:nut.ply", "", (1, 2, 0), "pyvista, examples/nut.ply"),
 }
-
-#: A hole or part of a refined section is at pixel scale below this many
-#: pixels, or when one erosion by the 4-neighbour cross leaves none of it.
-SMALL_PIXELS = 16
-
-_CROSS = ndimage.generate_binary_structure(2, 1)
-_SQUARE = ndimage.generate_binary_structure(2, 2)
-
 
 # -- the meshes ---------------------------------------------------------------------
 
@@ -266,82 +257,11 @@ def position(z, z_in):
 # -- debris -----------------------------------------------------------------------
 
 
-def _components(mask, kind):
-    """The parts (4-connected) or holes (8-connected background that does
-    not reach the border) of a mask: ``(labels, count)``, holes relabelled
-    from 1."""
-    if kind == "parts":
-        return ndimage.label(mask, _CROSS)
-    labels, n = ndimage.label(~mask, _SQUARE)
-    border = np.unique(np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]]))
-    keep = np.zeros(n + 1, np.int64)
-    inner = np.setdiff1d(np.arange(1, n + 1), border)
-    keep[inner] = np.arange(1, len(inner) + 1)
-    return keep[labels], len(inner)
-
-
-def _small(labels, count, small):
-    """The labels (1-based) of components of fewer than ``small`` pixels
-    or that one erosion by the cross removes."""
-    if count == 0:
-        return np.zeros(0, np.int64)
-    sizes = np.bincount(labels.ravel(), minlength=count + 1)
-    survives = np.zeros(count + 1, bool)
-    survives[np.unique(labels[ndimage.binary_erosion(labels > 0, _CROSS)])] = True
-    ids = np.arange(1, count + 1)
-    return ids[(sizes[1:] < small) | ~survives[1:]]
-
-
-def _claimed(refined_labels, input_labels, input_count, near):
-    """The components of a refined section that some component of an input
-    section continues in: each input component claims the refined one it
-    overlaps most, or, overlapping none, the nearest within ``near`` pixels."""
-    claimed = set()
-    if input_count == 0 or not (refined_labels > 0).any():
-        return claimed
-    both = (input_labels > 0) & (refined_labels > 0)
-    pairs, counts = np.unique(np.stack([input_labels[both], refined_labels[both]]), axis=1, return_counts=True)
-    best = {}
-    for (q, f), c in zip(pairs.T.tolist(), counts.tolist()):
-        if c > best.get(q, (0, 0))[0]:
-            best[q] = (c, f)
-    claimed.update(f for _, f in best.values())
-    lonely = np.setdiff1d(np.arange(1, input_count + 1), list(best))
-    if lonely.size:
-        dist, (iy, ix) = ndimage.distance_transform_edt(refined_labels == 0, return_indices=True)
-        nearest = refined_labels[iy, ix]
-        spots = ndimage.minimum_position(dist, input_labels, lonely)
-        for spot in spots:
-            if dist[spot] <= near:
-                claimed.add(int(nearest[spot]))
-    return claimed
-
-
-def debris(refined, stack, *, small=SMALL_PIXELS, near=None):
+def debris(refined, stack):
     """The pixel-scale holes and parts of every refined section strictly
-    between two input sections that neither of them has.
-
-    A hole or part of a refined section is at pixel scale when it has
-    fewer than ``small`` pixels or one erosion by the 4-neighbour cross
-    removes it (thinner than 2 pixels). It is debris unless a hole (a
-    part) of the input section below or above continues in it: each
-    component of an input section continues in the refined section's
-    component of its kind that it overlaps most or, overlapping none, in
-    the nearest one within ``near`` pixels (default: the gap in pixels).
-    A part that ends or splits off within the gap, or a hole that closes
-    there, is the continuation of the input's; a fragment beside a part
-    that continues elsewhere, or a pinhole where neither input has a hole,
-    is not.
-
-    Parameters
-    ----------
-    refined : SliceStack
-        Sections on the input's grid, the input's z among its own.
-    stack : SliceStack
-        The input sections.
-    small : int, optional
-    near : float, optional
-        Pixels.
+    between two input sections that neither of them has, as
+    :func:`reconstruct.debris.find_debris` finds them: what is left of
+    them in the stack that is meshed.
 
     Returns
     -------
@@ -349,33 +269,11 @@ def debris(refined, stack, *, small=SMALL_PIXELS, near=None):
         One row per refined section strictly between two input sections
         (position as :func:`position`), with its debris counts.
     """
+    from reconstruct.debris import find_debris
+
     z_in = np.asarray(stack.z, float)
-    pixel = max(stack.grid.spacing)
-    cache = {}
-
-    def of_input(i, kind):
-        if (i, kind) not in cache:
-            cache[i, kind] = _components(stack.sections[i].mask, kind)
-        return cache[i, kind]
-
-    rows = []
-    for z, F in refined:
-        if not z_in[0] < z < z_in[-1] or np.isclose(z, z_in, rtol=0, atol=1e-9 * pixel).any():
-            continue
-        i = int(np.searchsorted(z_in, z, side="right")) - 1
-        reach = near if near is not None else (z_in[i + 1] - z_in[i]) / pixel
-        counts = []
-        for kind in ("holes", "parts"):
-            labels, count = _components(F.mask, kind)
-            pixel_scale = _small(labels, count, small)
-            if pixel_scale.size:
-                kept = set()
-                for k in (i, i + 1):
-                    kept |= _claimed(labels, *of_input(k, kind), reach)
-                pixel_scale = [c for c in pixel_scale.tolist() if c not in kept]
-            counts.append(len(pixel_scale))
-        rows.append((float(z), float(position(z, z_in)), *counts))
-    return rows
+    return [(float(refined.z[n]), float(position(refined.z[n], z_in)), len(found["holes"][1]),
+             len(found["parts"][1])) for n, found in find_debris(refined, stack)]
 
 
 # -- one case ---------------------------------------------------------------------

@@ -12,8 +12,13 @@ refined section's component of its kind that it overlaps most or,
 overlapping none, in the nearest one within the gap's length. A part that
 ends or splits off within the gap, and a hole that closes there, are the
 input's own and stay. Debris holes are filled and debris parts dropped;
-:func:`clear_debris` counts them and the area they changed.
+:func:`find_debris` finds them, and :func:`clear_debris` mends them and
+counts them and the area they changed.
 """
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy import ndimage
@@ -23,7 +28,10 @@ from ._tolerances import DEBRIS_PIXELS, DEBRIS_Z_MATCH
 from .section import Section
 from .stack import SliceStack, is_absent
 
-__all__ = ["clear_debris"]
+if TYPE_CHECKING:
+    from collections.abc import Iterator
+
+__all__ = ["clear_debris", "find_debris"]
 
 _CROSS = ndimage.generate_binary_structure(2, 1)
 
@@ -63,9 +71,62 @@ def clear_debris(refined: SliceStack, stack: SliceStack) -> tuple[SliceStack, in
     >>> holes, parts, bool(cleaned.sections[1].mask[20, 20])
     (1, 0, True)
     """
+    if refined.grid is None or len(stack.z) < 2:
+        return refined, 0, 0, 0.0
+    sections, holes, parts, changed = list(refined.sections), 0, 0, 0
+    for n, found in find_debris(refined, stack):
+        out = None
+        for kind, (labels, debris) in found.items():
+            if not debris.size:
+                continue
+            out = sections[n].mask.copy() if out is None else out
+            spots = np.isin(labels, debris)
+            out[spots] = kind == "holes"
+            changed += int(np.count_nonzero(spots)) * (1 if kind == "holes" else -1) * _share(refined.z, n)
+            holes += debris.size if kind == "holes" else 0
+            parts += debris.size if kind == "parts" else 0
+        if out is not None:
+            sections[n] = Section(out, sections[n].grid)
+    cell = float(np.prod(stack.grid.spacing))
+    return SliceStack(refined.z, sections), holes, parts, changed * cell
+
+
+def find_debris(refined: SliceStack,
+                stack: SliceStack) -> Iterator[tuple[int, dict[str, tuple[np.ndarray, np.ndarray]]]]:
+    """The pixel-scale debris of every refined section strictly between
+    two input sections of a run (see the module's notes).
+
+    Parameters
+    ----------
+    refined : SliceStack
+        Of Sections, holding the input's z among its own.
+    stack : SliceStack
+        The input sections.
+
+    Yields
+    ------
+    n : int
+        The refined section's index.
+    found : dict
+        For ``"holes"`` and ``"parts"``: the section's components of that
+        kind as ``(labels, debris)``, ``debris`` the labels (from 1) of the
+        components at pixel scale that neither input section continues in.
+
+    Examples
+    --------
+    >>> from shapely.geometry import Point
+    >>> from reconstruct import Grid, Section, SliceStack
+    >>> grid = Grid.covering((-1, -1, 1, 1), 0.05)
+    >>> disc = Section.from_geometry(Point(0, 0).buffer(0.8), grid)
+    >>> pinhole = disc.mask.copy(); pinhole[20, 20] = False
+    >>> refined = SliceStack([0.0, 0.5, 1.0], [disc, Section(pinhole, grid), disc])
+    >>> found = find_debris(refined, SliceStack([0.0, 1.0], [disc, disc]))
+    >>> [(n, len(f["holes"][1]), len(f["parts"][1])) for n, f in found]
+    [(1, 1, 0)]
+    """
     z_in = np.asarray(stack.z, dtype=np.float64)
     if refined.grid is None or len(z_in) < 2:
-        return refined, 0, 0, 0.0
+        return
     pixel = max(stack.grid.spacing)
     inputs = {}
 
@@ -76,7 +137,6 @@ def clear_debris(refined: SliceStack, stack: SliceStack) -> tuple[SliceStack, in
             inputs[i, kind] = _components(mask, kind)
         return inputs[i, kind]
 
-    sections, holes, parts, changed = list(refined.sections), 0, 0, 0
     for n, (z, section) in enumerate(refined):
         if is_absent(section) or not z_in[0] < z < z_in[-1]:
             continue
@@ -85,26 +145,15 @@ def clear_debris(refined: SliceStack, stack: SliceStack) -> tuple[SliceStack, in
                 or is_absent(stack.sections[i + 1]):
             continue  # an input section, or a gap where the run ends
         reach = (z_in[i + 1] - z_in[i]) / pixel
-        mask = section.mask
-        out = None
+        found = {}
         for kind in ("holes", "parts"):
-            labels, count = _components(mask, kind)
+            labels, count = _components(section.mask, kind)
             debris = _small(labels, count)
             if debris.size:
                 claimed = _claimed(labels, *of_input(i, kind), reach) | _claimed(labels, *of_input(i + 1, kind), reach)
                 debris = np.setdiff1d(debris, list(claimed))
-            if not debris.size:
-                continue
-            out = mask.copy() if out is None else out
-            spots = np.isin(labels, debris)
-            out[spots] = kind == "holes"
-            changed += int(np.count_nonzero(spots)) * (1 if kind == "holes" else -1) * _share(refined.z, n)
-            holes += debris.size if kind == "holes" else 0
-            parts += debris.size if kind == "parts" else 0
-        if out is not None:
-            sections[n] = Section(out, section.grid)
-    cell = float(np.prod(stack.grid.spacing))
-    return SliceStack(refined.z, sections), holes, parts, changed * cell
+            found[kind] = (labels, debris)
+        yield n, found
 
 
 def _share(z, n):
