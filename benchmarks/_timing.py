@@ -121,7 +121,17 @@ def command(args, *, poll=0.1):
 def peak(args, *, poll=0.1):
     """Run a command once: ``(peak MiB, stdout, stderr)``, the peak being
     the largest sum of the PSS of the process and its children (worker
-    processes), sampled every ``poll`` seconds."""
+    processes), sampled every ``poll`` seconds; a failed command raises."""
+    mib, code, stdout, stderr = sampled(args, poll=poll)
+    if code:
+        raise RuntimeError(f"{' '.join(map(str, args))} failed with exit code {code} when sampled: "
+                           f"{stderr.strip()}")
+    return mib, stdout, stderr
+
+
+def sampled(args, *, poll=0.1):
+    """Run a command once, whatever its exit: ``(peak MiB, exit code,
+    stdout, stderr)``, the peak as :func:`peak` samples it."""
     import psutil
 
     child = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -144,10 +154,7 @@ def peak(args, *, poll=0.1):
     sampler.start()
     stdout, stderr = child.communicate()
     sampler.join()
-    if child.returncode:
-        raise RuntimeError(f"{' '.join(map(str, args))} failed with exit code {child.returncode} when sampled: "
-                           f"{stderr.strip()}")
-    return top[0] / 2**20, stdout, stderr
+    return top[0] / 2**20, child.returncode, stdout, stderr
 
 
 def timing_starts():

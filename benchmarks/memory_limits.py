@@ -21,7 +21,6 @@ last line of what the command wrote to stderr (a refusal's reason).
 import argparse
 import json
 import pathlib
-import subprocess
 import sys
 import tempfile
 import time
@@ -32,29 +31,15 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 sys.path.insert(0, str(HERE))
 
-from _timing import machine  # noqa: E402
+from _timing import machine, sampled  # noqa: E402
 
 
-def run(args, poll=0.05):
+def run(args):
     """``(seconds, peak MiB, exit code, last line of stderr)`` of a command."""
-    import psutil
-
     t0 = time.perf_counter()
-    child = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    proc, top = psutil.Process(child.pid), 0
-    while child.poll() is None:
-        total = 0
-        try:
-            for p in [proc, *proc.children(recursive=True)]:
-                info = p.memory_full_info()
-                total += getattr(info, "pss", info.rss)
-        except psutil.Error:
-            pass
-        top = max(top, total)
-        time.sleep(poll)
-    seconds = time.perf_counter() - t0
-    lines = child.stderr.read().strip().splitlines()
-    return seconds, top / 2**20, child.returncode, lines[-1] if lines else ""
+    mib, code, _, stderr = sampled(args, poll=0.05)
+    lines = stderr.strip().splitlines()
+    return time.perf_counter() - t0, mib, code, lines[-1] if lines else ""
 
 
 def squares(path, count):
