@@ -565,10 +565,11 @@ def _side_by_side(tasks, workers, max_memory, z_step, outlines, base, *, report=
     workers, and those that run side by side, one per local worker
     (largest need first), as many at once as fit in ``max_memory``
     together (:func:`memory_need` with its structure's outline, by task
-    key in ``outlines``, with its report where ``report``; ``base`` is what this process
-    holds besides them), and each one's need by ``id``. Every task runs alone without a
-    limit, on a cluster, or with one worker, and where it does not fit
-    beside the smallest of the others."""
+    key in ``outlines``, and with its report where ``report``; ``base``
+    is what this process holds besides them), and each one's need by
+    ``id``. Every task runs alone without a limit, on a cluster, or with
+    one worker, and where it does not fit beside the smallest of the
+    others."""
     from .read import Outline
 
     local = workers.count > 1 and workers.local
